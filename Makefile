@@ -1,0 +1,33 @@
+# make setup | make test | make lint | make demo
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export OPENBLAS_NUM_THREADS ?= 1
+
+.PHONY: setup test lint demo clean
+
+setup: $(STAMP)
+
+# torch==2.13.0 first (the CPU build on disk); then the project and its dev tools under the constraints.
+$(STAMP): pyproject.toml constraints.txt
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
+
+demo: $(STAMP)
+	mkdir -p out
+	$(VENV)/bin/workbench simulate --system pendubot --controller ref-ilqr-riccati --csv out/demo.csv --plot out/demo.png
+	$(VENV)/bin/workbench score out/demo.csv --system pendubot
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,83 @@
+"""The controller protocols.
+
+A controller turns a measured state into joint torques. Two forms:
+
+* scalar (`Controller`): ``reset()`` and ``get_control_output(x, t) -> u`` with ``x`` shape (4,) and ``u``
+  shape (2,). The simulator runs one independent copy per rollout.
+* batch (`BatchController`): ``reset_batch(n)`` and ``get_control_output_batch(x, t, index) -> u`` with ``x``
+  shape (B, 4) and ``u`` shape (B, 2), for controllers that can act on many rollouts at once. ``index`` holds
+  the rollout numbers (in ``0 .. n-1``) of the rows, so that a stateful controller updates only those rows.
+
+A class may implement both; the simulator then uses the batch form. `BatchControllerBase` derives the scalar
+form from the batch one.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["BatchController", "BatchControllerBase", "Controller", "is_batch_controller", "wrap_angle_top"]
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """Scalar controller protocol (``x`` (4,) in [rad, rad, rad/s, rad/s] -> ``u`` (2,) in Nm)."""
+
+    def reset(self) -> None:
+        """Return to the state before the first call (called before every rollout)."""
+
+    def get_control_output(self, x: np.ndarray, t: float) -> np.ndarray:
+        """Torques ``u`` shape (2,) [Nm] for the measured state ``x`` shape (4,) at time ``t`` [s]."""
+        ...
+
+
+@runtime_checkable
+class BatchController(Protocol):
+    """Batch controller protocol."""
+
+    def reset_batch(self, n: int) -> None:
+        """Prepare the run state of ``n`` rollouts (called before every batch)."""
+
+    def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
+        """Torques shape (B, 2) [Nm] for measured states ``x`` shape (B, 4) of the rollouts ``index`` (B,)."""
+        ...
+
+
+class BatchControllerBase:
+    """Base class of batch controllers: the scalar protocol runs the batch one as a batch of one."""
+
+    _ONE = np.zeros(1, dtype=int)
+
+    def reset_batch(self, n: int) -> None:
+        """Stateless by default."""
+
+    def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Reset the run state for a single rollout."""
+        self.reset_batch(1)
+
+    def get_control_output(self, x: np.ndarray, t: float) -> np.ndarray:
+        """Torques (2,) for one state (4,), through the batch method."""
+        return self.get_control_output_batch(np.asarray(x, dtype=float).reshape(1, 4), t, self._ONE)[0]
+
+
+def is_batch_controller(controller: object) -> bool:
+    """True when ``controller`` implements the batch protocol."""
+    return callable(getattr(controller, "get_control_output_batch", None)) and callable(
+        getattr(controller, "reset_batch", None)
+    )
+
+
+def wrap_angle_top(x: np.ndarray) -> np.ndarray:
+    """Wrap states for comparisons at the top: ``q1`` into [0, 2 pi), ``q2`` into [-pi, pi).
+
+    ``x`` shape (..., 4); velocities are unchanged. Used by the switching conditions (spec 4.1).
+    """
+    y = np.array(x, dtype=float, copy=True)
+    y[..., 0] = np.mod(y[..., 0], 2 * np.pi)
+    y[..., 1] = np.mod(y[..., 1] + np.pi, 2 * np.pi) - np.pi
+    return y

@@ -1,0 +1,37 @@
+"""Re-implementations of official AI Olympics v2 baseline entries, used to prove conformance.
+
+``ref-ilqr-riccati`` is the pendubot ``ilqr_riccati_lqr`` entry (spec 4.2): the official iLQR trajectory
+tracked with its stored gains, switching to LQR near the top.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+
+from controllers.combined import GoalBox, SwitchingController
+from controllers.lqr import LQRConfig, LQRController
+from controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
+from models.errors import ConfigError
+from models.parameters import check_system, v2_parameters
+
+__all__ = ["official_reference_trajectory", "ref_ilqr_riccati"]
+
+
+def official_reference_trajectory(system: str) -> ReferenceTrajectory:
+    """The official iLQR reference trajectory shipped with the package (pendubot only)."""
+    if check_system(system) != "pendubot":
+        raise ConfigError(f"the official iLQR reference trajectory is shipped for the pendubot only, not {system!r}")
+    resource = resources.files("controllers").joinpath("data").joinpath("reference")
+    with resources.as_file(resource.joinpath("pendubot_ilqr_trajectory.csv.gz")) as path:
+        return read_reference_csv(path)
+
+
+def ref_ilqr_riccati(system: str = "pendubot") -> SwitchingController:
+    """The official ``ilqr_riccati_lqr`` entry: stored gains, then LQR inside ``eps = [0.05, 0.05, 0.1, 0.1]``.
+
+    Both parts use the v2 nominal model with a 6 Nm limit on the actuated joint (their own clip).
+    """
+    params = v2_parameters(system)
+    tracker = StoredGainController(official_reference_trajectory(system), params.torque_limit)
+    lqr = LQRController(params, LQRConfig())
+    return SwitchingController(tracker, lqr, GoalBox(eps=(0.05, 0.05, 0.1, 0.1)))

@@ -1,0 +1,116 @@
+"""Stored reference trajectories (the official trajectory CSV with gains) and the controller tracking them
+with their stored gains (spec 4.2)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from controllers.base import BatchControllerBase
+from models.errors import DataFormatError
+
+__all__ = ["REFERENCE_COLUMNS", "ReferenceTrajectory", "StoredGainController", "read_reference_csv"]
+
+REFERENCE_COLUMNS = (
+    "time", "pos1", "pos2", "vel1", "vel2", "tau1", "tau2",
+    "K11", "K12", "K13", "K14", "K21", "K22", "K23", "K24", "k1", "k2",
+)  # fmt: skip
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReferenceTrajectory:
+    """A reference trajectory with feedback gains.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Sample times [s], uniformly spaced.
+    x : ndarray, shape (N, 4)
+        Reference states [rad, rad, rad/s, rad/s].
+    u : ndarray, shape (N, 2)
+        Feed-forward torques [Nm].
+    K : ndarray, shape (N, 2, 4)
+        Feedback gains, row j for joint j (``u = u_ref - K (x_ref - x)``).
+    k : ndarray, shape (N, 2)
+        Feed-forward corrections of the iLQR (stored, not used by the tracking controller).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    K: np.ndarray
+    k: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.t).shape[0]
+        shapes = {"t": (n,), "x": (n, 4), "u": (n, 2), "K": (n, 2, 4), "k": (n, 2)}
+        for name, shape in shapes.items():
+            arr = np.array(getattr(self, name), dtype=float)
+            if arr.shape != shape:
+                raise DataFormatError(f"reference trajectory {name} must have shape {shape}, got {arr.shape}")
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if n < 2 or not np.all(np.diff(self.t) > 0):
+            raise DataFormatError("a reference trajectory needs at least 2 samples with increasing times")
+
+    @property
+    def dt(self) -> float:
+        """Sample spacing ``t[1] - t[0]`` [s]."""
+        return float(self.t[1] - self.t[0])
+
+
+def read_reference_csv(path: str | os.PathLike[str]) -> ReferenceTrajectory:
+    """Read the official trajectory format (columns `REFERENCE_COLUMNS`; ``.gz`` allowed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataFormatError(f"{path}: no such reference trajectory file")
+    try:
+        frame = pd.read_csv(path, skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError) as exc:
+        raise DataFormatError(f"{path}: not a readable CSV file ({exc})") from exc
+    frame.columns = [str(c).strip() for c in frame.columns]
+    missing = [c for c in REFERENCE_COLUMNS if c not in frame.columns]
+    if missing:
+        raise DataFormatError(f"{path}: missing column(s) {', '.join(missing)}")
+    try:
+        table = frame[list(REFERENCE_COLUMNS)].to_numpy(dtype=float)
+    except ValueError as exc:
+        raise DataFormatError(f"{path}: non-numeric value ({exc})") from exc
+    if not np.isfinite(table).all():
+        raise DataFormatError(f"{path}: non-finite values")
+    try:
+        return ReferenceTrajectory(
+            t=table[:, 0], x=table[:, 1:5], u=table[:, 5:7], K=table[:, 7:15].reshape(-1, 2, 4), k=table[:, 15:17]
+        )
+    except DataFormatError as exc:
+        raise DataFormatError(f"{path}: {exc}") from exc
+
+
+class StoredGainController(BatchControllerBase):
+    """Track a reference with its stored gains: nearest sample, no interpolation, no angle wrapping.
+
+    At time ``t``: ``n = round(min(t, t_max) / dt)``, ``u_j = u_ref[n, j] - K[n, j] . (x_ref[n] - x)``, clipped to
+    ``torque_limit``; after the last sample it holds the last one (spec 4.2).
+
+    Parameters
+    ----------
+    reference : ReferenceTrajectory
+    torque_limit : tuple of 2 float
+        The controller's own clip [Nm] (0 on the passive joint).
+    """
+
+    def __init__(self, reference: ReferenceTrajectory, torque_limit: tuple[float, float]) -> None:
+        self.reference = reference
+        self._limit = np.asarray(torque_limit, dtype=float)
+        self._dt = reference.dt
+        self._t_max = float(reference.t[-1])
+
+    def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
+        n = round(min(t, self._t_max) / self._dt)  # Python's round, as the reference
+        ref = self.reference
+        u = ref.u[n] - (ref.x[n] - x) @ ref.K[n].T
+        return np.clip(u, -self._limit, self._limit)

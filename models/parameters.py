@@ -1,0 +1,186 @@
+"""Physical parameters of the RealAIGym double pendulum (acrobot and pendubot).
+
+Conventions (spec section 1.2): state ``x = [q1, q2, dq1, dq2]`` in [rad, rad, rad/s, rad/s]; ``q1`` is the
+absolute angle of link 1 from the downward vertical, ``q2`` the angle of link 2 relative to link 1; ``x = 0``
+hangs down and ``[pi, 0, 0, 0]`` is upright. Torques ``u = [u1, u2]`` in Nm.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import yaml
+
+from models.errors import ConfigError, DataFormatError, UnknownSystemError, did_you_mean
+
+__all__ = [
+    "PARAMETER_NAMES",
+    "SYSTEMS",
+    "DoublePendulumParameters",
+    "SystemName",
+    "actuated_joint",
+    "check_system",
+    "load_parameters",
+    "v2_parameters",
+]
+
+SystemName = Literal["acrobot", "pendubot"]
+SYSTEMS: tuple[SystemName, ...] = ("acrobot", "pendubot")
+
+#: Order of the parameter vector ``p`` used by the symbolic and compiled dynamics.
+PARAMETER_NAMES: tuple[str, ...] = (
+    "m1", "m2", "l1", "l2", "r1", "r2", "I1", "I2", "Ir", "gr", "b1", "b2", "cf1", "cf2", "g",
+)  # fmt: skip
+
+_YAML_KEYS = frozenset(PARAMETER_NAMES) | {"tl1", "tl2"}
+
+
+def check_system(system: str) -> SystemName:
+    """Return ``system`` if it is a known system name, else raise `UnknownSystemError`."""
+    if system not in SYSTEMS:
+        raise UnknownSystemError(
+            f"unknown system {system!r}; known systems: {', '.join(SYSTEMS)}."
+            + did_you_mean(system, SYSTEMS)
+        )
+    return system  # type: ignore[return-value]
+
+
+def actuated_joint(system: str) -> int:
+    """Index of the actuated joint: 1 (elbow) for the acrobot, 0 (shoulder) for the pendubot."""
+    return 1 if check_system(system) == "acrobot" else 0
+
+
+@dataclass(frozen=True, kw_only=True)
+class DoublePendulumParameters:
+    """Immutable physical parameters of a double pendulum.
+
+    Attributes
+    ----------
+    m1, m2 : float
+        Link masses [kg], > 0.
+    l1, l2 : float
+        Link lengths [m], > 0 (``l1`` is the distance shoulder -> elbow).
+    r1, r2 : float
+        Distance of each link's centre of mass from its joint [m].
+    I1, I2 : float
+        Link inertias about their **joint** axes [kg m^2] (they already contain ``m r^2``); must be at least
+        ``m r^2`` so that the inertia about the centre of mass is not negative.
+    Ir : float
+        Motor rotor inertia [kg m^2], >= 0.
+    gr : float
+        Gear ratio of the motors [-].
+    b1, b2 : float
+        Viscous friction [Nm s/rad]; negative values are allowed (the robustness grid uses them).
+    cf1, cf2 : float
+        Coulomb friction [Nm], entering as ``cf * arctan(100 dq)``; negative values are allowed.
+    g : float
+        Gravity [m/s^2], >= 0.
+    torque_limit : tuple of float, shape (2,)
+        Torque limit of each joint [Nm], >= 0; 0 marks a passive joint.
+    """
+
+    m1: float
+    m2: float
+    l1: float
+    l2: float
+    r1: float
+    r2: float
+    I1: float
+    I2: float
+    Ir: float = 0.0
+    gr: float = 6.0
+    b1: float = 0.0
+    b2: float = 0.0
+    cf1: float = 0.0
+    cf2: float = 0.0
+    g: float = 9.81
+    torque_limit: tuple[float, float] = (10.0, 10.0)
+
+    def __post_init__(self) -> None:
+        for name in PARAMETER_NAMES:
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ConfigError(f"parameter {name} must be a finite number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for name in ("m1", "m2", "l1", "l2"):
+            if getattr(self, name) <= 0.0:
+                raise ConfigError(f"parameter {name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("Ir", "g"):
+            if getattr(self, name) < 0.0:
+                raise ConfigError(f"parameter {name} must be >= 0, got {getattr(self, name)!r}")
+        for i in (1, 2):
+            m, r, inertia = (getattr(self, f"{k}{i}") for k in ("m", "r", "I"))
+            if inertia < m * r * r * (1.0 - 1e-12):
+                raise ConfigError(
+                    f"I{i} = {inertia!r} is the inertia about the joint and must be >= m{i}*r{i}^2 = "
+                    f"{m * r * r!r}; pass the inertia about the joint axis, not about the centre of mass"
+                )
+        tl = tuple(self.torque_limit)
+        if len(tl) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0 for v in tl):
+            raise ConfigError(f"torque_limit must be two finite numbers >= 0, got {self.torque_limit!r}")
+        object.__setattr__(self, "torque_limit", (float(tl[0]), float(tl[1])))
+
+    def vector(self) -> np.ndarray:
+        """Parameter vector ``p``, shape (15,), in the order of `PARAMETER_NAMES`."""
+        return np.array([getattr(self, name) for name in PARAMETER_NAMES], dtype=float)
+
+    def replace(self, **changes: object) -> DoublePendulumParameters:
+        """Return a copy with some fields changed (validated like a new instance)."""
+        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+
+    def for_system(self, system: str, torque: float) -> DoublePendulumParameters:
+        """Copy with torque limit ``torque`` on the system's actuated joint and 0 on the passive one."""
+        limit = [0.0, 0.0]
+        limit[actuated_joint(system)] = float(torque)
+        return self.replace(torque_limit=(limit[0], limit[1]))
+
+
+def load_parameters(name_or_path: str | Path = "model_1.0") -> DoublePendulumParameters:
+    """Load parameters from a RealAIGym ``model_parameters.yml``.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        ``"model_1.0"`` or ``"model_1.1"`` (design C.1, shipped with the package), or the path of a YAML file
+        with the keys m1, m2, l1, l2, r1, r2, I1, I2, Ir, gr, b1, b2, cf1, cf2, g, tl1, tl2.
+    """
+    shipped = {p.stem: p for p in resources.files("models").joinpath("data").joinpath("design_C.1").iterdir()}
+    if str(name_or_path) in shipped:
+        text = shipped[str(name_or_path)].read_text()
+        source = f"design_C.1/{name_or_path}"
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise DataFormatError(
+                f"no parameter file {str(name_or_path)!r}: give a path to a YAML file or one of "
+                f"{', '.join(sorted(shipped))}" + did_you_mean(str(name_or_path), shipped)
+            )
+        text, source = path.read_text(), str(path)
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise DataFormatError(f"{source}: not valid YAML ({exc})") from exc
+    if not isinstance(data, dict):
+        raise DataFormatError(f"{source}: expected a mapping of parameter names to numbers")
+    missing = sorted(_YAML_KEYS - data.keys())
+    unknown = sorted(data.keys() - _YAML_KEYS)
+    if missing or unknown:
+        raise DataFormatError(f"{source}: missing keys {missing}, unknown keys {unknown}")
+    values = {k: data[k] for k in PARAMETER_NAMES}
+    return DoublePendulumParameters(**values, torque_limit=(data["tl1"], data["tl2"]))
+
+
+def v2_parameters(system: str, torque: float = 6.0) -> DoublePendulumParameters:
+    """Plant model of the AI Olympics v2 leaderboards (spec 1.5).
+
+    model_1.0 with motor inertia, damping and Coulomb friction zeroed (numerically model_1.1) and the torque
+    limit ``torque`` [Nm] on the actuated joint, 0 on the passive one.
+    """
+    base = load_parameters("model_1.0").replace(Ir=0.0, b1=0.0, b2=0.0, cf1=0.0, cf2=0.0)
+    return base.for_system(system, torque)

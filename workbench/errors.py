@@ -1,0 +1,26 @@
+"""The workbench's exception types (defined in `models.errors`, shared by all three packages)."""
+
+from models.errors import (
+    ConfigError,
+    DataFormatError,
+    SolverError,
+    UnknownControllerError,
+    UnknownSystemError,
+    WorkbenchError,
+    did_you_mean,
+)
+
+__all__ = [
+    "ConfigError",
+    "ControllerError",
+    "DataFormatError",
+    "SolverError",
+    "UnknownControllerError",
+    "UnknownSystemError",
+    "WorkbenchError",
+    "did_you_mean",
+]
+
+
+class ControllerError(WorkbenchError, RuntimeError):
+    """A controller raised, or returned a torque of the wrong shape or a non-finite torque."""

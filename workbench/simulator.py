@@ -1,0 +1,373 @@
+"""The common batched simulator (spec section 2).
+
+`simulate` steps B rollouts at once. Each rollout (a `Scenario`) has its own plant parameters, plant torque
+limit, actuation matrix and disturbances; the plant side of a step is one compiled call for the whole batch
+(`workbench.plant`). Per step, in the order of spec 2.3:
+
+1. measurement: the true state, or with a delay the recorded true state ``int(delay/dt)`` steps back (the
+   initial state while the record is shorter), positions and velocities (``posvel``) or velocities only
+   (``vel``); then measurement noise;
+2. controller, called with the measured state and the accumulated float time at the start of the step;
+3. responsiveness against the last *applied* torque, torque noise, clip to the plant limit, then the
+   perturbation sample ``int(t/dt)`` of the accumulated time (the official one-sample lag, spec 2.3);
+4. RK4 (or Euler) step with the torque held, then process noise.
+
+Randomness: rollout ``i`` draws its noise from generators seeded with ``SeedSequence(seed, spawn_key=(i, k))``,
+so the same seed gives bit-identical results whatever the batch composition around it.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from controllers.base import is_batch_controller
+from models.parameters import DoublePendulumParameters
+from workbench.errors import ConfigError
+from workbench.perturbations import PerturbationProfile
+from workbench.plant import BatchPlantStep
+from workbench.trajectory import Rollouts
+
+__all__ = ["Disturbances", "Scenario", "SimulationConfig", "simulate", "time_grid"]
+
+Actuation = Literal["full", "selection"]
+
+
+def _floats(value: Sequence[float], n: int, name: str, *, nonneg: bool = True) -> tuple[float, ...]:
+    vals = tuple(float(v) for v in value)
+    if len(vals) != n or not all(math.isfinite(v) and (v >= 0 or not nonneg) for v in vals):
+        raise ConfigError(f"{name} must be {n} finite numbers{' >= 0' if nonneg else ''}, got {value!r}")
+    return vals
+
+
+@dataclass(frozen=True, kw_only=True)
+class Disturbances:
+    """Disturbances of one rollout (all off by default).
+
+    Attributes
+    ----------
+    measurement_noise : tuple of 4 float
+        Standard deviation of Gaussian noise on the measured ``[q1, q2, dq1, dq2]`` [rad, rad, rad/s, rad/s].
+    torque_noise : tuple of 2 float
+        Standard deviation of Gaussian noise on the commanded torques [Nm].
+    process_noise : tuple of 4 float
+        Standard deviation of Gaussian noise added to the true state after each step.
+    responsiveness : float
+        ``k`` of ``u <- u_last + k (u - u_last)`` (1: ideal; < 1 lag; > 1 overshoot).
+    delay : float
+        Measurement delay [s], ``int(delay/dt)`` steps.
+    delay_mode : {"posvel", "vel"}
+        Delay positions and velocities, or velocities only.
+    perturbation : PerturbationProfile or None
+        Torque pulses added after the clip.
+    """
+
+    measurement_noise: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    torque_noise: tuple[float, float] = (0.0, 0.0)
+    process_noise: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    responsiveness: float = 1.0
+    delay: float = 0.0
+    delay_mode: Literal["posvel", "vel"] = "posvel"
+    perturbation: PerturbationProfile | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "measurement_noise", _floats(self.measurement_noise, 4, "measurement_noise"))
+        object.__setattr__(self, "torque_noise", _floats(self.torque_noise, 2, "torque_noise"))
+        object.__setattr__(self, "process_noise", _floats(self.process_noise, 4, "process_noise"))
+        if not math.isfinite(self.responsiveness):
+            raise ConfigError(f"responsiveness must be finite, got {self.responsiveness!r}")
+        if not (math.isfinite(self.delay) and self.delay >= 0):
+            raise ConfigError(f"delay must be a finite number of seconds >= 0, got {self.delay!r}")
+        if self.delay_mode not in ("posvel", "vel"):
+            raise ConfigError(f"delay_mode must be 'posvel' or 'vel', got {self.delay_mode!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """What one rollout simulates: the plant and its disturbances.
+
+    Attributes
+    ----------
+    plant : DoublePendulumParameters
+        Plant parameters; ``plant.torque_limit`` is the plant's clip [Nm].
+    actuation : {"full", "selection"}
+        ``"full"``: B = identity (the performance leaderboard's plant; the passive torque is clipped to 0).
+        ``"selection"``: B = diag(0, 1) when ``torque_limit[0] == 0``, else diag(1, 0) when ``torque_limit[1]
+        == 0``, else identity (the robustness plant: perturbations on the passive joint have no effect, spec
+        1.4).
+    disturbances : Disturbances
+    label : str
+        Free text carried into the rollout's metadata.
+    """
+
+    plant: DoublePendulumParameters
+    actuation: Actuation = "full"
+    disturbances: Disturbances = field(default_factory=Disturbances)
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        if self.actuation not in ("full", "selection"):
+            raise ConfigError(f"actuation must be 'full' or 'selection', got {self.actuation!r}")
+
+    def selection(self) -> tuple[float, float]:
+        """Diagonal of the actuation matrix B."""
+        if self.actuation == "full":
+            return (1.0, 1.0)
+        tl = self.plant.torque_limit
+        if tl[0] == 0.0:
+            return (0.0, 1.0)
+        if tl[1] == 0.0:
+            return (1.0, 0.0)
+        return (1.0, 1.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimulationConfig:
+    """Time grid, initial state and integrator shared by a batch.
+
+    Attributes
+    ----------
+    dt : float
+        Step [s].
+    t_final : float
+        The loop runs ``while t < t_final`` with the accumulated float time (spec 2.2).
+    t0 : float
+    x0 : tuple of 4 float
+        Initial state [rad, rad, rad/s, rad/s].
+    integrator : {"rk4", "euler"}
+    """
+
+    dt: float = 0.002
+    t_final: float = 10.0
+    t0: float = 0.0
+    x0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    integrator: Literal["rk4", "euler"] = "rk4"
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ConfigError(f"dt must be > 0, got {self.dt!r}")
+        if not (math.isfinite(self.t_final) and self.t_final > self.t0):
+            raise ConfigError(f"t_final must be > t0, got t0={self.t0!r}, t_final={self.t_final!r}")
+        object.__setattr__(self, "x0", _floats(self.x0, 4, "x0", nonneg=False))
+        if self.integrator not in ("rk4", "euler"):
+            raise ConfigError(f"integrator must be 'rk4' or 'euler', got {self.integrator!r}")
+
+
+def time_grid(config: SimulationConfig) -> tuple[np.ndarray, float]:
+    """Start times of the steps (accumulated floats, as the reference loop) and the final time."""
+    times = []
+    t = config.t0
+    while t < config.t_final:
+        times.append(t)
+        t += config.dt
+    return np.array(times), t
+
+
+class _ScalarAdapter:
+    """Runs one deep copy of a scalar controller per rollout and catches errors row by row."""
+
+    def __init__(self, controller: Any, n: int) -> None:
+        self._copies = [copy.deepcopy(controller) for _ in range(n)]
+        for c in self._copies:
+            c.reset()
+        self.errors: dict[int, str] = {}
+
+    def __call__(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
+        out = np.empty((len(index), 2))
+        for row, i in enumerate(index):
+            try:
+                u = np.asarray(self._copies[i].get_control_output(x[row].copy(), t), dtype=float)
+            except Exception as exc:  # noqa: BLE001 - a controller's failure is recorded, not propagated
+                self.errors[int(i)] = f"controller raised {type(exc).__name__}: {exc} at t={t:.4f} s"
+                u = np.full(2, np.nan)
+            if u.shape != (2,):
+                self.errors.setdefault(int(i), f"controller returned shape {u.shape}, expected (2,) at t={t:.4f} s")
+                u = np.full(2, np.nan)
+            out[row] = u
+        return out
+
+
+def _normal_draws(seed: int, i: int, stream: int, shape: tuple[int, int]) -> np.ndarray:
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, stream)))
+    return rng.standard_normal(shape)
+
+
+def simulate(
+    controller: Any,
+    scenarios: Scenario | Sequence[Scenario],
+    *,
+    config: SimulationConfig | None = None,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+    backend: Literal["auto", "c", "casadi"] = "auto",
+) -> Rollouts:
+    """Simulate ``controller`` on every scenario at once.
+
+    Parameters
+    ----------
+    controller : object
+        A batch controller (``reset_batch``, ``get_control_output_batch``) or a scalar one (``reset``,
+        ``get_control_output``), of which one deep copy per rollout is made.
+    scenarios : Scenario or sequence of Scenario
+        One per rollout (B in all).
+    config : SimulationConfig, optional
+        Time grid, initial state and integrator (default: dt 0.002 s, 10 s, RK4, hanging state).
+    seed : int
+        Seed of all noise; rollout ``i`` uses ``SeedSequence(seed, spawn_key=(i, stream))``.
+    progress : callable, optional
+        Called as ``progress(steps_done, n_steps)`` about 100 times.
+    backend : {"auto", "c", "casadi"}
+        Evaluation of the plant step (see `BatchPlantStep`).
+
+    Returns
+    -------
+    Rollouts
+        ``t`` (N,), ``x`` (B, N, 4) true states, ``u`` (B, N, 2) applied torques, ``x_final`` (B, 4) and the
+        failure reason of each rollout (None if it ran to the end). A controller that raises, returns a wrong
+        shape or a non-finite torque fails its rollout(s); the others go on. A failed rollout's record is NaN
+        from the failing step on.
+    """
+    config = config if config is not None else SimulationConfig()
+    scen = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
+    if not scen:
+        raise ConfigError("simulate needs at least one scenario")
+    if not all(isinstance(s, Scenario) for s in scen):
+        raise ConfigError("scenarios must be Scenario objects")
+    n = len(scen)
+    dt = config.dt
+    times, t_end = time_grid(config)
+    n_steps = len(times)
+    dist = [s.disturbances for s in scen]
+
+    plant = BatchPlantStep(n, config.integrator, backend)
+    plant.set_static("p", np.stack([s.plant.vector() for s in scen]))
+    plant.set_static("torque_limit", [s.plant.torque_limit for s in scen])
+    plant.set_static("selection", [s.selection() for s in scen])
+    plant.set_static("k_resp", [d.responsiveness for d in dist])
+    plant.set_static("dt", np.full(n, dt))
+    inp, out = plant.inputs, plant.outputs
+
+    X = np.empty((n_steps + 1, n, 4))  # time-major: each step writes one contiguous block
+    U = np.empty((n_steps, n, 2))
+    X[0] = config.x0
+
+    # noise, drawn up front per rollout from its own generator
+    def noise_block(attr: str, stream: int, width: int) -> tuple[np.ndarray, np.ndarray | None]:
+        rows = np.array([i for i, d in enumerate(dist) if any(getattr(d, attr))], dtype=int)
+        if rows.size == 0:
+            return rows, None
+        block = np.stack([_normal_draws(seed, int(i), stream, (n_steps, width)) * getattr(dist[i], attr) for i in rows])
+        return rows, np.ascontiguousarray(block.transpose(1, 0, 2))
+
+    meas_rows, meas_noise = noise_block("measurement_noise", 0, 4)
+    torque_rows, torque_noise = noise_block("torque_noise", 1, 2)
+    proc_rows, proc_noise = noise_block("process_noise", 2, 4)
+
+    delay_steps = np.array([int(d.delay / dt) for d in dist])
+    posvel_rows = np.flatnonzero((delay_steps > 0) & np.array([d.delay_mode == "posvel" for d in dist]))
+    vel_rows = np.flatnonzero((delay_steps > 0) & np.array([d.delay_mode == "vel" for d in dist]))
+
+    pert_rows = np.array([i for i, d in enumerate(dist) if d.perturbation is not None], dtype=int)
+    if pert_rows.size:
+        grid = np.arange(0.0, config.t_final, dt)  # the reference's pulse grid
+        pert = np.zeros((grid.size, n, 2))
+        for i in pert_rows:
+            pert[:, i, :] = dist[i].perturbation.signal(grid).T  # type: ignore[union-attr]
+        pert_index = [int(t / dt) for t in times]  # accumulated float time, as the reference (spec 2.3)
+
+    if is_batch_controller(controller):
+        controller.reset_batch(n)
+        adapter = None
+        policy = controller.get_control_output_batch
+    else:
+        if not (callable(getattr(controller, "get_control_output", None)) and callable(getattr(controller, "reset", None))):
+            raise ConfigError(
+                f"{type(controller).__name__} is not a controller: it needs reset() and get_control_output(x, t), "
+                "or reset_batch(n) and get_control_output_batch(x, t, index)"
+            )
+        adapter = _ScalarAdapter(controller, n)
+        policy = adapter
+
+    failures: list[str | None] = [None] * n
+    active = np.ones(n, dtype=bool)
+    all_index = np.arange(n)
+    index = all_index
+    report_every = max(1, n_steps // 100)
+
+    for s in range(n_steps):
+        t = float(times[s])
+        x = X[s]
+        xm = x.copy()
+        if posvel_rows.size:
+            xm[posvel_rows] = X[np.maximum(s - delay_steps[posvel_rows], 0), posvel_rows]
+        if vel_rows.size:
+            xm[vel_rows, 2:] = X[np.maximum(s - delay_steps[vel_rows], 0), vel_rows, 2:]
+        if meas_noise is not None:
+            xm[meas_rows] += meas_noise[s]
+
+        called = index
+        all_active = called.size == n
+        try:
+            u = policy(xm if all_active else xm[called], t, called)
+            u = np.asarray(u, dtype=float)
+            bad_shape = u.shape != (index.size, 2)
+        except Exception as exc:  # noqa: BLE001 - recorded as the rollouts' failure reason
+            reason = f"controller raised {type(exc).__name__}: {exc} at t={t:.4f} s"
+            u, bad_shape = np.full((index.size, 2), np.nan), False
+            for i in index:
+                failures[i] = reason
+        if bad_shape:
+            reason = f"controller returned shape {u.shape}, expected ({index.size}, 2) at t={t:.4f} s"
+            for i in index:
+                failures[i] = reason
+            u = np.full((index.size, 2), np.nan)
+        finite = np.isfinite(u).all(axis=1)
+        if not finite.all():
+            if adapter is not None:
+                for i, msg in adapter.errors.items():
+                    failures[i] = failures[i] or msg
+                adapter.errors.clear()
+            for row in np.flatnonzero(~finite):
+                i = called[row]
+                failures[i] = failures[i] or f"controller returned a non-finite torque {u[row].tolist()} at t={t:.4f} s"
+            active[called[~finite]] = False
+            u = np.where(finite[:, None], u, 0.0)
+            index = np.flatnonzero(active)
+
+        if all_active:
+            inp["u_cmd"][:] = u
+        else:
+            inp["u_cmd"][called] = u  # rows failed earlier keep the zero torque they got when they failed
+        if torque_noise is not None:
+            inp["u_noise"][torque_rows] = torque_noise[s]
+        if pert_rows.size:
+            k = pert_index[s]
+            inp["perturbation"][:] = pert[k] if k < grid.size else 0.0
+        inp["x"][:] = x
+        plant.step()
+        X[s + 1] = out["x_next"]
+        U[s] = out["u_applied"]
+        inp["u_last"][:] = out["u_applied"]
+        if proc_noise is not None:
+            X[s + 1, proc_rows] += proc_noise[s]
+        if index.size != n:
+            dead = ~active
+            X[s + 1, dead] = np.nan
+            U[s, dead] = np.nan
+        if progress is not None and (s + 1) % report_every == 0:
+            progress(s + 1, n_steps)
+
+    return Rollouts(
+        t=times,
+        x=np.ascontiguousarray(X[:-1].transpose(1, 0, 2)),
+        u=np.ascontiguousarray(U.transpose(1, 0, 2)),
+        x_final=X[-1].copy(),
+        t_final=t_end,
+        failures=tuple(failures),
+        metadata=tuple({"label": sc.label} for sc in scen),
+    )

@@ -1,0 +1,199 @@
+"""Value objects of simulation results, and the official trajectory CSV format.
+
+Row ``i`` of a trajectory holds the true state ``x(t_i)`` and the torque applied on ``[t_i, t_i + dt)``
+(spec 2.6). The state after the last step is kept separately (`Trajectory.x_final`) because the official CSV
+drops it, while the robustness success check needs it.
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from workbench.errors import DataFormatError
+
+__all__ = ["CSV_COLUMNS", "Rollouts", "Trajectory", "read_trajectory_csv", "write_trajectory_csv"]
+
+CSV_COLUMNS = ("time", "pos_meas1", "pos_meas2", "vel_meas1", "vel_meas2", "tau_con1", "tau_con2")
+
+
+def _frozen_array(a: Any, shape: tuple[int | None, ...], name: str) -> np.ndarray:
+    arr = np.array(a, dtype=float)
+    if arr.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, arr.shape, strict=True)):
+        raise DataFormatError(f"{name} must have shape {shape}, got {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, kw_only=True)
+class Trajectory:
+    """One rollout.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Times at the start of each step [s] (the simulator's accumulated float times).
+    x : ndarray, shape (N, 4)
+        True states ``[q1, q2, dq1, dq2]`` at ``t`` [rad, rad, rad/s, rad/s].
+    u : ndarray, shape (N, 2)
+        Torques applied on ``[t_i, t_i + dt)`` [Nm], perturbations included.
+    x_final : ndarray, shape (4,), or None
+        State after the last step (None for a trajectory read from a CSV).
+    t_final : float or None
+        Time of ``x_final`` [s].
+    failure : str or None
+        Why the rollout stopped early (a controller error), or None.
+    metadata : mapping
+        Free-form description (system, controller, scenario label, ...).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    x_final: np.ndarray | None = None
+    t_final: float | None = None
+    failure: str | None = None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        t = _frozen_array(self.t, (None,), "t")
+        n = t.shape[0]
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "x", _frozen_array(self.x, (n, 4), "x"))
+        object.__setattr__(self, "u", _frozen_array(self.u, (n, 2), "u"))
+        if self.x_final is not None:
+            object.__setattr__(self, "x_final", _frozen_array(self.x_final, (4,), "x_final"))
+        object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def succeeded_to_run(self) -> bool:
+        """True when the rollout ran to the end (no controller failure)."""
+        return self.failure is None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Rollouts:
+    """A batch of B rollouts on a common time grid.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+    x : ndarray, shape (B, N, 4)
+    u : ndarray, shape (B, N, 2)
+    x_final : ndarray, shape (B, 4)
+    t_final : float
+    failures : tuple of (str or None), length B
+    metadata : tuple of mappings, length B
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    x_final: np.ndarray
+    t_final: float
+    failures: tuple[str | None, ...]
+    metadata: tuple[Mapping[str, Any], ...]
+
+    def __post_init__(self) -> None:
+        for name in ("t", "x", "u", "x_final"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    def __len__(self) -> int:
+        return int(self.x.shape[0])
+
+    def __getitem__(self, i: int) -> Trajectory:
+        return Trajectory(
+            t=self.t, x=self.x[i], u=self.u[i], x_final=self.x_final[i], t_final=self.t_final,
+            failure=self.failures[i], metadata=self.metadata[i],
+        )  # fmt: skip
+
+    def __iter__(self):  # type: ignore[no-untyped-def]
+        return (self[i] for i in range(len(self)))
+
+
+def write_trajectory_csv(traj: Trajectory, path: str | os.PathLike[str]) -> Path:
+    """Write ``traj`` in the official format (``%.18e``, header `CSV_COLUMNS`); ``.gz`` compresses.
+
+    The file is written atomically (temporary file, then rename).
+    """
+    path = Path(path)
+    table = np.column_stack([traj.t, traj.x, traj.u])
+    buf = io.StringIO()
+    np.savetxt(buf, table, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.18e")
+    data = buf.getvalue().encode()
+    if path.suffix == ".gz":
+        data = gzip.compress(data, mtime=0)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(data)
+    os.replace(tmp, path)
+    return path
+
+
+def read_trajectory_csv(path: str | os.PathLike[str], *, n_rows: int | None = 5000) -> Trajectory:
+    """Read a trajectory in the official format.
+
+    Parameters
+    ----------
+    path : path-like
+        CSV file (``.gz`` allowed) with the columns `CSV_COLUMNS` (extra columns are ignored).
+    n_rows : int or None
+        Required number of rows (5000 for the v2 protocol at dt 0.002 over 10 s); None accepts any.
+
+    Raises
+    ------
+    DataFormatError
+        Missing file or columns, a wrong row count, or non-numeric / non-finite values; the message names the
+        file and what was found.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataFormatError(f"{path}: no such trajectory file")
+    try:
+        frame = pd.read_csv(path, skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError) as exc:
+        raise DataFormatError(f"{path}: not a readable CSV file ({exc})") from exc
+    frame.columns = [str(c).strip() for c in frame.columns]
+    missing = [c for c in CSV_COLUMNS if c not in frame.columns]
+    if missing:
+        raise DataFormatError(
+            f"{path}: missing column(s) {', '.join(missing)}; expected the header {','.join(CSV_COLUMNS)}"
+        )
+    if n_rows is not None and len(frame) != n_rows:
+        raise DataFormatError(f"{path}: expected {n_rows} rows (10 s at dt 0.002), found {len(frame)}")
+    try:
+        table = frame[list(CSV_COLUMNS)].to_numpy(dtype=float)
+    except ValueError as exc:
+        raise DataFormatError(f"{path}: non-numeric value ({exc})") from exc
+    bad = ~np.isfinite(table)
+    if bad.any():
+        row, col = map(int, np.argwhere(bad)[0])
+        raise DataFormatError(
+            f"{path}: {int(bad.sum())} non-finite value(s), the first in column {CSV_COLUMNS[col]} at data row "
+            f"{row + 1} (value {table[row, col]!r})"
+        )
+    if table.shape[0] > 1 and not np.all(np.diff(table[:, 0]) > 0):
+        raise DataFormatError(f"{path}: the time column must be strictly increasing")
+    return Trajectory(t=table[:, 0], x=table[:, 1:5], u=table[:, 5:7], metadata={"source": str(path)})
+
+
+def trajectory_from_rows(rows: Sequence[Sequence[float]]) -> Trajectory:
+    """Trajectory from rows ``[t, q1, q2, dq1, dq2, u1, u2]`` (a small helper for tests and tools)."""
+    table = np.asarray(rows, dtype=float)
+    return Trajectory(t=table[:, 0], x=table[:, 1:5], u=table[:, 5:7])
