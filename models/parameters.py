@@ -69,8 +69,9 @@ class DoublePendulumParameters:
     r1, r2 : float
         Distance of each link's centre of mass from its joint [m].
     I1, I2 : float
-        Link inertias about their **joint** axes [kg m^2] (they already contain ``m r^2``); must be at least
-        ``m r^2`` so that the inertia about the centre of mass is not negative.
+        Link inertias about their **joint** axes [kg m^2] (they already contain ``m r^2``), > 0. They are not
+        required to exceed ``m r^2``: the robustness protocol raises ``m r`` by 25 % with ``I`` fixed, which
+        makes the inertia about the centre of mass slightly negative for link 1, and reproduces that.
     Ir : float
         Motor rotor inertia [kg m^2], >= 0.
     gr : float
@@ -108,19 +109,12 @@ class DoublePendulumParameters:
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
                 raise ConfigError(f"parameter {name} must be a finite number, got {value!r}")
             object.__setattr__(self, name, float(value))
-        for name in ("m1", "m2", "l1", "l2"):
+        for name in ("m1", "m2", "l1", "l2", "I1", "I2"):
             if getattr(self, name) <= 0.0:
                 raise ConfigError(f"parameter {name} must be > 0, got {getattr(self, name)!r}")
         for name in ("Ir", "g"):
             if getattr(self, name) < 0.0:
                 raise ConfigError(f"parameter {name} must be >= 0, got {getattr(self, name)!r}")
-        for i in (1, 2):
-            m, r, inertia = (getattr(self, f"{k}{i}") for k in ("m", "r", "I"))
-            if inertia < m * r * r * (1.0 - 1e-12):
-                raise ConfigError(
-                    f"I{i} = {inertia!r} is the inertia about the joint and must be >= m{i}*r{i}^2 = "
-                    f"{m * r * r!r}; pass the inertia about the joint axis, not about the centre of mass"
-                )
         tl = tuple(self.torque_limit)
         if len(tl) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0 for v in tl):
             raise ConfigError(f"torque_limit must be two finite numbers >= 0, got {self.torque_limit!r}")

@@ -205,6 +205,7 @@ def simulate(
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
     backend: Literal["auto", "c", "casadi"] = "auto",
+    seed_keys: Sequence[int] | None = None,
 ) -> Rollouts:
     """Simulate ``controller`` on every scenario at once.
 
@@ -223,6 +224,9 @@ def simulate(
         Called as ``progress(steps_done, n_steps)`` about 100 times.
     backend : {"auto", "c", "casadi"}
         Evaluation of the plant step (see `BatchPlantStep`).
+    seed_keys : sequence of int, optional
+        Noise stream number of each rollout instead of its position ``i`` (the robustness grid passes the
+        runs' grid positions so that a run's noise does not depend on how the grid is batched).
 
     Returns
     -------
@@ -243,6 +247,9 @@ def simulate(
     times, t_end = time_grid(config)
     n_steps = len(times)
     dist = [s.disturbances for s in scen]
+    keys = list(range(n)) if seed_keys is None else [int(k) for k in seed_keys]
+    if len(keys) != n:
+        raise ConfigError(f"seed_keys has {len(keys)} entries for {n} scenarios")
 
     plant = BatchPlantStep(n, config.integrator, backend)
     plant.set_static("p", np.stack([s.plant.vector() for s in scen]))
@@ -261,7 +268,7 @@ def simulate(
         rows = np.array([i for i, d in enumerate(dist) if any(getattr(d, attr))], dtype=int)
         if rows.size == 0:
             return rows, None
-        block = np.stack([_normal_draws(seed, int(i), stream, (n_steps, width)) * getattr(dist[i], attr) for i in rows])
+        block = np.stack([_normal_draws(seed, keys[i], stream, (n_steps, width)) * getattr(dist[i], attr) for i in rows])
         return rows, np.ascontiguousarray(block.transpose(1, 0, 2))
 
     meas_rows, meas_noise = noise_block("measurement_noise", 0, 4)
