@@ -1,0 +1,13 @@
+"""Factories of the registered controllers: ``factory(system) -> controller`` with the v2 settings."""
+
+from __future__ import annotations
+
+from controllers.lqr import LQRConfig, LQRController
+from models.parameters import v2_parameters
+
+__all__ = ["lqr"]
+
+
+def lqr(system: str) -> LQRController:
+    """LQR on the v2 nominal model (6 Nm on the actuated joint), weights and cut of spec 4.1."""
+    return LQRController(v2_parameters(system), LQRConfig())

@@ -1,0 +1,15 @@
+"""Registrations of the built-in controllers (entry points only: nothing heavy is imported here)."""
+
+from workbench.registry import register
+
+register(
+    "lqr",
+    "controllers.factories:lqr",
+    description="LQR around the upright (spec 4.1 weights); a stabiliser, it does not swing up",
+)
+register(
+    "ref-ilqr-riccati",
+    "controllers.official:ref_ilqr_riccati",
+    systems=("pendubot",),
+    description="official ilqr_riccati_lqr entry: stored iLQR trajectory and gains, then LQR (spec 4.2)",
+)

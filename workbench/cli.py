@@ -1,0 +1,176 @@
+"""The ``workbench`` command line."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from models.parameters import SYSTEMS, check_system, v2_parameters
+from workbench.errors import WorkbenchError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Optimal-control comparison workbench for the AI Olympics acrobot and pendubot (protocol v2).",
+)
+out = Console()
+err = Console(stderr=True)
+
+SystemOpt = Annotated[str, typer.Option("--system", "-s", help=f"one of: {', '.join(SYSTEMS)}")]
+ControllerOpt = Annotated[
+    str, typer.Option("--controller", "-c", help="registered name, package.module:attr or path/file.py:attr")
+]
+
+
+@contextmanager
+def _user_errors() -> Iterator[None]:
+    """Print a workbench error as one line and exit 2, without a traceback."""
+    try:
+        yield
+    except (WorkbenchError, KeyError, ValueError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        err.print(f"[red]error:[/red] {message}", highlight=False, soft_wrap=True)
+        raise typer.Exit(2) from None
+
+
+def _criteria_table(title: str, values: dict[str, Any]) -> Table:
+    table = Table(title=title, show_header=True)
+    table.add_column("criterion")
+    table.add_column("value", justify="right")
+    for k, v in values.items():
+        table.add_row(k, f"{v:.6g}" if isinstance(v, float) else str(v))
+    return table
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+        TimeRemainingColumn(), console=err, transient=False,
+    )  # fmt: skip
+
+
+@app.command()
+def score(
+    csv: Annotated[Path, typer.Argument(help="trajectory CSV in the official format (5000 rows)")],
+    system: SystemOpt,
+    as_json: Annotated[bool, typer.Option("--json", help="print JSON instead of a table")] = False,
+) -> None:
+    """Criteria and RealAI score (v2) of a trajectory in the official CSV format."""
+    from workbench.scores import performance_criteria
+    from workbench.trajectory import read_trajectory_csv
+
+    with _user_errors():
+        params = v2_parameters(check_system(system))
+        criteria = performance_criteria(read_trajectory_csv(csv), l1=params.l1, l2=params.l2)
+    if as_json:
+        print(json.dumps(criteria.as_dict()))
+    else:
+        out.print(_criteria_table(f"{csv} ({system}, ai-olympics-v2)", criteria.as_dict()))
+
+
+@app.command()
+def simulate(
+    system: SystemOpt,
+    controller: ControllerOpt,
+    csv: Annotated[Path | None, typer.Option(help="write the trajectory in the official CSV format")] = None,
+    plot: Annotated[Path | None, typer.Option(help="write a time-series plot (PNG)")] = None,
+    plant_torque: Annotated[float, typer.Option(help="plant torque limit on the actuated joint [Nm]")] = 6.0,
+    as_json: Annotated[bool, typer.Option("--json", help="print the criteria as JSON")] = False,
+) -> None:
+    """Simulate a controller under the v2 performance protocol and score it."""
+    from workbench.protocols import run_performance
+    from workbench.registry import make
+    from workbench.trajectory import write_trajectory_csv
+
+    with _user_errors():
+        ctrl = make(controller, system)
+        with _progress() as bar:
+            task = bar.add_task(f"simulating {controller}", total=5000)
+            result = run_performance(ctrl, system, plant_torque=plant_torque,
+                                     progress=lambda done, total: bar.update(task, completed=done))  # fmt: skip
+        traj = result.trajectory
+        if csv is not None:
+            write_trajectory_csv(traj, csv)
+        if plot is not None:
+            from workbench.plotting import plot_trajectory
+
+            plot_trajectory(traj, plot, title=f"{controller} on the {system} (ai-olympics-v2)")
+        if traj.failure is not None:
+            raise WorkbenchError(f"controller {controller!r} failed: {traj.failure}")
+    if as_json:
+        print(json.dumps(result.criteria.as_dict()))
+    else:
+        out.print(_criteria_table(f"{controller} on the {system} (ai-olympics-v2)", result.criteria.as_dict()))
+
+
+@app.command()
+def robustness(
+    system: SystemOpt,
+    controller: ControllerOpt,
+    seed: Annotated[int, typer.Option(help="seed of the noise and of the perturbation profiles")] = 0,
+    perturbations: Annotated[
+        Path | None, typer.Option(help="JSON with mu, sigma, amplitude (50, 2, 3) to replay instead of drawing")
+    ] = None,
+    plant_torque: Annotated[float, typer.Option(help="plant torque limit on the actuated joint [Nm]")] = 6.0,
+    json_out: Annotated[Path | None, typer.Option("--json", help="write sub-scores and per-run results")] = None,
+) -> None:
+    """Run the v2 robustness grid (722 runs): sub-scores and overall robustness score."""
+    from workbench.perturbations import load_profiles
+    from workbench.registry import make
+    from workbench.robustness import TESTS, run_robustness
+
+    with _user_errors():
+        profiles = load_profiles(perturbations) if perturbations is not None else None
+        ctrl = make(controller, system)
+        with _progress() as bar:
+            tasks = {t: bar.add_task(t, total=5000) for t in TESTS}
+            result = run_robustness(
+                ctrl, system, seed=seed, perturbations=profiles, plant_torque=plant_torque,
+                progress=lambda test, done, total: bar.update(tasks[test], completed=done, total=total),
+            )  # fmt: skip
+        if json_out is not None:
+            json_out.parent.mkdir(parents=True, exist_ok=True)
+            json_out.write_text(result.dumps())
+    failures = [r for r in result.runs if r.failure]
+    table = Table(title=f"{controller} on the {system}: robustness (ai-olympics-v2, seed {seed})")
+    table.add_column("test")
+    table.add_column("score", justify="right")
+    for name, value in result.scores.as_dict().items():
+        table.add_row(name, f"{value:.4f}")
+    out.print(table)
+    if failures:
+        err.print(f"{len(failures)} run(s) failed in the controller, e.g.: {failures[0].failure}", highlight=False)
+
+
+@app.command("list")
+def list_controllers() -> None:
+    """Systems and registered controllers."""
+    from workbench.registry import registered
+
+    out.print(f"systems: {', '.join(SYSTEMS)}")
+    table = Table(title="registered controllers")
+    table.add_column("name")
+    table.add_column("systems")
+    table.add_column("description")
+    for e in registered():
+        table.add_row(e.name, ", ".join(e.systems), e.description)
+    out.print(table)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

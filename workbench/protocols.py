@@ -1,0 +1,49 @@
+"""The AI Olympics v2 performance protocol (spec 1.5, 2.2, 3.1)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from models.parameters import check_system, v2_parameters
+from workbench.scores import PerformanceCriteria, performance_criteria
+from workbench.simulator import Scenario, SimulationConfig, simulate
+from workbench.trajectory import Trajectory
+
+__all__ = ["PROTOCOL_VERSION", "PerformanceResult", "performance_scenario", "run_performance"]
+
+PROTOCOL_VERSION = "ai-olympics-v2"
+
+
+def performance_scenario(system: str, plant_torque: float = 6.0) -> Scenario:
+    """The performance leaderboard's plant: v2 nominal model, B = identity, passive torque clipped to 0."""
+    return Scenario(plant=v2_parameters(check_system(system), plant_torque), actuation="full", label="performance")
+
+
+@dataclass(frozen=True)
+class PerformanceResult:
+    """A performance run: the trajectory (5000 rows) and its criteria and score."""
+
+    system: str
+    trajectory: Trajectory
+    criteria: PerformanceCriteria
+
+
+def run_performance(
+    controller: Any,
+    system: str,
+    *,
+    plant_torque: float = 6.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> PerformanceResult:
+    """Simulate ``controller`` under the v2 performance protocol and score it.
+
+    10 s from the hanging state at dt 0.002 s with RK4 (5000 steps), plant limit ``plant_torque`` [Nm] on the
+    actuated joint (6; the published EvolSAC runs used 3, spec 1.5).
+    """
+    scenario = performance_scenario(system, plant_torque)
+    rollouts = simulate(controller, scenario, config=SimulationConfig(), progress=progress)
+    traj = rollouts[0]
+    params = scenario.plant
+    return PerformanceResult(system, traj, performance_criteria(traj, l1=params.l1, l2=params.l2))

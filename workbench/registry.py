@@ -1,0 +1,173 @@
+"""A small, strict, lazy registry of controllers (in the manner of Gymnasium's ``register``/``make``).
+
+Built-in controllers are registered by name with an entry-point string ``"module:factory"``; nothing is
+imported until `make` asks for it, so ``import workbench`` stays light (no torch, no stable-baselines3).
+A registered factory is called as ``factory(system)``.
+
+A controller spec given to `make` is one of
+
+* a registered name (see `names`),
+* ``package.module:attr`` or ``path/to/file.py:attr``, where ``attr`` is a zero-argument callable (a class or
+  a factory) returning a controller,
+* the name of a ``workbench.controllers`` entry point of an installed package (also a zero-argument callable).
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any
+
+from models.parameters import SYSTEMS, check_system
+from workbench.errors import ConfigError, UnknownControllerError, did_you_mean
+
+__all__ = ["ControllerEntry", "entry", "load_attr", "make", "names", "register", "registered"]
+
+ENTRY_POINT_GROUP = "workbench.controllers"
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerEntry:
+    """A registered controller.
+
+    Attributes
+    ----------
+    name : str
+    entry_point : str
+        ``"module:factory"``; the factory takes the system name.
+    systems : tuple of str
+        Systems it is defined for.
+    description : str
+    """
+
+    name: str
+    entry_point: str
+    systems: tuple[str, ...] = SYSTEMS
+    description: str = ""
+
+
+_REGISTRY: dict[str, ControllerEntry] = {}
+
+
+def register(name: str, entry_point: str, *, systems: tuple[str, ...] = SYSTEMS, description: str = "") -> None:
+    """Register a built-in controller under ``name`` (an error if the name is taken)."""
+    if name in _REGISTRY:
+        raise ConfigError(f"controller {name!r} is already registered (by {_REGISTRY[name].entry_point})")
+    if ":" not in entry_point:
+        raise ConfigError(f"entry_point must be 'module:attr', got {entry_point!r}")
+    for s in systems:
+        check_system(s)
+    _REGISTRY[name] = ControllerEntry(name=name, entry_point=entry_point, systems=tuple(systems),
+                                      description=description)  # fmt: skip
+
+
+def registered(system: str | None = None) -> list[ControllerEntry]:
+    """Registered controllers (for one system, or all), sorted by name."""
+    _ensure_builtins()
+    items = sorted(_REGISTRY.values(), key=lambda e: e.name)
+    return [e for e in items if system is None or system in e.systems]
+
+
+def names(system: str | None = None) -> list[str]:
+    """Names of the registered controllers."""
+    return [e.name for e in registered(system)]
+
+
+def entry(name: str) -> ControllerEntry:
+    """The registry entry of ``name`` (`UnknownControllerError` with the known names otherwise)."""
+    _ensure_builtins()
+    if name not in _REGISTRY:
+        raise UnknownControllerError(_unknown_message(name))
+    return _REGISTRY[name]
+
+
+def _unknown_message(spec: str) -> str:
+    known = names() + sorted(_plugin_entry_points())
+    return (
+        f"unknown controller {spec!r}; registered: {', '.join(known)}. Plug-ins are given as "
+        "'package.module:attr' or 'path/to/file.py:attr'." + did_you_mean(spec, known)
+    )
+
+
+def _plugin_entry_points() -> dict[str, Any]:
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def load_attr(spec: str) -> Any:
+    """Load ``attr`` from ``module:attr`` or ``path/to/file.py:attr``."""
+    target, _, attr = spec.rpartition(":")
+    if not target or not attr:
+        raise UnknownControllerError(f"controller spec {spec!r} must look like 'module:attr' or 'file.py:attr'")
+    if target.endswith(".py") or "/" in target or "\\" in target:
+        path = Path(target)
+        if not path.is_file():
+            raise UnknownControllerError(f"controller file {target!r} does not exist (from spec {spec!r})")
+        module_name = f"workbench_plugin_{abs(hash(str(path.resolve())))}"
+        module_spec = importlib.util.spec_from_file_location(module_name, path)
+        if module_spec is None or module_spec.loader is None:
+            raise UnknownControllerError(f"cannot load {target!r} as a Python file")
+        module = importlib.util.module_from_spec(module_spec)
+        sys.modules[module_name] = module
+        try:
+            module_spec.loader.exec_module(module)
+        except Exception as exc:
+            del sys.modules[module_name]
+            raise ConfigError(f"importing {target!r} failed: {type(exc).__name__}: {exc}") from exc
+    else:
+        try:
+            module = importlib.import_module(target)
+        except ImportError as exc:
+            raise UnknownControllerError(f"cannot import module {target!r} of spec {spec!r}: {exc}") from exc
+    if not hasattr(module, attr):
+        public = [n for n in dir(module) if not n.startswith("_")]
+        raise UnknownControllerError(f"{target!r} has no attribute {attr!r}" + did_you_mean(attr, public))
+    return getattr(module, attr)
+
+
+def _call(factory: Callable[..., Any], spec: str, *args: Any) -> Any:
+    if not callable(factory):
+        raise ConfigError(f"{spec!r} is not callable: it must be a class or a factory returning a controller")
+    try:
+        inspect.signature(factory).bind(*args)
+    except TypeError as exc:
+        expected = "factory(system)" if args else "a zero-argument callable"
+        raise ConfigError(f"{spec!r} must be {expected}: {exc}") from exc
+    except ValueError:  # builtins without a signature
+        pass
+    return factory(*args)
+
+
+def make(spec: str, system: str) -> Any:
+    """Build the controller named by ``spec`` for ``system`` (see the module docstring for the forms)."""
+    system = check_system(system)
+    _ensure_builtins()
+    if spec in _REGISTRY:
+        e = _REGISTRY[spec]
+        if system not in e.systems:
+            raise UnknownControllerError(
+                f"controller {spec!r} is defined for {', '.join(e.systems)}, not {system}; "
+                f"controllers for {system}: {', '.join(names(system))}"
+            )
+        return _call(load_attr(e.entry_point), spec, system)
+    if ":" in spec:
+        return _call(load_attr(spec), spec)
+    plugins = _plugin_entry_points()
+    if spec in plugins:
+        return _call(plugins[spec].load(), spec)
+    raise UnknownControllerError(_unknown_message(spec))
+
+
+_BUILTINS_LOADED = False
+
+
+def _ensure_builtins() -> None:
+    global _BUILTINS_LOADED
+    if not _BUILTINS_LOADED:
+        _BUILTINS_LOADED = True
+        importlib.import_module("workbench.builtin_controllers")
