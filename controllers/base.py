@@ -18,7 +18,14 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["BatchController", "BatchControllerBase", "Controller", "is_batch_controller", "wrap_angle_top"]
+__all__ = [
+    "BatchController",
+    "BatchControllerBase",
+    "Controller",
+    "is_batch_controller",
+    "rowwise_gain",
+    "wrap_angle_top",
+]
 
 
 @runtime_checkable
@@ -81,3 +88,12 @@ def wrap_angle_top(x: np.ndarray) -> np.ndarray:
     y[..., 0] = np.mod(y[..., 0], 2 * np.pi)
     y[..., 1] = np.mod(y[..., 1] + np.pi, 2 * np.pi) - np.pi
     return y
+
+
+def rowwise_gain(K: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """``K e`` for every row of ``e``: ``K`` (2, 4), ``e`` (B, 4) -> (B, 2).
+
+    einsum instead of ``e @ K.T``: BLAS picks kernels by the batch size, which changes the last bits, and a
+    rollout must give the same numbers alone and inside any batch.
+    """
+    return np.einsum("ji,bi->bj", K, e)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from controllers.base import BatchControllerBase
+from controllers.base import BatchControllerBase, rowwise_gain
 from models.errors import ConfigError, SolverError
 from models.parameters import DoublePendulumParameters
 from models.symbolic import symbolic_dynamics
@@ -115,7 +115,7 @@ class LQRController(BatchControllerBase):
 
     def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
         y = self.error(np.asarray(x, dtype=float))
-        u = -y @ self.K.T
+        u = -rowwise_gain(self.K, y)
         cost_to_go = np.einsum("bi,ij,bj->b", y, self.S, y)
         u[cost_to_go > self.config.cost_to_go_cut] = self.config.failure_value
         return np.clip(u, -self._limit, self._limit)

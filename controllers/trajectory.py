@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from controllers.base import BatchControllerBase
+from controllers.base import BatchControllerBase, rowwise_gain
 from models.errors import DataFormatError
 
 __all__ = ["REFERENCE_COLUMNS", "ReferenceTrajectory", "StoredGainController", "read_reference_csv"]
@@ -112,5 +112,5 @@ class StoredGainController(BatchControllerBase):
     def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
         n = round(min(t, self._t_max) / self._dt)  # Python's round, as the reference
         ref = self.reference
-        u = ref.u[n] - (ref.x[n] - x) @ ref.K[n].T
+        u = ref.u[n] - rowwise_gain(ref.K[n], ref.x[n] - x)
         return np.clip(u, -self._limit, self._limit)

@@ -87,9 +87,8 @@ def test_a_batch_equals_its_rollouts_run_alone_and_both_backends_agree():
     batch = simulate(ref_ilqr_riccati("pendubot"), scen, seed=7)
     for i, s in enumerate(scen):
         alone = simulate(ref_ilqr_riccati("pendubot"), [s], seed=7, seed_keys=[i])
-        # same noise, same plant: equal up to the last bits of BLAS kernels chosen by the batch size
-        np.testing.assert_allclose(alone.x[0], batch.x[i], rtol=0, atol=1e-9)
-        np.testing.assert_allclose(alone.u[0], batch.u[i], rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(alone.x[0], batch.x[i])
+        np.testing.assert_array_equal(alone.u[0], batch.u[i])
     vm = simulate(ref_ilqr_riccati("pendubot"), scen[:2], seed=7, backend="casadi")
     np.testing.assert_allclose(vm.x, batch.x[:2], rtol=0, atol=1e-9)
 

@@ -55,7 +55,7 @@ def _criteria_table(title: str, values: dict[str, Any]) -> Table:
 def _progress() -> Progress:
     return Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-        TimeRemainingColumn(), console=err, transient=False,
+        TimeRemainingColumn(), console=err, disable=not err.is_terminal,
     )  # fmt: skip
 
 

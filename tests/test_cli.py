@@ -1,0 +1,149 @@
+"""The command line through the real console script: results and one-line errors with a non-zero exit."""
+
+import gzip
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args, cwd=None):
+    env = {**os.environ, "COLUMNS": "200"}
+    return subprocess.run([sys.executable, "-m", "workbench.cli", *args], capture_output=True, text=True,
+                          cwd=cwd or ROOT, env=env, timeout=600)  # fmt: skip
+
+
+def assert_one_line_error(proc, *needles):
+    assert proc.returncode != 0
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+
+
+@pytest.fixture(scope="module")
+def published_csv(tmp_path_factory, data_dir=Path(__file__).parent / "data"):
+    path = tmp_path_factory.mktemp("csv") / "riccati.csv"
+    path.write_bytes(gzip.decompress((data_dir / "pendubot_riccati_sim.csv.gz").read_bytes()))
+    return path
+
+
+def test_score_json(published_csv):
+    proc = run("score", str(published_csv), "--system", "pendubot", "--json")
+    assert proc.returncode == 0, proc.stderr
+    crit = json.loads(proc.stdout)
+    assert crit["success"] == 1
+    assert abs(crit["score"] - 0.5360782661781311) < 1e-9
+
+
+def test_simulate_writes_csv_and_plot(tmp_path):
+    csv, png = tmp_path / "t.csv", tmp_path / "t.png"
+    proc = run("simulate", "-s", "pendubot", "-c", "ref-ilqr-riccati", "--csv", str(csv), "--plot", str(png), "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert abs(json.loads(proc.stdout.strip().splitlines()[-1])["score"] - 0.5360782661781311) < 1e-9
+    assert len(csv.read_text().splitlines()) == 5001
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_list():
+    proc = run("list")
+    assert proc.returncode == 0
+    assert "ref-ilqr-riccati" in proc.stdout and "lqr" in proc.stdout
+
+
+@pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (lambda lines: [lines[0].replace(",tau_con2", "")] + [l.rsplit(",", 1)[0] for l in lines[1:]], "tau_con2"),
+        (lambda lines: lines[:-1], "expected 5000 rows"),
+        (lambda lines: lines[:10] + [lines[10].replace(lines[10].split(",")[2], "nan", 1)] + lines[11:], "non-finite"),
+    ],
+)
+def test_bad_csv(tmp_path, published_csv, edit, needle):
+    lines = published_csv.read_text().splitlines()
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(edit(lines)) + "\n")
+    assert_one_line_error(run("score", str(bad), "--system", "pendubot"), str(bad), needle)
+
+
+def test_missing_file(tmp_path):
+    assert_one_line_error(run("score", str(tmp_path / "nope.csv"), "--system", "acrobot"), "no such")
+
+
+def test_unknown_system_and_controller():
+    assert_one_line_error(run("simulate", "-s", "acrobt", "-c", "lqr"), "unknown system 'acrobt'", "acrobot")
+    assert_one_line_error(run("simulate", "-s", "acrobot", "-c", "lqrr"), "unknown controller 'lqrr'", "Did you mean 'lqr'")
+    assert_one_line_error(run("simulate", "-s", "acrobot", "-c", "ref-ilqr-riccati"), "pendubot")
+
+
+PLUGINS = '''
+import numpy as np
+
+class Raises:
+    def reset(self):
+        pass
+    def get_control_output(self, x, t):
+        if t > 0.5:
+            raise RuntimeError("motor on fire")
+        return np.zeros(2)
+
+class ReturnsNaN:
+    def reset(self):
+        pass
+    def get_control_output(self, x, t):
+        return np.array([np.nan, 0.0])
+
+class Swing:
+    """Energy pumping on the pendubot's shoulder (a plug-in that runs to the end)."""
+    def reset(self):
+        pass
+    def get_control_output(self, x, t):
+        return np.array([np.clip(2.0 * x[2], -6, 6), 0.0])
+
+NOT_CALLABLE = 3
+'''
+
+
+@pytest.fixture()
+def plugin_file(tmp_path):
+    path = tmp_path / "my_plugins.py"
+    path.write_text(PLUGINS)
+    return path
+
+
+def test_plugin_controller_that_raises_or_returns_nan(plugin_file):
+    assert_one_line_error(run("simulate", "-s", "pendubot", "-c", f"{plugin_file}:Raises"), "motor on fire", "t=0.5")
+    assert_one_line_error(run("simulate", "-s", "pendubot", "-c", f"{plugin_file}:ReturnsNaN"), "non-finite")
+    assert_one_line_error(run("simulate", "-s", "pendubot", "-c", f"{plugin_file}:NOT_CALLABLE"), "not callable")
+    assert_one_line_error(run("simulate", "-s", "pendubot", "-c", f"{plugin_file}:Missing"), "no attribute 'Missing'")
+    assert_one_line_error(run("simulate", "-s", "pendubot", "-c", "nowhere/file.py:X"), "does not exist")
+
+
+def test_plugin_that_runs(plugin_file):
+    proc = run("simulate", "-s", "pendubot", "-c", f"{plugin_file}:Swing", "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.strip().splitlines()[-1])["success"] == 0
+
+
+def test_robustness_with_published_profiles(tmp_path, data_dir=Path(__file__).parent / "data"):
+    out = tmp_path / "rob.json"
+    proc = run("robustness", "-s", "pendubot", "-c", "ref-ilqr-riccati", "--perturbations",
+               str(data_dir / "pendubot_riccati_robustness.json"), "--json", str(out))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    assert len(result["runs"]) == 722
+    assert abs(result["scores"]["model"] - 11 / 210) < 1e-12
+    assert result["scores"]["perturbation"] == 0.0
+    assert "overall" in proc.stdout
+
+
+def test_bad_perturbation_file(tmp_path):
+    bad = tmp_path / "p.json"
+    bad.write_text(json.dumps({"mu": [[[1.0]]]}))
+    assert_one_line_error(run("robustness", "-s", "pendubot", "-c", "lqr", "--perturbations", str(bad)), "sigma")

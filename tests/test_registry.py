@@ -1,0 +1,69 @@
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from workbench import registry
+from workbench.errors import ConfigError, UnknownControllerError
+
+
+def test_unknown_name_lists_known_names():
+    with pytest.raises(UnknownControllerError) as info:
+        registry.make("ref-ilqr-ricati", "pendubot")
+    assert "ref-ilqr-riccati" in str(info.value) and "Did you mean" in str(info.value)
+
+
+def test_module_and_file_specs(tmp_path):
+    ctrl = registry.make("controllers.lqr:LQRConfig", "acrobot")  # any zero-argument callable
+    assert ctrl.Q == (0.97, 0.93, 0.39, 0.26)
+    f = tmp_path / "c.py"
+    f.write_text("import numpy as np\nclass C:\n    def reset(self): pass\n"
+                 "    def get_control_output(self, x, t): return np.ones(2)\n")  # fmt: skip
+    assert np.array_equal(registry.make(f"{f}:C", "acrobot").get_control_output(np.zeros(4), 0.0), np.ones(2))
+    f.write_text("def needs_args(a):\n    return a\n")
+    with pytest.raises(ConfigError, match="zero-argument"):
+        registry.make(f"{f}:needs_args", "acrobot")
+    f.write_text("raise ImportError('broken plug-in')\n")
+    with pytest.raises(ConfigError, match="broken plug-in"):
+        registry.make(f"{f}:X", "acrobot")
+
+
+def test_register_is_strict():
+    with pytest.raises(ConfigError, match="already registered"):
+        registry.register("lqr", "controllers.factories:lqr")
+    with pytest.raises(ConfigError, match="module:attr"):
+        registry.register("new-one", "controllers.factories")
+
+
+def test_import_workbench_is_light():
+    code = ("import sys, workbench, workbench.registry, workbench.cli; "
+            "print('torch' in sys.modules, 'stable_baselines3' in sys.modules)")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]
+
+
+@pytest.mark.parametrize("system", ["acrobot", "pendubot"])
+def test_contract_of_every_registered_controller(system):
+    """Output shape, finite values, torque limits, reset determinism."""
+    from workbench.protocols import performance_scenario
+    from workbench.simulator import SimulationConfig, simulate
+
+    limit = np.array(performance_scenario(system).plant.torque_limit)
+    rng = np.random.default_rng(0)
+    for name in registry.names(system):
+        ctrl = registry.make(name, system)
+        ctrl.reset()
+        xs = rng.uniform([-7, -7, -20, -20], [7, 7, 20, 20], size=(50, 4))
+        outs = [np.asarray(ctrl.get_control_output(x, 0.01 * k), dtype=float) for k, x in enumerate(xs)]
+        for u in outs:
+            assert u.shape == (2,), name
+            assert np.isfinite(u).all(), name
+            assert (np.abs(u) <= limit + 1e-12).all(), name
+        ctrl.reset()
+        again = [np.asarray(ctrl.get_control_output(x, 0.01 * k), dtype=float) for k, x in enumerate(xs)]
+        np.testing.assert_array_equal(outs, again)
+        cfg = SimulationConfig(t_final=1.0)
+        a = simulate(ctrl, performance_scenario(system), config=cfg)
+        b = simulate(ctrl, performance_scenario(system), config=cfg)
+        np.testing.assert_array_equal(a.x, b.x)
