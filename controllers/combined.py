@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.base import BatchController, BatchControllerBase, wrap_angle_top
+from controllers.base import BatchController, BatchControllerBase
 from models.errors import ConfigError
 
 __all__ = ["GoalBox", "SwitchingController"]
@@ -35,8 +35,22 @@ class GoalBox:
 
     def contains(self, x: np.ndarray) -> np.ndarray:
         """Rows of ``x`` (B, 4) inside the box, shape (B,) bool."""
-        d = np.abs(wrap_angle_top(x) - np.asarray(self.goal)) - np.asarray(self.eps)
-        return np.max(d, axis=1) <= 0.0
+        return _box_test(self, np.asarray(x, dtype=float))
+
+
+_WRAP_SHIFT = np.array([0.0, np.pi])  # wrap_top: q1 mod 2pi, (q2 + pi) mod 2pi - pi
+
+
+def _box_test(box: GoalBox, x: np.ndarray) -> np.ndarray:
+    # |wrap_top(x) - goal| - eps <= 0 for every component, written with few array operations because the
+    # switching test runs at every step of every rollout (a - b <= 0 iff a <= b in IEEE arithmetic)
+    offset = np.array([_WRAP_SHIFT[0] + box.goal[0], _WRAP_SHIFT[1] + box.goal[1], box.goal[2], box.goal[3]])
+    y = np.empty_like(x)
+    np.mod(x[:, :2] + _WRAP_SHIFT, 2 * np.pi, out=y[:, :2])
+    y[:, 2:] = x[:, 2:]
+    y -= offset
+    np.abs(y, out=y)
+    return np.all(y <= np.asarray(box.eps), axis=1)  # type: ignore[no-any-return]
 
 
 class SwitchingController(BatchControllerBase):
@@ -61,16 +75,17 @@ class SwitchingController(BatchControllerBase):
         return self._switched.copy()
 
     def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
         switched = self._switched[index]
+        if switched.all():  # the common case after the swing-up: no box test needed
+            return self.second.get_control_output_batch(x, t, index)
         newly = ~switched & self.switch.contains(x)
         if newly.any():
             self._switched[index[newly]] = True
             switched = switched | newly
         if not switched.any():
-            return np.asarray(self.first.get_control_output_batch(x, t, index), dtype=float)
+            return self.first.get_control_output_batch(x, t, index)
         if switched.all():
-            return np.asarray(self.second.get_control_output_batch(x, t, index), dtype=float)
+            return self.second.get_control_output_batch(x, t, index)
         u = np.empty((x.shape[0], 2))
         u[~switched] = self.first.get_control_output_batch(x[~switched], t, index[~switched])
         u[switched] = self.second.get_control_output_batch(x[switched], t, index[switched])

@@ -105,17 +105,25 @@ class LQRController(BatchControllerBase):
         A, B = linearise(params, np.array(self.config.goal))
         self.K, self.S = lqr_gain(A, B, np.diag(self.config.Q), np.diag(self.config.R))
         self._goal = np.array(self.config.goal)
+        # y = wrap(x - goal) = mod(x - goal + pi, 2 pi) - pi on the angles, in three array operations
+        self._shifted_goal = self._goal - np.array([np.pi, np.pi, 0.0, 0.0])
+        self._unshift = np.array([np.pi, np.pi, 0.0, 0.0])
+        self._minus_K = -self.K
         self._limit = np.array(params.torque_limit)
+        self._minus_limit = -self._limit
 
     def error(self, x: np.ndarray) -> np.ndarray:
         """Error to the goal, shape (B, 4): angles wrapped into [-pi, pi), velocities as they are."""
-        y = x - self._goal
-        y[:, :2] = np.mod(y[:, :2] + np.pi, 2 * np.pi) - np.pi
+        y = x - self._shifted_goal
+        np.mod(y[:, :2], 2 * np.pi, out=y[:, :2])
+        y -= self._unshift
         return y
 
     def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
-        y = self.error(np.asarray(x, dtype=float))
-        u = -rowwise_gain(self.K, y)
-        cost_to_go = np.einsum("bi,ij,bj->b", y, self.S, y)
-        u[cost_to_go > self.config.cost_to_go_cut] = self.config.failure_value
-        return np.clip(u, -self._limit, self._limit)
+        y = self.error(x)
+        u = rowwise_gain(self._minus_K, y)
+        beyond = np.einsum("bi,ij,bj->b", y, self.S, y) > self.config.cost_to_go_cut
+        if beyond.any():
+            u[beyond] = self.config.failure_value
+        np.maximum(u, self._minus_limit, out=u)
+        return np.minimum(u, self._limit, out=u)

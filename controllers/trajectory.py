@@ -106,6 +106,7 @@ class StoredGainController(BatchControllerBase):
     def __init__(self, reference: ReferenceTrajectory, torque_limit: tuple[float, float]) -> None:
         self.reference = reference
         self._limit = np.asarray(torque_limit, dtype=float)
+        self._minus_limit = -self._limit
         self._dt = reference.dt
         self._t_max = float(reference.t[-1])
 
@@ -113,4 +114,5 @@ class StoredGainController(BatchControllerBase):
         n = round(min(t, self._t_max) / self._dt)  # Python's round, as the reference
         ref = self.reference
         u = ref.u[n] - rowwise_gain(ref.K[n], ref.x[n] - x)
-        return np.clip(u, -self._limit, self._limit)
+        np.maximum(u, self._minus_limit, out=u)
+        return np.minimum(u, self._limit, out=u)

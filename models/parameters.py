@@ -45,8 +45,7 @@ def check_system(system: str) -> SystemName:
     """Return ``system`` if it is a known system name, else raise `UnknownSystemError`."""
     if system not in SYSTEMS:
         raise UnknownSystemError(
-            f"unknown system {system!r}; known systems: {', '.join(SYSTEMS)}."
-            + did_you_mean(system, SYSTEMS)
+            f"unknown system {system!r}; known systems: {', '.join(SYSTEMS)}." + did_you_mean(system, SYSTEMS)
         )
     return system  # type: ignore[return-value]
 
@@ -144,7 +143,8 @@ def load_parameters(name_or_path: str | Path = "model_1.0") -> DoublePendulumPar
         ``"model_1.0"`` or ``"model_1.1"`` (design C.1, shipped with the package), or the path of a YAML file
         with the keys m1, m2, l1, l2, r1, r2, I1, I2, Ir, gr, b1, b2, cf1, cf2, g, tl1, tl2.
     """
-    shipped = {p.stem: p for p in resources.files("models").joinpath("data").joinpath("design_C.1").iterdir()}
+    folder = resources.files("models").joinpath("data").joinpath("design_C.1")
+    shipped = {Path(p.name).stem: p for p in folder.iterdir() if p.name.endswith(".yml")}
     if str(name_or_path) in shipped:
         text = shipped[str(name_or_path)].read_text()
         source = f"design_C.1/{name_or_path}"

@@ -84,16 +84,20 @@ class SymbolicDynamics:
         return tree
 
     # -- expressions ---------------------------------------------------------------------------------------
-    def _rnea(self, q: Any, dq: Any, ddq: Any, p: Any, gravity: Any) -> tuple[ca.SX, ca.SX]:
+    def _rnea(self, q: Any, dq: Any, ddq: Any, p: Any, gravity: Any) -> tuple[Any, Any]:
         """Joint torques of the rigid bodies and their potential energy (recursive Newton-Euler)."""
         links = link_chain(p)
         n = len(self._tree)
-        rot_world = [ca.SX.eye(3)] + [None] * n
-        pos_world = [ca.SX.zeros(3)] + [None] * n
-        omega, alpha = [ca.SX.zeros(3)] + [None] * n, [ca.SX.zeros(3)] + [None] * n
-        acc = [ca.vertcat(0, 0, gravity)] + [None] * n  # base acceleration +g replaces the gravity forces
-        forces, moments, rots = [None] * (n + 1), [None] * (n + 1), [None] * (n + 1)
-        potential = 0
+        # per joint (index 0 = the fixed world): frames, velocities, accelerations, then forces
+        rot_world: list[Any] = [ca.SX.eye(3)] + [None] * n
+        pos_world: list[Any] = [ca.SX.zeros(3)] + [None] * n
+        omega: list[Any] = [ca.SX.zeros(3)] + [None] * n
+        alpha: list[Any] = [ca.SX.zeros(3)] + [None] * n
+        acc: list[Any] = [ca.vertcat(0, 0, gravity)] + [None] * n  # base acceleration +g replaces gravity forces
+        forces: list[Any] = [None] * (n + 1)
+        moments: list[Any] = [None] * (n + 1)
+        rots: list[Any] = [None] * (n + 1)
+        potential: Any = 0
         for i, ((parent, axis, rot0), link) in enumerate(zip(self._tree, links, strict=True), start=1):
             R = ca.DM(rot0) @ _axis_rotation(axis, q[i - 1])  # joint frame i -> parent frame
             t = ca.vertcat(*link.placement)
@@ -111,7 +115,7 @@ class SymbolicDynamics:
             forces[i] = link.mass * acc_com
             moments[i] = inertia @ alpha[i] + ca.cross(omega[i], inertia @ omega[i]) + ca.cross(c, forces[i])
             potential = potential + link.mass * gravity * (pos_world[i] + rot_world[i] @ c)[2]
-        tau = [None] * n
+        tau: list[Any] = [None] * n
         for i in range(n, 0, -1):
             parent = self._tree[i - 1][0]
             tau[i - 1] = ca.dot(ca.DM(self._tree[i - 1][1]), moments[i])

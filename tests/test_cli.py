@@ -78,7 +78,9 @@ def test_missing_file(tmp_path):
 
 def test_unknown_system_and_controller():
     assert_one_line_error(run("simulate", "-s", "acrobt", "-c", "lqr"), "unknown system 'acrobt'", "acrobot")
-    assert_one_line_error(run("simulate", "-s", "acrobot", "-c", "lqrr"), "unknown controller 'lqrr'", "Did you mean 'lqr'")
+    assert_one_line_error(
+        run("simulate", "-s", "acrobot", "-c", "lqrr"), "unknown controller 'lqrr'", "Did you mean 'lqr'"
+    )
     assert_one_line_error(run("simulate", "-s", "acrobot", "-c", "ref-ilqr-riccati"), "pendubot")
 
 

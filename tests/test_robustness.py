@@ -68,7 +68,9 @@ def test_perturbation_replay_reproduces_the_costs_of_failed_runs_too(replay, pub
 
 
 def test_sub_scores_match_the_published_entry(replay, published):
-    row = next(r for r in published["robustness_v2"] if (r["system"], r["controller"]) == ("pendubot", "ilqr_riccati_lqr"))
+    row = next(
+        r for r in published["robustness_v2"] if (r["system"], r["controller"]) == ("pendubot", "ilqr_riccati_lqr")
+    )
     scores = replay.scores
     for key in ("model", "responsiveness", "delay", "perturbation"):
         assert getattr(scores, key) == pytest.approx(row[key], abs=1e-9), key

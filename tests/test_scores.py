@@ -96,14 +96,18 @@ def test_published_robustness_overall(published):
 def test_final_scores_of_spec_6_4(published):
     perf = {(r["system"], r["controller"]): r["score"] for r in published["performance_v2"]}
     rob = {(r["system"], r["controller"]): r["overall"] for r in published["robustness_v2"]}
-    assert final_score(perf["acrobot", "history_sac"], rob["acrobot", "history_sac"]) == pytest.approx(0.702952, abs=1e-6)
+    assert final_score(perf["acrobot", "history_sac"], rob["acrobot", "history_sac"]) == pytest.approx(
+        0.702952, abs=1e-6
+    )
     assert final_score(perf["pendubot", "ar_eapo"], rob["pendubot", "ar_eapo"]) == pytest.approx(0.785693, abs=1e-6)
     assert final_score(perf["acrobot", "evolsac"], rob["acrobot", "evolsac"]) == pytest.approx(0.605521, abs=1e-6)
 
 
 def test_published_pendubot_simulation_scored_to_1e9(data_dir, published):
     traj = read_trajectory_csv(data_dir / "pendubot_riccati_sim.csv.gz")
-    row = next(r for r in published["performance_v2"] if (r["system"], r["controller"]) == ("pendubot", "ilqr_riccati_lqr"))
+    row = next(
+        r for r in published["performance_v2"] if (r["system"], r["controller"]) == ("pendubot", "ilqr_riccati_lqr")
+    )
     crit = performance_criteria(traj)
     assert crit.success == 1
     for key in ("swingup_time", "energy", "torque_cost", "torque_smoothness", "velocity_cost", "score"):

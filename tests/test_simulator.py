@@ -129,22 +129,24 @@ def test_responsiveness_acts_on_the_last_applied_torque_before_the_clip():
     np.testing.assert_allclose(u[:3, 1], [4.0, 6.0, 6.0])  # 4 + 0.5 * (8 - 4) = 6, then clipped at 6
 
 
+def _pulses(amplitude_passive):
+    return PerturbationProfile(mu=[[0.5], [0.5]], sigma=[[0.05], [0.05]], amplitude=[[3.0], [amplitude_passive]])
+
+
+def _run_pulses(actuation, amplitude_passive=2.0):
+    scenario = Scenario(
+        plant=PENDU, actuation=actuation, disturbances=Disturbances(perturbation=_pulses(amplitude_passive))
+    )
+    return simulate(Constant([9.0, 9.0]), scenario, config=SimulationConfig(t_final=1.0))
+
+
 def test_passive_torque_is_clipped_and_perturbation_comes_after_the_clip():
-    profile = PerturbationProfile(mu=[[0.5], [0.5]], sigma=[[0.05], [0.05]], amplitude=[[3.0], [2.0]])
-    cfg = SimulationConfig(t_final=1.0)
-    full = simulate(Constant([9.0, 9.0]), Scenario(plant=PENDU, disturbances=Disturbances(perturbation=profile)),
-                    config=cfg)  # fmt: skip
-    sel = simulate(Constant([9.0, 9.0]), Scenario(plant=PENDU, actuation="selection",
-                                                  disturbances=Disturbances(perturbation=profile)), config=cfg)  # fmt: skip
-    k = 250  # t = 0.5 s
+    full, sel = _run_pulses("full"), _run_pulses("selection")
+    k = 250  # t = 0.5 s, the pulse centre
     np.testing.assert_allclose(full.u[0][k], [6.0 + 3.0, 0.0 + 2.0], atol=1e-12)
     np.testing.assert_array_equal(sel.u[0], full.u[0])  # the record holds the perturbation either way
-    # with the selection matrix the passive joint's perturbation has no effect
-    none = simulate(Constant([9.0, 9.0]), Scenario(plant=PENDU, actuation="selection",
-                    disturbances=Disturbances(perturbation=PerturbationProfile(mu=[[0.5], [0.5]], sigma=[[0.05], [0.05]],
-                                                                               amplitude=[[3.0], [1e-300]]))),
-                    config=cfg)  # fmt: skip
-    np.testing.assert_array_equal(none.x, sel.x)
+    # with the selection matrix the passive joint's perturbation has no effect on the motion
+    np.testing.assert_array_equal(_run_pulses("selection", amplitude_passive=1e-300).x, sel.x)
     assert not np.allclose(full.x, sel.x)
 
 

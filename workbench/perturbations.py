@@ -35,9 +35,7 @@ class PerturbationProfile:
     def __post_init__(self) -> None:
         arrays = [np.array(getattr(self, k), dtype=float) for k in ("mu", "sigma", "amplitude")]
         if arrays[0].ndim != 2 or arrays[0].shape[0] != 2 or any(a.shape != arrays[0].shape for a in arrays):
-            raise DataFormatError(
-                f"mu, sigma and amplitude must share a shape (2, n), got {[a.shape for a in arrays]}"
-            )
+            raise DataFormatError(f"mu, sigma and amplitude must share a shape (2, n), got {[a.shape for a in arrays]}")
         if not all(np.isfinite(a).all() for a in arrays) or not (arrays[1] > 0).all():
             raise DataFormatError("perturbation profile values must be finite, with sigma > 0")
         for name, arr in zip(("mu", "sigma", "amplitude"), arrays, strict=True):

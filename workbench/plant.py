@@ -20,7 +20,7 @@ import warnings
 from collections.abc import Sequence
 from functools import cache
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
@@ -73,7 +73,7 @@ def plant_step_function(integrator: Integrator = "rk4") -> ca.Function:
 _BATCH_C = """
 #include <string.h>
 typedef long long int ll;
-int {fname}_batch(ll n, const double** arg0, const ll* astride, double** res0, const ll* rstride) {{
+int {fname}_batch(ll n, const double** arg0, const ll* astride, double** res0, const ll* rstride, int feedback) {{
   const double* arg[{sz_arg}];
   double* res[{sz_res}];
   ll iw[{sz_iw} + 1];
@@ -84,6 +84,10 @@ int {fname}_batch(ll n, const double** arg0, const ll* astride, double** res0, c
     for (int i = 0; i < {n_in}; ++i) arg[i] = arg0[i] + b * astride[i];
     for (int i = 0; i < {n_out}; ++i) res[i] = res0[i] + b * rstride[i];
     if ({fname}(arg, res, iw, w, 0)) return 1;
+    if (feedback) {{  /* the next step starts from x_next with u_last = u_applied (our own buffers) */
+      memcpy((double*)arg[0], res[0], 4 * sizeof(double));
+      memcpy((double*)arg[2], res[1], 2 * sizeof(double));
+    }}
   }}
   return 0;
 }}
@@ -165,6 +169,7 @@ class BatchPlantStep:
             lib, name = library
             fn = getattr(lib, f"{name}_batch")
             fn.restype = ctypes.c_int
+            fn.argtypes = None
             ptr = ctypes.POINTER(ctypes.c_double)
             self._args = (ptr * len(INPUTS))(*[self.inputs[k].ctypes.data_as(ptr) for k, _ in INPUTS])
             self._res = (ptr * len(OUTPUTS))(*[self.outputs[k].ctypes.data_as(ptr) for k, _ in OUTPUTS])
@@ -178,14 +183,24 @@ class BatchPlantStep:
 
     def step(self) -> None:
         """Advance every rollout by one step: reads `inputs`, writes `outputs`."""
+        self._step(0)
+
+    def step_in_place(self) -> None:
+        """`step`, then copy ``x_next`` into the ``x`` input and ``u_applied`` into ``u_last``."""
+        self._step(1)
+
+    def _step(self, feedback: int) -> None:
         if self.backend == "c":
-            if self._fn(self._n, self._args, self._astride, self._res, self._rstride):
+            if self._fn(self._n, self._args, self._astride, self._res, self._rstride, feedback):
                 raise RuntimeError("the compiled plant step reported an error")
             return
         out = self._mapped(*[self.inputs[k].T for k, _ in INPUTS])
         for (name, _), value in zip(OUTPUTS, out, strict=True):
             self.outputs[name][...] = np.asarray(value).T
+        if feedback:
+            self.inputs["x"][...] = self.outputs["x_next"]
+            self.inputs["u_last"][...] = self.outputs["u_applied"]
 
-    def set_static(self, name: str, values: Sequence[float] | np.ndarray) -> None:
+    def set_static(self, name: str, values: Sequence[Any] | np.ndarray) -> None:
         """Fill a buffer that stays constant during a rollout (``k_resp``, ``torque_limit``, ``p``, ...)."""
         self.inputs[name][...] = np.asarray(values, dtype=float).reshape(self.n, -1)

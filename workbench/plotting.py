@@ -8,11 +8,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from workbench.scores import end_effector_height  # noqa: E402
-from workbench.trajectory import Trajectory  # noqa: E402
+from workbench.scores import end_effector_height
+from workbench.trajectory import Trajectory
 
 __all__ = ["plot_trajectory"]
 

@@ -149,9 +149,7 @@ class RobustnessResult:
             "system": self.system,
             "seed": self.seed,
             "scores": self.scores.as_dict(),
-            "runs": [
-                {**asdict(r), "free_cost": r.free_cost if np.isfinite(r.free_cost) else None} for r in self.runs
-            ],
+            "runs": [{**asdict(r), "free_cost": r.free_cost if np.isfinite(r.free_cost) else None} for r in self.runs],
             "perturbation": {
                 k: [getattr(p, k).tolist() for p in self.perturbations] for k in ("mu", "sigma", "amplitude")
             },

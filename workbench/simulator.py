@@ -268,7 +268,9 @@ def simulate(
         rows = np.array([i for i, d in enumerate(dist) if any(getattr(d, attr))], dtype=int)
         if rows.size == 0:
             return rows, None
-        block = np.stack([_normal_draws(seed, keys[i], stream, (n_steps, width)) * getattr(dist[i], attr) for i in rows])
+        block = np.stack(
+            [_normal_draws(seed, keys[i], stream, (n_steps, width)) * getattr(dist[i], attr) for i in rows]
+        )
         return rows, np.ascontiguousarray(block.transpose(1, 0, 2))
 
     meas_rows, meas_noise = noise_block("measurement_noise", 0, 4)
@@ -292,7 +294,9 @@ def simulate(
         adapter = None
         policy = controller.get_control_output_batch
     else:
-        if not (callable(getattr(controller, "get_control_output", None)) and callable(getattr(controller, "reset", None))):
+        if not (
+            callable(getattr(controller, "get_control_output", None)) and callable(getattr(controller, "reset", None))
+        ):
             raise ConfigError(
                 f"{type(controller).__name__} is not a controller: it needs reset() and get_control_output(x, t), "
                 "or reset_batch(n) and get_control_output_batch(x, t, index)"
@@ -302,14 +306,43 @@ def simulate(
 
     failures: list[str | None] = [None] * n
     active = np.ones(n, dtype=bool)
-    all_index = np.arange(n)
-    index = all_index
+    index = np.arange(n)
     report_every = max(1, n_steps // 100)
+    x_buf, u_cmd, u_applied = inp["x"], inp["u_cmd"], out["u_applied"]
+    x_buf[:] = X[0]
+    step = plant.step_in_place  # also copies x_next into x and u_applied into u_last
+
+    def check(u: Any, called: np.ndarray, t: float, exc: Exception | None) -> np.ndarray:
+        """Slow path: find the failing rows, record why, return the torques with failed rows zeroed."""
+        nonlocal index
+        if exc is not None:
+            reason = f"controller raised {type(exc).__name__}: {exc} at t={t:.4f} s"
+            bad = np.ones(called.size, dtype=bool)
+        elif np.shape(u) != (called.size, 2):
+            reason = f"controller returned shape {np.shape(u)}, expected ({called.size}, 2) at t={t:.4f} s"
+            bad = np.ones(called.size, dtype=bool)
+        else:
+            u = np.asarray(u, dtype=float)
+            bad = ~np.isfinite(u).all(axis=1)
+            reason = ""
+        if adapter is not None:
+            for i, msg in adapter.errors.items():
+                failures[i] = failures[i] or msg
+            adapter.errors.clear()
+        for row in np.flatnonzero(bad):
+            i = int(called[row])
+            failures[i] = (
+                failures[i]
+                or reason
+                or (f"controller returned a non-finite torque {np.asarray(u)[row].tolist()} at t={t:.4f} s")
+            )
+        active[called[bad]] = False
+        index = np.flatnonzero(active)
+        return np.where(bad[:, None], 0.0, u) if not (exc is not None or reason) else np.zeros((called.size, 2))
 
     for s in range(n_steps):
         t = float(times[s])
-        x = X[s]
-        xm = x.copy()
+        xm = x_buf.copy()
         if posvel_rows.size:
             xm[posvel_rows] = X[np.maximum(s - delay_steps[posvel_rows], 0), posvel_rows]
         if vel_rows.size:
@@ -321,51 +354,27 @@ def simulate(
         all_active = called.size == n
         try:
             u = policy(xm if all_active else xm[called], t, called)
-            u = np.asarray(u, dtype=float)
-            bad_shape = u.shape != (index.size, 2)
+            if type(u) is not np.ndarray or u.shape != (called.size, 2) or not math.isfinite(u.sum()):
+                u = check(u, called, t, None)
         except Exception as exc:  # noqa: BLE001 - recorded as the rollouts' failure reason
-            reason = f"controller raised {type(exc).__name__}: {exc} at t={t:.4f} s"
-            u, bad_shape = np.full((index.size, 2), np.nan), False
-            for i in index:
-                failures[i] = reason
-        if bad_shape:
-            reason = f"controller returned shape {u.shape}, expected ({index.size}, 2) at t={t:.4f} s"
-            for i in index:
-                failures[i] = reason
-            u = np.full((index.size, 2), np.nan)
-        finite = np.isfinite(u).all(axis=1)
-        if not finite.all():
-            if adapter is not None:
-                for i, msg in adapter.errors.items():
-                    failures[i] = failures[i] or msg
-                adapter.errors.clear()
-            for row in np.flatnonzero(~finite):
-                i = called[row]
-                failures[i] = failures[i] or f"controller returned a non-finite torque {u[row].tolist()} at t={t:.4f} s"
-            active[called[~finite]] = False
-            u = np.where(finite[:, None], u, 0.0)
-            index = np.flatnonzero(active)
-
+            u = check(None, called, t, exc)
         if all_active:
-            inp["u_cmd"][:] = u
+            u_cmd[:] = u
         else:
-            inp["u_cmd"][called] = u  # rows failed earlier keep the zero torque they got when they failed
+            u_cmd[called] = u  # rows failed earlier keep the zero torque they got when they failed
         if torque_noise is not None:
             inp["u_noise"][torque_rows] = torque_noise[s]
         if pert_rows.size:
             k = pert_index[s]
             inp["perturbation"][:] = pert[k] if k < grid.size else 0.0
-        inp["x"][:] = x
-        plant.step()
-        X[s + 1] = out["x_next"]
-        U[s] = out["u_applied"]
-        inp["u_last"][:] = out["u_applied"]
+        step()
         if proc_noise is not None:
-            X[s + 1, proc_rows] += proc_noise[s]
+            x_buf[proc_rows] += proc_noise[s]
         if index.size != n:
-            dead = ~active
-            X[s + 1, dead] = np.nan
-            U[s, dead] = np.nan
+            x_buf[~active] = np.nan
+            u_applied[~active] = np.nan
+        X[s + 1] = x_buf
+        U[s] = u_applied
         if progress is not None and (s + 1) % report_every == 0:
             progress(s + 1, n_steps)
 
