@@ -315,30 +315,34 @@ def simulate(
     def check(u: Any, called: np.ndarray, t: float, exc: Exception | None) -> np.ndarray:
         """Slow path: find the failing rows, record why, return the torques with failed rows zeroed."""
         nonlocal index
+        reason = None
         if exc is not None:
             reason = f"controller raised {type(exc).__name__}: {exc} at t={t:.4f} s"
-            bad = np.ones(called.size, dtype=bool)
-        elif np.shape(u) != (called.size, 2):
-            reason = f"controller returned shape {np.shape(u)}, expected ({called.size}, 2) at t={t:.4f} s"
-            bad = np.ones(called.size, dtype=bool)
         else:
-            u = np.asarray(u, dtype=float)
+            try:
+                u = np.asarray(u, dtype=float)
+            except (TypeError, ValueError):
+                reason = f"controller returned a {type(u).__name__}, not an array of numbers, at t={t:.4f} s"
+            else:
+                if u.shape != (called.size, 2):
+                    reason = f"controller returned shape {u.shape}, expected ({called.size}, 2) at t={t:.4f} s"
+        if reason is not None:  # the whole call failed: every row of it
+            bad = np.ones(called.size, dtype=bool)
+            u = np.zeros((called.size, 2))
+        else:
             bad = ~np.isfinite(u).all(axis=1)
-            reason = ""
-        if adapter is not None:
+        if adapter is not None:  # a scalar controller's own exceptions, row by row
             for i, msg in adapter.errors.items():
                 failures[i] = failures[i] or msg
             adapter.errors.clear()
         for row in np.flatnonzero(bad):
             i = int(called[row])
             failures[i] = (
-                failures[i]
-                or reason
-                or (f"controller returned a non-finite torque {np.asarray(u)[row].tolist()} at t={t:.4f} s")
+                failures[i] or reason or f"controller returned a non-finite torque {u[row].tolist()} at t={t:.4f} s"
             )
         active[called[bad]] = False
         index = np.flatnonzero(active)
-        return np.where(bad[:, None], 0.0, u) if not (exc is not None or reason) else np.zeros((called.size, 2))
+        return np.where(bad[:, None], 0.0, u)
 
     for s in range(n_steps):
         t = float(times[s])
