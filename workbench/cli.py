@@ -151,6 +151,49 @@ def robustness(
         err.print(f"{len(failures)} run(s) failed in the controller, e.g.: {failures[0].failure}", highlight=False)
 
 
+train_app = typer.Typer(
+    no_args_is_help=True, help="Training pipelines (long runs: use --resume after an interruption)."
+)
+app.add_typer(train_app, name="train")
+
+
+@train_app.command("sac")
+def train_sac_command(
+    system: SystemOpt,
+    timesteps: Annotated[int, typer.Option(help="total environment transitions")] = 5_000_000,
+    n_envs: Annotated[int, typer.Option(help="environments stepped as one batch")] = 32,
+    seed: Annotated[int, typer.Option(help="seed of SAC and of the environments")] = 0,
+    out: Annotated[Path, typer.Option(help="output directory (checkpoints, evaluations, best policy)")] = Path(
+        "runs/sac"
+    ),
+    resume: Annotated[bool, typer.Option(help="continue the run in --out from its last checkpoint")] = False,
+    learning_rate: Annotated[float, typer.Option(help="Adam learning rate")] = 1e-3,
+    gradient_steps: Annotated[int, typer.Option(help="gradient steps per vector step of n-envs transitions")] = 1,
+    net_arch: Annotated[str, typer.Option(help="hidden layers, e.g. 256,256")] = "256,256",
+    reset_near_top: Annotated[float, typer.Option(help="fraction of episodes starting near the upright")] = 0.0,
+    learning_starts: Annotated[int, typer.Option(help="transitions before the first gradient step")] = 10_000,
+    eval_every: Annotated[int, typer.Option(help="transitions between v2 evaluations")] = 200_000,
+    checkpoint_every: Annotated[int, typer.Option(help="transitions between checkpoints")] = 200_000,
+    threads: Annotated[int, typer.Option(help="torch threads")] = 1,
+) -> None:
+    """Train SAC (stable-baselines3) on the paper's surrogate reward; keeps the best v2-scoring policy."""
+    with _user_errors():
+        from workbench.training.env import EnvConfig
+        from workbench.training.sac import SACConfig, train_sac
+
+        try:
+            arch = tuple(int(v) for v in net_arch.split(","))
+        except ValueError:
+            raise WorkbenchError(f"--net-arch must be comma-separated integers, got {net_arch!r}") from None
+        config = SACConfig(
+            env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top), timesteps=timesteps,
+            n_envs=n_envs, seed=seed, learning_rate=learning_rate, gradient_steps=gradient_steps, net_arch=arch,
+            learning_starts=learning_starts, eval_every=eval_every, checkpoint_every=checkpoint_every, threads=threads,
+        )  # fmt: skip
+        best = train_sac(config, out, resume=resume, progress_bar=err.is_terminal)
+    print(f"best policy: {best}")
+
+
 @app.command("list")
 def list_controllers() -> None:
     """Systems and registered controllers."""

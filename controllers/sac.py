@@ -1,0 +1,175 @@
+"""Controllers that run a trained SAC actor (deterministic mean action, tanh-squashed), batched in numpy.
+
+The actor is stored as an ``.npz`` export of the stable-baselines3 policy's ``latent_pi`` MLP and ``mu`` head
+(written by `workbench.training.sac`), so that running a policy needs neither torch nor stable-baselines3.
+Observations follow spec 2.7 (state representation 2): wrapped angles scaled to [-1, 1), velocities clipped at
+``max_velocity`` and scaled; the action in [-1, 1] is scaled to ``torque`` on the actuated joint.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.base import BatchControllerBase
+from models.errors import DataFormatError
+from models.parameters import actuated_joint, check_system
+
+__all__ = ["MLPActor", "SACController", "actor_from_sb3", "load_actor", "load_policy", "normalize_observation"]
+
+
+def normalize_observation(x: np.ndarray, max_velocity: float) -> np.ndarray:
+    """Observation of spec 2.7 for states ``x`` (B, 4) -> (B, 4) in [-1, 1), float32.
+
+    ``[(q1 mod 2pi - pi)/pi, (q2 mod 2pi - pi)/pi, clip(dq1)/vmax, clip(dq2)/vmax]``: hanging maps to -1.
+    """
+    obs = np.empty(x.shape, dtype=np.float64)
+    np.mod(x[:, :2], 2 * np.pi, out=obs[:, :2])
+    obs[:, :2] -= np.pi
+    obs[:, :2] /= np.pi
+    np.clip(x[:, 2:], -max_velocity, max_velocity, out=obs[:, 2:])
+    obs[:, 2:] /= max_velocity
+    return obs.astype(np.float32)
+
+
+@dataclass(frozen=True)
+class MLPActor:
+    """ReLU MLP with a tanh-squashed linear head: ``a = tanh(W_out relu(... relu(W_0 o + b_0)) + b_out)``.
+
+    Attributes
+    ----------
+    weights : tuple of ndarray
+        Layer matrices, shape (out, in), float32; the last one is the action head.
+    biases : tuple of ndarray
+        Layer biases, shape (out,), float32.
+    metadata : dict
+        ``system``, ``torque`` [Nm], ``max_velocity`` [rad/s] and provenance.
+    """
+
+    weights: tuple[np.ndarray, ...]
+    biases: tuple[np.ndarray, ...]
+    metadata: dict
+
+    def __post_init__(self) -> None:
+        if len(self.weights) != len(self.biases) or len(self.weights) < 1:
+            raise DataFormatError("an actor needs as many weight matrices as bias vectors")
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if w.ndim != 2 or b.shape != (w.shape[0],):
+                raise DataFormatError(f"layer {i}: weight {w.shape} and bias {b.shape} do not match")
+            if i and w.shape[1] != self.weights[i - 1].shape[0]:
+                given = self.weights[i - 1].shape[0]
+                raise DataFormatError(f"layer {i} takes {w.shape[1]} inputs, layer {i - 1} gives {given}")
+        if self.weights[0].shape[1] != 4 or self.weights[-1].shape[0] != 1:
+            raise DataFormatError("the actor must map 4 observations to 1 action")
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Actions in [-1, 1], shape (B,), for observations (B, 4) float32."""
+        h = obs
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = h @ w.T
+            h += b
+            if i < last:
+                np.maximum(h, 0.0, out=h)
+        return np.tanh(h[:, 0])
+
+    @property
+    def n_parameters(self) -> int:
+        return int(sum(w.size + b.size for w, b in zip(self.weights, self.biases, strict=True)))
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write an ``.npz`` (weights ``W0..``, biases ``b0..``, ``metadata`` as JSON)."""
+        path = Path(path)
+        arrays = {f"W{i}": w for i, w in enumerate(self.weights)} | {f"b{i}": b for i, b in enumerate(self.biases)}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp.npz")
+        arrays["metadata"] = np.array(json.dumps(self.metadata))
+        np.savez(tmp, **arrays)  # type: ignore[arg-type]
+        os.replace(tmp, path)
+        return path
+
+
+def load_actor(path: str | os.PathLike[str]) -> MLPActor:
+    """Load an actor ``.npz``; a missing or corrupt file raises `DataFormatError` naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataFormatError(f"{path}: no such policy file")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            n = sum(1 for k in data.files if k.startswith("W"))
+            weights = tuple(np.asarray(data[f"W{i}"], dtype=np.float32) for i in range(n))
+            biases = tuple(np.asarray(data[f"b{i}"], dtype=np.float32) for i in range(n))
+            metadata = json.loads(str(data["metadata"]))
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        raise DataFormatError(f"{path}: not a valid actor file ({type(exc).__name__}: {exc})") from exc
+    try:
+        return MLPActor(weights, biases, metadata)
+    except DataFormatError as exc:
+        raise DataFormatError(f"{path}: {exc}") from exc
+
+
+def actor_from_sb3(model: Any, metadata: dict[str, Any]) -> MLPActor:
+    """The deterministic actor of a stable-baselines3 SAC model: its ``latent_pi`` layers and ``mu`` head."""
+    import torch
+
+    layers = [m for m in model.policy.actor.latent_pi if isinstance(m, torch.nn.Linear)] + [model.policy.actor.mu]
+    weights = tuple(m.weight.detach().cpu().numpy().astype(np.float32) for m in layers)
+    biases = tuple(m.bias.detach().cpu().numpy().astype(np.float32) for m in layers)
+    return MLPActor(weights, biases, dict(metadata))
+
+
+def load_policy(path: str | os.PathLike[str], system: str) -> MLPActor:
+    """Load an exported actor (``.npz``) or a stable-baselines3 SAC zip (``.zip``, needs torch).
+
+    A missing or corrupt file raises `DataFormatError` naming the file.
+    """
+    path = Path(path)
+    if path.suffix != ".zip":
+        return load_actor(path)
+    if not path.is_file():
+        raise DataFormatError(f"{path}: no such policy file")
+    from stable_baselines3 import SAC
+
+    try:
+        model = SAC.load(path, device="cpu")
+    except Exception as exc:  # SB3 raises many types on a bad zip; all mean "corrupt file"
+        raise DataFormatError(
+            f"{path}: not a loadable stable-baselines3 SAC policy ({type(exc).__name__}: {exc})"
+        ) from exc
+    return actor_from_sb3(model, {"system": system, "source": str(path)})
+
+
+class SACController(BatchControllerBase):
+    """Run an actor at every call (500 Hz in the protocol, no action hold), as spec 4.6.
+
+    Parameters
+    ----------
+    actor : MLPActor
+    system : {"acrobot", "pendubot"}
+    torque : float, optional
+        Action scale [Nm] (default: the actor's metadata, else 3).
+    max_velocity : float, optional
+        Observation velocity scale [rad/s] (default: the actor's metadata, else 50).
+    """
+
+    def __init__(self, actor: MLPActor, system: str, *, torque: float | None = None, max_velocity: float | None = None):
+        self.actor = actor
+        self.system = check_system(system)
+        if actor.metadata.get("system", system) != system:
+            raise DataFormatError(f"the actor was trained for the {actor.metadata['system']}, not the {system}")
+        self.torque = float(torque if torque is not None else actor.metadata.get("torque", 3.0))
+        vmax = max_velocity if max_velocity is not None else actor.metadata.get("max_velocity", 50.0)
+        self.max_velocity = float(vmax)
+        self._joint = actuated_joint(system)
+
+    def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
+        a = self.actor(normalize_observation(np.asarray(x, dtype=float), self.max_velocity))
+        u = np.zeros((a.shape[0], 2))
+        u[:, self._joint] = self.torque * a
+        return u

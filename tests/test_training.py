@@ -1,0 +1,165 @@
+"""The Gymnasium environment, the batched VecEnv, the surrogate reward, SAC smoke training and policy files."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import workbench.training  # noqa: F401 - registers the environments
+from controllers.sac import SACController, load_actor, load_policy, normalize_observation
+from models.parameters import load_parameters
+from workbench.errors import DataFormatError
+from workbench.simulator import Scenario, SimulationConfig, simulate
+from workbench.training.env import DoublePendulumVecEnv, EnvConfig, _BatchCore
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("env_id", ["workbench/Acrobot-v0", "workbench/Pendubot-v0"])
+def test_gymnasium_api(env_id):
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    np.testing.assert_array_equal(obs, [-1.0, -1.0, 0.0, 0.0])  # hanging
+    steps = 0
+    truncated = False
+    while not truncated:
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert not terminated and np.isfinite(reward)
+        steps += 1
+    assert steps == 1000  # 10 s at dt 0.01
+
+
+class _Hold:
+    def __init__(self, u):
+        self.u = np.asarray(u, dtype=float)
+
+    def reset(self):
+        pass
+
+    def get_control_output(self, x, t):
+        return self.u
+
+
+@pytest.mark.parametrize("system", ["acrobot", "pendubot"])
+def test_env_dynamics_equal_the_simulator(system):
+    env = gym.make(f"workbench/{system.capitalize()}-v0").unwrapped
+    env.reset(seed=0)
+    joint = 1 if system == "acrobot" else 0
+    plant = load_parameters("model_1.1").for_system(system, 3.0)
+    x = np.zeros(4)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        a = rng.uniform(-1, 1)
+        _, _, _, _, info = env.step(np.array([a], dtype=np.float32))
+        u = np.zeros(2)
+        u[joint] = 3.0 * float(np.float32(a))
+        ref = simulate(_Hold(u), Scenario(plant=plant, actuation="selection"),
+                       config=SimulationConfig(dt=0.01, t_final=0.01, x0=tuple(x)))  # fmt: skip
+        np.testing.assert_array_equal(info["state"], ref.x_final[0])
+        x = ref.x_final[0]
+
+
+def _closed_form_energy(p, x):
+    q1, q2, dq1, dq2 = x
+    h = p.m2 * p.l1 * p.r2
+    M = np.array([[p.I1 + p.I2 + p.m2 * p.l1**2 + 2 * h * np.cos(q2), p.I2 + h * np.cos(q2)],
+                  [p.I2 + h * np.cos(q2), p.I2]])  # fmt: skip
+    T = 0.5 * np.array([dq1, dq2]) @ M @ np.array([dq1, dq2])
+    V = -p.m1 * p.g * p.r1 * np.cos(q1) - p.m2 * p.g * (p.l1 * np.cos(q1) + p.r2 * np.cos(q1 + q2))
+    return T, V
+
+
+def test_reward_matches_hand_computed_values():
+    core = _BatchCore(EnvConfig(system="acrobot"), 3, seed=0)
+    p = load_parameters("model_1.1")
+    x = np.array([[np.pi - 0.1, 0.2, 1.0, -2.0], [0.3, -0.2, 60.0, 0.5], [-np.pi + 0.05, 2 * np.pi, 0.0, 0.0]])
+    a = np.array([0.5, -1.0, 0.1])
+    prev = np.array([0.1, 0.0, 0.1])
+    r = core.reward(x, a, prev)
+    expected = []
+    for xi, ai, pi in zip(x, a, prev):
+        xs = np.array([xi[0] % (2 * np.pi), xi[1] % (2 * np.pi), np.clip(xi[2], -50, 50), np.clip(xi[3], -50, 50)])
+        T, V = _closed_form_energy(p, xs)
+        y = -0.2 * np.cos(xs[0]) - 0.3 * np.cos(xs[0] + xs[1])
+        if y > 0.375:
+            expected.append(V + 2 * (1 + np.cos(xs[1])) ** 2 - T - 0.1 * ai**2 - 0.15 * abs(ai - pi))
+        else:
+            expected.append(V - 0.02 * ai**2 - 0.15 * abs(ai - pi) - 0.02 * (xs[2] ** 2 + xs[3] ** 2))
+    np.testing.assert_allclose(r, expected, rtol=1e-12, atol=1e-12)
+    # the first and third states are up (stabilisation branch), the second down with clipped velocity
+    assert r[1] < -40
+
+
+def test_vecenv_resets_and_reports_truncation():
+    env = DoublePendulumVecEnv(EnvConfig(system="pendubot", episode_time=0.05), n_envs=4, seed=0)
+    obs = env.reset()
+    assert obs.shape == (4, 4) and obs.dtype == np.float32
+    for k in range(5):
+        obs, rew, done, infos = env.step(np.full((4, 1), 0.5, dtype=np.float32))
+    assert done.all()
+    assert all(info["TimeLimit.truncated"] and "terminal_observation" in info for info in infos)
+    np.testing.assert_array_equal(obs, np.tile([-1.0, -1.0, 0.0, 0.0], (4, 1)))  # reset after the episode
+    assert all(np.isfinite(info["episode"]["r"]) for info in infos)
+
+
+def test_resets_near_the_top():
+    env = DoublePendulumVecEnv(EnvConfig(system="acrobot", reset_near_top=1.0), n_envs=64, seed=3)
+    obs = env.reset()
+    assert np.abs(obs[:, 0]).max() < 0.5  # q1 near pi maps near 0
+
+
+def test_observation_mapping():
+    x = np.array([[0.0, 0.0, 0.0, 0.0], [np.pi, 0.0, 60.0, -25.0], [-0.1, 2 * np.pi, 0, 0]])
+    obs = normalize_observation(x, 50.0)
+    np.testing.assert_allclose(obs[0], [-1, -1, 0, 0])
+    np.testing.assert_allclose(obs[1], [0, -1, 1, -0.5])
+    assert obs[2, 0] == pytest.approx((2 * np.pi - 0.1 - np.pi) / np.pi, abs=1e-6)
+
+
+def test_smoke_training_through_the_cli_writes_a_loadable_policy(tmp_path):
+    out = tmp_path / "run"
+    args = [sys.executable, "-m", "workbench.cli", "train", "sac", "--system", "pendubot", "--timesteps", "640",
+            "--n-envs", "32", "--learning-starts", "64", "--eval-every", "320", "--checkpoint-every", "320",
+            "--net-arch", "32,32", "--out", str(out)]  # fmt: skip
+    proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    actor = load_actor(out / "best" / "actor.npz")
+    assert actor.metadata["system"] == "pendubot" and actor.n_parameters == 4 * 32 + 32 + 32 * 32 + 32 + 32 + 1
+    ctrl = SACController(actor, "pendubot")
+    u = ctrl.get_control_output(np.zeros(4), 0.0)
+    assert u.shape == (2,) and u[1] == 0.0 and abs(u[0]) <= 3.0
+    rows = (out / "evaluations.csv").read_text().splitlines()
+    assert len(rows) == 3  # header + evaluations at 320 and 640 transitions
+    # the SB3 zip loads too, and gives the same actions as the export
+    zipped = load_policy(out / "best" / "model.zip", "pendubot")
+    obs = np.random.default_rng(0).uniform(-1, 1, (16, 4)).astype(np.float32)
+    np.testing.assert_allclose(zipped(obs), actor(obs), rtol=1e-6)
+    # a used directory needs --resume; with it the run continues to the new total
+    again = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert again.returncode == 2 and "--resume" in again.stderr
+    args[args.index("640")] = "960"
+    resumed = subprocess.run([*args, "--resume"], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    assert len((out / "evaluations.csv").read_text().splitlines()) == 4
+    assert json.loads((out / "config.json").read_text())["timesteps"] == 960
+
+
+def test_missing_or_corrupt_policy_files_name_the_file(tmp_path):
+    with pytest.raises(DataFormatError, match="nope.npz"):
+        load_actor(tmp_path / "nope.npz")
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip at all")
+    with pytest.raises(DataFormatError, match="bad.npz"):
+        load_actor(bad)
+    bad_zip = tmp_path / "model.zip"
+    bad_zip.write_bytes(b"PK\x03\x04 broken")
+    with pytest.raises(DataFormatError, match="model.zip"):
+        load_policy(bad_zip, "acrobot")
+    with pytest.raises(DataFormatError, match="missing.zip"):
+        load_policy(tmp_path / "missing.zip", "acrobot")

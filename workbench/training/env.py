@@ -1,0 +1,284 @@
+"""Gymnasium environment and a batched stable-baselines3 VecEnv on the common compiled simulator.
+
+The dynamics are the simulator's: one RK4 step of the compiled plant (`workbench.plant.BatchPlantStep`) of
+length ``dt`` (0.01 s in training) with the torque held, as the reference gym wrapper (spec 2.7: no noise,
+delay or responsiveness). Observation as spec 2.7, one action in [-1, 1] scaled to ``torque`` on the actuated
+joint, 10 s episodes from the hanging state (optionally some resets near the top), never terminating.
+
+The reward is the EvolSAC paper's surrogate (`RewardConfig`), computed on the next state with the angles in
+[0, 2 pi) and the velocities clipped at ``max_velocity``, as the reference training.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from typing import Any
+
+import casadi as ca
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv
+
+from controllers.sac import normalize_observation
+from models.parameters import actuated_joint, check_system, load_parameters
+from models.symbolic import NP, symbolic_dynamics
+from workbench.errors import ConfigError
+from workbench.plant import BatchFunction, BatchPlantStep
+from workbench.scores import end_effector_height
+
+__all__ = ["DoublePendulumEnv", "DoublePendulumVecEnv", "EnvConfig", "RewardConfig", "register_envs"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class RewardConfig:
+    """The paper's surrogate reward (weights as published).
+
+    With end-effector height y, potential energy V, kinetic energy T, action a and da = |a - a_prev|:
+    y > y_th: ``V + alpha (1 + cos q2)^2 - beta T - rho1 a^2 - phi1 da``; else
+    ``V - rho2 a^2 - phi2 da - eta |dq|^2``. ``height_threshold`` None: 0.375 m (acrobot), 0.35 m (pendubot).
+    """
+
+    alpha: float = 2.0
+    beta: float = 1.0
+    rho1: float = 0.1
+    rho2: float = 0.02
+    phi1: float = 0.15
+    phi2: float = 0.15
+    eta: float = 0.02
+    height_threshold: float | None = None
+
+    def threshold(self, system: str) -> float:
+        if self.height_threshold is not None:
+            return self.height_threshold
+        return 0.375 if check_system(system) == "acrobot" else 0.35
+
+
+@dataclass(frozen=True, kw_only=True)
+class EnvConfig:
+    """Training environment.
+
+    Attributes
+    ----------
+    system : {"acrobot", "pendubot"}
+    dt : float
+        Control and integration step [s].
+    episode_time : float
+        Episode length [s] (truncation; the task never terminates).
+    torque : float
+        Action scale on the actuated joint [Nm].
+    max_velocity : float
+        Velocity clip and scale of the observation [rad/s].
+    model : str
+        Parameter set of the training dynamics (``model_1.1``: frictionless, as the reference).
+    reset_near_top : float
+        Fraction of resets near the upright (``[pi, 0, 0, 0]`` + Gaussian offsets ``top_noise``) instead of
+        hanging: a lever for learning the stabilisation.
+    top_noise : tuple of 4 float
+        Standard deviations of those offsets.
+    reward : RewardConfig
+    """
+
+    system: str
+    dt: float = 0.01
+    episode_time: float = 10.0
+    torque: float = 3.0
+    max_velocity: float = 50.0
+    model: str = "model_1.1"
+    reset_near_top: float = 0.0
+    top_noise: tuple[float, float, float, float] = (0.2, 0.2, 0.5, 0.5)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+    def __post_init__(self) -> None:
+        check_system(self.system)
+        if not (self.dt > 0 and self.episode_time >= self.dt and self.torque > 0 and self.max_velocity > 0):
+            raise ConfigError(f"invalid environment timing or scales: {self}")
+        if not 0.0 <= self.reset_near_top <= 1.0:
+            raise ConfigError(f"reset_near_top must be in [0, 1], got {self.reset_near_top}")
+
+    @property
+    def max_steps(self) -> int:
+        return round(self.episode_time / self.dt)
+
+
+@cache
+def _energy_function() -> ca.Function:
+    dyn = symbolic_dynamics()
+    x, p = ca.SX.sym("x", 4), ca.SX.sym("p", NP)
+    kinetic, potential = dyn.energy_expr(x, p)
+    return ca.Function("energy_batch", [x, p], [kinetic, potential], ["x", "p"], ["T", "V"])
+
+
+class _BatchCore:
+    """State, dynamics, reward and resets of ``n`` environments, stepped as one batch."""
+
+    def __init__(self, config: EnvConfig, n: int, seed: int | None) -> None:
+        self.config = config
+        self.n = n
+        params = load_parameters(config.model).for_system(config.system, config.torque)
+        self.params = params
+        self.joint = actuated_joint(config.system)
+        self.plant = BatchPlantStep(n, "rk4")
+        self.plant.set_static("p", np.tile(params.vector(), (n, 1)))
+        self.plant.set_static("torque_limit", np.tile(params.torque_limit, (n, 1)))
+        sel = np.zeros(2)
+        sel[self.joint] = 1.0
+        self.plant.set_static("selection", np.tile(sel, (n, 1)))
+        self.plant.set_static("k_resp", np.ones(n))
+        self.plant.set_static("dt", np.full(n, config.dt))
+        self.energy = BatchFunction(_energy_function(), n)
+        self.energy.set_static("p", np.tile(params.vector(), (n, 1)))
+        self.threshold = config.reward.threshold(config.system)
+        self.x = np.zeros((n, 4))
+        self.prev_action = np.zeros(n)
+        self.steps = np.zeros(n, dtype=int)
+        self.rng = np.random.default_rng(seed)
+
+    def reset_rows(self, rows: np.ndarray) -> None:
+        self.x[rows] = 0.0
+        self.prev_action[rows] = 0.0
+        self.steps[rows] = 0
+        if self.config.reset_near_top > 0.0 and rows.size:
+            top = rows[self.rng.random(rows.size) < self.config.reset_near_top]
+            if top.size:
+                self.x[top] = np.array([np.pi, 0.0, 0.0, 0.0]) + self.rng.normal(
+                    0.0, self.config.top_noise, size=(top.size, 4)
+                )
+
+    def observe(self) -> np.ndarray:
+        return normalize_observation(self.x, self.config.max_velocity)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Advance all envs with actions (n,) in [-1, 1]; returns (reward (n,), truncated (n,) bool)."""
+        a = np.clip(np.asarray(action, dtype=float).reshape(self.n), -1.0, 1.0)
+        inp = self.plant.inputs
+        inp["x"][:] = self.x
+        inp["u_cmd"][:] = 0.0
+        inp["u_cmd"][:, self.joint] = self.config.torque * a
+        inp["u_last"][:] = inp["u_cmd"]
+        self.plant.step()
+        self.x[:] = self.plant.outputs["x_next"]
+        reward = self.reward(self.x, a, self.prev_action)
+        self.prev_action = a
+        self.steps += 1
+        return reward, self.steps >= self.config.max_steps
+
+    def reward(self, x: np.ndarray, a: np.ndarray, prev_a: np.ndarray) -> np.ndarray:
+        """The surrogate reward of next states ``x`` (n, 4) for actions ``a`` (n,) after ``prev_a`` (n,)."""
+        w = self.config.reward
+        vmax = self.config.max_velocity
+        xs = np.column_stack([np.mod(x[:, :2], 2 * np.pi), np.clip(x[:, 2:], -vmax, vmax)])
+        self.energy.inputs["x"][:] = xs
+        self.energy.evaluate()
+        kinetic, potential = self.energy.outputs["T"][:, 0], self.energy.outputs["V"][:, 0]
+        da = np.abs(a - prev_a)
+        y = end_effector_height(xs, self.params.l1, self.params.l2)
+        up = potential + w.alpha * (1.0 + np.cos(xs[:, 1])) ** 2 - w.beta * kinetic - w.rho1 * a**2 - w.phi1 * da
+        down = potential - w.rho2 * a**2 - w.phi2 * da - w.eta * np.sum(xs[:, 2:] ** 2, axis=1)
+        return np.where(y > self.threshold, up, down)
+
+
+def _spaces() -> tuple[gym.spaces.Box, gym.spaces.Box]:
+    obs = gym.spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+    act = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+    return obs, act
+
+
+class DoublePendulumEnv(gym.Env):
+    """One acrobot or pendubot environment (Gymnasium API); ``info["state"]`` holds the true state."""
+
+    metadata = {"render_modes": []}  # noqa: RUF012
+
+    def __init__(self, system: str = "acrobot", config: EnvConfig | None = None) -> None:
+        self.config = config if config is not None else EnvConfig(system=system)
+        if self.config.system != system:
+            raise ConfigError(f"config is for the {self.config.system}, not the {system}")
+        self.observation_space, self.action_space = _spaces()
+        self._core = _BatchCore(self.config, 1, None)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self._core.rng = np.random.default_rng(seed)
+        self._core.reset_rows(np.arange(1))
+        return self._core.observe()[0], {"state": self._core.x[0].copy()}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        reward, truncated = self._core.step(np.asarray(action, dtype=float).reshape(1))
+        obs = self._core.observe()[0]
+        return obs, float(reward[0]), False, bool(truncated[0]), {"state": self._core.x[0].copy()}
+
+
+class DoublePendulumVecEnv(VecEnv):
+    """``n_envs`` environments stepped as one compiled batch (a stable-baselines3 VecEnv).
+
+    Ended episodes are reset automatically; their last observation is in ``infos[i]["terminal_observation"]``
+    and ``infos[i]["TimeLimit.truncated"]`` is True (time-limit truncation, so SAC bootstraps through it).
+    """
+
+    def __init__(self, config: EnvConfig, n_envs: int, seed: int = 0) -> None:
+        obs_space, act_space = _spaces()
+        self.render_mode = None
+        super().__init__(n_envs, obs_space, act_space)
+        self.config = config
+        self._core = _BatchCore(config, n_envs, seed)
+        self._actions = np.zeros(n_envs)
+        self._returns = np.zeros(n_envs)
+
+    def reset(self) -> np.ndarray:
+        self._core.reset_rows(np.arange(self.num_envs))
+        self._returns[:] = 0.0
+        return self._core.observe()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=float).reshape(self.num_envs)
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+        reward, truncated = self._core.step(self._actions)
+        self._returns += reward
+        obs = self._core.observe()
+        infos: list[dict] = [{} for _ in range(self.num_envs)]
+        done_rows = np.flatnonzero(truncated)
+        if done_rows.size:
+            for i in done_rows:
+                infos[i]["terminal_observation"] = obs[i].copy()
+                infos[i]["TimeLimit.truncated"] = True
+                infos[i]["episode"] = {"r": float(self._returns[i]), "l": int(self._core.steps[i]), "t": 0.0}
+            self._returns[done_rows] = 0.0
+            self._core.reset_rows(done_rows)
+            obs[done_rows] = self._core.observe()[done_rows]
+        return obs, reward.astype(np.float32), truncated.copy(), infos
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        self._core.rng = np.random.default_rng(seed)
+        return [seed] * self.num_envs
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self, attr_name)] * len(self._indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
+        raise NotImplementedError("DoublePendulumVecEnv has no per-environment objects to call methods on")
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False] * len(self._indices(indices))
+
+    def _indices(self, indices: Any) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        return [indices] if isinstance(indices, int) else list(indices)
+
+
+def register_envs() -> None:
+    """Register ``workbench/Acrobot-v0`` and ``workbench/Pendubot-v0`` (1000 steps of 0.01 s)."""
+    for system, name in (("acrobot", "Acrobot"), ("pendubot", "Pendubot")):
+        env_id = f"workbench/{name}-v0"
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="workbench.training.env:DoublePendulumEnv",
+                         kwargs={"system": system}, max_episode_steps=1000)  # fmt: skip

@@ -1,0 +1,243 @@
+"""SAC training (stable-baselines3) on the batched environment, with checkpoints, resume and model selection
+by the true v2 performance score.
+
+Layout of an output directory::
+
+    config.json              the SACConfig (a resumed run must match it, apart from the timesteps)
+    checkpoints/latest.zip   SB3 model, written every ``checkpoint_every`` transitions
+    checkpoints/replay.pkl   its replay buffer
+    evaluations.csv          transitions, wall time, v2 criteria and score of each evaluation
+    best/model.zip, best/actor.npz   the best-scoring checkpoint (SB3 zip and the exported actor)
+    learning_curve.png
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.sac import MLPActor, SACController, actor_from_sb3
+from workbench.errors import ConfigError, DataFormatError
+from workbench.training.env import DoublePendulumVecEnv, EnvConfig, RewardConfig
+
+__all__ = ["SACConfig", "evaluate_actor", "export_actor", "train_sac"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SACConfig:
+    """A SAC training run.
+
+    Attributes
+    ----------
+    env : EnvConfig
+    timesteps : int
+        Total environment transitions (all environments together).
+    n_envs : int
+        Environments stepped as one batch.
+    seed : int
+    learning_rate, batch_size, buffer_size, learning_starts, gamma, tau : SB3 SAC settings.
+    net_arch : tuple of int
+        Hidden layers of actor and critics.
+    gradient_steps : int
+        Gradient steps per vector step (of ``n_envs`` transitions).
+    eval_every, checkpoint_every : int
+        Transitions between evaluations (true v2 performance score) and between checkpoints.
+    threads : int
+        torch threads (1 when runs share the machine's cores).
+    """
+
+    env: EnvConfig
+    timesteps: int = 5_000_000
+    n_envs: int = 32
+    seed: int = 0
+    learning_rate: float = 1e-3
+    batch_size: int = 256
+    buffer_size: int = 1_000_000
+    learning_starts: int = 10_000
+    gamma: float = 0.99
+    tau: float = 0.005
+    net_arch: tuple[int, ...] = (256, 256)
+    gradient_steps: int = 1
+    eval_every: int = 200_000
+    checkpoint_every: int = 200_000
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("timesteps", "n_envs", "batch_size", "buffer_size", "gradient_steps", "eval_every",
+                     "checkpoint_every", "threads"):  # fmt: skip
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> SACConfig:
+        env = dict(data["env"])
+        env["reward"] = RewardConfig(**env["reward"])
+        env["top_noise"] = tuple(env["top_noise"])
+        return cls(**{**data, "env": EnvConfig(**env), "net_arch": tuple(data["net_arch"])})
+
+
+def export_actor(model: Any, config: SACConfig, **provenance: Any) -> MLPActor:
+    """The deterministic actor of an SB3 SAC model as an `MLPActor`, with the run's settings as metadata."""
+    meta = {"system": config.env.system, "torque": config.env.torque, "max_velocity": config.env.max_velocity,
+            "seed": config.seed, **provenance}  # fmt: skip
+    return actor_from_sb3(model, meta)
+
+
+def evaluate_actor(actor: MLPActor, system: str) -> dict[str, float]:
+    """v2 performance criteria and score of an actor (dt 0.002 s, 10 s, the leaderboard's model)."""
+    from workbench.protocols import run_performance
+
+    return run_performance(SACController(actor, system), system).criteria.as_dict()
+
+
+_EVAL_FIELDS = ["transitions", "wall_time_s", "success", "swingup_time", "energy", "torque_cost",
+                "torque_smoothness", "velocity_cost", "score", "mean_episode_return"]  # fmt: skip
+
+
+def _read_evaluations(path: Path) -> list[dict[str, float]]:
+    if not path.is_file():
+        return []
+    with path.open() as fh:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not rows:
+        return
+    x = [r["transitions"] / 1e6 for r in rows]
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax[0].plot(x, [r["score"] for r in rows], "o-")
+    ax[0].set_ylabel("v2 performance score")
+    ax[0].grid(alpha=0.3)
+    ax[1].plot(x, [r["mean_episode_return"] for r in rows], "o-", color="tab:orange")
+    ax[1].set_ylabel("mean episode return")
+    ax[1].set_xlabel("transitions [millions]")
+    ax[1].grid(alpha=0.3)
+    ax[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def train_sac(
+    config: SACConfig, out_dir: str | os.PathLike[str], *, resume: bool = False, progress_bar: bool = True
+) -> Path:
+    """Train (or continue training) SAC; returns the path of the best actor (``best/actor.npz``).
+
+    Raises
+    ------
+    ConfigError
+        ``out_dir`` holds another run (without ``resume``), or a resumed run's config differs.
+    """
+    import torch
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    out = Path(out_dir)
+    ckpt_dir, best_dir = out / "checkpoints", out / "best"
+    latest, replay = ckpt_dir / "latest.zip", ckpt_dir / "replay.pkl"
+    cfg_path, eval_path = out / "config.json", out / "evaluations.csv"
+    if cfg_path.exists():
+        stored = SACConfig.from_json(json.loads(cfg_path.read_text()))
+        if not resume:
+            raise ConfigError(
+                f"{out} already holds a training run; pass --resume to continue it or choose another --out"
+            )
+        if {**stored.to_json(), "timesteps": 0} != {**config.to_json(), "timesteps": 0}:
+            raise ConfigError(f"{cfg_path} differs from the requested configuration; resume with the same settings")
+    elif resume and out.exists() and any(out.iterdir()):
+        raise ConfigError(f"{out} has no config.json: nothing to resume")
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt_dir.mkdir(exist_ok=True)
+    best_dir.mkdir(exist_ok=True)
+    cfg_path.write_text(json.dumps(config.to_json(), indent=1))
+    torch.set_num_threads(config.threads)
+
+    env = DoublePendulumVecEnv(config.env, config.n_envs, seed=config.seed)
+    if resume and latest.is_file():
+        try:
+            model = SAC.load(latest, env=env, device="cpu")
+        except Exception as exc:  # any unreadable checkpoint is reported with its path
+            raise DataFormatError(f"{latest}: cannot load the checkpoint ({type(exc).__name__}: {exc})") from exc
+        if replay.is_file():
+            model.load_replay_buffer(replay)
+    else:
+        model = SAC(
+            "MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
+            learning_starts=config.learning_starts, batch_size=config.batch_size, tau=config.tau,
+            gamma=config.gamma, train_freq=1, gradient_steps=config.gradient_steps, seed=config.seed,
+            policy_kwargs={"net_arch": list(config.net_arch)}, device="cpu", verbose=0,
+        )  # fmt: skip
+    evaluations = _read_evaluations(eval_path)
+    best = max((r["score"] for r in evaluations), default=-1.0)
+    started = time.monotonic()
+    start_steps = model.num_timesteps
+    wall_offset = evaluations[-1]["wall_time_s"] if evaluations else 0.0
+
+    class Checkpoints(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.next_eval = (model.num_timesteps // config.eval_every + 1) * config.eval_every
+            self.next_ckpt = (model.num_timesteps // config.checkpoint_every + 1) * config.checkpoint_every
+
+        def _on_step(self) -> bool:
+            nonlocal best
+            n = self.num_timesteps
+            if n >= self.next_ckpt:
+                self.next_ckpt += config.checkpoint_every
+                self.model.save(ckpt_dir / ".latest.zip")
+                os.replace(ckpt_dir / ".latest.zip", latest)
+                model.save_replay_buffer(ckpt_dir / ".replay.pkl")
+                os.replace(ckpt_dir / ".replay.pkl", replay)
+            if n >= self.next_eval:
+                self.next_eval += config.eval_every
+                actor = export_actor(self.model, config, transitions=int(n))
+                crit = evaluate_actor(actor, config.env.system)
+                returns = [e["r"] for e in self.model.ep_info_buffer] if self.model.ep_info_buffer else [np.nan]
+                row = {"transitions": n, "wall_time_s": wall_offset + time.monotonic() - started, **crit,
+                       "mean_episode_return": float(np.mean(returns))}  # fmt: skip
+                new = not eval_path.exists()
+                with eval_path.open("a", newline="") as fh:
+                    writer = csv.DictWriter(fh, fieldnames=_EVAL_FIELDS)
+                    if new:
+                        writer.writeheader()
+                    writer.writerow({k: row[k] for k in _EVAL_FIELDS})
+                evaluations.append({k: float(row[k]) for k in _EVAL_FIELDS})
+                rate = (n - start_steps) / max(time.monotonic() - started, 1e-9)
+                print(f"[{time.strftime('%H:%M:%S')}] {n} transitions ({rate:.0f}/s): v2 score {crit['score']:.4f} "
+                      f"(success {crit['success']}, swing-up {crit['swingup_time']:.3f} s), mean episode return "
+                      f"{row['mean_episode_return']:.1f}, best {max(best, crit['score']):.4f}", flush=True)  # fmt: skip
+                _plot_curve(evaluations, out / "learning_curve.png", f"SAC {config.env.system}")
+                if crit["score"] > best:
+                    best = crit["score"]
+                    self.model.save(best_dir / "model.zip")
+                    actor.save(best_dir / "actor.npz")
+            return True
+
+    remaining = config.timesteps - model.num_timesteps
+    if remaining > 0:
+        model.learn(total_timesteps=remaining, callback=Checkpoints(), reset_num_timesteps=False,
+                    progress_bar=progress_bar)  # fmt: skip
+    model.save(latest)
+    model.save_replay_buffer(replay)
+    if not (best_dir / "actor.npz").exists():  # no evaluation reached yet: export the final policy
+        actor = export_actor(model, config, transitions=int(model.num_timesteps))
+        actor.save(best_dir / "actor.npz")
+        model.save(best_dir / "model.zip")
+    return best_dir / "actor.npz"
