@@ -13,7 +13,13 @@ import pandas as pd
 from controllers.base import BatchControllerBase, rowwise_gain
 from models.errors import DataFormatError
 
-__all__ = ["REFERENCE_COLUMNS", "ReferenceTrajectory", "StoredGainController", "read_reference_csv"]
+__all__ = [
+    "REFERENCE_COLUMNS",
+    "ReferenceTrajectory",
+    "StoredGainController",
+    "read_reference_csv",
+    "write_reference_csv",
+]
 
 REFERENCE_COLUMNS = (
     "time", "pos1", "pos2", "vel1", "vel2", "tau1", "tau2",
@@ -91,7 +97,7 @@ def read_reference_csv(path: str | os.PathLike[str]) -> ReferenceTrajectory:
 
 
 class StoredGainController(BatchControllerBase):
-    """Track a reference with its stored gains: nearest sample, no interpolation, no angle wrapping.
+    """Track a reference with stored gains at the nearest sample, no interpolation.
 
     At time ``t``: ``n = round(min(t, t_max) / dt)``, ``u_j = u_ref[n, j] - K[n, j] . (x_ref[n] - x)``, clipped to
     ``torque_limit``; after the last sample it holds the last one (spec 4.2).
@@ -101,10 +107,14 @@ class StoredGainController(BatchControllerBase):
     reference : ReferenceTrajectory
     torque_limit : tuple of 2 float
         The controller's own clip [Nm] (0 on the passive joint).
+    wrap_angles : bool
+        Wrap the angle errors ``x_ref - x`` into [-pi, pi). The official entry does not (False); our baselines
+        do, so that a state one turn away is tracked as the same state.
     """
 
-    def __init__(self, reference: ReferenceTrajectory, torque_limit: tuple[float, float]) -> None:
+    def __init__(self, reference: ReferenceTrajectory, torque_limit: tuple[float, float], *, wrap_angles: bool = False):
         self.reference = reference
+        self.wrap_angles = wrap_angles
         self._limit = np.asarray(torque_limit, dtype=float)
         self._minus_limit = -self._limit
         self._dt = reference.dt
@@ -113,6 +123,28 @@ class StoredGainController(BatchControllerBase):
     def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
         n = round(min(t, self._t_max) / self._dt)  # Python's round, as the reference
         ref = self.reference
-        u = ref.u[n] - rowwise_gain(ref.K[n], ref.x[n] - x)
+        e = ref.x[n] - x
+        if self.wrap_angles:
+            e[:, :2] = np.mod(e[:, :2] + np.pi, 2 * np.pi) - np.pi
+        u = ref.u[n] - rowwise_gain(ref.K[n], e)
         np.maximum(u, self._minus_limit, out=u)
         return np.minimum(u, self._limit, out=u)
+
+
+def write_reference_csv(reference: ReferenceTrajectory, path: str | os.PathLike[str]) -> Path:
+    """Write ``reference`` in the official trajectory format (full precision; ``.gz`` compresses)."""
+    import gzip
+    import io
+
+    path = Path(path)
+    table = np.column_stack([reference.t, reference.x, reference.u, reference.K.reshape(-1, 8), reference.k])
+    buf = io.StringIO()
+    np.savetxt(buf, table, delimiter=",", header=",".join(REFERENCE_COLUMNS), comments="", fmt="%.17g")
+    data = buf.getvalue().encode()
+    if path.suffix == ".gz":
+        data = gzip.compress(data, mtime=0)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+    return path

@@ -13,3 +13,13 @@ register(
     systems=("pendubot",),
     description="official ilqr_riccati_lqr entry: stored iLQR trajectory and gains, then LQR (spec 4.2)",
 )
+register(
+    "tvlqr",
+    "controllers.baselines:tvlqr",
+    description="TVLQR along our optimised swing-up (IPOPT + iLQR, 5 Nm), then LQR",
+)
+register(
+    "ilqr-riccati",
+    "controllers.baselines:ilqr_riccati",
+    description="iLQR Riccati feedback gains along our optimised swing-up, then LQR",
+)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -149,6 +150,34 @@ def robustness(
     out.print(table)
     if failures:
         err.print(f"{len(failures)} run(s) failed in the controller, e.g.: {failures[0].failure}", highlight=False)
+
+
+@app.command()
+def trajopt(
+    system: SystemOpt,
+    out: Annotated[Path, typer.Option(help="trajectory CSV to write (official format with gains; .gz compresses)")],
+    horizon: Annotated[
+        float | None, typer.Option(help="swing-up duration [s] (default 2.0 acrobot, 1.5 pendubot)")
+    ] = None,
+    torque_limit: Annotated[float, typer.Option(help="torque bound of the collocation [Nm]")] = 5.0,
+    intervals: Annotated[int, typer.Option(help="collocation intervals")] = 200,
+) -> None:
+    """Optimise a swing-up (IPOPT collocation, then iLQR on the 2 ms dynamics) and store it with its gains."""
+    import time
+
+    from controllers.swingup import SwingUpPipelineConfig, build_reference, default_trajopt
+    from controllers.trajectory import write_reference_csv
+
+    with _user_errors():
+        problem = default_trajopt(check_system(system))
+        problem = replace(problem, torque_limit=torque_limit, intervals=intervals,
+                          horizon=horizon if horizon is not None else problem.horizon)  # fmt: skip
+        started = time.perf_counter()
+        reference = build_reference(SwingUpPipelineConfig(system=system, trajopt=problem))
+        write_reference_csv(reference, out)
+    elapsed = time.perf_counter() - started
+    peak = float(abs(reference.u).max())
+    print(f"{out}: {reference.t.size} samples of {reference.dt} s, peak torque {peak:.3f} Nm, {elapsed:.1f} s")
 
 
 train_app = typer.Typer(
