@@ -16,12 +16,13 @@ import numpy as np
 from controllers.combined import GoalBox, SwitchingController
 from controllers.ilqr import pendulum_dynamics
 from controllers.lqr import LQRConfig, LQRController
+from controllers.mpc import ILQRMPC, MPCConfig
 from controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
 from controllers.tvlqr import riccati_gains
 from models.errors import DataFormatError
 from models.parameters import actuated_joint, check_system, v2_parameters
 
-__all__ = ["TVLQRConfig", "ilqr_riccati", "shipped_reference", "tvlqr", "tvlqr_reference"]
+__all__ = ["TVLQRConfig", "ilqr_mpc", "ilqr_riccati", "shipped_reference", "tvlqr", "tvlqr_reference"]
 
 
 def shipped_reference(system: str) -> ReferenceTrajectory:
@@ -87,3 +88,11 @@ def ilqr_riccati(
 ) -> SwitchingController:
     """The stored iLQR feedback gains along the shipped swing-up, then LQR."""
     return _switching(shipped_reference(system), system, switch_eps)
+
+
+def ilqr_mpc(system: str, config: MPCConfig | None = None,
+             switch_eps: tuple[float, float, float, float] = (0.1, 0.1, 0.5, 0.5)) -> SwitchingController:  # fmt: skip
+    """iLQR-MPC tracking the shipped swing-up, then LQR near the top."""
+    params = v2_parameters(system)
+    mpc = ILQRMPC(shipped_reference(system), system, config)
+    return SwitchingController(mpc, LQRController(params, LQRConfig()), GoalBox(eps=switch_eps))
