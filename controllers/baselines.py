@@ -22,7 +22,16 @@ from controllers.tvlqr import riccati_gains
 from models.errors import DataFormatError
 from models.parameters import actuated_joint, check_system, v2_parameters
 
-__all__ = ["TVLQRConfig", "ilqr_mpc", "ilqr_riccati", "shipped_reference", "tvlqr", "tvlqr_reference"]
+__all__ = [
+    "TUNED_MPC",
+    "TUNED_TVLQR",
+    "TVLQRConfig",
+    "ilqr_mpc",
+    "ilqr_riccati",
+    "shipped_reference",
+    "tvlqr",
+    "tvlqr_reference",
+]
 
 
 def shipped_reference(system: str) -> ReferenceTrajectory:
@@ -77,9 +86,18 @@ def _switching(
     return SwitchingController(tracker, LQRController(params, LQRConfig()), GoalBox(eps=eps))
 
 
+#: TVLQR settings tuned on the v2 robustness grid (seed 0); see the note in the README's baseline table.
+TUNED_TVLQR = {
+    "acrobot": TVLQRConfig(Q=(10.0, 10.0, 1.0, 1.0), R=0.1, switch_eps=(0.1, 0.1, 0.5, 0.5)),
+    "pendubot": TVLQRConfig(Q=(10.0, 10.0, 1.0, 1.0), R=1.0, switch_eps=(0.1, 0.1, 0.5, 0.5)),
+}
+#: iLQR-MPC settings (horizon 0.1 s, replanning every 20 ms).
+TUNED_MPC = MPCConfig(horizon=50, replan_every=10, iterations=1, Q=(10.0, 10.0, 1.0, 1.0), R=1.0)
+
+
 def tvlqr(system: str, config: TVLQRConfig | None = None) -> SwitchingController:
-    """TVLQR along the shipped swing-up, then LQR."""
-    config = config if config is not None else TVLQRConfig()
+    """TVLQR along the shipped swing-up, then LQR (default: the tuned settings of `TUNED_TVLQR`)."""
+    config = config if config is not None else TUNED_TVLQR[check_system(system)]
     return _switching(tvlqr_reference(shipped_reference(system), system, config), system, config.switch_eps)
 
 
@@ -92,7 +110,7 @@ def ilqr_riccati(
 
 def ilqr_mpc(system: str, config: MPCConfig | None = None,
              switch_eps: tuple[float, float, float, float] = (0.1, 0.1, 0.5, 0.5)) -> SwitchingController:  # fmt: skip
-    """iLQR-MPC tracking the shipped swing-up, then LQR near the top."""
+    """iLQR-MPC tracking the shipped swing-up, then LQR near the top (default settings `TUNED_MPC`)."""
     params = v2_parameters(system)
-    mpc = ILQRMPC(shipped_reference(system), system, config)
+    mpc = ILQRMPC(shipped_reference(system), system, config if config is not None else TUNED_MPC)
     return SwitchingController(mpc, LQRController(params, LQRConfig()), GoalBox(eps=switch_eps))

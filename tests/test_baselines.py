@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from controllers.baselines import ilqr_riccati, shipped_reference, tvlqr
+from controllers.baselines import ilqr_mpc, ilqr_riccati, shipped_reference, tvlqr
 from controllers.ilqr import ILQRProblem, ilqr, pendulum_dynamics
 from controllers.lqr import LQRController, linearise, lqr_gain
 from controllers.trajopt import SwingUpConfig, optimise_swingup
@@ -108,8 +108,14 @@ def test_shipped_reference_satisfies_the_2ms_dynamics(system):
 
 
 @pytest.mark.parametrize("system", ["acrobot", "pendubot"])
-@pytest.mark.parametrize(("factory", "published"), [(tvlqr, {"acrobot": 0.504, "pendubot": 0.526}),
-                                                   (ilqr_riccati, {"acrobot": 0.396, "pendubot": 0.536})])  # fmt: skip
+@pytest.mark.parametrize(
+    ("factory", "published"),
+    [
+        (tvlqr, {"acrobot": 0.504, "pendubot": 0.526}),
+        (ilqr_riccati, {"acrobot": 0.396, "pendubot": 0.536}),
+        (ilqr_mpc, {"acrobot": 0.345, "pendubot": 0.353}),
+    ],
+)
 def test_closed_loop_success_under_the_performance_protocol(system, factory, published):
     result = run_performance(factory(system), system)
     assert result.criteria.success == 1

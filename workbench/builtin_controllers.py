@@ -23,3 +23,8 @@ register(
     "controllers.baselines:ilqr_riccati",
     description="iLQR Riccati feedback gains along our optimised swing-up, then LQR",
 )
+register(
+    "ilqr-mpc",
+    "controllers.baselines:ilqr_mpc",
+    description="iLQR model-predictive control along our optimised swing-up (replans at 50 Hz), then LQR",
+)
