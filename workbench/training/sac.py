@@ -177,6 +177,8 @@ def train_sac(
             raise DataFormatError(f"{latest}: cannot load the checkpoint ({type(exc).__name__}: {exc})") from exc
         if replay.is_file():
             model.load_replay_buffer(replay)
+        else:  # a checkpoint without its buffer (e.g. from git): refill before the next gradient step
+            model.learning_starts = model.num_timesteps + config.learning_starts
     else:
         model = SAC(
             "MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
