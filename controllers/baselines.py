@@ -89,7 +89,7 @@ def _switching(
 #: TVLQR settings tuned on the v2 robustness grid (seed 0); see the note in the README's baseline table.
 TUNED_TVLQR = {
     "acrobot": TVLQRConfig(Q=(10.0, 10.0, 1.0, 1.0), R=0.1, switch_eps=(0.1, 0.1, 0.5, 0.5)),
-    "pendubot": TVLQRConfig(Q=(10.0, 10.0, 1.0, 1.0), R=1.0, switch_eps=(0.1, 0.1, 0.5, 0.5)),
+    "pendubot": TVLQRConfig(Q=(100.0, 100.0, 10.0, 10.0), R=1.0, switch_eps=(0.2, 0.2, 1.0, 1.0)),
 }
 #: iLQR-MPC settings (horizon 0.1 s, replanning every 20 ms).
 TUNED_MPC = MPCConfig(horizon=50, replan_every=10, iterations=1, Q=(10.0, 10.0, 1.0, 1.0), R=1.0)

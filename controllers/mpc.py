@@ -206,13 +206,19 @@ class ILQRMPC(BatchControllerBase):
         offs = np.minimum(offs, self._x_ref.shape[0] - 1)
         x_ref = np.broadcast_to(self._x_ref[offs], (rows.size, h + 1, 4))
         u_ref = np.broadcast_to(self._u_ref[offs[:h]], (rows.size, h))
-        # warm start: the previous plan shifted to now, padded with the reference
+        # warm start: the previous plan shifted to now, padded with the reference, rolled out in closed loop
+        # with the previous plan's gains (an open-loop rollout drifts away on a perturbed plant)
         shift = step_index - self._plan_start[rows]
         u = np.array(u_ref)
+        x_nom = np.array(x_ref)
+        K_warm = np.zeros((rows.size, h, 4))
         for r, (row, s) in enumerate(zip(rows, shift, strict=True)):
             if 0 < s < h:
                 u[r, : h - s] = self._plan_u[row, s:]
-        xs, us = self._rollout(x, u, None, None, None)
+                x_nom[r, : h + 1 - s] = self._plan_x[row, s:]
+                K_warm[r, : h - s] = self._plan_K[row, s:]
+                K_warm[r, h - s :] = self._plan_K[row, -1]
+        xs, us = self._rollout(x, u, x_nom, K_warm, np.zeros_like(u))
         for _ in range(cfg.iterations):
             k, K = self._backward(xs, us, x_ref, u_ref)
             xs, us = self._rollout(x, us, xs, K, k)

@@ -28,8 +28,8 @@ UPRIGHT = np.array([np.pi, 0.0, 0.0, 0.0])
 
 
 def default_trajopt(system: str) -> SwingUpConfig:
-    """The tuned collocation problem: 2.0 s (acrobot) / 1.5 s (pendubot), 5 Nm."""
-    horizon = 2.0 if system == "acrobot" else 1.5
+    """The tuned collocation problem: 2.0 s (acrobot) / 2.5 s (pendubot), 5 Nm."""
+    horizon = 2.0 if system == "acrobot" else 2.5
     return SwingUpConfig(system=system, horizon=horizon, torque_limit=5.0, R=1.0, velocity_weight=1.0, rate_weight=1e-2)
 
 
@@ -41,7 +41,7 @@ class SwingUpPipelineConfig:
     ----------
     system : {"acrobot", "pendubot"}
     trajopt : SwingUpConfig or None
-        Collocation problem (None: the tuned defaults, 2.0 s acrobot / 1.5 s pendubot, 5 Nm).
+        Collocation problem (None: the tuned defaults, 2.0 s acrobot / 2.5 s pendubot, 5 Nm).
     dt : float
         Step of the discrete dynamics and of the stored trajectory [s] (the simulator's 2 ms).
     rollout_Q, rollout_R : tuple of float

@@ -149,3 +149,19 @@ def test_bad_perturbation_file(tmp_path):
     bad = tmp_path / "p.json"
     bad.write_text(json.dumps({"mu": [[[1.0]]]}))
     assert_one_line_error(run("robustness", "-s", "pendubot", "-c", "lqr", "--perturbations", str(bad)), "sigma")
+
+
+def test_trajopt_writes_a_reference_with_gains(tmp_path):
+    from controllers.trajectory import read_reference_csv
+
+    out = tmp_path / "swing.csv.gz"
+    proc = run("trajopt", "-s", "pendubot", "--out", str(out), "--intervals", "80")
+    assert proc.returncode == 0, proc.stderr
+    ref = read_reference_csv(out)
+    assert ref.dt == pytest.approx(0.002)
+    assert abs(ref.x[-1, 0] - 3.14159) < 0.05 and (ref.K[:, 0] != 0).any() and (ref.K[:, 1] == 0).all()
+
+
+def test_trajopt_failure_is_one_line(tmp_path):
+    proc = run("trajopt", "-s", "acrobot", "--out", str(tmp_path / "x.csv"), "--horizon", "0.4", "--intervals", "40")
+    assert_one_line_error(proc, "IPOPT", "solver status")

@@ -157,7 +157,7 @@ def trajopt(
     system: SystemOpt,
     out: Annotated[Path, typer.Option(help="trajectory CSV to write (official format with gains; .gz compresses)")],
     horizon: Annotated[
-        float | None, typer.Option(help="swing-up duration [s] (default 2.0 acrobot, 1.5 pendubot)")
+        float | None, typer.Option(help="swing-up duration [s] (default 2.0 acrobot, 2.5 pendubot)")
     ] = None,
     torque_limit: Annotated[float, typer.Option(help="torque bound of the collocation [Nm]")] = 5.0,
     intervals: Annotated[int, typer.Option(help="collocation intervals")] = 200,
