@@ -2,8 +2,9 @@
 
 Every ``replan_every`` simulation steps each rollout re-solves a receding-horizon tracking problem over
 ``horizon`` steps of 2 ms from its measured state: the shipped reference (then the upright at rest), with
-wrapped angle errors and the LQR cost-to-go as the terminal weight. One (or more) iLQR iterations per replan,
-warm-started by shifting the previous plan. Between replans the plan's feedback gains are applied:
+wrapped angle errors and, as the terminal weight, the TVLQR cost-to-go of the reference at the horizon's
+end. One (or more) iLQR iterations per replan, warm-started by the previous plan shifted and rolled out in
+closed loop with its gains. Between replans the plan's feedback gains are applied:
 ``u = u_plan[j] + K_plan[j] (x - x_plan[j])``. The dynamics and their exact Jacobians are compiled
 (`models.compiled.BatchFunction`), and the backward pass is vectorised over rollouts, so a batch of B
 rollouts costs ``horizon`` compiled calls per pass, not B times as many.
@@ -21,8 +22,10 @@ import casadi as ca
 import numpy as np
 
 from controllers.base import BatchControllerBase
+from controllers.ilqr import pendulum_dynamics
 from controllers.lqr import LQRController
 from controllers.trajectory import ReferenceTrajectory
+from controllers.tvlqr import riccati_gains
 from models.compiled import BatchFunction
 from models.errors import ConfigError
 from models.parameters import actuated_joint, v2_parameters
@@ -113,6 +116,12 @@ class ILQRMPC(BatchControllerBase):
         self._x_ref = np.vstack([reference.x, np.tile(UPRIGHT, (tail, 1))])
         self._u_ref = np.concatenate([reference.u[:, self.joint], np.zeros(tail)])
         self._Q = np.asarray(self.config.Q, dtype=float)
+        # terminal weight at the horizon's end: the TVLQR cost-to-go of the reference at that time (the
+        # LQR cost-to-go S beyond it), so that a short horizon still sees the rest of the swing-up
+        dyn = pendulum_dynamics(system, self.params, self.config.dt)
+        A, B = dyn.jacobians(reference.x, reference.u[:, self.joint : self.joint + 1])
+        _, P = riccati_gains(A, B, np.diag(self._Q), np.array([[self.config.R]]), self.S)
+        self._P = np.concatenate([P, np.tile(self.S, (tail, 1, 1))])
         self._sizes = 0
         self.reset_batch(1)
 
@@ -161,7 +170,7 @@ class ILQRMPC(BatchControllerBase):
         return xs, us
 
     def _backward(
-        self, xs: np.ndarray, us: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray
+        self, xs: np.ndarray, us: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray, P_end: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         rows, h = us.shape
         jac = self._jac
@@ -173,8 +182,8 @@ class ILQRMPC(BatchControllerBase):
         A = jac.outputs["A"][:m].reshape(rows, h, 4, 4)  # rows of A (vec of A^T)
         Bv = jac.outputs["B"][:m].reshape(rows, h, 2, 4)[:, :, self.joint, :]  # column-major (4, 2) blocks
         Q, R, mu = self._Q, self.config.R, self.config.regularisation
-        Vx = np.einsum("ij,bj->bi", self.S, _wrap(xs[:, h] - x_ref[:, h]))
-        Vxx = np.broadcast_to(self.S, (rows, 4, 4)).copy()
+        Vx = np.einsum("ij,bj->bi", P_end, _wrap(xs[:, h] - x_ref[:, h]))
+        Vxx = np.broadcast_to(P_end, (rows, 4, 4)).copy()
         k = np.empty((rows, h))
         K = np.empty((rows, h, 4))
         for i in range(h - 1, -1, -1):
@@ -219,10 +228,11 @@ class ILQRMPC(BatchControllerBase):
                 K_warm[r, : h - s] = self._plan_K[row, s:]
                 K_warm[r, h - s :] = self._plan_K[row, -1]
         xs, us = self._rollout(x, u, x_nom, K_warm, np.zeros_like(u))
+        P_end = self._P[min(step_index + h, self._P.shape[0] - 1)]
         for _ in range(cfg.iterations):
-            k, K = self._backward(xs, us, x_ref, u_ref)
+            k, K = self._backward(xs, us, x_ref, u_ref, P_end)
             xs, us = self._rollout(x, us, xs, K, k)
-        _, K = self._backward(xs, us, x_ref, u_ref)
+        _, K = self._backward(xs, us, x_ref, u_ref, P_end)
         self._plan_u[rows] = us
         self._plan_x[rows] = xs
         self._plan_K[rows] = K
