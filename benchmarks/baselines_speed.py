@@ -2,8 +2,9 @@
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/baselines_speed.py [--skip-mpc]
 
-Prints the IPOPT + iLQR pipeline time per robot, and the wall time of the 722-run v2 robustness grid for
-TVLQR (target <= 10 s) and iLQR-MPC (target <= 20 min), with their scores.
+Prints the IPOPT + iLQR pipeline time per robot, and for TVLQR (grid target <= 10 s), iLQR Riccati gains
+and iLQR-MPC (grid target <= 20 min) the v2 performance score and the wall time and scores of the 722-run
+robustness grid.
 """
 
 from __future__ import annotations
@@ -11,8 +12,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from controllers.baselines import ilqr_mpc, tvlqr
+from controllers.baselines import ilqr_mpc, ilqr_riccati, tvlqr
 from controllers.swingup import SwingUpPipelineConfig, build_reference
+from workbench.protocols import run_performance
 from workbench.robustness import run_robustness
 
 
@@ -24,15 +26,18 @@ def main() -> None:
         t0 = time.perf_counter()
         build_reference(SwingUpPipelineConfig(system=system))
         print(f"{system}: swing-up optimisation (IPOPT collocation + iLQR polish): {time.perf_counter() - t0:.1f} s")
-    for name, factory in (("tvlqr", tvlqr), ("ilqr-mpc", ilqr_mpc)):
+    for name, factory in (("tvlqr", tvlqr), ("ilqr-riccati", ilqr_riccati), ("ilqr-mpc", ilqr_mpc)):
         if name == "ilqr-mpc" and args.skip_mpc:
             continue
         for system in ("acrobot", "pendubot"):
             controller = factory(system)
+            perf = run_performance(controller, system).criteria
             t0 = time.perf_counter()
             result = run_robustness(controller, system, seed=0)
             elapsed = time.perf_counter() - t0
-            print(f"{system} {name}: 722-run robustness grid {elapsed:.1f} s, overall {result.scores.overall:.3f}")
+            subs = ", ".join(f"{k} {v:.3f}" for k, v in result.scores.as_dict().items())
+            print(f"{system} {name}: performance {perf.score:.4f} (success {perf.success}, swing-up "
+                  f"{perf.swingup_time:.3f} s); 722-run robustness grid {elapsed:.1f} s: {subs}")  # fmt: skip
 
 
 if __name__ == "__main__":
