@@ -8,10 +8,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from controllers.base import BatchControllerBase, rowwise_gain
 from models.errors import DataFormatError
+from models.tables import read_table, write_table
 
 __all__ = [
     "REFERENCE_COLUMNS",
@@ -71,23 +71,7 @@ class ReferenceTrajectory:
 
 def read_reference_csv(path: str | os.PathLike[str]) -> ReferenceTrajectory:
     """Read the official trajectory format (columns `REFERENCE_COLUMNS`; ``.gz`` allowed)."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataFormatError(f"{path}: no such reference trajectory file")
-    try:
-        frame = pd.read_csv(path, skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError) as exc:
-        raise DataFormatError(f"{path}: not a readable CSV file ({exc})") from exc
-    frame.columns = [str(c).strip() for c in frame.columns]
-    missing = [c for c in REFERENCE_COLUMNS if c not in frame.columns]
-    if missing:
-        raise DataFormatError(f"{path}: missing column(s) {', '.join(missing)}")
-    try:
-        table = frame[list(REFERENCE_COLUMNS)].to_numpy(dtype=float)
-    except ValueError as exc:
-        raise DataFormatError(f"{path}: non-numeric value ({exc})") from exc
-    if not np.isfinite(table).all():
-        raise DataFormatError(f"{path}: non-finite values")
+    table = read_table(path, REFERENCE_COLUMNS, what="reference trajectory")
     try:
         return ReferenceTrajectory(
             t=table[:, 0], x=table[:, 1:5], u=table[:, 5:7], K=table[:, 7:15].reshape(-1, 2, 4), k=table[:, 15:17]
@@ -133,18 +117,5 @@ class StoredGainController(BatchControllerBase):
 
 def write_reference_csv(reference: ReferenceTrajectory, path: str | os.PathLike[str]) -> Path:
     """Write ``reference`` in the official trajectory format (full precision; ``.gz`` compresses)."""
-    import gzip
-    import io
-
-    path = Path(path)
     table = np.column_stack([reference.t, reference.x, reference.u, reference.K.reshape(-1, 8), reference.k])
-    buf = io.StringIO()
-    np.savetxt(buf, table, delimiter=",", header=",".join(REFERENCE_COLUMNS), comments="", fmt="%.17g")
-    data = buf.getvalue().encode()
-    if path.suffix == ".gz":
-        data = gzip.compress(data, mtime=0)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-    return path
+    return write_table(path, table, REFERENCE_COLUMNS, fmt="%.17g")

@@ -7,10 +7,7 @@ drops it, while the robustness success check needs it.
 
 from __future__ import annotations
 
-import gzip
-import io
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,8 +15,8 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
+from models.tables import read_table, write_table
 from workbench.errors import DataFormatError
 
 __all__ = ["CSV_COLUMNS", "Rollouts", "Trajectory", "read_trajectory_csv", "write_trajectory_csv"]
@@ -131,19 +128,7 @@ def write_trajectory_csv(traj: Trajectory, path: str | os.PathLike[str]) -> Path
 
     The file is written atomically (temporary file, then rename).
     """
-    path = Path(path)
-    table = np.column_stack([traj.t, traj.x, traj.u])
-    buf = io.StringIO()
-    np.savetxt(buf, table, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.18e")
-    data = buf.getvalue().encode()
-    if path.suffix == ".gz":
-        data = gzip.compress(data, mtime=0)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(data)
-    os.replace(tmp, path)
-    return path
+    return write_table(path, np.column_stack([traj.t, traj.x, traj.u]), CSV_COLUMNS, fmt="%.18e")
 
 
 def read_trajectory_csv(path: str | os.PathLike[str], *, n_rows: int | None = 5000) -> Trajectory:
@@ -162,34 +147,7 @@ def read_trajectory_csv(path: str | os.PathLike[str], *, n_rows: int | None = 50
         Missing file or columns, a wrong row count, or non-numeric / non-finite values; the message names the
         file and what was found.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise DataFormatError(f"{path}: no such trajectory file")
-    try:
-        frame = pd.read_csv(path, skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError) as exc:
-        raise DataFormatError(f"{path}: not a readable CSV file ({exc})") from exc
-    frame.columns = [str(c).strip() for c in frame.columns]
-    missing = [c for c in CSV_COLUMNS if c not in frame.columns]
-    if missing:
-        raise DataFormatError(
-            f"{path}: missing column(s) {', '.join(missing)}; expected the header {','.join(CSV_COLUMNS)}"
-        )
-    if n_rows is not None and len(frame) != n_rows:
-        raise DataFormatError(f"{path}: expected {n_rows} rows (10 s at dt 0.002), found {len(frame)}")
-    try:
-        table = frame[list(CSV_COLUMNS)].to_numpy(dtype=float)
-    except ValueError as exc:
-        raise DataFormatError(f"{path}: non-numeric value ({exc})") from exc
-    bad = ~np.isfinite(table)
-    if bad.any():
-        row, col = map(int, np.argwhere(bad)[0])
-        raise DataFormatError(
-            f"{path}: {int(bad.sum())} non-finite value(s), the first in column {CSV_COLUMNS[col]} at data row "
-            f"{row + 1} (value {table[row, col]!r})"
-        )
-    if table.shape[0] > 1 and not np.all(np.diff(table[:, 0]) > 0):
-        raise DataFormatError(f"{path}: the time column must be strictly increasing")
+    table = read_table(path, CSV_COLUMNS, n_rows=n_rows, what="trajectory")
     return Trajectory(t=table[:, 0], x=table[:, 1:5], u=table[:, 5:7], metadata={"source": str(path)})
 
 
