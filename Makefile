@@ -1,10 +1,10 @@
-# make setup | make test | make lint | make demo
+# make compare | make test | make lint | make demo | make setup
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: setup test lint demo clean
+.PHONY: setup test lint demo compare clean
 
 setup: $(STAMP)
 
@@ -28,6 +28,11 @@ demo: $(STAMP)
 	mkdir -p out
 	$(VENV)/bin/workbench simulate --system pendubot --controller ref-ilqr-riccati --csv out/demo.csv --plot out/demo.png
 	$(VENV)/bin/workbench score out/demo.csv --system pendubot
+
+# the main job: rank every registered controller on both v2 protocols (reports/<system>/)
+compare: $(STAMP)
+	$(VENV)/bin/workbench compare --system acrobot
+	$(VENV)/bin/workbench compare --system pendubot
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

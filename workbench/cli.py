@@ -223,6 +223,39 @@ def train_sac_command(
     print(f"best policy: {best}")
 
 
+@app.command("compare")
+def compare_command(
+    system: SystemOpt,
+    controller: Annotated[
+        list[str] | None, typer.Option("--controller", "-c", help="plug-in specs to rank beside the registered ones")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="seed of the robustness noise and perturbations")] = 0,
+    only_performance: Annotated[bool, typer.Option(help="skip the robustness protocol")] = False,
+    out: Annotated[Path, typer.Option(help="report directory")] = Path("reports"),
+    force: Annotated[bool, typer.Option(help="recompute cached results")] = False,
+) -> None:
+    """Rank every registered controller (and plug-ins) on both v2 protocols; write leaderboard and reports."""
+    from workbench.compare import compare
+    from workbench.registry import names
+
+    with _user_errors():
+        specs = names(check_system(system)) + list(controller or [])
+        with _progress() as bar:
+            tasks: dict[str, Any] = {}
+
+            def report(spec: str, stage: str, done: int, total: int) -> None:
+                if spec not in tasks:
+                    tasks[spec] = bar.add_task(spec, total=total)
+                bar.update(tasks[spec], description=f"{spec}: {stage}", completed=done, total=total)
+
+            result = compare(system, specs, out=out, seed=seed, robustness=not only_performance, force=force,
+                             progress=report)  # fmt: skip
+    out_console = result.leaderboard_md.read_text()
+    print(out_console)
+    print(f"computed {len(result.computed)}, reused {len(result.reused)} cached result(s); "
+          f"reports in {result.leaderboard_md.parent}")  # fmt: skip
+
+
 @app.command("list")
 def list_controllers() -> None:
     """Systems and registered controllers."""

@@ -14,7 +14,7 @@ import numpy as np
 from workbench.scores import end_effector_height
 from workbench.trajectory import Trajectory
 
-__all__ = ["plot_trajectory"]
+__all__ = ["animate_trajectory", "plot_robustness", "plot_trajectory"]
 
 
 def plot_trajectory(
@@ -48,5 +48,87 @@ def plot_trajectory(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_robustness(runs: list[dict], path: str | os.PathLike[str], *, title: str = "") -> Path:
+    """Success of every robustness run against the varied quantity (one panel per test).
+
+    ``runs``: the per-run dicts of `workbench.robustness.RobustnessResult.to_json` (``test``, ``parameter``,
+    ``value``, ``success``).
+    """
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+    model = [r for r in runs if r["test"] == "model"]
+    names = list(dict.fromkeys(r["parameter"] for r in model))
+    grid = np.array([[float(r["success"]) for r in model if r["parameter"] == n] for n in names])
+    ax = axes[0, 0]
+    if grid.size:
+        ax.imshow(grid, aspect="auto", cmap="RdYlGn", vmin=0, vmax=1)
+        ax.set_yticks(range(len(names)), names)
+        ax.set_xticks([0, 10, 20], ["-25 %", "nominal", "+25 %"])
+    ax.set_title("model parameters (success)")
+    panels = [("measurement_noise", "velocity noise sigma [rad/s]", axes[0, 1]),
+              ("torque_noise", "torque noise sigma [Nm]", axes[0, 2]),
+              ("responsiveness", "torque responsiveness k", axes[1, 0]),
+              ("delay", "measurement delay [s]", axes[1, 1])]  # fmt: skip
+    for test, label, ax in panels:
+        sel = [r for r in runs if r["test"] == test]
+        values = sorted({r["value"] for r in sel})
+        rate = [np.mean([r["success"] for r in sel if r["value"] == v]) for v in values]
+        ax.plot(values, rate, "o-")
+        if test.endswith("noise"):
+            ax.axhline(0.5, color="k", ls="--", lw=0.8)
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_xlabel(label)
+        ax.set_ylabel("success rate")
+        ax.grid(alpha=0.3)
+    pert = [r for r in runs if r["test"] == "perturbation"]
+    axes[1, 2].bar(range(len(pert)), [float(r["success"]) for r in pert], color="tab:green")
+    axes[1, 2].set_xlabel("perturbation profile")
+    axes[1, 2].set_ylabel("success")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def animate_trajectory(
+    traj: Trajectory, path: str | os.PathLike[str], *, l1: float = 0.2, l2: float = 0.3, fps: int = 25,
+    duration: float = 5.0, title: str = "",
+) -> Path:  # fmt: skip
+    """GIF of the double pendulum over the first ``duration`` seconds (matplotlib + Pillow)."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    dt = float(traj.t[1] - traj.t[0])
+    stride = max(1, round(1.0 / (fps * dt)))
+    frames = np.arange(0, min(len(traj), round(duration / dt)), stride)
+    q1, q2 = traj.x[:, 0], traj.x[:, 1]
+    ex, ey = l1 * np.sin(q1), -l1 * np.cos(q1)
+    px, py = ex + l2 * np.sin(q1 + q2), ey - l2 * np.cos(q1 + q2)
+    fig, ax = plt.subplots(figsize=(4, 4))
+    reach = 1.1 * (l1 + l2)
+    ax.set_xlim(-reach, reach)
+    ax.set_ylim(-reach, reach)
+    ax.set_aspect("equal")
+    ax.axhline(0.9 * (l1 + l2), color="r", ls="--", lw=0.8)
+    (line,) = ax.plot([], [], "o-", lw=3, color="tab:blue")
+    label = ax.text(-reach * 0.95, reach * 0.85, "")
+    if title:
+        ax.set_title(title, fontsize=9)
+
+    def draw(k: int) -> tuple:  # type: ignore[type-arg]
+        line.set_data([0.0, ex[k], px[k]], [0.0, ey[k], py[k]])
+        label.set_text(f"t = {traj.t[k]:.2f} s")
+        return line, label
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=True)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    anim.save(str(path), writer=PillowWriter(fps=fps))
     plt.close(fig)
     return path

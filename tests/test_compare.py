@@ -1,0 +1,101 @@
+"""The leaderboard table and `workbench compare`: columns, sorting, cache, resume, failing plug-ins."""
+
+import math
+
+import pytest
+
+from workbench.compare import compare, slug
+from workbench.leaderboard import COLUMNS, leaderboard_frame, to_markdown
+
+PLUGINS = """
+import numpy as np
+
+class Zero:
+    def reset(self):
+        pass
+    def get_control_output(self, x, t):
+        return np.zeros(2)
+
+class Pump:
+    def reset(self):
+        pass
+    def get_control_output(self, x, t):
+        return np.array([np.clip(3.0 * x[2], -6, 6), 0.0])
+
+class Broken:
+    def __init__(self):
+        raise RuntimeError("no license for this controller")
+
+class Interrupt:
+    def reset(self):
+        pass
+    def get_control_output(self, x, t):
+        raise KeyboardInterrupt
+"""
+
+
+def record(name, score, overall, status="ok"):
+    return {"controller": name, "status": status, "protocol": "ai-olympics-v2", "seed": 0, "plant_torque": 6.0,
+            "key": "k" * 64, "versions": {"numpy": "x"}, "git_commit": "abc",
+            "performance": {"success": 1, "swingup_time": 1.0, "energy": 8.0, "torque_cost": 2.0,
+                            "torque_smoothness": 0.01, "velocity_cost": 60.0, "score": score},
+            "robustness": {"model": 0.5, "measurement_noise": 0.25, "torque_noise": 1.0, "responsiveness": 1.0,
+                           "delay": 0.5, "perturbation": 0.75, "overall": overall}}  # fmt: skip
+
+
+def test_table_columns_sorting_and_formatting():
+    frame = leaderboard_frame([record("b", 0.6, 0.5), record("a", 0.5, 0.9),
+                               {**record("c", 0.9, 0.9), "status": "failed", "error": "boom"}])  # fmt: skip
+    assert list(frame.columns) == COLUMNS
+    assert list(frame["Controller"]) == ["a", "b", "c"]  # final 0.70 > 0.55 > failed
+    assert frame["Final Score"][0] == pytest.approx(0.7)
+    assert math.isnan(frame["Final Score"][2]) and frame["Status"][2] == "failed: boom"
+    assert frame["Model [%]"][0] == pytest.approx(50.0)
+    md = to_markdown(frame)
+    header = [c.strip() for c in md.splitlines()[0].strip("|").split("|")]
+    assert header[:2] == ["Rank", "Controller"] and "Final Score" in header and "Git Commit" not in header
+    assert " 0.7  |" in md and "failed: boom" in md
+
+
+@pytest.fixture()
+def plugins(tmp_path):
+    path = tmp_path / "plugins.py"
+    path.write_text(PLUGINS)
+    return path
+
+
+def test_cache_hit_miss_failures_and_determinism(tmp_path, plugins):
+    specs = [f"{plugins}:Zero", f"{plugins}:Pump", f"{plugins}:Broken"]
+    out = tmp_path / "reports"
+    first = compare("pendubot", specs, out=out, robustness=False, animations=False)
+    assert set(first.computed) == set(specs) and not first.reused
+    csv1 = first.leaderboard_csv.read_text()
+    assert "no license for this controller" in csv1
+    folder = out / "pendubot" / slug(specs[0])
+    assert (folder / "trajectory.csv").is_file() and (folder / "timeseries.png").is_file()
+    second = compare("pendubot", specs, out=out, robustness=False, animations=False)
+    assert set(second.reused) == {specs[0], specs[1]}  # cached; the failing one is retried
+    assert second.computed == (specs[2],)
+    assert second.leaderboard_csv.read_text() == csv1  # same seed: the same table, bit for bit
+    forced = compare("pendubot", specs[:1], out=out, robustness=False, force=True, animations=False)
+    assert forced.computed == (specs[0],)
+    # a change of the plug-in's file changes its key
+    plugins.write_text(PLUGINS + "\n# edited\n")
+    assert compare("pendubot", specs[:1], out=out, robustness=False, animations=False).computed == (specs[0],)
+    assert (out / "README.md").is_file()
+
+
+def test_resume_after_an_interruption(tmp_path, plugins):
+    out = tmp_path / "reports"
+    with pytest.raises(KeyboardInterrupt):
+        compare("pendubot", [f"{plugins}:Zero", f"{plugins}:Interrupt"], out=out, robustness=False, animations=False)
+    resumed = compare("pendubot", [f"{plugins}:Zero", f"{plugins}:Pump"], out=out, robustness=False, animations=False)
+    assert resumed.reused == (f"{plugins}:Zero",) and resumed.computed == (f"{plugins}:Pump",)
+
+
+def test_robustness_columns_are_filled(tmp_path, plugins):
+    result = compare("pendubot", [f"{plugins}:Zero"], out=tmp_path, robustness=True)
+    row = result.records[0]
+    assert row["robustness"]["overall"] == 0.0 and row["status"] == "ok"
+    folder = tmp_path / "pendubot" / slug(f"{plugins}:Zero")
+    assert (folder / "robustness.png").is_file() and (folder / "swingup.gif").read_bytes()[:3] == b"GIF"

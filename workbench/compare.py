@@ -1,0 +1,222 @@
+"""`workbench compare`: run controllers through both v2 protocols, cache the results, write the reports.
+
+Layout under ``out/<system>/``::
+
+    leaderboard.csv, leaderboard.md       one row per controller, sorted by final score
+    <controller>/trajectory.csv           the performance run in the official format
+    <controller>/timeseries.png, robustness.png, swingup.gif, robustness.json
+    cache/<controller>.json               the result record and the key it was computed for
+
+A controller's record is reused when its key (controller spec, hashes of the code and data it can depend
+on, protocol version, seed, plant torque, whether robustness was run) is unchanged. Records are written
+atomically after each controller, so an interrupted compare resumes where it stopped; a controller that fails
+gets a row with the reason and the others are still ranked.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import subprocess
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+from models.parameters import check_system
+from workbench.leaderboard import leaderboard_frame, to_markdown
+from workbench.protocols import PROTOCOL_VERSION
+
+__all__ = ["CompareResult", "compare", "controller_key", "slug"]
+
+_ROOT = Path(__file__).resolve().parents[1]
+_VERSIONED = ("numpy", "casadi", "pin", "control", "torch", "stable-baselines3")
+
+
+def slug(spec: str) -> str:
+    """File-system name of a controller spec."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", spec).strip("_") or "controller"
+
+
+def _hash_paths(paths: Sequence[Path]) -> str:
+    h = hashlib.sha256()
+    for path in sorted(paths):
+        if path.is_file():
+            h.update(str(path.relative_to(_ROOT) if path.is_relative_to(_ROOT) else path).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _code_hash() -> str:
+    """Everything a built-in controller's result can depend on: models, controllers (with data), the simulator."""
+    files = [p for pkg in ("models", "controllers") for p in (_ROOT / pkg).rglob("*") if p.suffix != ".pyc"]
+    files += [_ROOT / "workbench" / f for f in ("simulator.py", "plant.py", "scores.py", "robustness.py",
+                                                 "protocols.py", "perturbations.py", "trajectory.py")]  # fmt: skip
+    return _hash_paths([p for p in files if "__pycache__" not in p.parts])
+
+
+def controller_key(spec: str, *, system: str, seed: int, plant_torque: float, robustness: bool) -> str:
+    """Cache key of a controller's result (see the module docstring)."""
+    parts = {"spec": spec, "system": system, "seed": seed, "plant_torque": plant_torque, "robustness": robustness,
+             "protocol": PROTOCOL_VERSION, "code": _code_hash()}  # fmt: skip
+    target = spec.rpartition(":")[0]
+    if target.endswith(".py") and Path(target).is_file():
+        parts["plugin"] = _hash_paths([Path(target).resolve()])
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+
+
+def _versions() -> dict[str, str]:
+    out = {}
+    for name in _VERSIONED:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "-"
+    return out
+
+
+def _git_commit() -> str:
+    try:
+        proc = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=_ROOT, capture_output=True, text=True,
+                              timeout=10)  # fmt: skip
+        return proc.stdout.strip() if proc.returncode == 0 else ""
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+@dataclass(frozen=True)
+class CompareResult:
+    """What a compare produced: the records (one per controller) and the report paths."""
+
+    records: tuple[dict[str, Any], ...]
+    leaderboard_csv: Path
+    leaderboard_md: Path
+    computed: tuple[str, ...]
+    reused: tuple[str, ...]
+
+
+Progress = Callable[[str, str, int, int], None]
+
+
+def _evaluate(spec: str, system: str, seed: int, plant_torque: float, robustness: bool, folder: Path,
+              progress: Progress | None, animations: bool) -> dict[str, Any]:  # fmt: skip
+    from workbench.plotting import animate_trajectory, plot_robustness, plot_trajectory
+    from workbench.protocols import run_performance
+    from workbench.registry import make
+    from workbench.robustness import run_robustness
+    from workbench.trajectory import write_trajectory_csv
+
+    controller = make(spec, system)
+    report = (lambda stage, done, total: progress(spec, stage, done, total)) if progress else None
+    perf = run_performance(controller, system, plant_torque=plant_torque,
+                           progress=(lambda d, t: report("performance", d, t)) if report else None)  # fmt: skip
+    traj = perf.trajectory
+    write_trajectory_csv(traj, folder / "trajectory.csv")
+    plot_trajectory(traj, folder / "timeseries.png", title=f"{spec} on the {system} ({PROTOCOL_VERSION})")
+    if animations:
+        animate_trajectory(traj, folder / "swingup.gif", title=f"{spec} ({system})")
+    record: dict[str, Any] = {"performance": perf.criteria.as_dict(), "robustness": None}
+    if traj.failure is not None:
+        record["performance_failure"] = traj.failure
+    if robustness:
+        rob = run_robustness(controller, system, seed=seed, plant_torque=plant_torque,
+                             progress=(lambda test, d, t: report(test, d, t)) if report else None)  # fmt: skip
+        data = rob.to_json()
+        _atomic_write(folder / "robustness.json", json.dumps(data))
+        plot_robustness(data["runs"], folder / "robustness.png", title=f"{spec} on the {system}: robustness")
+        record["robustness"] = rob.scores.as_dict()
+    return record
+
+
+def compare(
+    system: str,
+    specs: Sequence[str],
+    *,
+    out: str | os.PathLike[str] = "reports",
+    seed: int = 0,
+    plant_torque: float = 6.0,
+    robustness: bool = True,
+    force: bool = False,
+    progress: Progress | None = None,
+    animations: bool = True,
+) -> CompareResult:
+    """Run (or reuse) every controller of ``specs`` and write the leaderboard of ``system``.
+
+    Parameters
+    ----------
+    progress : callable, optional
+        ``progress(controller, stage, done, total)`` during the simulations.
+    animations : bool
+        Write the swing-up GIF of each computed controller.
+    """
+    system = check_system(system)
+    if not specs:
+        raise ValueError("compare needs at least one controller")
+    base = Path(out) / system
+    records: list[dict[str, Any]] = []
+    computed, reused = [], []
+    for spec in dict.fromkeys(specs):
+        key = controller_key(spec, system=system, seed=seed, plant_torque=plant_torque, robustness=robustness)
+        cache = base / "cache" / f"{slug(spec)}.json"
+        if not force and cache.is_file():
+            try:
+                stored = json.loads(cache.read_text())
+            except json.JSONDecodeError:
+                stored = {}
+            if stored.get("key") == key:
+                records.append(stored)
+                reused.append(spec)
+                continue
+        record: dict[str, Any] = {"controller": spec, "system": system, "protocol": PROTOCOL_VERSION, "seed": seed,
+                                  "plant_torque": plant_torque, "key": key, "versions": _versions(),
+                                  "git_commit": _git_commit()}  # fmt: skip
+        try:
+            record |= _evaluate(spec, system, seed, plant_torque, robustness, base / slug(spec), progress, animations)
+            record["status"] = "ok" if "performance_failure" not in record else "failed"
+            if record["status"] != "ok":
+                record["error"] = record["performance_failure"]
+            else:  # only complete successes are cached: a failure is retried next time
+                _atomic_write(cache, json.dumps(record, indent=1))
+        except KeyboardInterrupt:
+            raise
+        except Exception as exc:  # noqa: BLE001 - one controller's failure becomes its row; the others go on
+            record |= {"status": "failed", "error": f"{type(exc).__name__}: {exc}".splitlines()[0]}
+        records.append(record)
+        computed.append(spec)
+    frame = leaderboard_frame(records)
+    csv_path, md_path = base / "leaderboard.csv", base / "leaderboard.md"
+    _atomic_write(csv_path, frame.to_csv(index=False))
+    header = (
+        f"# {system} leaderboard ({PROTOCOL_VERSION}, seed {seed})\n\nFinal score = mean of the RealAI "
+        "performance score and the overall robustness score. Generated by `workbench compare`; do not edit.\n\n"
+    )
+    _atomic_write(md_path, header + to_markdown(frame))
+    _write_index(Path(out))
+    return CompareResult(tuple(records), csv_path, md_path, tuple(computed), tuple(reused))
+
+
+def _write_index(out: Path) -> None:
+    lines = ["# Reports", "", "Generated by `workbench compare` (`make compare`); do not edit by hand.", ""]
+    for system_dir in sorted(p for p in out.iterdir() if (p / "leaderboard.md").is_file()):
+        lines.append(f"## {system_dir.name}")
+        lines.append("")
+        lines.append(f"- [leaderboard]({system_dir.name}/leaderboard.md) ([csv]({system_dir.name}/leaderboard.csv))")
+        for folder in sorted(p for p in system_dir.iterdir() if p.is_dir() and p.name != "cache"):
+            files = [f for f in ("timeseries.png", "robustness.png", "swingup.gif", "trajectory.csv")
+                     if (folder / f).is_file()]  # fmt: skip
+            links = ", ".join(f"[{f}]({system_dir.name}/{folder.name}/{f})" for f in files)
+            lines.append(f"- {folder.name}: {links}")
+        lines.append("")
+    _atomic_write(out / "README.md", "\n".join(lines))
