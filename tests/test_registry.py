@@ -1,5 +1,6 @@
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -51,7 +52,9 @@ def test_contract_of_every_registered_controller(system):
 
     limit = np.array(performance_scenario(system).plant.torque_limit)
     rng = np.random.default_rng(0)
-    for name in registry.names(system):
+    example = Path(__file__).resolve().parents[1] / "examples" / "my_controller.py"
+    examples = [f"{example}:EnergyShapingLQR"] if system == "pendubot" else []
+    for name in registry.names(system) + examples:
         ctrl = registry.make(name, system)
         ctrl.reset()
         xs = rng.uniform([-7, -7, -20, -20], [7, 7, 20, 20], size=(50, 4))
