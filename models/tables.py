@@ -74,5 +74,6 @@ def write_table(path: str | os.PathLike[str], table: np.ndarray, columns: Sequen
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     with os.fdopen(fd, "wb") as fh:
         fh.write(data)
+    os.chmod(tmp, 0o644)  # mkstemp creates 0600; a report is meant to be read
     os.replace(tmp, path)
     return path

@@ -72,7 +72,8 @@ def test_cache_hit_miss_failures_and_determinism(tmp_path, plugins):
     csv1 = first.leaderboard_csv.read_text()
     assert "no license for this controller" in csv1
     folder = out / "pendubot" / slug(specs[0])
-    assert (folder / "trajectory.csv").is_file() and (folder / "timeseries.png").is_file()
+    assert (folder / "trajectory.csv.gz").is_file() and (folder / "timeseries.png").is_file()
+    assert (folder / "timeseries.png").stat().st_mode & 0o044  # readable by others
     second = compare("pendubot", specs, out=out, robustness=False, animations=False)
     assert set(second.reused) == {specs[0], specs[1]}  # cached; the failing one is retried
     assert second.computed == (specs[2],)

@@ -3,7 +3,7 @@
 Layout under ``out/<system>/``::
 
     leaderboard.csv, leaderboard.md       one row per controller, sorted by final score
-    <controller>/trajectory.csv           the performance run in the official format
+    <controller>/trajectory.csv.gz        the performance run in the official format (gzip)
     <controller>/timeseries.png, robustness.png, swingup.gif, robustness.json
     cache/<controller>.json               the result record and the key it was computed for
 
@@ -93,6 +93,7 @@ def _atomic_write(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
+    os.chmod(tmp, 0o644)  # mkstemp creates 0600; a report is meant to be read
     os.replace(tmp, path)
 
 
@@ -123,7 +124,7 @@ def _evaluate(spec: str, system: str, seed: int, plant_torque: float, robustness
     perf = run_performance(controller, system, plant_torque=plant_torque,
                            progress=(lambda d, t: report("performance", d, t)) if report else None)  # fmt: skip
     traj = perf.trajectory
-    write_trajectory_csv(traj, folder / "trajectory.csv")
+    write_trajectory_csv(traj, folder / "trajectory.csv.gz")  # the official CSV, gzip-compressed
     plot_trajectory(traj, folder / "timeseries.png", title=f"{spec} on the {system} ({PROTOCOL_VERSION})")
     if animations:
         animate_trajectory(traj, folder / "swingup.gif", title=f"{spec} ({system})")
@@ -214,7 +215,7 @@ def _write_index(out: Path) -> None:
         lines.append("")
         lines.append(f"- [leaderboard]({system_dir.name}/leaderboard.md) ([csv]({system_dir.name}/leaderboard.csv))")
         for folder in sorted(p for p in system_dir.iterdir() if p.is_dir() and p.name != "cache"):
-            files = [f for f in ("timeseries.png", "robustness.png", "swingup.gif", "trajectory.csv")
+            files = [f for f in ("timeseries.png", "robustness.png", "swingup.gif", "trajectory.csv.gz")
                      if (folder / f).is_file()]  # fmt: skip
             links = ", ".join(f"[{f}]({system_dir.name}/{folder.name}/{f})" for f in files)
             lines.append(f"- {folder.name}: {links}")
