@@ -18,7 +18,7 @@ import pandas as pd
 
 from models.errors import DataFormatError
 
-__all__ = ["read_table", "write_table"]
+__all__ = ["atomic_write", "read_table", "write_table"]
 
 
 def read_table(path: str | os.PathLike[str], columns: Sequence[str], *, n_rows: int | None = None,
@@ -70,10 +70,16 @@ def write_table(path: str | os.PathLike[str], table: np.ndarray, columns: Sequen
     data = buf.getvalue().encode()
     if path.suffix == ".gz":
         data = gzip.compress(data, mtime=0)
+    return atomic_write(path, data)
+
+
+def atomic_write(path: str | os.PathLike[str], data: bytes | str) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and a rename: readers never see half a file."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     with os.fdopen(fd, "wb") as fh:
-        fh.write(data)
-    os.chmod(tmp, 0o644)  # mkstemp creates 0600; a report is meant to be read
+        fh.write(data.encode() if isinstance(data, str) else data)
+    os.chmod(tmp, 0o644)  # mkstemp creates 0600; reports and trajectories are meant to be read
     os.replace(tmp, path)
     return path

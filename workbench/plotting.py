@@ -17,6 +17,15 @@ from workbench.trajectory import Trajectory
 __all__ = ["animate_trajectory", "plot_robustness", "plot_trajectory"]
 
 
+def _save(fig: plt.Figure, path: str | os.PathLike[str], *, dpi: int) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def plot_trajectory(
     traj: Trajectory, path: str | os.PathLike[str], *, title: str = "", l1: float = 0.2, l2: float = 0.3
 ) -> Path:
@@ -44,12 +53,7 @@ def plot_trajectory(
         ax.legend(loc="upper right", fontsize=8)
     if title:
         axes[0].set_title(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=110)
 
 
 def plot_robustness(runs: list[dict], path: str | os.PathLike[str], *, title: str = "") -> Path:
@@ -89,12 +93,7 @@ def plot_robustness(runs: list[dict], path: str | os.PathLike[str], *, title: st
     axes[1, 2].set_ylabel("success")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=90)
 
 
 def animate_trajectory(
