@@ -200,6 +200,9 @@ def train_sac_command(
     gradient_steps: Annotated[int, typer.Option(help="gradient steps per vector step of n-envs transitions")] = 1,
     net_arch: Annotated[str, typer.Option(help="hidden layers, e.g. 256,256")] = "256,256",
     reset_near_top: Annotated[float, typer.Option(help="fraction of episodes starting near the upright")] = 0.0,
+    top_noise: Annotated[
+        str, typer.Option(help="std of the near-upright starts: q1,q2 [rad], dq1,dq2 [rad/s]")
+    ] = "0.2,0.2,0.5,0.5",
     learning_starts: Annotated[int, typer.Option(help="transitions before the first gradient step")] = 10_000,
     eval_every: Annotated[int, typer.Option(help="transitions between v2 evaluations")] = 200_000,
     checkpoint_every: Annotated[int, typer.Option(help="transitions between checkpoints")] = 200_000,
@@ -214,12 +217,73 @@ def train_sac_command(
             arch = tuple(int(v) for v in net_arch.split(","))
         except ValueError:
             raise WorkbenchError(f"--net-arch must be comma-separated integers, got {net_arch!r}") from None
+        try:
+            noise = tuple(float(v) for v in top_noise.split(","))
+        except ValueError:
+            raise WorkbenchError(f"--top-noise must be 4 comma-separated numbers, got {top_noise!r}") from None
+        if len(noise) != 4 or min(noise) < 0:
+            raise WorkbenchError(f"--top-noise must be 4 non-negative numbers, got {top_noise!r}")
         config = SACConfig(
-            env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top), timesteps=timesteps,
-            n_envs=n_envs, seed=seed, learning_rate=learning_rate, gradient_steps=gradient_steps, net_arch=arch,
+            env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top, top_noise=noise),
+            timesteps=timesteps, n_envs=n_envs, seed=seed, learning_rate=learning_rate, gradient_steps=gradient_steps,
+            net_arch=arch,
             learning_starts=learning_starts, eval_every=eval_every, checkpoint_every=checkpoint_every, threads=threads,
         )  # fmt: skip
         best = train_sac(config, out, resume=resume, progress_bar=err.is_terminal)
+    print(f"best policy: {best}")
+
+
+finetune_app = typer.Typer(no_args_is_help=True, help="Fine-tuning pipelines (use --resume after an interruption).")
+app.add_typer(finetune_app, name="finetune")
+
+
+@finetune_app.command("evolsac")
+def finetune_evolsac_command(
+    system: SystemOpt,
+    from_: Annotated[
+        Path | None, typer.Option("--from", help="SAC policy to start from (.zip or exported .npz)")
+    ] = None,
+    generations: Annotated[int, typer.Option(help="SNES generations in all")] = 100,
+    popsize: Annotated[int, typer.Option(help="candidates per generation")] = 40,
+    sigma: Annotated[float, typer.Option(help="initial std of the search distribution")] = 0.0075,
+    objective: Annotated[str, typer.Option(help="performance | robust")] = "performance",
+    parameters: Annotated[str, typer.Option(help="hidden (latent_pi, as the paper) | all")] = "hidden",
+    action_noise: Annotated[
+        str, typer.Option(help="std of the pre-tanh action noise; auto = the SAC policy's average std (zip), else 0.1")
+    ] = "auto",
+    robust_conditions: Annotated[int, typer.Option(help="grid runs in the robust objective")] = 12,
+    seed: Annotated[int, typer.Option(help="seed of SNES, the noise and the condition sample")] = 0,
+    out: Annotated[Path, typer.Option(help="output directory")] = Path("runs/evolsac"),
+    resume: Annotated[bool, typer.Option(help="continue the run in --out from its checkpoint")] = False,
+    threads: Annotated[int, typer.Option(help="torch threads")] = 1,
+) -> None:
+    """Fine-tune a SAC actor with SNES (EvoTorch) on the true v2 score; keeps the best centre."""
+    with _user_errors():
+        import torch
+
+        from workbench.training.evolsac import EvolSACConfig, finetune_evolsac, sac_action_std
+
+        torch.set_num_threads(threads)
+        system = check_system(system)
+        stored = out / "config.json"
+        if action_noise == "auto":
+            if resume and stored.is_file():
+                noise = float(json.loads(stored.read_text())["action_noise"])
+            elif from_ is not None and from_.suffix == ".zip":
+                noise = sac_action_std(from_, system)
+                err.print(f"action noise: the SAC policy's average std along its trajectory, {noise:.4f}")
+            else:
+                noise = 0.1
+        else:
+            try:
+                noise = float(action_noise)
+            except ValueError:
+                raise WorkbenchError(f"--action-noise must be a number or 'auto', got {action_noise!r}") from None
+        config = EvolSACConfig(
+            system=system, generations=generations, popsize=popsize, sigma=sigma, objective=objective,  # type: ignore[arg-type]
+            parameters=parameters, action_noise=noise, robust_conditions=robust_conditions, seed=seed,  # type: ignore[arg-type]
+        )  # fmt: skip
+        best = finetune_evolsac(config, from_, out, resume=resume, progress_bar=err.is_terminal)
     print(f"best policy: {best}")
 
 

@@ -1,0 +1,147 @@
+"""EvolSAC: SNES on a toy objective, exact resume, batched population fitness, and the fine-tuning CLI."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
+from controllers.sac import MLPActor, load_actor, normalize_observation
+from workbench.errors import ConfigError
+from workbench.training.evolsac import EvolSACConfig, PopulationFitness, SNESSearch, robust_conditions
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _actor(hidden=(16, 16), seed=0, system="acrobot"):
+    rng = np.random.default_rng(seed)
+    sizes = [4, *hidden, 1]
+    weights = tuple(rng.normal(0, 1 / np.sqrt(i), (o, i)).astype(np.float32) for i, o in zip(sizes, sizes[1:]))
+    biases = tuple(rng.normal(0, 0.1, o).astype(np.float32) for o in sizes[1:])
+    return MLPActor(weights, biases, {"system": system, "torque": 3.0, "max_velocity": 50.0})
+
+
+def test_snes_improves_a_toy_objective():
+    target = np.linspace(-1, 1, 10).astype(np.float32)
+
+    def fitness(cands, centre, generation):
+        return -np.sum((cands - target) ** 2, axis=1)
+
+    search = SNESSearch(fitness, np.zeros(10), 0.5, popsize=20, seed=0)
+    start = np.sum(target**2)
+    for _ in range(60):
+        search.step()
+    assert np.sum((search.centre - target) ** 2) < 0.01 * start
+
+
+def test_snes_resume_continues_the_same_run():
+    def fitness(cands, centre, generation):
+        return -np.sum((cands - 0.3) ** 2, axis=1) + 0.01 * generation
+
+    straight = SNESSearch(fitness, np.zeros(6), 0.2, popsize=8, seed=3)
+    for _ in range(6):
+        straight.step()
+    first = SNESSearch(fitness, np.zeros(6), 0.2, popsize=8, seed=3)
+    for _ in range(3):
+        first.step()
+    state = {k: v.copy() for k, v in first.state().items()}
+    resumed = SNESSearch(fitness, np.zeros(6), 0.2, popsize=8, seed=3)
+    resumed.load_state(state)
+    for _ in range(3):
+        last = resumed.step()
+    assert resumed.generation == straight.generation == 6
+    np.testing.assert_array_equal(resumed.centre, straight.centre)
+    np.testing.assert_array_equal(resumed.stdev, straight.stdev)
+    np.testing.assert_array_equal(last, straight.state()["evals"][:, 0])
+
+
+def test_layout_round_trip_and_the_papers_parameter_count():
+    big = _actor((256, 256))
+    layout = ActorLayout(big, "hidden")
+    assert layout.size == 67_072  # latent_pi of [256, 256], as the paper
+    assert ActorLayout(big, "all").size == big.n_parameters
+    small = _actor()
+    for which in ("hidden", "all"):
+        lay = ActorLayout(small, which)
+        back = lay.actor(lay.flatten())
+        for w, w0 in zip(back.weights + back.biases, small.weights + small.biases, strict=True):
+            np.testing.assert_array_equal(w, w0)
+    with pytest.raises(ConfigError, match="shape"):
+        ActorLayout(small).stacked(np.zeros((2, 3)))
+
+
+def test_population_actions_and_the_papers_noise():
+    actor = _actor()
+    layout = ActorLayout(actor, "all")
+    flat = np.stack([layout.flatten(), layout.flatten(_actor(seed=1))])
+    pop = ActorPopulation(layout, flat, rows_per_candidate=3)
+    x = np.random.default_rng(0).normal(0, 2, (6, 4))
+    obs = normalize_observation(x, 50.0)
+    pre = pop.preactivation(obs)
+    np.testing.assert_allclose(np.tanh(pre[:3]), actor(obs[:3]), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(np.tanh(pre[3:]), _actor(seed=1)(obs[3:]), rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(pop.preactivation(obs[[1, 4]], np.array([1, 4])), pre[[1, 4]])
+    ctrl = PopulationController(pop, "acrobot", action_noise=0.3, noise_seed=5, n_steps=10)
+    ctrl.reset_batch(6)
+    u = ctrl.get_control_output_batch(x, 0.004, np.arange(6))
+    assert np.all(u[:, 0] == 0.0)
+    eps = [np.random.default_rng(np.random.SeedSequence(5, spawn_key=(k,))).standard_normal(11)[2] for k in range(3)]
+    expected = 3.0 * np.tanh(np.arctanh(np.tanh(pre.astype(float))) + 0.3 * np.tile(eps, 2))
+    np.testing.assert_allclose(u[:, 1], expected, rtol=1e-6)
+    with pytest.raises(ConfigError, match="drives 6 rollouts"):
+        ctrl.reset_batch(5)
+
+
+@pytest.mark.parametrize("objective", ["performance", "robust"])
+def test_batched_fitness_equals_the_candidate_alone(objective):
+    actor = _actor(seed=2)
+    layout = ActorLayout(actor, "hidden")
+    config = EvolSACConfig(system="acrobot", objective=objective, robust_conditions=3, action_noise=0.2)
+    fit = PopulationFitness(layout, config)
+    rng = np.random.default_rng(0)
+    flat = layout.flatten() + 0.05 * rng.standard_normal((4, layout.size)).astype(np.float32)
+    together = fit.simulate(flat, generation=7)
+    alone = fit.simulate(flat[2:3], generation=7)
+    k = len(fit.scenarios)
+    np.testing.assert_array_equal(alone.x, together.x[2 * k : 3 * k])
+    np.testing.assert_array_equal(
+        fit.evaluate(flat[2:3], generation=7).fitness, fit.evaluate(flat, generation=7).fitness[2:3]
+    )
+    other = fit.simulate(flat[2:3], generation=8)  # another generation draws other action noise
+    assert not np.array_equal(other.x, alone.x)
+
+
+def test_robust_conditions_are_a_fixed_stratified_sample():
+    a = robust_conditions("pendubot", 12, seed=4)
+    b = robust_conditions("pendubot", 12, seed=4)
+    assert [i for i, _ in a] == [i for i, _ in b] and len({i for i, _ in a}) == 12
+    tests = {s.label.split(":")[0] for _, s in a}
+    assert tests == {"model", "measurement_noise", "torque_noise", "responsiveness", "delay", "perturbation"}
+    assert [i for i, _ in robust_conditions("pendubot", 12, seed=5)] != [i for i, _ in a]
+
+
+def test_smoke_finetuning_through_the_cli(tmp_path):
+    start = tmp_path / "start.npz"
+    _actor(seed=4, system="pendubot").save(start)
+    out = tmp_path / "evo"
+    args = [sys.executable, "-m", "workbench.cli", "finetune", "evolsac", "--system", "pendubot", "--from",
+            str(start), "--generations", "2", "--popsize", "4", "--out", str(out)]  # fmt: skip
+    proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert len((out / "generations.csv").read_text().splitlines()) == 3
+    best = load_actor(out / "best" / "actor.npz")
+    assert best.metadata["finetuned"] == "evolsac" and best.metadata["system"] == "pendubot"
+    again = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert again.returncode == 2 and "--resume" in again.stderr
+    args[args.index("2")] = "3"
+    resumed = subprocess.run([*args, "--resume"], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    assert len((out / "generations.csv").read_text().splitlines()) == 4
+    assert (out / "finetuning_curve.png").stat().st_size > 0
+    bad = tmp_path / "broken.npz"
+    bad.write_bytes(b"garbage")
+    broken = subprocess.run([*args[:6], str(bad), "--out", str(tmp_path / "x")], capture_output=True, text=True,
+                            cwd=ROOT, timeout=600)  # fmt: skip
+    assert broken.returncode == 2 and "broken.npz" in broken.stderr

@@ -1,0 +1,522 @@
+"""EvolSAC: SNES (EvoTorch) fine-tuning of a SAC actor directly on the trajectory-level v2 score (spec 5.2).
+
+Every generation, the whole population (and the noiseless centre of the search distribution) is simulated as
+one batched rollout on the compiled simulator; no files, no process per candidate. The fitness is the
+leaderboard's own v2 performance score, with the paper's robustness trick: Gaussian noise on the actor's
+pre-tanh output at every 2 ms step. ``objective="robust"`` adds the success fraction over a fixed, seeded
+sample of the robustness grid's conditions.
+
+Layout of an output directory::
+
+    config.json            the EvolSACConfig (a resumed run must match it, apart from the generations)
+    start_actor.npz        the actor fine-tuning started from
+    checkpoint.npz         search distribution, last population, generator state (every generation)
+    generations.csv        per generation: best, mean, the centre's noiseless fitness and score, ...
+    best/actor.npz         the centre with the best noiseless fitness so far
+    finetuning_curve.png
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
+from controllers.sac import MLPActor, load_actor
+from models.parameters import check_system
+from workbench.errors import ConfigError, DataFormatError
+from workbench.protocols import performance_scenario
+from workbench.robustness import TESTS, grid_scenarios, perturbation_profiles
+from workbench.scores import final_state_success, performance_criteria
+from workbench.simulator import Scenario, SimulationConfig, simulate
+from workbench.trajectory import Rollouts
+
+__all__ = [
+    "EvolSACConfig", "FitnessResult", "PopulationFitness", "SNESSearch", "finetune_evolsac", "robust_conditions",
+    "sac_action_std",
+]  # fmt: skip
+
+#: Noise stream of the performance rollout (beyond the 722 grid positions, which the grid runs keep).
+_PERFORMANCE_KEY = 1_000_000
+
+
+@dataclass(frozen=True, kw_only=True)
+class EvolSACConfig:
+    """An SNES fine-tuning run.
+
+    Attributes
+    ----------
+    system : {"acrobot", "pendubot"}
+    generations : int
+        SNES generations in all (a resumed run may raise it).
+    popsize : int
+        Candidates per generation.
+    sigma : float
+        Initial standard deviation of the search distribution (every parameter).
+    objective : {"performance", "robust"}
+        ``performance``: the v2 performance score. ``robust``: mean of that score and the success fraction over
+        ``robust_conditions`` runs sampled (seeded by ``seed``) from the robustness grid.
+    parameters : {"hidden", "all"}
+        Which actor parameters move (see `controllers.evolsac.ActorLayout`).
+    action_noise : float
+        σ of the pre-tanh action noise during fine-tuning (the SAC policy's average std, or 0.1).
+    robust_conditions : int
+        Grid runs in the robust fitness (stratified over the six tests).
+    center_learning_rate, stdev_learning_rate : float or None
+        SNES step sizes (None: EvoTorch's defaults, 1 and ``0.2 (3 + ln n) / sqrt(n)``).
+    seed : int
+        Seed of SNES, of the action noise and of the condition sample.
+    plant_torque : float
+        Plant torque limit on the actuated joint [Nm] (6, as the leaderboard).
+    """
+
+    system: str
+    generations: int = 100
+    popsize: int = 40
+    sigma: float = 0.0075
+    objective: Literal["performance", "robust"] = "performance"
+    parameters: Literal["hidden", "all"] = "hidden"
+    action_noise: float = 0.1
+    robust_conditions: int = 12
+    center_learning_rate: float | None = None
+    stdev_learning_rate: float | None = None
+    seed: int = 0
+    plant_torque: float = 6.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "system", check_system(self.system))
+        if self.objective not in ("performance", "robust"):
+            raise ConfigError(f"objective must be 'performance' or 'robust', got {self.objective!r}")
+        if self.parameters not in ("hidden", "all"):
+            raise ConfigError(f"parameters must be 'hidden' or 'all', got {self.parameters!r}")
+        for name in ("generations", "popsize", "robust_conditions"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.popsize < 2:
+            raise ConfigError("SNES needs popsize >= 2")
+        if not (self.sigma > 0 and np.isfinite(self.sigma)):
+            raise ConfigError(f"sigma must be > 0, got {self.sigma!r}")
+        if not (self.action_noise >= 0 and np.isfinite(self.action_noise)):
+            raise ConfigError(f"action_noise must be >= 0, got {self.action_noise!r}")
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> EvolSACConfig:
+        return cls(**data)
+
+
+def robust_conditions(system: str, n: int, seed: int, plant_torque: float = 6.0) -> list[tuple[int, Scenario]]:
+    """A fixed sample of ``n`` robustness-grid runs: ``(grid position, scenario)``, stratified over the tests.
+
+    Tests take turns (model, noises, responsiveness, delay, perturbation, model, ...); within a test the run is
+    drawn without replacement by ``default_rng(seed)``. Perturbation profiles are those of ``seed``.
+    """
+    runs = grid_scenarios(system, perturbations=perturbation_profiles(seed), plant_torque=plant_torque)
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7,)))
+    pools = {t: list(rng.permutation([i for i, r in enumerate(runs) if r.test == t])) for t in TESTS}
+    picked: list[int] = []
+    while len(picked) < n and any(pools.values()):
+        for t in TESTS:
+            if pools[t] and len(picked) < n:
+                picked.append(int(pools[t].pop()))
+    return [(i, runs[i].scenario) for i in picked]
+
+
+@dataclass(frozen=True)
+class FitnessResult:
+    """Fitness of ``P`` candidates.
+
+    Attributes
+    ----------
+    fitness : ndarray (P,)
+        The objective (0 for failed or non-finite rollouts).
+    performance : ndarray (P,)
+        v2 performance score of the performance rollout.
+    success_fraction : ndarray (P,)
+        Successes over the robustness conditions (NaN for the performance objective).
+    """
+
+    fitness: np.ndarray
+    performance: np.ndarray
+    success_fraction: np.ndarray
+
+
+class PopulationFitness:
+    """The fitness of a whole population as one batched simulation.
+
+    Parameters
+    ----------
+    layout : ActorLayout
+        Maps flat parameter vectors to actors.
+    config : EvolSACConfig
+    """
+
+    def __init__(self, layout: ActorLayout, config: EvolSACConfig) -> None:
+        self.layout, self.config = layout, config
+        self.perf_scenario = performance_scenario(config.system, config.plant_torque)
+        conditions: list[tuple[int, Scenario]] = [(_PERFORMANCE_KEY, self.perf_scenario)]
+        if config.objective == "robust":
+            conditions += robust_conditions(config.system, config.robust_conditions, config.seed, config.plant_torque)
+        self.keys = [k for k, _ in conditions]
+        self.scenarios = [s for _, s in conditions]
+        meta = layout.base.metadata
+        self.torque = float(meta.get("torque", 3.0))
+        self.max_velocity = float(meta.get("max_velocity", 50.0))
+        self.sim_config = SimulationConfig()
+
+    def simulate(
+        self,
+        flat: np.ndarray,
+        *,
+        generation: int,
+        action_noise: float | Sequence[float] | None = None,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Rollouts:
+        """The rollouts of candidates ``flat`` (P, layout.size) in generation ``generation``: P K rows, row
+        ``c K + k`` is candidate ``c`` under condition ``k`` (0: the performance protocol).
+
+        Generation ``g`` draws its action noise from ``SeedSequence(seed(seed, g), spawn_key=(condition,))``, the
+        same for every candidate; the grid conditions keep the noise streams of their grid positions. A
+        candidate therefore gets the same rollouts alone as in any population of the same generation.
+        ``action_noise`` (one σ, or one per candidate) defaults to the config's.
+        """
+        flat = np.atleast_2d(np.asarray(flat, dtype=np.float32))
+        p = flat.shape[0]
+        population = ActorPopulation(self.layout, flat, rows_per_candidate=len(self.scenarios))
+        sigma = self.config.action_noise if action_noise is None else action_noise
+        n_steps = len(np.arange(0.0, self.sim_config.t_final, self.sim_config.dt))
+        controller = PopulationController(
+            population, self.config.system, action_noise=sigma, noise_seed=self._noise_seed(generation),
+            noise_keys=self.keys, n_steps=n_steps + 8, dt=self.sim_config.dt, torque=self.torque,
+            max_velocity=self.max_velocity,
+        )  # fmt: skip
+        return simulate(
+            controller, self.scenarios * p, config=self.sim_config, seed=self.config.seed,
+            seed_keys=self.keys * p, progress=progress,
+        )  # fmt: skip
+
+    def evaluate(
+        self,
+        flat: np.ndarray,
+        *,
+        generation: int,
+        action_noise: float | Sequence[float] | None = None,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> FitnessResult:
+        """Fitness of the candidates ``flat`` (P, layout.size) in generation ``generation`` (see `simulate`)."""
+        flat = np.atleast_2d(np.asarray(flat, dtype=np.float32))
+        p, k = flat.shape[0], len(self.scenarios)
+        rollouts = self.simulate(flat, generation=generation, action_noise=action_noise, progress=progress)
+        l1, l2 = self.perf_scenario.plant.l1, self.perf_scenario.plant.l2
+        perf = np.zeros(p)
+        for c in range(p):
+            score = performance_criteria(rollouts[c * k], l1=l1, l2=l2).score
+            perf[c] = score if np.isfinite(score) else 0.0
+        if k == 1:
+            return FitnessResult(perf.copy(), perf, np.full(p, np.nan))
+        ok = final_state_success(rollouts.x_final) & np.array([f is None for f in rollouts.failures])
+        frac = ok.reshape(p, k)[:, 1:].mean(axis=1)
+        return FitnessResult(0.5 * (perf + frac), perf, frac)
+
+    def _noise_seed(self, generation: int) -> int:
+        return int(np.random.SeedSequence([self.config.seed, generation]).generate_state(1)[0])
+
+
+_LOG_FIELDS = ["generation", "wall_time_s", "best", "mean", "centre_fitness", "centre_performance",
+               "centre_success_fraction", "sigma_mean"]  # fmt: skip
+
+
+def _read_log(path: Path) -> list[dict[str, float]]:
+    if not path.is_file():
+        return []
+    with path.open() as fh:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    g = [r["generation"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
+    ax.plot(g, [r["mean"] for r in rows], label="population mean (noisy)", color="0.6")
+    ax.plot(g, [r["best"] for r in rows], label="population best (noisy)", color="tab:blue")
+    ax.plot(g, [r["centre_fitness"] for r in rows], label="centre, noiseless", color="tab:red", lw=2)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("fitness")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+class SNESSearch:
+    """EvoTorch's SNES over flat float32 vectors, with a batched fitness and an exact checkpoint.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(candidates (P, D), centre (D,), generation) -> fitness (P,)``, larger is better; it sees the
+        centre the candidates were drawn around (to score it in the same batch).
+    centre : ndarray (D,)
+        Initial mean of the search distribution.
+    stdev : float or ndarray (D,)
+        Initial standard deviation.
+    popsize, seed : int
+    center_learning_rate, stdev_learning_rate : float, optional
+        SNES step sizes (default: EvoTorch's).
+
+    Notes
+    -----
+    `state` / `load_state` capture everything the next `step` uses (the distribution, the last population and
+    its fitness, whose gradient the next step follows, and the sampling generator), so a resumed search
+    continues bit for bit as if it had not stopped.
+    """
+
+    def __init__(
+        self,
+        evaluate: Callable[[np.ndarray, np.ndarray, int], np.ndarray],
+        centre: np.ndarray,
+        stdev: float | np.ndarray,
+        *,
+        popsize: int,
+        seed: int,
+        center_learning_rate: float | None = None,
+        stdev_learning_rate: float | None = None,
+    ) -> None:
+        import logging
+
+        import torch
+        from evotorch import Problem, SolutionBatch
+        from evotorch.algorithms import SNES
+
+        logging.getLogger("evotorch").setLevel(logging.WARNING)
+        centre = np.asarray(centre, dtype=np.float32)
+        self.generation = 0
+        search = self
+
+        class _Problem(Problem):  # type: ignore[misc]
+            def _evaluate_batch(self, batch: SolutionBatch) -> None:
+                values = batch.values.detach().cpu().numpy()
+                mu = search._searcher._distribution.mu.detach().cpu().numpy().copy()
+                fit = np.asarray(evaluate(values, mu, search.generation), dtype=np.float64)
+                if fit.shape != (len(values),):
+                    raise ValueError(f"fitness has shape {fit.shape}, expected ({len(values)},)")
+                batch.set_evals(torch.as_tensor(np.nan_to_num(fit, nan=0.0), dtype=torch.float32))
+                search.generation += 1
+
+        self._torch, self._batch_type = torch, SolutionBatch
+        self.problem = _Problem("max", solution_length=centre.size, dtype=torch.float32, device="cpu", seed=seed)
+        kwargs = {k: v for k, v in (("center_learning_rate", center_learning_rate),
+                                    ("stdev_learning_rate", stdev_learning_rate)) if v is not None}  # fmt: skip
+        stdev_arr = np.broadcast_to(np.asarray(stdev, dtype=np.float32), centre.shape).copy()
+        self._searcher = SNES(self.problem, popsize=popsize, center_init=torch.as_tensor(centre),
+                              stdev_init=torch.as_tensor(stdev_arr), **kwargs)  # fmt: skip
+        self.popsize = popsize
+
+    def step(self) -> np.ndarray:
+        """One generation (update from the last population, sample, evaluate); returns its fitness (P,)."""
+        self._searcher.step()
+        return self._searcher.population.evals.detach().cpu().numpy()[:, 0].astype(np.float64)
+
+    @property
+    def centre(self) -> np.ndarray:
+        return self._searcher._distribution.mu.detach().cpu().numpy().copy()
+
+    @property
+    def stdev(self) -> np.ndarray:
+        return self._searcher._distribution.sigma.detach().cpu().numpy().copy()
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Arrays that `load_state` restores."""
+        pop = self._searcher.population
+        return {
+            "mu": self.centre, "sigma": self.stdev, "values": pop.values.detach().cpu().numpy().copy(),
+            "evals": pop.evals.detach().cpu().numpy().copy(), "generation": np.array(self.generation),
+            "generator": self.problem.generator.get_state().numpy().copy(),
+        }  # fmt: skip
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from `state` (made by a search with the same settings)."""
+        torch = self._torch
+        dist = self._searcher._distribution
+        self._searcher._distribution = dist.modified_copy(
+            mu=torch.as_tensor(state["mu"], dtype=torch.float32),
+            sigma=torch.as_tensor(state["sigma"], dtype=torch.float32),
+        )
+        population = self._batch_type(self.problem, popsize=len(state["values"]), empty=True)
+        population.access_values()[:] = torch.as_tensor(state["values"])
+        population.set_evals(torch.as_tensor(state["evals"]))
+        self._searcher._population = population
+        self._searcher._first_iter = False
+        self.generation = int(state["generation"])
+        self.problem.generator.set_state(torch.as_tensor(state["generator"], dtype=torch.uint8))
+
+
+def finetune_evolsac(
+    config: EvolSACConfig,
+    start: MLPActor | str | os.PathLike[str] | None,
+    out_dir: str | os.PathLike[str],
+    *,
+    resume: bool = False,
+    progress_bar: bool = True,
+    log: Callable[[str], None] | None = print,
+) -> Path:
+    """Fine-tune an actor with SNES (or continue a run); returns the path of the best actor.
+
+    Parameters
+    ----------
+    config : EvolSACConfig
+    start : MLPActor or path, optional
+        The SAC actor to start from (``.npz`` or SB3 ``.zip``); a resumed run takes its stored start actor.
+    out_dir : path
+    resume : bool
+        Continue the run in ``out_dir`` from its checkpoint (same config, more generations allowed).
+
+    Raises
+    ------
+    ConfigError
+        ``out_dir`` holds another run (without ``resume``), the resumed config differs, or no start actor.
+    DataFormatError
+        An unreadable policy or checkpoint (the message names the file).
+    """
+    out = Path(out_dir)
+    cfg_path, ckpt_path, log_path = out / "config.json", out / "checkpoint.npz", out / "generations.csv"
+    start_path, best_path = out / "start_actor.npz", out / "best" / "actor.npz"
+    if cfg_path.exists():
+        if not resume:
+            raise ConfigError(
+                f"{out} already holds a fine-tuning run; pass --resume to continue it or choose another --out"
+            )
+        stored = EvolSACConfig.from_json(json.loads(cfg_path.read_text()))
+        if {**stored.to_json(), "generations": 0} != {**config.to_json(), "generations": 0}:
+            raise ConfigError(f"{cfg_path} differs from the requested configuration; resume with the same settings")
+        base = load_actor(start_path)
+    else:
+        if resume and out.exists() and any(out.iterdir()):
+            raise ConfigError(f"{out} has no config.json: nothing to resume")
+        if start is None:
+            raise ConfigError("fine-tuning needs a starting policy (--from)")
+        if isinstance(start, MLPActor):
+            base = start
+        else:
+            from controllers.sac import load_policy
+
+            base = load_policy(start, config.system)
+        if base.metadata.get("system", config.system) != config.system:
+            raise ConfigError(f"the policy was trained for the {base.metadata['system']}, not the {config.system}")
+        out.mkdir(parents=True, exist_ok=True)
+        base.save(start_path)
+        cfg_path.write_text(json.dumps(config.to_json(), indent=1))
+
+    layout = ActorLayout(base, config.parameters)
+    fitness = PopulationFitness(layout, config)
+    rows = _read_log(log_path)
+    last: dict[str, Any] = {}
+
+    def evaluate(candidates: np.ndarray, centre: np.ndarray, generation: int) -> np.ndarray:
+        sigmas = [config.action_noise] * len(candidates) + [0.0]  # the centre, noiseless, in the same batch
+        res = fitness.evaluate(np.vstack([candidates, centre[None, :]]), generation=generation, action_noise=sigmas)
+        last.update(result=res, centre=centre)
+        return res.fitness[:-1]
+
+    search = SNESSearch(
+        evaluate, layout.flatten(), config.sigma, popsize=config.popsize, seed=config.seed,
+        center_learning_rate=config.center_learning_rate, stdev_learning_rate=config.stdev_learning_rate,
+    )  # fmt: skip
+    if resume and ckpt_path.is_file():
+        try:
+            with np.load(ckpt_path, allow_pickle=False) as data:
+                search.load_state({k: data[k] for k in data.files})
+        except (OSError, ValueError, KeyError) as exc:
+            raise DataFormatError(f"{ckpt_path}: cannot read the checkpoint ({type(exc).__name__}: {exc})") from exc
+        rows = [r for r in rows if r["generation"] < search.generation]
+    best = max((r["centre_fitness"] for r in rows), default=-np.inf)
+    wall0 = rows[-1]["wall_time_s"] if rows else 0.0
+    started = time.monotonic()
+
+    bar = None
+    if progress_bar:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=config.generations, initial=search.generation, desc=f"SNES {config.system}", unit="gen")
+    while search.generation < config.generations:
+        evals = search.step()
+        res: FitnessResult = last["result"]
+        g = search.generation - 1
+        row = {
+            "generation": g, "wall_time_s": wall0 + time.monotonic() - started, "best": float(evals.max()),
+            "mean": float(evals.mean()), "centre_fitness": float(res.fitness[-1]),
+            "centre_performance": float(res.performance[-1]),
+            "centre_success_fraction": float(res.success_fraction[-1]),
+            "sigma_mean": float(search.stdev.mean()),
+        }  # fmt: skip
+        if row["centre_fitness"] > best:
+            best = row["centre_fitness"]
+            layout.actor(last["centre"], finetuned="evolsac", objective=config.objective, generation=g).save(best_path)
+        new = not log_path.exists()
+        with log_path.open("a", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=_LOG_FIELDS)
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+        rows.append(row)
+        tmp = out / ".checkpoint.tmp.npz"
+        np.savez(tmp, **search.state())  # type: ignore[arg-type]
+        os.replace(tmp, ckpt_path)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(centre=f"{row['centre_fitness']:.4f}", best=f"{best:.4f}")
+        elif log is not None and (g % 10 == 0 or search.generation == config.generations):
+            log(f"generation {g}: centre {row['centre_fitness']:.4f} (score {row['centre_performance']:.4f}), "
+                f"population best {row['best']:.4f} mean {row['mean']:.4f}, best centre {best:.4f}")  # fmt: skip
+    if bar is not None:
+        bar.close()
+    if rows:
+        _plot_curve(rows, out / "finetuning_curve.png", f"EvolSAC {config.system} ({config.objective})")
+    if not best_path.is_file():
+        layout.actor(layout.flatten(), finetuned="evolsac", generation=-1).save(best_path)
+    return best_path
+
+
+def sac_action_std(path: str | os.PathLike[str], system: str) -> float:
+    """Average standard deviation (pre-tanh) of an SB3 SAC policy along its own v2 performance trajectory.
+
+    The paper's choice of the fine-tuning noise σ. Raises `DataFormatError` naming an unreadable file.
+    """
+    import torch
+    from stable_baselines3 import SAC
+
+    from controllers.sac import SACController, actor_from_sb3, normalize_observation
+    from workbench.protocols import run_performance
+
+    path = Path(path)
+    if not path.is_file():
+        raise DataFormatError(f"{path}: no such policy file")
+    try:
+        model = SAC.load(path, device="cpu")
+    except Exception as exc:  # SB3 raises many types on a bad zip
+        raise DataFormatError(
+            f"{path}: not a loadable stable-baselines3 SAC policy ({type(exc).__name__}: {exc})"
+        ) from exc
+    actor = actor_from_sb3(model, {"system": system})
+    traj = run_performance(SACController(actor, system), system).trajectory
+    obs = torch.from_numpy(normalize_observation(traj.x, 50.0))
+    with torch.no_grad():
+        _, log_std, _ = model.policy.actor.get_action_dist_params(obs)
+    return float(torch.exp(log_std).mean())
