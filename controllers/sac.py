@@ -21,7 +21,10 @@ from controllers.base import BatchControllerBase
 from models.errors import DataFormatError
 from models.parameters import actuated_joint, check_system
 
-__all__ = ["MLPActor", "SACController", "actor_from_sb3", "load_actor", "load_policy", "normalize_observation"]
+__all__ = [
+    "MLPActor", "SACController", "actor_from_sb3", "load_actor", "load_policy", "normalize_observation",
+    "shipped_evolsac", "shipped_policy_path", "shipped_sac",
+]  # fmt: skip
 
 
 def normalize_observation(x: np.ndarray, max_velocity: float) -> np.ndarray:
@@ -200,3 +203,21 @@ class SACController(BatchControllerBase):
         u = np.zeros((a.shape[0], 2))
         u[:, self._joint] = self.torque * a
         return u
+
+
+def shipped_policy_path(system: str, name: str) -> Path:
+    """Path of a shipped actor: ``controllers/data/policies/<system>/<name>/actor.npz``."""
+    from importlib import resources
+
+    base = resources.files("controllers").joinpath("data").joinpath("policies")
+    return Path(str(base.joinpath(check_system(system)).joinpath(name).joinpath("actor.npz")))
+
+
+def shipped_sac(system: str) -> SACController:
+    """The shipped SAC policy of ``system`` (``controllers/data/policies/<system>/sac``, README there)."""
+    return SACController(load_actor(shipped_policy_path(system, "sac")), system)
+
+
+def shipped_evolsac(system: str) -> SACController:
+    """The shipped EvolSAC policy (the SAC policy fine-tuned by SNES on the v2 score)."""
+    return SACController(load_actor(shipped_policy_path(system, "evolsac")), system)

@@ -145,3 +145,25 @@ def test_smoke_finetuning_through_the_cli(tmp_path):
     broken = subprocess.run([*args[:6], str(bad), "--out", str(tmp_path / "x")], capture_output=True, text=True,
                             cwd=ROOT, timeout=600)  # fmt: skip
     assert broken.returncode == 2 and "broken.npz" in broken.stderr
+
+
+def test_ship_a_finetuning_run_and_load_it_as_a_controller(tmp_path, monkeypatch):
+    from controllers import sac
+    from workbench.training.evolsac import finetune_evolsac
+    from workbench.training.shipping import ship_run
+
+    run = tmp_path / "run"
+    config = EvolSACConfig(system="pendubot", generations=1, popsize=2)
+    finetune_evolsac(config, _actor(seed=6, system="pendubot"), run, progress_bar=False, log=None,
+                     command="workbench finetune evolsac --system pendubot ...")  # fmt: skip
+    dest = ship_run(run, "evolsac", root=tmp_path / "policies")
+    assert dest == tmp_path / "policies" / "pendubot" / "evolsac"
+    readme = (dest / "README.md").read_text()
+    assert "workbench finetune evolsac --system pendubot ..." in readme and "seed 0" in readme
+    monkeypatch.setattr(
+        sac, "shipped_policy_path", lambda system, name: tmp_path / "policies" / system / name / "actor.npz"
+    )
+    ctrl = sac.shipped_evolsac("pendubot")
+    assert ctrl.get_control_output(np.zeros(4), 0.0).shape == (2,)
+    with pytest.raises(ConfigError, match="config.json"):
+        ship_run(tmp_path, "evolsac", root=tmp_path / "policies")

@@ -52,6 +52,14 @@ def _criteria_table(title: str, values: dict[str, Any]) -> Table:
     return table
 
 
+def _invocation() -> str:
+    """The command line as typed (``workbench ...``), shell-quoted."""
+    import shlex
+    import sys
+
+    return shlex.join(["workbench", *sys.argv[1:]])
+
+
 def _progress() -> Progress:
     return Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -229,7 +237,7 @@ def train_sac_command(
             net_arch=arch,
             learning_starts=learning_starts, eval_every=eval_every, checkpoint_every=checkpoint_every, threads=threads,
         )  # fmt: skip
-        best = train_sac(config, out, resume=resume, progress_bar=err.is_terminal)
+        best = train_sac(config, out, resume=resume, progress_bar=err.is_terminal, command=_invocation())
     print(f"best policy: {best}")
 
 
@@ -283,8 +291,24 @@ def finetune_evolsac_command(
             system=system, generations=generations, popsize=popsize, sigma=sigma, objective=objective,  # type: ignore[arg-type]
             parameters=parameters, action_noise=noise, robust_conditions=robust_conditions, seed=seed,  # type: ignore[arg-type]
         )  # fmt: skip
-        best = finetune_evolsac(config, from_, out, resume=resume, progress_bar=err.is_terminal)
+        best = finetune_evolsac(config, from_, out, resume=resume, progress_bar=err.is_terminal, command=_invocation())
     print(f"best policy: {best}")
+
+
+@app.command("ship")
+def ship_command(
+    run: Annotated[Path, typer.Argument(help="run directory of 'train sac' or 'finetune evolsac'")],
+    name: Annotated[str, typer.Option(help="policy name (the registered controller): sac or evolsac")],
+    command: Annotated[
+        str | None, typer.Option(help="the exact command that made the run (default: its command.txt)")
+    ] = None,
+) -> None:
+    """Copy a run's best policy into controllers/data/policies/<system>/<name>/ with its README."""
+    with _user_errors():
+        from workbench.training.shipping import ship_run
+
+        dest = ship_run(run, name, command=command)
+    print(f"shipped: {dest}")
 
 
 @app.command("compare")

@@ -44,6 +44,9 @@ __all__ = [
     "sac_action_std",
 ]  # fmt: skip
 
+#: Weight bytes of the candidates simulated together (about half this machine's 8 MB L3 cache).
+CACHE_BYTES = 4 * 2**20
+
 #: Noise stream of the performance rollout (beyond the 722 grid positions, which the grid runs keep).
 _PERFORMANCE_KEY = 1_000_000
 
@@ -191,9 +194,40 @@ class PopulationFitness:
         ``action_noise`` (one σ, or one per candidate) defaults to the config's.
         """
         flat = np.atleast_2d(np.asarray(flat, dtype=np.float32))
+        chunk = self.candidates_per_batch
+        parts = [self._simulate_chunk(flat[i : i + chunk], generation, action_noise, i, progress)
+                 for i in range(0, flat.shape[0], chunk)]  # fmt: skip
+        if len(parts) == 1:
+            return parts[0]
+        return Rollouts(
+            t=parts[0].t, x=np.concatenate([r.x for r in parts]), u=np.concatenate([r.u for r in parts]),
+            x_final=np.concatenate([r.x_final for r in parts]), t_final=parts[0].t_final,
+            failures=tuple(f for r in parts for f in r.failures), metadata=tuple(m for r in parts for m in r.metadata),
+        )  # fmt: skip
+
+    @property
+    def candidates_per_batch(self) -> int:
+        """Candidates simulated together: as many as keep their weights within `CACHE_BYTES` (at least one).
+
+        A batch step multiplies every candidate's matrices once; beyond the cache, memory traffic dominates
+        (41 candidates of [256, 256] take 2x longer as one batch than as three).
+        """
+        return max(1, CACHE_BYTES // (4 * self.layout.base.n_parameters))
+
+    def _simulate_chunk(
+        self,
+        flat: np.ndarray,
+        generation: int,
+        action_noise: float | Sequence[float] | None,
+        first: int,
+        progress: Callable[[int, int], None] | None,
+    ) -> Rollouts:
         p = flat.shape[0]
         population = ActorPopulation(self.layout, flat, rows_per_candidate=len(self.scenarios))
-        sigma = self.config.action_noise if action_noise is None else action_noise
+        noise = self.config.action_noise if action_noise is None else action_noise
+        sigma: float | Sequence[float] = (
+            noise if np.ndim(noise) == 0 else list(np.asarray(noise, dtype=float)[first : first + p])
+        )
         n_steps = len(np.arange(0.0, self.sim_config.t_final, self.sim_config.dt))
         controller = PopulationController(
             population, self.config.system, action_noise=sigma, noise_seed=self._noise_seed(generation),
@@ -376,6 +410,7 @@ def finetune_evolsac(
     resume: bool = False,
     progress_bar: bool = True,
     log: Callable[[str], None] | None = print,
+    command: str | None = None,
 ) -> Path:
     """Fine-tune an actor with SNES (or continue a run); returns the path of the best actor.
 
@@ -423,6 +458,8 @@ def finetune_evolsac(
         out.mkdir(parents=True, exist_ok=True)
         base.save(start_path)
         cfg_path.write_text(json.dumps(config.to_json(), indent=1))
+        if command:  # the command that started the run, for its README
+            (out / "command.txt").write_text(command + "\n")
 
     layout = ActorLayout(base, config.parameters)
     fitness = PopulationFitness(layout, config)

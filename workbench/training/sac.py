@@ -136,7 +136,12 @@ def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
 
 
 def train_sac(
-    config: SACConfig, out_dir: str | os.PathLike[str], *, resume: bool = False, progress_bar: bool = True
+    config: SACConfig,
+    out_dir: str | os.PathLike[str],
+    *,
+    resume: bool = False,
+    progress_bar: bool = True,
+    command: str | None = None,
 ) -> Path:
     """Train (or continue training) SAC; returns the path of the best actor (``best/actor.npz``).
 
@@ -167,6 +172,8 @@ def train_sac(
     ckpt_dir.mkdir(exist_ok=True)
     best_dir.mkdir(exist_ok=True)
     cfg_path.write_text(json.dumps(config.to_json(), indent=1))
+    if command and not (out / "command.txt").exists():  # the command that started the run, for its README
+        (out / "command.txt").write_text(command + "\n")
     torch.set_num_threads(config.threads)
 
     env = DoublePendulumVecEnv(config.env, config.n_envs, seed=config.seed)

@@ -1,0 +1,120 @@
+"""Ship a trained policy as package data: ``controllers/data/policies/<system>/<name>/``.
+
+A shipped policy directory holds ``actor.npz`` (what the registered controller loads), the SB3 zip when there
+is one (``model.zip``), the run's curve (PNG) and log (CSV), and a README with the exact command, seed,
+steps and wall time. `ship_run` reads all of it from a run directory of ``workbench train sac`` or
+``workbench finetune evolsac``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+from pathlib import Path
+
+from controllers.sac import load_actor
+from workbench.errors import ConfigError, DataFormatError
+
+__all__ = ["POLICY_ROOT", "ship_run"]
+
+#: Where shipped policies live in the source tree.
+POLICY_ROOT = Path(__file__).resolve().parents[2] / "controllers" / "data" / "policies"
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    if not path.is_file():
+        raise DataFormatError(f"{path}: missing (is this a finished run directory?)")
+    with path.open() as fh:
+        return list(csv.DictReader(fh))
+
+
+def _command(run: Path, command: str | None) -> str:
+    if command:
+        return command
+    stored = run / "command.txt"
+    if stored.is_file():
+        return stored.read_text().strip()
+    raise ConfigError(f"{run} has no command.txt: pass the exact command that made the run (--command)")
+
+
+def ship_run(run: str | os.PathLike[str], name: str, *, command: str | None = None, root: Path = POLICY_ROOT) -> Path:
+    """Copy the best policy of a run to ``root/<system>/<name>/`` with its README; returns the directory.
+
+    Raises
+    ------
+    ConfigError, DataFormatError
+        Not a run directory, no best policy, or no known command.
+    """
+    run = Path(run)
+    cfg_path = run / "config.json"
+    if not cfg_path.is_file():
+        raise ConfigError(f"{run}: no config.json, not a training or fine-tuning run")
+    config = json.loads(cfg_path.read_text())
+    actor = load_actor(run / "best" / "actor.npz")
+    cmd = _command(run, command)
+    if "env" in config:
+        system = config["env"]["system"]
+        dest = root / system / name
+        dest.mkdir(parents=True, exist_ok=True)
+        rows = _rows(run / "evaluations.csv")
+        best = max(rows, key=lambda r: float(r["score"]))
+        last, t_up = rows[-1], float(best["swingup_time"])
+        shutil.copyfile(run / "best" / "model.zip", dest / "model.zip")
+        shutil.copyfile(run / "learning_curve.png", dest / "learning_curve.png")
+        shutil.copyfile(run / "evaluations.csv", dest / "evaluations.csv")
+        text = f"""# SAC policy, {system}
+
+`actor.npz`: the deterministic actor (tanh-squashed mean) exported from `model.zip` (stable-baselines3 SAC);
+the registered `sac` controller runs it at every 2 ms step (spec 4.6). Selected as the best of the run's
+periodic evaluations with the true v2 performance score (`evaluations.csv`, `learning_curve.png`).
+
+Made by (seed {config["seed"]}):
+
+    {cmd}
+
+| | |
+|---|---|
+| network | {config["net_arch"]}, {actor.n_parameters} actor parameters |
+| environments / gradient steps per vector step | {config["n_envs"]} / {config["gradient_steps"]} |
+| learning rate / batch / buffer | {config["learning_rate"]} / {config["batch_size"]} / {config["buffer_size"]} |
+| starts near the upright | {config["env"]["reset_near_top"]} (noise {config["env"]["top_noise"]}) |
+| this policy | {int(float(best["transitions"])):,} transitions, {float(best["wall_time_s"]) / 3600:.2f} h of training |
+| its v2 performance score (training evaluation) | {float(best["score"]):.4f} (swing-up {t_up:.3f} s) |
+| run so far | {int(float(last["transitions"])):,} transitions, {float(last["wall_time_s"]) / 3600:.2f} h |
+"""
+    elif "popsize" in config:
+        system = config["system"]
+        dest = root / system / name
+        dest.mkdir(parents=True, exist_ok=True)
+        rows = _rows(run / "generations.csv")
+        best = max(rows, key=lambda r: float(r["centre_fitness"]))
+        last, fit = rows[-1], float(best["centre_fitness"])
+        shutil.copyfile(run / "finetuning_curve.png", dest / "finetuning_curve.png")
+        shutil.copyfile(run / "generations.csv", dest / "generations.csv")
+        shutil.copyfile(run / "start_actor.npz", dest / "start_actor.npz")
+        text = f"""# EvolSAC policy, {system}
+
+`actor.npz`: a SAC actor (`start_actor.npz`) fine-tuned by SNES (EvoTorch) directly on the v2 score; the
+registered controller runs it deterministically at every 2 ms step. It is the centre of the search
+distribution with the best noiseless fitness (`generations.csv`, `finetuning_curve.png`).
+
+Made by (seed {config["seed"]}):
+
+    {cmd}
+
+| | |
+|---|---|
+| objective | {config["objective"]} (robust conditions: {config["robust_conditions"]}) |
+| parameters optimised | {config["parameters"]} ({actor.n_parameters} actor parameters in all) |
+| population / initial σ / action noise σ | {config["popsize"]} / {config["sigma"]} / {config["action_noise"]:.4f} |
+| this policy | generation {int(float(best["generation"]))}, after {float(best["wall_time_s"]) / 60:.1f} min |
+| its noiseless fitness (performance score) | {fit:.4f} ({float(best["centre_performance"]):.4f}) |
+| run | {int(float(last["generation"])) + 1} generations, {float(last["wall_time_s"]) / 60:.1f} min |
+"""
+    else:
+        raise ConfigError(f"{cfg_path}: neither a SAC nor an EvolSAC configuration")
+    shutil.copyfile(run / "best" / "actor.npz", dest / "actor.npz")
+    (dest / "README.md").write_text(text)
+    return dest
