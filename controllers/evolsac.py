@@ -97,12 +97,12 @@ class ActorLayout:
 
 
 class ActorPopulation:
-    """``P`` actors of one architecture, evaluated together with batched matrix products (torch ``bmm``).
+    """``P`` actors of one architecture, evaluated together with batched matrix products (``numpy.matmul``).
 
     Every candidate drives the same number ``K`` of rollouts; rows are candidate-major (row ``c K + k`` is
-    candidate ``c``'s rollout ``k``). A candidate's actions do not depend on the other candidates: ``bmm``
-    multiplies each candidate's (K, in) block with its own matrices, so a population of one reproduces a
-    candidate of a larger population bit for bit.
+    candidate ``c``'s rollout ``k``). A candidate's actions do not depend on the other candidates: ``matmul``
+    multiplies each candidate's (K, in) block with its own matrices by the same BLAS product as a population of
+    one, or `controllers.sac.MLPActor` on K rows (below its torch threshold), so all three agree bit for bit.
 
     Parameters
     ----------
@@ -114,15 +114,13 @@ class ActorPopulation:
     """
 
     def __init__(self, layout: ActorLayout, flat: np.ndarray, rows_per_candidate: int = 1) -> None:
-        import torch
-
         if rows_per_candidate < 1:
             raise ConfigError(f"rows_per_candidate must be >= 1, got {rows_per_candidate}")
         weights, biases = layout.stacked(flat)
         self.size = int(np.asarray(flat).shape[0])
         self.rows_per_candidate = int(rows_per_candidate)
-        self._w = [torch.from_numpy(np.swapaxes(w, 1, 2).copy()) for w in weights]  # (P, in, out)
-        self._b = [torch.from_numpy(b.copy())[:, None, :] for b in biases]  # (P, 1, out)
+        self._w = [np.ascontiguousarray(np.swapaxes(w, 1, 2)) for w in weights]  # (P, in, out)
+        self._b = [np.ascontiguousarray(b)[:, None, :] for b in biases]  # (P, 1, out)
 
     @property
     def n_rows(self) -> int:
@@ -134,20 +132,19 @@ class ActorPopulation:
         A subset of rows is computed inside the full batch (the other rows see zeros), so a row's value never
         depends on which other rows are still running.
         """
-        import torch
-
         obs = np.ascontiguousarray(obs, dtype=np.float32)
         if rows is not None:
             full = np.zeros((self.n_rows, obs.shape[1]), dtype=np.float32)
             full[rows] = obs
             return self.preactivation(full)[rows]
-        with torch.no_grad():
-            h = torch.from_numpy(obs).reshape(self.size, self.rows_per_candidate, -1)
-            for i, (w, b) in enumerate(zip(self._w, self._b, strict=True)):
-                h = torch.baddbmm(b, h, w)
-                if i < len(self._w) - 1:
-                    h = torch.relu(h)
-            return h.reshape(-1).numpy()
+        h = obs.reshape(self.size, self.rows_per_candidate, -1)
+        last = len(self._w) - 1
+        for i, (w, b) in enumerate(zip(self._w, self._b, strict=True)):
+            h = np.matmul(h, w)
+            h += b
+            if i < last:
+                np.maximum(h, 0.0, out=h)
+        return h.reshape(-1)
 
 
 class PopulationController(BatchControllerBase):

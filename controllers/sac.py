@@ -79,14 +79,20 @@ class MLPActor:
         """Actions in [-1, 1], shape (B,), for observations (B, 4) float32.
 
         Large batches go through torch (about 3x faster than numpy's BLAS on this kind of machine), small ones
-        through numpy (lower call overhead); torch is imported only when first needed.
+        through numpy (lower call overhead) with the same products as `controllers.evolsac.ActorPopulation`,
+        so a policy's performance rollout here equals, bit for bit, its rollout as the centre of an EvolSAC
+        population; torch is imported only when first needed.
         """
         if obs.shape[0] >= _TORCH_FROM_BATCH:
             return self._torch_forward(obs)
-        h = obs
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = h @ w.T
+        layers = self.__dict__.get("_numpy_layers")
+        if layers is None:  # contiguous (in, out) matrices: the products EvolSAC's population uses, bit for bit
+            layers = [(np.ascontiguousarray(w.T), b) for w, b in zip(self.weights, self.biases, strict=True)]
+            object.__setattr__(self, "_numpy_layers", layers)
+        h = np.asarray(obs, dtype=np.float32)
+        last = len(layers) - 1
+        for i, (wt, b) in enumerate(layers):
+            h = h @ wt
             h += b
             if i < last:
                 np.maximum(h, 0.0, out=h)

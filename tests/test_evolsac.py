@@ -80,8 +80,8 @@ def test_population_actions_and_the_papers_noise():
     x = np.random.default_rng(0).normal(0, 2, (6, 4))
     obs = normalize_observation(x, 50.0)
     pre = pop.preactivation(obs)
-    np.testing.assert_allclose(np.tanh(pre[:3]), actor(obs[:3]), rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(np.tanh(pre[3:]), _actor(seed=1)(obs[3:]), rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(np.tanh(pre[:3]), actor(obs[:3]))  # the deployed actor's products, bit for bit
+    np.testing.assert_array_equal(np.tanh(pre[3:]), _actor(seed=1)(obs[3:]))
     np.testing.assert_array_equal(pop.preactivation(obs[[1, 4]], np.array([1, 4])), pre[[1, 4]])
     ctrl = PopulationController(pop, "acrobot", action_noise=0.3, noise_seed=5, n_steps=10)
     ctrl.reset_batch(6)
@@ -111,6 +111,16 @@ def test_batched_fitness_equals_the_candidate_alone(objective):
     )
     other = fit.simulate(flat[2:3], generation=8)  # another generation draws other action noise
     assert not np.array_equal(other.x, alone.x)
+    if objective == "robust":
+        return
+    # without noise, the performance rollout is the deployed controller's, bit for bit (with one rollout per
+    # candidate; with K the products run on K rows at once and may round differently)
+    from controllers.sac import SACController
+    from workbench.protocols import run_performance
+
+    quiet = fit.simulate(flat[2:3], generation=0, action_noise=0.0)
+    deployed = run_performance(SACController(layout.actor(flat[2]), "acrobot"), "acrobot").trajectory
+    np.testing.assert_array_equal(quiet.x[0], deployed.x)
 
 
 def test_robust_conditions_are_a_fixed_stratified_sample():
