@@ -100,3 +100,26 @@ def test_robustness_columns_are_filled(tmp_path, plugins):
     assert row["robustness"]["overall"] == 0.0 and row["status"] == "ok"
     folder = tmp_path / "pendubot" / slug(f"{plugins}:Zero")
     assert (folder / "robustness.png").is_file() and (folder / "swingup.gif").read_bytes()[:3] == b"GIF"
+
+
+def test_records_list_their_dependencies_and_only_those_invalidate_them(tmp_path, monkeypatch):
+    from workbench import compare as cmp
+
+    out = tmp_path / "reports"
+    first = compare("pendubot", ["ref-ilqr-riccati"], out=out, robustness=False, animations=False)
+    deps = first.records[0]["dependencies"]
+    assert "controllers/official.py" in deps and "workbench/simulator.py" in deps  # loaded modules
+    assert "controllers/data/reference/pendubot_ilqr_trajectory.csv.gz" in deps  # opened data
+    assert not any(d.startswith(("reports/", ".cache/")) for d in deps)
+    assert "benchmarks/evolsac_speed.py" not in deps  # never imported
+    assert compare("pendubot", ["ref-ilqr-riccati"], out=out, robustness=False, animations=False).reused
+    # a changed dependency (seen through a stand-in project root) invalidates the record
+    fake = tmp_path / "root"
+    for rel in deps:
+        (fake / rel).parent.mkdir(parents=True, exist_ok=True)
+        (fake / rel).write_bytes((cmp._ROOT / rel).read_bytes())
+    monkeypatch.setattr(cmp, "_ROOT", fake)
+    assert cmp._unchanged(deps)
+    (fake / "controllers" / "official.py").write_text("# edited\n")
+    assert not cmp._unchanged(deps)
+    assert not cmp._unchanged({})  # a record without its list is stale

@@ -7,8 +7,10 @@ Layout under ``out/<system>/``::
     <controller>/timeseries.png, robustness.png, swingup.gif, robustness.json
     cache/<controller>.json               the result record and the key it was computed for
 
-A controller's record is reused when its key (controller spec, hashes of the code and data it can depend
-on, protocol version, seed, plant torque, whether robustness was run) is unchanged. Records are written
+A controller's record is reused when its key (controller spec, protocol version, seed, plant torque, whether
+robustness was run, the plug-in file's hash) is unchanged and so is every file it depended on: the record
+lists, with their hashes, the project's modules loaded when it was computed and the files opened while it was
+computed (its data: trajectories, policies, ...). An edit elsewhere does not invalidate it. Records are written
 atomically after each controller, so an interrupted compare resumes where it stopped; a controller that fails
 gets a row with the reason and the others are still ranked.
 """
@@ -20,6 +22,7 @@ import json
 import os
 import re
 import subprocess
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
@@ -51,18 +54,66 @@ def _hash_paths(paths: Sequence[Path]) -> str:
     return h.hexdigest()
 
 
-def _code_hash() -> str:
-    """Everything a built-in controller's result can depend on: models, controllers (with data), the simulator."""
-    files = [p for pkg in ("models", "controllers") for p in (_ROOT / pkg).rglob("*") if p.suffix != ".pyc"]
-    files += [_ROOT / "workbench" / f for f in ("simulator.py", "plant.py", "scores.py", "robustness.py",
-                                                 "protocols.py", "perturbations.py", "trajectory.py")]  # fmt: skip
-    return _hash_paths([p for p in files if "__pycache__" not in p.parts])
+class _Opened:
+    """Paths opened while `paths` is a set (a ``sys`` audit hook, installed once and then only gated)."""
+
+    paths: set[str] | None = None
+    installed = False
+
+    @classmethod
+    def start(cls) -> None:
+        if not cls.installed:
+
+            def hook(event: str, args: tuple[Any, ...]) -> None:
+                if event == "open" and cls.paths is not None and args and isinstance(args[0], (str, os.PathLike)):
+                    cls.paths.add(os.path.abspath(os.fspath(args[0])))
+
+            sys.addaudithook(hook)
+            cls.installed = True
+        cls.paths = set()
+
+    @classmethod
+    def stop(cls) -> set[str]:
+        paths, cls.paths = cls.paths or set(), None
+        return paths
+
+
+#: Directories under the project whose files are outputs or environments, never dependencies.
+_NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
+
+
+def _dependencies(opened: set[str], outputs: Path) -> dict[str, str]:
+    """Hashes of the project files a computed record depended on: loaded modules and opened files."""
+    files = {Path(f) for f in opened}
+    files |= {Path(f) for m in list(sys.modules.values()) if (f := getattr(m, "__file__", None))}
+    out = outputs.resolve()
+    deps = {}
+    for path in files:
+        path = path.resolve()
+        if not path.is_file() or not path.is_relative_to(_ROOT) or path.is_relative_to(out) or path.suffix == ".pyc":
+            continue
+        rel = path.relative_to(_ROOT)
+        if rel.parts[0] in _NOT_DEPENDENCIES:
+            continue
+        deps[rel.as_posix()] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return dict(sorted(deps.items()))
+
+
+def _unchanged(deps: Any) -> bool:
+    """True when every recorded dependency still has its hash (a record without the list is stale)."""
+    if not isinstance(deps, dict) or not deps:
+        return False
+    for rel, digest in deps.items():
+        path = _ROOT / rel
+        if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != digest:
+            return False
+    return True
 
 
 def controller_key(spec: str, *, system: str, seed: int, plant_torque: float, robustness: bool) -> str:
-    """Cache key of a controller's result (see the module docstring)."""
+    """Cache key of a controller's result (see the module docstring; the dependencies are checked apart)."""
     parts = {"spec": spec, "system": system, "seed": seed, "plant_torque": plant_torque, "robustness": robustness,
-             "protocol": PROTOCOL_VERSION, "code": _code_hash()}  # fmt: skip
+             "protocol": PROTOCOL_VERSION}  # fmt: skip
     target = spec.rpartition(":")[0]
     if target.endswith(".py") and Path(target).is_file():
         parts["plugin"] = _hash_paths([Path(target).resolve()])
@@ -167,7 +218,7 @@ def compare(
                 stored = json.loads(cache.read_text())
             except json.JSONDecodeError:
                 stored = {}
-            if stored.get("key") == key:
+            if stored.get("key") == key and _unchanged(stored.get("dependencies")):
                 records.append(stored)
                 reused.append(spec)
                 continue
@@ -175,7 +226,12 @@ def compare(
                                   "plant_torque": plant_torque, "key": key, "versions": _versions(),
                                   "git_commit": _git_commit()}  # fmt: skip
         try:
-            record |= _evaluate(spec, system, seed, plant_torque, robustness, base / slug(spec), progress, animations)
+            _Opened.start()
+            try:
+                record |= _evaluate(spec, system, seed, plant_torque, robustness, base / slug(spec), progress,
+                                    animations)  # fmt: skip
+            finally:
+                record["dependencies"] = _dependencies(_Opened.stop(), Path(out))
             record["status"] = "ok" if "performance_failure" not in record else "failed"
             if record["status"] != "ok":
                 record["error"] = record["performance_failure"]
