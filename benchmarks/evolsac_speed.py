@@ -5,7 +5,7 @@
 Times, in the same run: one noiseless rollout of the actor through `SACController` (the baseline), one
 generation of the performance objective (the population plus the noiseless centre, as `finetune_evolsac`
 evaluates them) and one of the robust objective. The cost depends on the network size, not on how well the
-policy is trained. ``--threads`` sets torch's threads (the batched products use them).
+policy is trained. ``--threads`` simulates batches of candidates in that many threads.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def main() -> None:
     from workbench.protocols import run_performance
     from workbench.training.evolsac import EvolSACConfig, PopulationFitness
 
-    torch.set_num_threads(args.threads)
+    torch.set_num_threads(1)
     actor = load_policy(args.actor, args.system or "acrobot")
     system = args.system or actor.metadata.get("system", "acrobot")
     layout = ActorLayout(actor, "hidden")
@@ -50,11 +50,11 @@ def main() -> None:
         return min(times)
 
     t_single = best_of(lambda: run_performance(SACController(actor, system), system))
-    print(f"{system} actor {[w.shape for w in actor.weights]}, {layout.size} free parameters, torch threads "
+    print(f"{system} actor {[w.shape for w in actor.weights]}, {layout.size} free parameters, threads "
           f"{args.threads}")  # fmt: skip
     print(f"  one noiseless rollout (SACController): {t_single:.2f} s")
     for objective in ("performance", "robust"):
-        fit = PopulationFitness(layout, EvolSACConfig(system=system, objective=objective))
+        fit = PopulationFitness(layout, EvolSACConfig(system=system, objective=objective), threads=args.threads)
         t_gen = best_of(lambda fit=fit: fit.evaluate(flat, generation=0, action_noise=sigmas))
         rows = len(flat) * len(fit.scenarios)
         print(f"  one generation, {objective:11s}: {t_gen:.2f} s for {len(flat)} candidates x {len(fit.scenarios)} "

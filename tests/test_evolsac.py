@@ -109,6 +109,8 @@ def test_batched_fitness_equals_the_candidate_alone(objective):
     np.testing.assert_array_equal(
         fit.evaluate(flat[2:3], generation=7).fitness, fit.evaluate(flat, generation=7).fitness[2:3]
     )
+    threaded = PopulationFitness(layout, config, threads=2).simulate(flat, generation=7)  # two batches in threads
+    np.testing.assert_array_equal(threaded.x, together.x)
     other = fit.simulate(flat[2:3], generation=8)  # another generation draws other action noise
     assert not np.array_equal(other.x, alone.x)
     if objective == "robust":

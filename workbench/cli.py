@@ -263,7 +263,7 @@ def finetune_evolsac_command(
     seed: Annotated[int, typer.Option(help="seed of SNES, the noise and the condition sample")] = 0,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("runs/evolsac"),
     resume: Annotated[bool, typer.Option(help="continue the run in --out from its checkpoint")] = False,
-    threads: Annotated[int, typer.Option(help="torch threads")] = 1,
+    threads: Annotated[int, typer.Option(help="threads simulating the population (same results)")] = 1,
 ) -> None:
     """Fine-tune a SAC actor with SNES (EvoTorch) on the true v2 score; keeps the best centre."""
     with _user_errors():
@@ -271,7 +271,7 @@ def finetune_evolsac_command(
 
         from workbench.training.evolsac import EvolSACConfig, finetune_evolsac, sac_action_std
 
-        torch.set_num_threads(threads)
+        torch.set_num_threads(1)
         system = check_system(system)
         stored = out / "config.json"
         if action_noise == "auto":

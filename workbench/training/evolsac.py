@@ -162,10 +162,15 @@ class PopulationFitness:
     layout : ActorLayout
         Maps flat parameter vectors to actors.
     config : EvolSACConfig
+    threads : int
+        Batches of candidates simulated at once in threads (the matrix products release the GIL); results do
+        not depend on it.
     """
 
-    def __init__(self, layout: ActorLayout, config: EvolSACConfig) -> None:
-        self.layout, self.config = layout, config
+    def __init__(self, layout: ActorLayout, config: EvolSACConfig, *, threads: int = 1) -> None:
+        if threads < 1:
+            raise ConfigError(f"threads must be >= 1, got {threads}")
+        self.layout, self.config, self.threads = layout, config, int(threads)
         self.perf_scenario = performance_scenario(config.system, config.plant_torque)
         conditions: list[tuple[int, Scenario]] = [(_PERFORMANCE_KEY, self.perf_scenario)]
         if config.objective == "robust":
@@ -194,9 +199,17 @@ class PopulationFitness:
         ``action_noise`` (one σ, or one per candidate) defaults to the config's.
         """
         flat = np.atleast_2d(np.asarray(flat, dtype=np.float32))
-        chunk = self.candidates_per_batch
-        parts = [self._simulate_chunk(flat[i : i + chunk], generation, action_noise, i, progress)
-                 for i in range(0, flat.shape[0], chunk)]  # fmt: skip
+        p = flat.shape[0]
+        chunk = max(1, min(self.candidates_per_batch // self.threads, -(-p // self.threads)))
+        starts = list(range(0, p, chunk))
+        if self.threads == 1 or len(starts) == 1:
+            parts = [self._simulate_chunk(flat[i : i + chunk], generation, action_noise, i, progress) for i in starts]
+        else:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(max_workers=self.threads) as pool:
+                parts = list(pool.map(lambda i: self._simulate_chunk(flat[i : i + chunk], generation, action_noise,
+                                                                     i, None), starts))  # fmt: skip
         if len(parts) == 1:
             return parts[0]
         return Rollouts(
@@ -207,7 +220,7 @@ class PopulationFitness:
 
     @property
     def candidates_per_batch(self) -> int:
-        """Candidates simulated together: as many as keep their weights within `CACHE_BYTES` (at least one).
+        """Candidates simulated together by one thread: as many as keep their weights within `CACHE_BYTES`.
 
         A batch step multiplies every candidate's matrices once; beyond the cache, memory traffic dominates
         (41 candidates of [256, 256] take 2x longer as one batch than as three).
@@ -411,6 +424,7 @@ def finetune_evolsac(
     progress_bar: bool = True,
     log: Callable[[str], None] | None = print,
     command: str | None = None,
+    threads: int = 1,
 ) -> Path:
     """Fine-tune an actor with SNES (or continue a run); returns the path of the best actor.
 
@@ -422,6 +436,8 @@ def finetune_evolsac(
     out_dir : path
     resume : bool
         Continue the run in ``out_dir`` from its checkpoint (same config, more generations allowed).
+    threads : int
+        Threads simulating the population (results do not depend on it).
 
     Raises
     ------
@@ -462,7 +478,7 @@ def finetune_evolsac(
             (out / "command.txt").write_text(command + "\n")
 
     layout = ActorLayout(base, config.parameters)
-    fitness = PopulationFitness(layout, config)
+    fitness = PopulationFitness(layout, config, threads=threads)
     rows = _read_log(log_path)
     last: dict[str, Any] = {}
 
