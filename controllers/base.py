@@ -24,7 +24,7 @@ __all__ = [
     "Controller",
     "is_batch_controller",
     "rowwise_gain",
-    "wrap_angle_top",
+    "wrap_angle_errors",
 ]
 
 
@@ -79,15 +79,13 @@ def is_batch_controller(controller: object) -> bool:
     )
 
 
-def wrap_angle_top(x: np.ndarray) -> np.ndarray:
-    """Wrap states for comparisons at the top: ``q1`` into [0, 2 pi), ``q2`` into [-pi, pi).
+def wrap_angle_errors(e: np.ndarray) -> np.ndarray:
+    """Wrap the angle errors ``e[..., :2]`` into [-pi, pi) in place (velocities unchanged); returns ``e``.
 
-    ``x`` shape (..., 4); velocities are unchanged. Used by the switching conditions (spec 4.1).
+    ``e`` shape (..., 4), a difference of two states: the shortest angular distance for feedback on a reference.
     """
-    y = np.array(x, dtype=float, copy=True)
-    y[..., 0] = np.mod(y[..., 0], 2 * np.pi)
-    y[..., 1] = np.mod(y[..., 1] + np.pi, 2 * np.pi) - np.pi
-    return y
+    e[..., :2] = np.mod(e[..., :2] + np.pi, 2 * np.pi) - np.pi
+    return e
 
 
 def rowwise_gain(K: np.ndarray, e: np.ndarray) -> np.ndarray:

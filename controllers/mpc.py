@@ -21,7 +21,7 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from controllers.base import BatchControllerBase
+from controllers.base import BatchControllerBase, wrap_angle_errors
 from controllers.ilqr import pendulum_dynamics
 from controllers.lqr import LQRController
 from controllers.trajectory import ReferenceTrajectory
@@ -83,11 +83,6 @@ def _functions() -> tuple[ca.Function, ca.Function]:
     jac = ca.Function("mpc_jac", [x, u, p, dt], [ca.vec(ca.jacobian(xn, x).T), ca.jacobian(xn, u)],
                       ["x", "u", "p", "dt"], ["A", "B"])  # fmt: skip
     return step, jac
-
-
-def _wrap(e: np.ndarray) -> np.ndarray:
-    e[..., :2] = np.mod(e[..., :2] + np.pi, 2 * np.pi) - np.pi
-    return e
 
 
 class ILQRMPC(BatchControllerBase):
@@ -159,7 +154,7 @@ class ILQRMPC(BatchControllerBase):
         for i in range(h):
             ui = u[:, i]
             if K is not None and x_nom is not None and k is not None:
-                ui = ui + k[:, i] + np.einsum("bj,bj->b", K[:, i], _wrap(xs[:, i] - x_nom[:, i]))
+                ui = ui + k[:, i] + np.einsum("bj,bj->b", K[:, i], wrap_angle_errors(xs[:, i] - x_nom[:, i]))
             ui = np.clip(ui, -lim, lim)
             us[:, i] = ui
             step.inputs["x"][:rows] = xs[:, i]
@@ -182,13 +177,13 @@ class ILQRMPC(BatchControllerBase):
         A = jac.outputs["A"][:m].reshape(rows, h, 4, 4)  # rows of A (vec of A^T)
         Bv = jac.outputs["B"][:m].reshape(rows, h, 2, 4)[:, :, self.joint, :]  # column-major (4, 2) blocks
         Q, R, mu = self._Q, self.config.R, self.config.regularisation
-        Vx = np.einsum("ij,bj->bi", P_end, _wrap(xs[:, h] - x_ref[:, h]))
+        Vx = np.einsum("ij,bj->bi", P_end, wrap_angle_errors(xs[:, h] - x_ref[:, h]))
         Vxx = np.broadcast_to(P_end, (rows, 4, 4)).copy()
         k = np.empty((rows, h))
         K = np.empty((rows, h, 4))
         for i in range(h - 1, -1, -1):
             Ai, Bi = A[:, i], Bv[:, i]
-            lx = Q * _wrap(xs[:, i] - x_ref[:, i])
+            lx = Q * wrap_angle_errors(xs[:, i] - x_ref[:, i])
             lu = R * (us[:, i] - u_ref[:, i])
             VxxA = np.einsum("bij,bjk->bik", Vxx, Ai)
             VxxB = np.einsum("bij,bj->bi", Vxx, Bi)
@@ -245,7 +240,7 @@ class ILQRMPC(BatchControllerBase):
         if due.any():
             self._replan(x[due], index[due], step_index)
         j = step_index - self._plan_start[index]
-        e = _wrap(x - self._plan_x[index, j])
+        e = wrap_angle_errors(x - self._plan_x[index, j])
         u_act = self._plan_u[index, j] + np.einsum("bi,bi->b", self._plan_K[index, j], e)
         u = np.zeros((len(index), 2))
         u[:, self.joint] = np.clip(u_act, -self.config.torque_limit, self.config.torque_limit)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.base import BatchControllerBase, rowwise_gain
+from controllers.base import BatchControllerBase, rowwise_gain, wrap_angle_errors
 from models.errors import DataFormatError
 from models.tables import read_table, write_table
 
@@ -109,7 +109,7 @@ class StoredGainController(BatchControllerBase):
         ref = self.reference
         e = ref.x[n] - x
         if self.wrap_angles:
-            e[:, :2] = np.mod(e[:, :2] + np.pi, 2 * np.pi) - np.pi
+            wrap_angle_errors(e)
         u = ref.u[n] - rowwise_gain(ref.K[n], e)
         np.maximum(u, self._minus_limit, out=u)
         return np.minimum(u, self._limit, out=u)

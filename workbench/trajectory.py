@@ -8,7 +8,7 @@ drops it, while the robustness success check needs it.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -74,11 +74,6 @@ class Trajectory:
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
-
-    @property
-    def succeeded_to_run(self) -> bool:
-        """True when the rollout ran to the end (no controller failure)."""
-        return self.failure is None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -149,9 +144,3 @@ def read_trajectory_csv(path: str | os.PathLike[str], *, n_rows: int | None = 50
     """
     table = read_table(path, CSV_COLUMNS, n_rows=n_rows, what="trajectory")
     return Trajectory(t=table[:, 0], x=table[:, 1:5], u=table[:, 5:7], metadata={"source": str(path)})
-
-
-def trajectory_from_rows(rows: Sequence[Sequence[float]]) -> Trajectory:
-    """Trajectory from rows ``[t, q1, q2, dq1, dq2, u1, u2]`` (a small helper for tests and tools)."""
-    table = np.asarray(rows, dtype=float)
-    return Trajectory(t=table[:, 0], x=table[:, 1:5], u=table[:, 5:7])
