@@ -28,3 +28,13 @@ register(
     "controllers.baselines:ilqr_mpc",
     description="iLQR model-predictive control along our optimised swing-up (replans at 50 Hz), then LQR",
 )
+register(
+    "sac",
+    "controllers.sac:shipped_sac",
+    description="SAC (stable-baselines3) on the paper's surrogate reward, 3 Nm (controllers/data/policies)",
+)
+register(
+    "evolsac",
+    "controllers.sac:shipped_evolsac",
+    description="EvolSAC: the SAC policy fine-tuned by SNES on the v2 score, 3 Nm (controllers/data/policies)",
+)

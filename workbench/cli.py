@@ -302,12 +302,13 @@ def ship_command(
     command: Annotated[
         str | None, typer.Option(help="the exact command that made the run (default: its command.txt)")
     ] = None,
+    note: Annotated[str | None, typer.Option(help="a status line for the top of the README")] = None,
 ) -> None:
     """Copy a run's best policy into controllers/data/policies/<system>/<name>/ with its README."""
     with _user_errors():
         from workbench.training.shipping import ship_run
 
-        dest = ship_run(run, name, command=command)
+        dest = ship_run(run, name, command=command, note=note)
     print(f"shipped: {dest}")
 
 

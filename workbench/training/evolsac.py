@@ -532,6 +532,8 @@ def finetune_evolsac(
         tmp = out / ".checkpoint.tmp.npz"
         np.savez(tmp, **search.state())  # type: ignore[arg-type]
         os.replace(tmp, ckpt_path)
+        if g % 10 == 9:  # a curve to look at while the run goes on
+            _plot_curve(rows, out / "finetuning_curve.png", f"EvolSAC {config.system} ({config.objective})")
         if bar is not None:
             bar.update(1)
             bar.set_postfix(centre=f"{row['centre_fitness']:.4f}", best=f"{best:.4f}")

@@ -39,8 +39,17 @@ def _command(run: Path, command: str | None) -> str:
     raise ConfigError(f"{run} has no command.txt: pass the exact command that made the run (--command)")
 
 
-def ship_run(run: str | os.PathLike[str], name: str, *, command: str | None = None, root: Path = POLICY_ROOT) -> Path:
+def ship_run(
+    run: str | os.PathLike[str],
+    name: str,
+    *,
+    command: str | None = None,
+    note: str | None = None,
+    root: Path = POLICY_ROOT,
+) -> Path:
     """Copy the best policy of a run to ``root/<system>/<name>/`` with its README; returns the directory.
+
+    ``note`` (e.g. a status: "interim, training continues") goes at the top of the README.
 
     Raises
     ------
@@ -48,6 +57,13 @@ def ship_run(run: str | os.PathLike[str], name: str, *, command: str | None = No
         Not a run directory, no best policy, or no known command.
     """
     run = Path(run)
+    try:
+        return _ship(run, name, command, note, root)
+    except FileNotFoundError as exc:
+        raise DataFormatError(f"{exc.filename}: missing from the run directory {run}") from None
+
+
+def _ship(run: Path, name: str, command: str | None, note: str | None, root: Path) -> Path:
     cfg_path = run / "config.json"
     if not cfg_path.is_file():
         raise ConfigError(f"{run}: no config.json, not a training or fine-tuning run")
@@ -62,7 +78,10 @@ def ship_run(run: str | os.PathLike[str], name: str, *, command: str | None = No
         best = max(rows, key=lambda r: float(r["score"]))
         last, t_up = rows[-1], float(best["swingup_time"])
         shutil.copyfile(run / "best" / "model.zip", dest / "model.zip")
-        shutil.copyfile(run / "learning_curve.png", dest / "learning_curve.png")
+        from workbench.training.sac import _plot_curve as plot_learning
+
+        plot_learning([{k: float(v) for k, v in r.items()} for r in rows], dest / "learning_curve.png",
+                      f"SAC {system}")  # fmt: skip
         shutil.copyfile(run / "evaluations.csv", dest / "evaluations.csv")
         text = f"""# SAC policy, {system}
 
@@ -91,7 +110,10 @@ Made by (seed {config["seed"]}):
         rows = _rows(run / "generations.csv")
         best = max(rows, key=lambda r: float(r["centre_fitness"]))
         last, fit = rows[-1], float(best["centre_fitness"])
-        shutil.copyfile(run / "finetuning_curve.png", dest / "finetuning_curve.png")
+        from workbench.training.evolsac import _plot_curve as plot_finetuning
+
+        plot_finetuning([{k: float(v) for k, v in r.items()} for r in rows], dest / "finetuning_curve.png",
+                        f"EvolSAC {system} ({config['objective']})")  # fmt: skip
         shutil.copyfile(run / "generations.csv", dest / "generations.csv")
         shutil.copyfile(run / "start_actor.npz", dest / "start_actor.npz")
         text = f"""# EvolSAC policy, {system}
@@ -115,6 +137,9 @@ Made by (seed {config["seed"]}):
 """
     else:
         raise ConfigError(f"{cfg_path}: neither a SAC nor an EvolSAC configuration")
+    if note:
+        title, _, body = text.partition("\n\n")
+        text = f"{title}\n\n**{note}**\n\n{body}"
     shutil.copyfile(run / "best" / "actor.npz", dest / "actor.npz")
     (dest / "README.md").write_text(text)
     return dest
