@@ -15,7 +15,7 @@ from typing import Literal
 import numpy as np
 
 from controllers.base import BatchControllerBase
-from controllers.sac import MLPActor, normalize_observation
+from controllers.sac import MLPActor, normalize_observation, observation_features
 from models.errors import ConfigError
 from models.parameters import actuated_joint, check_system
 
@@ -119,6 +119,7 @@ class ActorPopulation:
         weights, biases = layout.stacked(flat)
         self.size = int(np.asarray(flat).shape[0])
         self.rows_per_candidate = int(rows_per_candidate)
+        self.features = layout.base.features
         self._w = [np.ascontiguousarray(np.swapaxes(w, 1, 2)) for w in weights]  # (P, in, out)
         self._b = [np.ascontiguousarray(b)[:, None, :] for b in biases]  # (P, 1, out)
 
@@ -137,7 +138,7 @@ class ActorPopulation:
             full = np.zeros((self.n_rows, obs.shape[1]), dtype=np.float32)
             full[rows] = obs
             return self.preactivation(full)[rows]
-        h = obs.reshape(self.size, self.rows_per_candidate, -1)
+        h = observation_features(obs, self.features).reshape(self.size, self.rows_per_candidate, -1)
         last = len(self._w) - 1
         for i, (w, b) in enumerate(zip(self._w, self._b, strict=True)):
             h = np.matmul(h, w)

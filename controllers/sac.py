@@ -41,13 +41,36 @@ def normalize_observation(x: np.ndarray, max_velocity: float) -> np.ndarray:
     return obs.astype(np.float32)
 
 
+#: Input layers an actor may start with: the observation itself, or its trigonometric features.
+FEATURES = ("raw", "trig")
+
+
+def observation_features(obs: np.ndarray, features: str) -> np.ndarray:
+    """The actor's input for observations ``obs`` (B, 4) float32: themselves (``raw``) or (B, 6) ``trig``.
+
+    ``trig``: ``[cos q1, sin q1, cos q2, sin q2, o3, o4]`` with ``q = pi o + pi`` (representation 3 of spec 2.7
+    from representation 2; see `controllers.sb3_features`), float32.
+    """
+    if features == "raw":
+        return obs
+    q = np.float32(np.pi) * obs[:, :2] + np.float32(np.pi)
+    out = np.empty((obs.shape[0], 6), dtype=np.float32)
+    out[:, 0], out[:, 1] = np.cos(q[:, 0]), np.sin(q[:, 0])
+    out[:, 2], out[:, 3] = np.cos(q[:, 1]), np.sin(q[:, 1])
+    out[:, 4:] = obs[:, 2:]
+    return out
+
+
 #: Batch size from which the actor runs through torch instead of numpy.
 _TORCH_FROM_BATCH = 32
 
 
 @dataclass(frozen=True)
 class MLPActor:
-    """ReLU MLP with a tanh-squashed linear head: ``a = tanh(W_out relu(... relu(W_0 o + b_0)) + b_out)``.
+    """ReLU MLP with a tanh-squashed linear head: ``a = tanh(W_out relu(... relu(W_0 f(o) + b_0)) + b_out)``.
+
+    ``f`` is the input layer named by ``metadata["features"]`` (``raw``: identity, the default; ``trig``: see
+    `observation_features`).
 
     Attributes
     ----------
@@ -56,7 +79,7 @@ class MLPActor:
     biases : tuple of ndarray
         Layer biases, shape (out,), float32.
     metadata : dict
-        ``system``, ``torque`` [Nm], ``max_velocity`` [rad/s] and provenance.
+        ``system``, ``torque`` [Nm], ``max_velocity`` [rad/s], ``features`` and provenance.
     """
 
     weights: tuple[np.ndarray, ...]
@@ -72,8 +95,17 @@ class MLPActor:
             if i and w.shape[1] != self.weights[i - 1].shape[0]:
                 given = self.weights[i - 1].shape[0]
                 raise DataFormatError(f"layer {i} takes {w.shape[1]} inputs, layer {i - 1} gives {given}")
-        if self.weights[0].shape[1] != 4 or self.weights[-1].shape[0] != 1:
-            raise DataFormatError("the actor must map 4 observations to 1 action")
+        features = self.features
+        if features not in FEATURES:
+            raise DataFormatError(f"unknown input features {features!r}; known: {', '.join(FEATURES)}")
+        n_in = 4 if features == "raw" else 6
+        if self.weights[0].shape[1] != n_in or self.weights[-1].shape[0] != 1:
+            raise DataFormatError(f"the actor must map {n_in} inputs ({features} features) to 1 action")
+
+    @property
+    def features(self) -> str:
+        """The input layer: ``raw`` (the observation) or ``trig`` (see `observation_features`)."""
+        return str(self.metadata.get("features", "raw"))
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Actions in [-1, 1], shape (B,), for observations (B, 4) float32.
@@ -83,6 +115,7 @@ class MLPActor:
         so a policy's performance rollout here equals, bit for bit, its rollout as the centre of an EvolSAC
         population; torch is imported only when first needed.
         """
+        obs = observation_features(np.asarray(obs, dtype=np.float32), self.features)
         if obs.shape[0] >= _TORCH_FROM_BATCH:
             return self._torch_forward(obs)
         layers = self.__dict__.get("_numpy_layers")
@@ -154,10 +187,14 @@ def actor_from_sb3(model: Any, metadata: dict[str, Any]) -> MLPActor:
     """The deterministic actor of a stable-baselines3 SAC model: its ``latent_pi`` layers and ``mu`` head."""
     import torch
 
+    from controllers.sb3_features import TrigFeatures
+
     layers = [m for m in model.policy.actor.latent_pi if isinstance(m, torch.nn.Linear)] + [model.policy.actor.mu]
+    metadata = dict(metadata)
+    metadata["features"] = "trig" if isinstance(model.policy.actor.features_extractor, TrigFeatures) else "raw"
     weights = tuple(m.weight.detach().cpu().numpy().astype(np.float32) for m in layers)
     biases = tuple(m.bias.detach().cpu().numpy().astype(np.float32) for m in layers)
-    return MLPActor(weights, biases, dict(metadata))
+    return MLPActor(weights, biases, metadata)
 
 
 def load_policy(path: str | os.PathLike[str], system: str) -> MLPActor:

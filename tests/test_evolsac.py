@@ -15,12 +15,12 @@ from workbench.training.evolsac import EvolSACConfig, PopulationFitness, SNESSea
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _actor(hidden=(16, 16), seed=0, system="acrobot"):
+def _actor(hidden=(16, 16), seed=0, system="acrobot", features="raw"):
     rng = np.random.default_rng(seed)
-    sizes = [4, *hidden, 1]
+    sizes = [4 if features == "raw" else 6, *hidden, 1]
     weights = tuple(rng.normal(0, 1 / np.sqrt(i), (o, i)).astype(np.float32) for i, o in zip(sizes, sizes[1:]))
     biases = tuple(rng.normal(0, 0.1, o).astype(np.float32) for o in sizes[1:])
-    return MLPActor(weights, biases, {"system": system, "torque": 3.0, "max_velocity": 50.0})
+    return MLPActor(weights, biases, {"system": system, "torque": 3.0, "max_velocity": 50.0, "features": features})
 
 
 def test_snes_improves_a_toy_objective():
@@ -72,16 +72,17 @@ def test_layout_round_trip_and_the_papers_parameter_count():
         ActorLayout(small).stacked(np.zeros((2, 3)))
 
 
-def test_population_actions_and_the_papers_noise():
-    actor = _actor()
+@pytest.mark.parametrize("features", ["raw", "trig"])
+def test_population_actions_and_the_papers_noise(features):
+    actor = _actor(features=features)
     layout = ActorLayout(actor, "all")
-    flat = np.stack([layout.flatten(), layout.flatten(_actor(seed=1))])
+    flat = np.stack([layout.flatten(), layout.flatten(_actor(seed=1, features=features))])
     pop = ActorPopulation(layout, flat, rows_per_candidate=3)
     x = np.random.default_rng(0).normal(0, 2, (6, 4))
     obs = normalize_observation(x, 50.0)
     pre = pop.preactivation(obs)
     np.testing.assert_array_equal(np.tanh(pre[:3]), actor(obs[:3]))  # the deployed actor's products, bit for bit
-    np.testing.assert_array_equal(np.tanh(pre[3:]), _actor(seed=1)(obs[3:]))
+    np.testing.assert_array_equal(np.tanh(pre[3:]), _actor(seed=1, features=features)(obs[3:]))
     np.testing.assert_array_equal(pop.preactivation(obs[[1, 4]], np.array([1, 4])), pre[[1, 4]])
     ctrl = PopulationController(pop, "acrobot", action_noise=0.3, noise_seed=5, n_steps=10)
     ctrl.reset_batch(6)

@@ -163,3 +163,28 @@ def test_missing_or_corrupt_policy_files_name_the_file(tmp_path):
         load_policy(bad_zip, "acrobot")
     with pytest.raises(DataFormatError, match="missing.zip"):
         load_policy(tmp_path / "missing.zip", "acrobot")
+
+
+def test_trig_features_train_export_and_match_the_sb3_policy(tmp_path):
+    from stable_baselines3 import SAC
+
+    out = tmp_path / "trig"
+    args = [sys.executable, "-m", "workbench.cli", "train", "sac", "--system", "acrobot", "--timesteps", "640",
+            "--n-envs", "32", "--learning-starts", "64", "--eval-every", "640", "--checkpoint-every", "640",
+            "--net-arch", "16,16", "--features", "trig", "--out", str(out)]  # fmt: skip
+    proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    actor = load_actor(out / "best" / "actor.npz")
+    assert actor.features == "trig" and actor.weights[0].shape == (16, 6)
+    model = SAC.load(out / "best" / "model.zip", device="cpu")
+    x = np.random.default_rng(3).normal(0, 3, (8, 4))
+    obs = normalize_observation(x, 50.0)
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(actor(obs), expected[:, 0], rtol=1e-5, atol=1e-6)
+    # the seam: q2 just below and just above 0 give nearly the same input, hence nearly the same action
+    near = normalize_observation(np.array([[np.pi, -1e-4, 0, 0], [np.pi, 1e-4, 0, 0]]), 50.0)
+    assert abs(near[0, 1] - near[1, 1]) > 1.9  # raw observation: -1 vs +1
+    a = actor(near)
+    assert abs(a[0] - a[1]) < 1e-2
+    with pytest.raises(DataFormatError, match="6 inputs"):
+        type(actor)((np.zeros((16, 4), np.float32), *actor.weights[1:]), actor.biases, actor.metadata)

@@ -45,6 +45,9 @@ class SACConfig:
     learning_rate, batch_size, buffer_size, learning_starts, gamma, tau : SB3 SAC settings.
     net_arch : tuple of int
         Hidden layers of actor and critics.
+    features : {"raw", "trig"}
+        Input layer of actor and critics: the spec 2.7 observation as it is, or its trigonometric features
+        (`controllers.sb3_features.TrigFeatures`; no seam at the upright).
     gradient_steps : int
         Gradient steps per vector step (of ``n_envs`` transitions).
     eval_every, checkpoint_every : int
@@ -64,6 +67,7 @@ class SACConfig:
     gamma: float = 0.99
     tau: float = 0.005
     net_arch: tuple[int, ...] = (256, 256)
+    features: str = "raw"
     gradient_steps: int = 1
     eval_every: int = 200_000
     checkpoint_every: int = 200_000
@@ -75,6 +79,8 @@ class SACConfig:
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)!r}")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        if self.features not in ("raw", "trig"):
+            raise ConfigError(f"features must be 'raw' or 'trig', got {self.features!r}")
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -85,6 +91,15 @@ class SACConfig:
         env["reward"] = RewardConfig(**env["reward"])
         env["top_noise"] = tuple(env["top_noise"])
         return cls(**{**data, "env": EnvConfig(**env), "net_arch": tuple(data["net_arch"])})
+
+
+def _policy_kwargs(config: SACConfig) -> dict[str, Any]:
+    kwargs: dict[str, Any] = {"net_arch": list(config.net_arch)}
+    if config.features == "trig":
+        from controllers.sb3_features import TrigFeatures
+
+        kwargs["features_extractor_class"] = TrigFeatures
+    return kwargs
 
 
 def export_actor(model: Any, config: SACConfig, **provenance: Any) -> MLPActor:
@@ -191,7 +206,7 @@ def train_sac(
             "MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
             learning_starts=config.learning_starts, batch_size=config.batch_size, tau=config.tau,
             gamma=config.gamma, train_freq=1, gradient_steps=config.gradient_steps, seed=config.seed,
-            policy_kwargs={"net_arch": list(config.net_arch)}, device="cpu", verbose=0,
+            policy_kwargs=_policy_kwargs(config), device="cpu", verbose=0,
         )  # fmt: skip
     evaluations = _read_evaluations(eval_path)
     best = max((r["score"] for r in evaluations), default=-1.0)

@@ -1,0 +1,29 @@
+"""A fixed input layer for SB3 SAC policies: the spec 2.7 observation (representation 2) as trigonometric features.
+
+Representation 2 maps ``q2 = 0`` to the ends of [-1, 1): at the upright the second angle's observation jumps
+from -1 to +1, and a policy can only stabilise through that seam with a discontinuous law. Its cosine and sine
+(representation 3 of spec 2.7, computed inside the network from the same observation) have no seam. The
+policy still takes the spec's observation; the features are part of the network, with no parameters.
+
+This module imports stable-baselines3 and torch; `controllers.sac` computes the same features with numpy.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import torch
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+__all__ = ["TrigFeatures"]
+
+
+class TrigFeatures(BaseFeaturesExtractor):  # type: ignore[misc]
+    """``[o1, o2, o3, o4] -> [cos q1, sin q1, cos q2, sin q2, o3, o4]`` with ``q = pi o + pi``."""
+
+    def __init__(self, observation_space: gym.spaces.Box) -> None:
+        super().__init__(observation_space, features_dim=6)
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        q = torch.pi * observations[:, :2] + torch.pi
+        return torch.cat([torch.cos(q[:, :1]), torch.sin(q[:, :1]), torch.cos(q[:, 1:2]), torch.sin(q[:, 1:2]),
+                          observations[:, 2:]], dim=1)  # fmt: skip
