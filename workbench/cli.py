@@ -266,7 +266,7 @@ def finetune_evolsac_command(
     seed: Annotated[int, typer.Option(help="seed of SNES, the noise and the condition sample")] = 0,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("runs/evolsac"),
     resume: Annotated[bool, typer.Option(help="continue the run in --out from its checkpoint")] = False,
-    threads: Annotated[int, typer.Option(help="threads simulating the population (same results; 1 is fastest on 2 cores)")] = 1,
+    threads: Annotated[int, typer.Option(help="threads simulating the population (same results)")] = 1,
 ) -> None:
     """Fine-tune a SAC actor with SNES (EvoTorch) on the true v2 score; keeps the best centre."""
     with _user_errors():

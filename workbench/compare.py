@@ -80,6 +80,8 @@ class _Opened:
 
 #: Directories under the project whose files are outputs or environments, never dependencies.
 _NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
+#: Modules loaded on the way to a compare that cannot change a result (the command line).
+_NOT_RESULT_MODULES = ("workbench/cli.py",)
 
 
 def _dependencies(opened: set[str], outputs: Path) -> dict[str, str]:
@@ -93,7 +95,7 @@ def _dependencies(opened: set[str], outputs: Path) -> dict[str, str]:
         if not path.is_file() or not path.is_relative_to(_ROOT) or path.is_relative_to(out) or path.suffix == ".pyc":
             continue
         rel = path.relative_to(_ROOT)
-        if rel.parts[0] in _NOT_DEPENDENCIES:
+        if rel.parts[0] in _NOT_DEPENDENCIES or rel.as_posix() in _NOT_RESULT_MODULES:
             continue
         deps[rel.as_posix()] = hashlib.sha256(path.read_bytes()).hexdigest()
     return dict(sorted(deps.items()))
