@@ -18,7 +18,6 @@ Layout of an output directory::
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import time
@@ -37,6 +36,7 @@ from workbench.protocols import performance_scenario
 from workbench.robustness import TESTS, grid_scenarios, perturbation_profiles
 from workbench.scores import final_state_success, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate
+from workbench.training.runlog import append_row, read_rows
 from workbench.trajectory import Rollouts
 
 __all__ = [
@@ -283,13 +283,6 @@ _LOG_FIELDS = ["generation", "wall_time_s", "best", "mean", "centre_fitness", "c
                "centre_success_fraction", "sigma_mean"]  # fmt: skip
 
 
-def _read_log(path: Path) -> list[dict[str, float]]:
-    if not path.is_file():
-        return []
-    with path.open() as fh:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
-
-
 def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
     import matplotlib
 
@@ -479,7 +472,7 @@ def finetune_evolsac(
 
     layout = ActorLayout(base, config.parameters)
     fitness = PopulationFitness(layout, config, threads=threads)
-    rows = _read_log(log_path)
+    rows = read_rows(log_path)
     last: dict[str, Any] = {}
 
     def evaluate(candidates: np.ndarray, centre: np.ndarray, generation: int) -> np.ndarray:
@@ -522,12 +515,7 @@ def finetune_evolsac(
         if row["centre_fitness"] > best:
             best = row["centre_fitness"]
             layout.actor(last["centre"], finetuned="evolsac", objective=config.objective, generation=g).save(best_path)
-        new = not log_path.exists()
-        with log_path.open("a", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=_LOG_FIELDS)
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
+        append_row(log_path, _LOG_FIELDS, row)
         rows.append(row)
         tmp = out / ".checkpoint.tmp.npz"
         np.savez(tmp, **search.state())  # type: ignore[arg-type]

@@ -13,7 +13,6 @@ Layout of an output directory::
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import time
@@ -26,6 +25,7 @@ import numpy as np
 from controllers.sac import MLPActor, SACController, actor_from_sb3
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, RewardConfig
+from workbench.training.runlog import append_row, read_rows
 
 __all__ = ["SACConfig", "evaluate_actor", "export_actor", "train_sac"]
 
@@ -120,13 +120,6 @@ _EVAL_FIELDS = ["transitions", "wall_time_s", "success", "swingup_time", "energy
                 "torque_smoothness", "velocity_cost", "score", "mean_episode_return"]  # fmt: skip
 
 
-def _read_evaluations(path: Path) -> list[dict[str, float]]:
-    if not path.is_file():
-        return []
-    with path.open() as fh:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
-
-
 def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
     import matplotlib
 
@@ -208,7 +201,7 @@ def train_sac(
             gamma=config.gamma, train_freq=1, gradient_steps=config.gradient_steps, seed=config.seed,
             policy_kwargs=_policy_kwargs(config), device="cpu", verbose=0,
         )  # fmt: skip
-    evaluations = _read_evaluations(eval_path)
+    evaluations = read_rows(eval_path)
     best = max((r["score"] for r in evaluations), default=-1.0)
     started = time.monotonic()
     start_steps = model.num_timesteps
@@ -236,12 +229,7 @@ def train_sac(
                 returns = [e["r"] for e in self.model.ep_info_buffer] if self.model.ep_info_buffer else [np.nan]
                 row = {"transitions": n, "wall_time_s": wall_offset + time.monotonic() - started, **crit,
                        "mean_episode_return": float(np.mean(returns))}  # fmt: skip
-                new = not eval_path.exists()
-                with eval_path.open("a", newline="") as fh:
-                    writer = csv.DictWriter(fh, fieldnames=_EVAL_FIELDS)
-                    if new:
-                        writer.writeheader()
-                    writer.writerow({k: row[k] for k in _EVAL_FIELDS})
+                append_row(eval_path, _EVAL_FIELDS, row)
                 evaluations.append({k: float(row[k]) for k in _EVAL_FIELDS})
                 rate = (n - start_steps) / max(time.monotonic() - started, 1e-9)
                 print(f"[{time.strftime('%H:%M:%S')}] {n} transitions ({rate:.0f}/s): v2 score {crit['score']:.4f} "

@@ -8,7 +8,6 @@ steps and wall time. `ship_run` reads all of it from a run directory of ``workbe
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import shutil
@@ -16,6 +15,7 @@ from pathlib import Path
 
 from controllers.sac import load_actor
 from workbench.errors import ConfigError, DataFormatError
+from workbench.training.runlog import read_rows
 
 __all__ = ["POLICY_ROOT", "ship_run"]
 
@@ -23,11 +23,11 @@ __all__ = ["POLICY_ROOT", "ship_run"]
 POLICY_ROOT = Path(__file__).resolve().parents[2] / "controllers" / "data" / "policies"
 
 
-def _rows(path: Path) -> list[dict[str, str]]:
-    if not path.is_file():
-        raise DataFormatError(f"{path}: missing (is this a finished run directory?)")
-    with path.open() as fh:
-        return list(csv.DictReader(fh))
+def _rows(path: Path) -> list[dict[str, float]]:
+    rows = read_rows(path)
+    if not rows:
+        raise DataFormatError(f"{path}: missing or empty (is this a run directory with a logged step?)")
+    return rows
 
 
 def _command(run: Path, command: str | None) -> str:
@@ -80,7 +80,7 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, root: Pat
         shutil.copyfile(run / "best" / "model.zip", dest / "model.zip")
         from workbench.training.sac import _plot_curve as plot_learning
 
-        plot_learning([{k: float(v) for k, v in r.items()} for r in rows], dest / "learning_curve.png",
+        plot_learning(rows, dest / "learning_curve.png",
                       f"SAC {system}")  # fmt: skip
         shutil.copyfile(run / "evaluations.csv", dest / "evaluations.csv")
         text = f"""# SAC policy, {system}
@@ -112,7 +112,7 @@ Made by (seed {config["seed"]}):
         last, fit = rows[-1], float(best["centre_fitness"])
         from workbench.training.evolsac import _plot_curve as plot_finetuning
 
-        plot_finetuning([{k: float(v) for k, v in r.items()} for r in rows], dest / "finetuning_curve.png",
+        plot_finetuning(rows, dest / "finetuning_curve.png",
                         f"EvolSAC {system} ({config['objective']})")  # fmt: skip
         shutil.copyfile(run / "generations.csv", dest / "generations.csv")
         shutil.copyfile(run / "start_actor.npz", dest / "start_actor.npz")

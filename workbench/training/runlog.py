@@ -1,0 +1,28 @@
+"""The CSV logs of training runs (``evaluations.csv``, ``generations.csv``): read them, append a row."""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["append_row", "read_rows"]
+
+
+def read_rows(path: Path) -> list[dict[str, float]]:
+    """Every row of a run log as floats (an empty list when the file does not exist yet)."""
+    if not path.is_file():
+        return []
+    with path.open() as fh:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def append_row(path: Path, fields: Sequence[str], row: Mapping[str, Any]) -> None:
+    """Append ``row`` (its ``fields``, in that order) to the log, writing the header first if it is new."""
+    new = not path.exists()
+    with path.open("a", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(fields))
+        if new:
+            writer.writeheader()
+        writer.writerow({k: row[k] for k in fields})
