@@ -1,3 +1,5 @@
+import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -70,3 +72,33 @@ def test_contract_of_every_registered_controller(system):
         a = simulate(ctrl, performance_scenario(system), config=cfg)
         b = simulate(ctrl, performance_scenario(system), config=cfg)
         np.testing.assert_array_equal(a.x, b.x)
+
+
+def test_entry_point_of_an_installed_package(tmp_path):
+    """A package that declares a ``workbench.controllers`` entry point is found by name, with no code of ours."""
+    (tmp_path / "wb_demo_plugin.py").write_text(
+        "import numpy as np\n"
+        "class Zero:\n"
+        "    def reset(self): pass\n"
+        "    def get_control_output(self, x, t): return np.zeros(2)\n"
+    )
+    info = tmp_path / "wb_demo_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: wb-demo-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[workbench.controllers]\ndemo-zero = wb_demo_plugin:Zero\n")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    code = ("from workbench import registry; import numpy as np\n"
+            "c = registry.make('demo-zero', 'acrobot')\n"
+            "print(type(c).__name__, c.get_control_output(np.zeros(4), 0.0))\n"
+            "try:\n    registry.make('demo-zeor', 'acrobot')\n"
+            "except Exception as e:\n    print(type(e).__name__, e)\n")  # fmt: skip
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "Zero [0. 0.]" in proc.stdout
+    assert "UnknownControllerError" in proc.stdout and "demo-zero" in proc.stdout  # listed as a known name
+    cli = [sys.executable, "-m", "workbench.cli", "simulate", "--system", "acrobot", "--controller", "demo-zero",
+           "--json"]  # fmt: skip
+    sim = subprocess.run(cli, capture_output=True, text=True, env=env, timeout=300, cwd=Path(__file__).parents[1])
+    assert sim.returncode == 0, sim.stderr
+    result = json.loads(sim.stdout)
+    assert result["success"] == 0 and result["energy"] == 0.0  # zero torque: hangs, scores 0

@@ -171,12 +171,13 @@ def test_trig_features_train_export_and_match_the_sb3_policy(tmp_path):
     out = tmp_path / "trig"
     args = [sys.executable, "-m", "workbench.cli", "train", "sac", "--system", "acrobot", "--timesteps", "640",
             "--n-envs", "32", "--learning-starts", "64", "--eval-every", "640", "--checkpoint-every", "640",
-            "--net-arch", "16,16", "--features", "trig", "--out", str(out)]  # fmt: skip
+            "--net-arch", "16,16", "--features", "trig", "--target-entropy", "-2.5", "--out", str(out)]  # fmt: skip
     proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stderr
     actor = load_actor(out / "best" / "actor.npz")
     assert actor.features == "trig" and actor.weights[0].shape == (16, 6)
     model = SAC.load(out / "best" / "model.zip", device="cpu")
+    assert model.target_entropy == -2.5
     x = np.random.default_rng(3).normal(0, 3, (8, 4))
     obs = normalize_observation(x, 50.0)
     expected, _ = model.predict(obs, deterministic=True)

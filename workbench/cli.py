@@ -210,6 +210,9 @@ def train_sac_command(
     features: Annotated[
         str, typer.Option(help="network input: raw (the spec observation) | trig (its cos/sin, no seam at q2=0)")
     ] = "raw",
+    target_entropy: Annotated[
+        float | None, typer.Option(help="SAC entropy target (default: SB3's -1 for one action)")
+    ] = None,
     reset_near_top: Annotated[float, typer.Option(help="fraction of episodes starting near the upright")] = 0.0,
     top_noise: Annotated[
         str, typer.Option(help="std of the near-upright starts: q1,q2 [rad], dq1,dq2 [rad/s]")
@@ -237,7 +240,7 @@ def train_sac_command(
         config = SACConfig(
             env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top, top_noise=noise),
             timesteps=timesteps, n_envs=n_envs, seed=seed, learning_rate=learning_rate, gradient_steps=gradient_steps,
-            net_arch=arch, features=features,
+            net_arch=arch, features=features, target_entropy=target_entropy,
             learning_starts=learning_starts, eval_every=eval_every, checkpoint_every=checkpoint_every, threads=threads,
         )  # fmt: skip
         best = train_sac(config, out, resume=resume, progress_bar=err.is_terminal, command=_invocation())

@@ -48,6 +48,9 @@ class SACConfig:
     features : {"raw", "trig"}
         Input layer of actor and critics: the spec 2.7 observation as it is, or its trigonometric features
         (`controllers.sb3_features.TrigFeatures`; no seam at the upright).
+    target_entropy : float or None
+        SAC's entropy target (None: SB3's ``-dim(action) = -1``). Lower means less exploration noise once the
+        entropy coefficient has adapted: a lever for the fine control the stabilisation needs.
     gradient_steps : int
         Gradient steps per vector step (of ``n_envs`` transitions).
     eval_every, checkpoint_every : int
@@ -68,6 +71,7 @@ class SACConfig:
     tau: float = 0.005
     net_arch: tuple[int, ...] = (256, 256)
     features: str = "raw"
+    target_entropy: float | None = None
     gradient_steps: int = 1
     eval_every: int = 200_000
     checkpoint_every: int = 200_000
@@ -81,6 +85,8 @@ class SACConfig:
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         if self.features not in ("raw", "trig"):
             raise ConfigError(f"features must be 'raw' or 'trig', got {self.features!r}")
+        if self.target_entropy is not None and not np.isfinite(self.target_entropy):
+            raise ConfigError(f"target_entropy must be a finite number or None, got {self.target_entropy!r}")
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -199,6 +205,7 @@ def train_sac(
             "MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
             learning_starts=config.learning_starts, batch_size=config.batch_size, tau=config.tau,
             gamma=config.gamma, train_freq=1, gradient_steps=config.gradient_steps, seed=config.seed,
+            target_entropy="auto" if config.target_entropy is None else float(config.target_entropy),
             policy_kwargs=_policy_kwargs(config), device="cpu", verbose=0,
         )  # fmt: skip
     evaluations = read_rows(eval_path)
