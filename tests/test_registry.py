@@ -37,6 +37,16 @@ def test_register_is_strict():
         registry.register("lqr", "controllers.factories:lqr")
     with pytest.raises(ConfigError, match="module:attr"):
         registry.register("new-one", "controllers.factories")
+    with pytest.raises(ConfigError, match="plant_torque"):
+        registry.register("new-one", "controllers.factories:lqr", plant_torque=0.0)
+    assert "new-one" not in registry.names()
+
+
+def test_plant_torque_per_entry():
+    """The learned 3 Nm policies run under a 3 Nm plant, as the published EvolSAC entries (spec 1.5)."""
+    assert registry.plant_torque("sac") == registry.plant_torque("evolsac") == 3.0
+    assert registry.plant_torque("tvlqr") == registry.plant_torque("lqr") == 6.0
+    assert registry.plant_torque("controllers.lqr:LQRConfig") == 6.0  # plug-ins: the v2 default
 
 
 def test_import_workbench_is_light():

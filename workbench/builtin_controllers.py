@@ -32,9 +32,11 @@ register(
     "sac",
     "controllers.sac:shipped_sac",
     description="SAC (stable-baselines3) on the paper's surrogate reward, 3 Nm (controllers/data/policies)",
+    plant_torque=3.0,
 )
 register(
     "evolsac",
     "controllers.sac:shipped_evolsac",
     description="EvolSAC: the SAC policy fine-tuned by SNES on the v2 score, 3 Nm (controllers/data/policies)",
+    plant_torque=3.0,
 )

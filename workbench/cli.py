@@ -86,13 +86,21 @@ def score(
         out.print(_criteria_table(f"{csv} ({system}, ai-olympics-v2)", criteria.as_dict()))
 
 
+def _plant_torque(controller: str, given: float | None) -> float:
+    from workbench.registry import plant_torque
+
+    return plant_torque(controller) if given is None else given
+
+
 @app.command()
 def simulate(
     system: SystemOpt,
     controller: ControllerOpt,
     csv: Annotated[Path | None, typer.Option(help="write the trajectory in the official CSV format")] = None,
     plot: Annotated[Path | None, typer.Option(help="write a time-series plot (PNG)")] = None,
-    plant_torque: Annotated[float, typer.Option(help="plant torque limit on the actuated joint [Nm]")] = 6.0,
+    plant_torque: Annotated[
+        float | None, typer.Option(help="plant torque limit on the actuated joint [Nm] (default: the entry's, 6 or 3)")
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the criteria as JSON")] = False,
 ) -> None:
     """Simulate a controller under the v2 performance protocol and score it."""
@@ -104,7 +112,7 @@ def simulate(
         ctrl = make(controller, system)
         with _progress() as bar:
             task = bar.add_task(f"simulating {controller}", total=5000)
-            result = run_performance(ctrl, system, plant_torque=plant_torque,
+            result = run_performance(ctrl, system, plant_torque=_plant_torque(controller, plant_torque),
                                      progress=lambda done, total: bar.update(task, completed=done))  # fmt: skip
         traj = result.trajectory
         if csv is not None:
@@ -129,7 +137,9 @@ def robustness(
     perturbations: Annotated[
         Path | None, typer.Option(help="JSON with mu, sigma, amplitude (50, 2, 3) to replay instead of drawing")
     ] = None,
-    plant_torque: Annotated[float, typer.Option(help="plant torque limit on the actuated joint [Nm]")] = 6.0,
+    plant_torque: Annotated[
+        float | None, typer.Option(help="plant torque limit on the actuated joint [Nm] (default: the entry's, 6 or 3)")
+    ] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help="write sub-scores and per-run results")] = None,
 ) -> None:
     """Run the v2 robustness grid (722 runs): sub-scores and overall robustness score."""
@@ -143,7 +153,8 @@ def robustness(
         with _progress() as bar:
             tasks = {t: bar.add_task(t, total=5000) for t in TESTS}
             result = run_robustness(
-                ctrl, system, seed=seed, perturbations=profiles, plant_torque=plant_torque,
+                ctrl, system, seed=seed, perturbations=profiles,
+                plant_torque=_plant_torque(controller, plant_torque),
                 progress=lambda test, done, total: bar.update(tasks[test], completed=done, total=total),
             )  # fmt: skip
         if json_out is not None:

@@ -31,6 +31,7 @@ from typing import Any
 
 from models.parameters import check_system
 from models.tables import atomic_write
+from workbench import registry
 from workbench.leaderboard import leaderboard_frame, to_markdown
 from workbench.protocols import PROTOCOL_VERSION
 
@@ -191,7 +192,7 @@ def compare(
     *,
     out: str | os.PathLike[str] = "reports",
     seed: int = 0,
-    plant_torque: float = 6.0,
+    plant_torque: float | None = None,
     robustness: bool = True,
     force: bool = False,
     progress: Progress | None = None,
@@ -201,6 +202,9 @@ def compare(
 
     Parameters
     ----------
+    plant_torque : float, optional
+        Plant torque limit on the actuated joint [Nm] for every entry; None: each entry's own
+        (`workbench.registry.plant_torque`: 3 Nm for the learned policies, else 6 Nm).
     progress : callable, optional
         ``progress(controller, stage, done, total)`` during the simulations.
     animations : bool
@@ -213,7 +217,8 @@ def compare(
     records: list[dict[str, Any]] = []
     computed, reused = [], []
     for spec in dict.fromkeys(specs):
-        key = controller_key(spec, system=system, seed=seed, plant_torque=plant_torque, robustness=robustness)
+        torque = registry.plant_torque(spec) if plant_torque is None else float(plant_torque)
+        key = controller_key(spec, system=system, seed=seed, plant_torque=torque, robustness=robustness)
         cache = base / "cache" / f"{slug(spec)}.json"
         if not force and cache.is_file():
             try:
@@ -225,12 +230,12 @@ def compare(
                 reused.append(spec)
                 continue
         record: dict[str, Any] = {"controller": spec, "system": system, "protocol": PROTOCOL_VERSION, "seed": seed,
-                                  "plant_torque": plant_torque, "key": key, "versions": _versions(),
+                                  "plant_torque": torque, "key": key, "versions": _versions(),
                                   "git_commit": _git_commit()}  # fmt: skip
         try:
             _Opened.start()
             try:
-                record |= _evaluate(spec, system, seed, plant_torque, robustness, base / slug(spec), progress,
+                record |= _evaluate(spec, system, seed, torque, robustness, base / slug(spec), progress,
                                     animations)  # fmt: skip
             finally:
                 record["dependencies"] = _dependencies(_Opened.stop(), Path(out))

@@ -73,8 +73,8 @@ def leaderboard_frame(records: Sequence[dict[str, Any]]) -> pd.DataFrame:
 
 def to_markdown(frame: pd.DataFrame) -> str:
     """Markdown table with the official rounding: times, energy and costs 2 decimals, smoothness 3, scores 3,
-    robustness percentages 1 decimal; provenance columns other than status are left to the CSV."""
-    shown = frame.drop(columns=["Protocol", "Seed", "Plant Torque [Nm]", "Config Hash", "Versions", "Git Commit"])
+    robustness percentages 1 decimal; provenance columns other than status and plant torque are left to the CSV."""
+    shown = frame.drop(columns=["Protocol", "Seed", "Config Hash", "Versions", "Git Commit"])
     rounding = {
         "Swingup Time [s]": 2,
         "Energy [J]": 2,

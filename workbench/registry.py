@@ -27,9 +27,10 @@ from typing import Any
 from models.parameters import SYSTEMS, check_system
 from workbench.errors import ConfigError, UnknownControllerError, did_you_mean
 
-__all__ = ["ControllerEntry", "entry", "load_attr", "make", "names", "register", "registered"]
+__all__ = ["ControllerEntry", "entry", "load_attr", "make", "names", "plant_torque", "register", "registered"]
 
 ENTRY_POINT_GROUP = "workbench.controllers"
+DEFAULT_PLANT_TORQUE = 6.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -44,18 +45,29 @@ class ControllerEntry:
     systems : tuple of str
         Systems it is defined for.
     description : str
+    plant_torque : float
+        Plant torque limit on the actuated joint [Nm] under which the protocols run it: 6 for every v2 entry
+        except the 3 Nm learned policies (as the published EvolSAC runs, spec 1.5).
     """
 
     name: str
     entry_point: str
     systems: tuple[str, ...] = SYSTEMS
     description: str = ""
+    plant_torque: float = DEFAULT_PLANT_TORQUE
 
 
 _REGISTRY: dict[str, ControllerEntry] = {}
 
 
-def register(name: str, entry_point: str, *, systems: tuple[str, ...] = SYSTEMS, description: str = "") -> None:
+def register(
+    name: str,
+    entry_point: str,
+    *,
+    systems: tuple[str, ...] = SYSTEMS,
+    description: str = "",
+    plant_torque: float = DEFAULT_PLANT_TORQUE,
+) -> None:
     """Register a built-in controller under ``name`` (an error if the name is taken)."""
     if name in _REGISTRY:
         raise ConfigError(f"controller {name!r} is already registered (by {_REGISTRY[name].entry_point})")
@@ -63,8 +75,10 @@ def register(name: str, entry_point: str, *, systems: tuple[str, ...] = SYSTEMS,
         raise ConfigError(f"entry_point must be 'module:attr', got {entry_point!r}")
     for s in systems:
         check_system(s)
+    if not plant_torque > 0:
+        raise ConfigError(f"plant_torque must be > 0 Nm, got {plant_torque!r}")
     _REGISTRY[name] = ControllerEntry(name=name, entry_point=entry_point, systems=tuple(systems),
-                                      description=description)  # fmt: skip
+                                      description=description, plant_torque=float(plant_torque))  # fmt: skip
 
 
 def registered(system: str | None = None) -> list[ControllerEntry]:
@@ -85,6 +99,13 @@ def entry(name: str) -> ControllerEntry:
     if name not in _REGISTRY:
         raise UnknownControllerError(_unknown_message(name))
     return _REGISTRY[name]
+
+
+def plant_torque(spec: str) -> float:
+    """The plant torque limit [Nm] a controller spec runs under: its registry entry's, else 6 Nm (plug-ins)."""
+    _ensure_builtins()
+    e = _REGISTRY.get(spec)
+    return DEFAULT_PLANT_TORQUE if e is None else e.plant_torque
 
 
 def _unknown_message(spec: str) -> str:
