@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from workbench import registry
-from workbench.errors import ConfigError, UnknownControllerError
+from workbench.errors import ConfigError, DataFormatError, UnknownControllerError
 
 
 def test_unknown_name_lists_known_names():
@@ -112,3 +112,23 @@ def test_entry_point_of_an_installed_package(tmp_path):
     assert sim.returncode == 0, sim.stderr
     result = json.loads(sim.stdout)
     assert result["success"] == 0 and result["energy"] == 0.0  # zero torque: hangs, scores 0
+
+
+def test_policy_files_are_controller_specs(tmp_path):
+    """A checkpoint runs without shipping it: an exported actor (.npz) or an SB3 zip as the spec."""
+    from controllers.sac import SACController, shipped_policy_path
+
+    npz = shipped_policy_path("pendubot", "sac")
+    ctrl = registry.make(str(npz), "pendubot")
+    assert isinstance(ctrl, SACController) and ctrl.torque == 3.0
+    assert registry.plant_torque(str(npz)) == 3.0
+    shipped = registry.make("sac", "pendubot")
+    x = np.array([0.3, -0.2, 1.0, 0.5])
+    np.testing.assert_array_equal(ctrl.get_control_output(x, 0.0), shipped.get_control_output(x, 0.0))
+    with pytest.raises(DataFormatError, match="acrobot"):  # trained for the pendubot
+        registry.make(str(npz), "acrobot")
+    with pytest.raises(DataFormatError, match="missing.npz"):
+        registry.make(str(tmp_path / "missing.npz"), "pendubot")
+    cli = [sys.executable, "-m", "workbench.cli", "simulate", "-s", "pendubot", "-c", str(tmp_path / "gone.zip")]
+    proc = subprocess.run(cli, capture_output=True, text=True, timeout=300, cwd=Path(__file__).parents[1])
+    assert proc.returncode != 0 and "gone.zip" in proc.stderr and "Traceback" not in proc.stderr

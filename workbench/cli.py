@@ -28,7 +28,10 @@ err = Console(stderr=True)
 
 SystemOpt = Annotated[str, typer.Option("--system", "-s", help=f"one of: {', '.join(SYSTEMS)}")]
 ControllerOpt = Annotated[
-    str, typer.Option("--controller", "-c", help="registered name, package.module:attr or path/file.py:attr")
+    str,
+    typer.Option(
+        "--controller", "-c", help="registered name, package.module:attr, path/file.py:attr or a policy .npz/.zip"
+    ),
 ]
 
 

@@ -9,7 +9,9 @@ A controller spec given to `make` is one of
 * a registered name (see `names`),
 * ``package.module:attr`` or ``path/to/file.py:attr``, where ``attr`` is a zero-argument callable (a class or
   a factory) returning a controller,
-* the name of a ``workbench.controllers`` entry point of an installed package (also a zero-argument callable).
+* the name of a ``workbench.controllers`` entry point of an installed package (also a zero-argument callable),
+* a learned policy file, ``path/to/actor.npz`` (an exported actor) or ``path/to/model.zip`` (a stable-baselines3
+  SAC zip), run as `controllers.sac.SACController` (e.g. a training checkpoint, without shipping it).
 """
 
 from __future__ import annotations
@@ -102,10 +104,20 @@ def entry(name: str) -> ControllerEntry:
 
 
 def plant_torque(spec: str) -> float:
-    """The plant torque limit [Nm] a controller spec runs under: its registry entry's, else 6 Nm (plug-ins)."""
+    """The plant torque limit [Nm] a controller spec runs under: its registry entry's; for a policy file its
+    action scale (the learned entries' convention: 3 Nm unless the exported actor says otherwise); else 6 Nm."""
     _ensure_builtins()
     e = _REGISTRY.get(spec)
-    return DEFAULT_PLANT_TORQUE if e is None else e.plant_torque
+    if e is not None:
+        return e.plant_torque
+    policy = _policy_file(spec)
+    if policy is not None:
+        if policy.suffix.lower() == ".npz":
+            from controllers.sac import load_actor
+
+            return float(load_actor(policy).metadata.get("torque", 3.0))
+        return 3.0
+    return DEFAULT_PLANT_TORQUE
 
 
 def _unknown_message(spec: str) -> str:
@@ -164,10 +176,23 @@ def _call(factory: Callable[..., Any], spec: str, *args: Any) -> Any:
     return factory(*args)
 
 
+POLICY_SUFFIXES = (".npz", ".zip")
+
+
+def _policy_file(spec: str) -> Path | None:
+    """``spec`` as a learned-policy file path, or None when it is another form of spec."""
+    return Path(spec) if spec.lower().endswith(POLICY_SUFFIXES) and ":" not in spec else None
+
+
 def make(spec: str, system: str) -> Any:
     """Build the controller named by ``spec`` for ``system`` (see the module docstring for the forms)."""
     system = check_system(system)
     _ensure_builtins()
+    policy = _policy_file(spec)
+    if policy is not None and spec not in _REGISTRY:
+        from controllers.sac import SACController, load_policy
+
+        return SACController(load_policy(policy, system), system)
     if spec in _REGISTRY:
         e = _REGISTRY[spec]
         if system not in e.systems:
