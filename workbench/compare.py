@@ -81,8 +81,9 @@ class _Opened:
 
 #: Directories under the project whose files are outputs or environments, never dependencies.
 _NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
-#: Modules loaded on the way to a compare that cannot change a result (the command line).
-_NOT_RESULT_MODULES = ("workbench/cli.py",)
+#: Modules loaded on the way to a compare that cannot change a result: the command line, and the leaderboard
+#: formatter (it builds the tables from the stored records every time).
+_NOT_RESULT_MODULES = ("workbench/cli.py", "workbench/leaderboard.py")
 
 
 def _dependencies(opened: set[str], outputs: Path) -> dict[str, str]:
