@@ -264,3 +264,8 @@ def shipped_sac(system: str) -> SACController:
 def shipped_evolsac(system: str) -> SACController:
     """The shipped EvolSAC policy (the SAC policy fine-tuned by SNES on the v2 score)."""
     return SACController(load_actor(shipped_policy_path(system, "evolsac")), system)
+
+
+def shipped_evolsac_robust(system: str) -> SACController:
+    """The shipped EvolSAC policy fine-tuned with the robust objective (performance and grid successes)."""
+    return SACController(load_actor(shipped_policy_path(system, "evolsac-robust")), system)

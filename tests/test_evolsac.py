@@ -180,3 +180,7 @@ def test_ship_a_finetuning_run_and_load_it_as_a_controller(tmp_path, monkeypatch
     assert ctrl.get_control_output(np.zeros(4), 0.0).shape == (2,)
     with pytest.raises(ConfigError, match="config.json"):
         ship_run(tmp_path, "evolsac", root=tmp_path / "policies")
+    with pytest.raises(ConfigError, match="cannot be shipped as 'sac'"):
+        ship_run(run, "sac", root=tmp_path / "policies")
+    with pytest.raises(ConfigError, match="evolsac-robust"):
+        ship_run(run, "evolsca", root=tmp_path / "policies")

@@ -40,3 +40,10 @@ register(
     description="EvolSAC: the SAC policy fine-tuned by SNES on the v2 score, 3 Nm (controllers/data/policies)",
     plant_torque=3.0,
 )
+register(
+    "evolsac-robust",
+    "controllers.sac:shipped_evolsac_robust",
+    systems=("pendubot",),
+    description="EvolSAC fine-tuned further on the robust objective (v2 score and grid successes), 3 Nm",
+    plant_torque=3.0,
+)

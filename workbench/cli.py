@@ -318,7 +318,7 @@ def finetune_evolsac_command(
 @app.command("ship")
 def ship_command(
     run: Annotated[Path, typer.Argument(help="run directory of 'train sac' or 'finetune evolsac'")],
-    name: Annotated[str, typer.Option(help="policy name (the registered controller): sac or evolsac")],
+    name: Annotated[str, typer.Option(help="policy name (the registered controller): sac, evolsac or evolsac-robust")],
     command: Annotated[
         str | None, typer.Option(help="the exact command that made the run (default: its command.txt)")
     ] = None,

@@ -17,7 +17,10 @@ from controllers.sac import load_actor
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.runlog import read_rows
 
-__all__ = ["POLICY_ROOT", "ship_run"]
+__all__ = ["POLICY_ROOT", "SHIPPABLE", "ship_run"]
+
+#: Registered controllers that run a shipped policy, by the kind of run they come from.
+SHIPPABLE = {"sac": "sac", "evolsac": "evolsac", "evolsac-robust": "evolsac"}
 
 #: Where shipped policies live in the source tree.
 POLICY_ROOT = Path(__file__).resolve().parents[2] / "controllers" / "data" / "policies"
@@ -54,8 +57,11 @@ def ship_run(
     Raises
     ------
     ConfigError, DataFormatError
-        Not a run directory, no best policy, or no known command.
+        Not a run directory, no best policy, no known command, or a name that is not a learned controller.
     """
+    if name not in SHIPPABLE:
+        raise ConfigError(f"--name must be one of {', '.join(SHIPPABLE)} (the registered learned controllers), "
+                          f"got {name!r}")  # fmt: skip
     run = Path(run)
     try:
         return _ship(run, name, command, note, root)
@@ -70,6 +76,9 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, root: Pat
     config = json.loads(cfg_path.read_text())
     actor = load_actor(run / "best" / "actor.npz")
     cmd = _command(run, command)
+    kind = "sac" if "env" in config else "evolsac" if "popsize" in config else None
+    if kind is not None and SHIPPABLE[name] != kind:
+        raise ConfigError(f"{run} is a {kind} run: it cannot be shipped as {name!r}")
     if "env" in config:
         system = config["env"]["system"]
         dest = root / system / name
