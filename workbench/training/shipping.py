@@ -125,9 +125,15 @@ Made by (seed {config["seed"]}):
                         f"EvolSAC {system} ({config['objective']})")  # fmt: skip
         shutil.copyfile(run / "generations.csv", dest / "generations.csv")
         shutil.copyfile(run / "start_actor.npz", dest / "start_actor.npz")
+        target = (
+            "the v2 performance score"
+            if config["objective"] == "performance"
+            else f"the robust objective (mean of the v2 performance score and the success fraction over "
+            f"{config['robust_conditions']} fixed grid runs)"
+        )
         text = f"""# EvolSAC policy, {system}
 
-`actor.npz`: a SAC actor (`start_actor.npz`) fine-tuned by SNES (EvoTorch) directly on the v2 score; the
+`actor.npz`: a SAC actor (`start_actor.npz`) fine-tuned by SNES (EvoTorch) directly on {target}; the
 registered controller runs it deterministically at every 2 ms step. It is the centre of the search
 distribution with the best noiseless fitness (`generations.csv`, `finetuning_curve.png`).
 
