@@ -27,6 +27,10 @@ __all__ = [
 ]  # fmt: skip
 
 
+#: Action scale [Nm] of an actor whose metadata does not give one (the SAC and EvolSAC entries' 3 Nm).
+DEFAULT_TORQUE = 3.0
+
+
 def normalize_observation(x: np.ndarray, max_velocity: float) -> np.ndarray:
     """Observation of spec 2.7 for states ``x`` (B, 4) -> (B, 4) in [-1, 1), float32.
 
@@ -236,7 +240,7 @@ class SACController(BatchControllerBase):
         self.system = check_system(system)
         if actor.metadata.get("system", system) != system:
             raise DataFormatError(f"the actor was trained for the {actor.metadata['system']}, not the {system}")
-        self.torque = float(torque if torque is not None else actor.metadata.get("torque", 3.0))
+        self.torque = float(torque if torque is not None else actor.metadata.get("torque", DEFAULT_TORQUE))
         vmax = max_velocity if max_velocity is not None else actor.metadata.get("max_velocity", 50.0)
         self.max_velocity = float(vmax)
         self._joint = actuated_joint(system)

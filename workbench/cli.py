@@ -89,12 +89,6 @@ def score(
         out.print(_criteria_table(f"{csv} ({system}, ai-olympics-v2)", criteria.as_dict()))
 
 
-def _plant_torque(controller: str, given: float | None) -> float:
-    from workbench.registry import plant_torque
-
-    return plant_torque(controller) if given is None else given
-
-
 @app.command()
 def simulate(
     system: SystemOpt,
@@ -109,13 +103,14 @@ def simulate(
     """Simulate a controller under the v2 performance protocol and score it."""
     from workbench.protocols import run_performance
     from workbench.registry import make
+    from workbench.registry import plant_torque as entry_torque
     from workbench.trajectory import write_trajectory_csv
 
     with _user_errors():
         ctrl = make(controller, system)
         with _progress() as bar:
             task = bar.add_task(f"simulating {controller}", total=5000)
-            result = run_performance(ctrl, system, plant_torque=_plant_torque(controller, plant_torque),
+            result = run_performance(ctrl, system, plant_torque=entry_torque(controller, plant_torque),
                                      progress=lambda done, total: bar.update(task, completed=done))  # fmt: skip
         traj = result.trajectory
         if csv is not None:
@@ -148,6 +143,7 @@ def robustness(
     """Run the v2 robustness grid (722 runs): sub-scores and overall robustness score."""
     from workbench.perturbations import load_profiles
     from workbench.registry import make
+    from workbench.registry import plant_torque as entry_torque
     from workbench.robustness import TESTS, run_robustness
 
     with _user_errors():
@@ -157,7 +153,7 @@ def robustness(
             tasks = {t: bar.add_task(t, total=5000) for t in TESTS}
             result = run_robustness(
                 ctrl, system, seed=seed, perturbations=profiles,
-                plant_torque=_plant_torque(controller, plant_torque),
+                plant_torque=entry_torque(controller, plant_torque),
                 progress=lambda test, done, total: bar.update(tasks[test], completed=done, total=total),
             )  # fmt: skip
         if json_out is not None:

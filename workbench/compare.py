@@ -218,7 +218,7 @@ def compare(
     records: list[dict[str, Any]] = []
     computed, reused = [], []
     for spec in dict.fromkeys(specs):
-        torque = registry.plant_torque(spec) if plant_torque is None else float(plant_torque)
+        torque = registry.plant_torque(spec, plant_torque)
         key = controller_key(spec, system=system, seed=seed, plant_torque=torque, robustness=robustness)
         cache = base / "cache" / f"{slug(spec)}.json"
         if not force and cache.is_file():

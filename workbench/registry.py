@@ -103,20 +103,23 @@ def entry(name: str) -> ControllerEntry:
     return _REGISTRY[name]
 
 
-def plant_torque(spec: str) -> float:
-    """The plant torque limit [Nm] a controller spec runs under: its registry entry's; for a policy file its
-    action scale (the learned entries' convention: 3 Nm unless the exported actor says otherwise); else 6 Nm."""
+def plant_torque(spec: str, given: float | None = None) -> float:
+    """The plant torque limit [Nm] a controller spec runs under: ``given`` when not None; else its registry
+    entry's; for a policy file its action scale (the learned entries' convention, `controllers.sac.DEFAULT_TORQUE`
+    unless the exported actor says otherwise); else 6 Nm."""
+    if given is not None:
+        return float(given)
     _ensure_builtins()
     e = _REGISTRY.get(spec)
     if e is not None:
         return e.plant_torque
     policy = _policy_file(spec)
     if policy is not None:
-        if policy.suffix.lower() == ".npz":
-            from controllers.sac import load_actor
+        from controllers.sac import DEFAULT_TORQUE, load_actor
 
-            return float(load_actor(policy).metadata.get("torque", 3.0))
-        return 3.0
+        if policy.suffix.lower() == ".npz":
+            return float(load_actor(policy).metadata.get("torque", DEFAULT_TORQUE))
+        return DEFAULT_TORQUE
     return DEFAULT_PLANT_TORQUE
 
 

@@ -77,9 +77,11 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, root: Pat
     actor = load_actor(run / "best" / "actor.npz")
     cmd = _command(run, command)
     kind = "sac" if "env" in config else "evolsac" if "popsize" in config else None
-    if kind is not None and SHIPPABLE[name] != kind:
+    if kind is None:
+        raise ConfigError(f"{cfg_path}: neither a SAC nor an EvolSAC configuration")
+    if SHIPPABLE[name] != kind:
         raise ConfigError(f"{run} is a {kind} run: it cannot be shipped as {name!r}")
-    if "env" in config:
+    if kind == "sac":
         system = config["env"]["system"]
         dest = root / system / name
         dest.mkdir(parents=True, exist_ok=True)
@@ -112,7 +114,7 @@ Made by (seed {config["seed"]}):
 | its v2 performance score (training evaluation) | {float(best["score"]):.4f} (swing-up {t_up:.3f} s) |
 | run so far | {int(float(last["transitions"])):,} transitions, {float(last["wall_time_s"]) / 3600:.2f} h |
 """
-    elif "popsize" in config:
+    else:
         system = config["system"]
         dest = root / system / name
         dest.mkdir(parents=True, exist_ok=True)
@@ -150,8 +152,6 @@ Made by (seed {config["seed"]}):
 | its noiseless fitness (performance score) | {fit:.4f} ({float(best["centre_performance"]):.4f}) |
 | run | {int(float(last["generation"])) + 1} generations, {float(last["wall_time_s"]) / 60:.1f} min |
 """
-    else:
-        raise ConfigError(f"{cfg_path}: neither a SAC nor an EvolSAC configuration")
     if note:
         title, _, body = text.partition("\n\n")
         text = f"{title}\n\n**{note}**\n\n{body}"
