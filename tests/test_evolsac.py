@@ -184,3 +184,49 @@ def test_ship_a_finetuning_run_and_load_it_as_a_controller(tmp_path, monkeypatch
         ship_run(run, "sac", root=tmp_path / "policies")
     with pytest.raises(ConfigError, match="evolsac-robust"):
         ship_run(run, "evolsca", root=tmp_path / "policies")
+
+
+def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generation(tmp_path):
+    """A run keeps every N-th centre; `finetune select` scores them as the leaderboard would (here checked
+    against `run_performance` / `run_robustness` of the same actor); `ship --generation` ships that centre."""
+    from controllers.sac import SACController
+    from workbench.protocols import run_performance
+    from workbench.robustness import run_robustness
+    from workbench.training.evolsac import centre_path, finetune_evolsac
+    from workbench.training.shipping import ship_run
+
+    run = tmp_path / "run"
+    config = EvolSACConfig(system="pendubot", generations=2, popsize=2)
+    finetune_evolsac(config, _actor(hidden=(4, 4), seed=7, system="pendubot"), run, progress_bar=False, log=None,
+                     command="workbench finetune evolsac ...", keep_every=1)  # fmt: skip
+    assert sorted(p.name for p in (run / "centres").iterdir()) == ["g00000.npz", "g00001.npz"]
+    assert load_actor(centre_path(run, 1)).metadata["generation"] == 1
+    with pytest.raises(ConfigError, match="keep_every"):
+        finetune_evolsac(config, None, tmp_path / "other", keep_every=-1)
+
+    args = [sys.executable, "-m", "workbench.cli", "finetune", "select", str(run)]
+    proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    assert "best final score: generation" in proc.stdout
+    from workbench.training.runlog import read_rows
+
+    rows = {int(r["generation"]): r for r in read_rows(run / "selection.csv")}
+    assert set(rows) == {0, 1} and (run / "selection.png").stat().st_size > 0
+    actor = load_actor(centre_path(run, 1))
+    perf = run_performance(SACController(actor, "pendubot"), "pendubot", plant_torque=3.0).criteria.score
+    rob = run_robustness(SACController(actor, "pendubot"), "pendubot", plant_torque=3.0).scores.overall
+    assert rows[1]["performance"] == pytest.approx(perf, abs=1e-12)
+    assert rows[1]["robustness"] == pytest.approx(rob, abs=1e-12)
+    assert rows[1]["final"] == pytest.approx((perf + rob) / 2, abs=1e-12)
+    again = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=900)  # nothing left to score
+    assert again.returncode == 0 and len(read_rows(run / "selection.csv")) == len(rows)
+
+    dest = ship_run(run, "evolsac", generation=1, root=tmp_path / "policies")
+    assert load_actor(dest / "actor.npz").metadata["generation"] == 1
+    readme = (dest / "README.md").read_text()
+    assert "generation 1, chosen by its scores on the full protocols" in readme and "selection.csv" in readme
+    with pytest.raises(ConfigError, match="kept: 0, 1"):
+        ship_run(run, "evolsac", generation=5, root=tmp_path / "policies")
+    bad = subprocess.run([sys.executable, "-m", "workbench.cli", "finetune", "select", str(tmp_path)],
+                         capture_output=True, text=True, cwd=ROOT, timeout=600)  # fmt: skip
+    assert bad.returncode == 2 and "config.json" in bad.stderr

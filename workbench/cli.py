@@ -273,13 +273,20 @@ def finetune_evolsac_command(
     objective: Annotated[str, typer.Option(help="performance | robust")] = "performance",
     parameters: Annotated[str, typer.Option(help="hidden (latent_pi, as the paper) | all")] = "hidden",
     action_noise: Annotated[
-        str, typer.Option(help="std of the pre-tanh action noise; auto = the SAC policy's average std (zip), else 0.1")
+        str,
+        typer.Option(
+            help="std of the pre-tanh action noise; auto = the SAC policy's average std (zip), else 0.1; "
+            "0 = the noiseless rollout (per-step noise hides the torque-smoothness criterion)"
+        ),
     ] = "auto",
     robust_conditions: Annotated[int, typer.Option(help="grid runs in the robust objective")] = 12,
     seed: Annotated[int, typer.Option(help="seed of SNES, the noise and the condition sample")] = 0,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("runs/evolsac"),
     resume: Annotated[bool, typer.Option(help="continue the run in --out from its checkpoint")] = False,
     threads: Annotated[int, typer.Option(help="threads simulating the population (same results)")] = 1,
+    keep_every: Annotated[
+        int, typer.Option(help="keep every N-th generation's centre for 'finetune select' (0: none)")
+    ] = 25,
 ) -> None:
     """Fine-tune a SAC actor with SNES (EvoTorch) on the true v2 score; keeps the best centre."""
     with _user_errors():
@@ -307,8 +314,42 @@ def finetune_evolsac_command(
             system=system, generations=generations, popsize=popsize, sigma=sigma, objective=objective,  # type: ignore[arg-type]
             parameters=parameters, action_noise=noise, robust_conditions=robust_conditions, seed=seed,  # type: ignore[arg-type]
         )  # fmt: skip
-        best = finetune_evolsac(config, from_, out, resume=resume, progress_bar=err.is_terminal, command=_invocation())
+        best = finetune_evolsac(config, from_, out, resume=resume, progress_bar=err.is_terminal, command=_invocation(),
+                                threads=threads, keep_every=keep_every)  # fmt: skip
     print(f"best policy: {best}")
+
+
+@finetune_app.command("select")
+def finetune_select_command(
+    run: Annotated[Path, typer.Argument(help="output directory of 'finetune evolsac'")],
+    seed: Annotated[int, typer.Option(help="seed of the robustness grid")] = 0,
+    plant_torque: Annotated[
+        float | None, typer.Option(help="plant torque limit [Nm] (default: the actor's action scale, 3)")
+    ] = None,
+) -> None:
+    """Score a run's kept centres on the full v2 protocols (selection.csv, .png); names the best final score."""
+    with _user_errors():
+        from workbench.training.selection import best_selected, select_centres
+
+        with _progress() as bar:
+            task = bar.add_task("centres", total=None)
+
+            def step(generation: int, done: int, total: int) -> None:
+                label = f"generation {generation}" if generation >= 0 else "done"
+                bar.update(task, completed=done, total=total, description=label)
+
+            rows = select_centres(run, seed=seed, plant_torque=plant_torque, progress=step)
+        top = best_selected(rows)
+    table = Table(title=f"{run}: kept centres, v2 protocols (seed {seed})")
+    for col in ("generation", "performance", "robustness", "final"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        mark = " *" if r is top else ""
+        table.add_row(f"{int(r['generation'])}{mark}", f"{r['performance']:.4f}", f"{r['robustness']:.4f}",
+                      f"{r['final']:.4f}")  # fmt: skip
+    out.print(table)
+    print(f"best final score: generation {int(top['generation'])} ({top['final']:.4f}); "
+          f"ship it with: workbench ship {run} --name NAME --generation {int(top['generation'])}")  # fmt: skip
 
 
 @app.command("ship")
@@ -319,12 +360,15 @@ def ship_command(
         str | None, typer.Option(help="the exact command that made the run (default: its command.txt)")
     ] = None,
     note: Annotated[str | None, typer.Option(help="a status line for the top of the README")] = None,
+    generation: Annotated[
+        int | None, typer.Option(help="ship this kept centre of a fine-tuning run (see 'finetune select')")
+    ] = None,
 ) -> None:
     """Copy a run's best policy into controllers/data/policies/<system>/<name>/ with its README."""
     with _user_errors():
         from workbench.training.shipping import ship_run
 
-        dest = ship_run(run, name, command=command, note=note)
+        dest = ship_run(run, name, command=command, note=note, generation=generation)
     print(f"shipped: {dest}")
 
 

@@ -13,6 +13,8 @@ Layout of an output directory::
     checkpoint.npz         search distribution, last population, generator state (every generation)
     generations.csv        per generation: best, mean, the centre's noiseless fitness and score, ...
     best/actor.npz         the centre with the best noiseless fitness so far
+    centres/gNNNNN.npz     the centre of every ``keep_every``-th generation (for `select_centres`)
+    selection.csv, .png    full-protocol scores of the kept centres (written by `select_centres`)
     finetuning_curve.png
 """
 
@@ -70,7 +72,10 @@ class EvolSACConfig:
     parameters : {"hidden", "all"}
         Which actor parameters move (see `controllers.evolsac.ActorLayout`).
     action_noise : float
-        σ of the pre-tanh action noise during fine-tuning (the SAC policy's average std, or 0.1).
+        σ of the pre-tanh action noise during fine-tuning (the SAC policy's average std, or 0.1). Drawn afresh at
+        every 2 ms step, it saturates the torque-smoothness criterion (σ = 0.02 already gives the 7.75 M pendubot
+        SAC policy a smoothness of 0.097 Nm against 0.040 without noise, tanh(π 0.97) = 0.996), so the fitness
+        cannot see smoothness; 0 scores the noiseless rollout, the leaderboard's own.
     robust_conditions : int
         Grid runs in the robust fitness (stratified over the six tests).
     center_learning_rate, stdev_learning_rate : float or None
@@ -418,6 +423,7 @@ def finetune_evolsac(
     log: Callable[[str], None] | None = print,
     command: str | None = None,
     threads: int = 1,
+    keep_every: int = 25,
 ) -> Path:
     """Fine-tune an actor with SNES (or continue a run); returns the path of the best actor.
 
@@ -431,6 +437,9 @@ def finetune_evolsac(
         Continue the run in ``out_dir`` from its checkpoint (same config, more generations allowed).
     threads : int
         Threads simulating the population (results do not depend on it).
+    keep_every : int
+        Keep the centre of every ``keep_every``-th generation as ``centres/gNNNNN.npz`` (0: none). The best
+        noiseless fitness is one rollout's; `select_centres` scores the kept centres on the full protocols.
 
     Raises
     ------
@@ -439,6 +448,8 @@ def finetune_evolsac(
     DataFormatError
         An unreadable policy or checkpoint (the message names the file).
     """
+    if keep_every < 0:
+        raise ConfigError(f"keep_every must be >= 0, got {keep_every}")
     out = Path(out_dir)
     cfg_path, ckpt_path, log_path = out / "config.json", out / "checkpoint.npz", out / "generations.csv"
     start_path, best_path = out / "start_actor.npz", out / "best" / "actor.npz"
@@ -515,6 +526,11 @@ def finetune_evolsac(
         if row["centre_fitness"] > best:
             best = row["centre_fitness"]
             layout.actor(last["centre"], finetuned="evolsac", objective=config.objective, generation=g).save(best_path)
+        if keep_every and g % keep_every == 0:
+            (out / "centres").mkdir(exist_ok=True)
+            layout.actor(last["centre"], finetuned="evolsac", objective=config.objective, generation=g).save(
+                centre_path(out, g)
+            )
         append_row(log_path, _LOG_FIELDS, row)
         rows.append(row)
         tmp = out / ".checkpoint.tmp.npz"
@@ -535,6 +551,11 @@ def finetune_evolsac(
     if not best_path.is_file():
         layout.actor(layout.flatten(), finetuned="evolsac", generation=-1).save(best_path)
     return best_path
+
+
+def centre_path(run: str | os.PathLike[str], generation: int) -> Path:
+    """Where a fine-tuning run keeps the centre of ``generation``."""
+    return Path(run) / "centres" / f"g{generation:05d}.npz"
 
 
 def sac_action_std(path: str | os.PathLike[str], system: str) -> float:

@@ -48,11 +48,14 @@ def ship_run(
     *,
     command: str | None = None,
     note: str | None = None,
+    generation: int | None = None,
     root: Path = POLICY_ROOT,
 ) -> Path:
     """Copy the best policy of a run to ``root/<system>/<name>/`` with its README; returns the directory.
 
-    ``note`` (e.g. a status: "interim, training continues") goes at the top of the README.
+    ``note`` (e.g. a status: "interim, training continues") goes at the top of the README. ``generation``
+    (fine-tuning runs) ships that generation's kept centre instead of the best-fitness one, e.g. the best
+    final score of ``workbench finetune select``; its full-protocol scores go into the README.
 
     Raises
     ------
@@ -64,23 +67,34 @@ def ship_run(
                           f"got {name!r}")  # fmt: skip
     run = Path(run)
     try:
-        return _ship(run, name, command, note, root)
+        return _ship(run, name, command, note, generation, root)
     except FileNotFoundError as exc:
         raise DataFormatError(f"{exc.filename}: missing from the run directory {run}") from None
 
 
-def _ship(run: Path, name: str, command: str | None, note: str | None, root: Path) -> Path:
+def _ship(run: Path, name: str, command: str | None, note: str | None, generation: int | None, root: Path) -> Path:
     cfg_path = run / "config.json"
     if not cfg_path.is_file():
         raise ConfigError(f"{run}: no config.json, not a training or fine-tuning run")
     config = json.loads(cfg_path.read_text())
-    actor = load_actor(run / "best" / "actor.npz")
-    cmd = _command(run, command)
     kind = "sac" if "env" in config else "evolsac" if "popsize" in config else None
     if kind is None:
         raise ConfigError(f"{cfg_path}: neither a SAC nor an EvolSAC configuration")
     if SHIPPABLE[name] != kind:
         raise ConfigError(f"{run} is a {kind} run: it cannot be shipped as {name!r}")
+    actor_path = run / "best" / "actor.npz"
+    if generation is not None:
+        if kind != "evolsac":
+            raise ConfigError(f"{run} is a SAC run: --generation applies to fine-tuning runs")
+        from workbench.training.selection import kept_centres
+
+        kept = kept_centres(run)
+        if generation not in kept:
+            raise ConfigError(f"{run} keeps no centre of generation {generation}; kept: "
+                              f"{', '.join(map(str, kept)) or 'none'}")  # fmt: skip
+        actor_path = kept[generation]
+    actor = load_actor(actor_path)
+    cmd = _command(run, command)
     if kind == "sac":
         system = config["env"]["system"]
         dest = root / system / name
@@ -119,8 +133,28 @@ Made by (seed {config["seed"]}):
         dest = root / system / name
         dest.mkdir(parents=True, exist_ok=True)
         rows = _rows(run / "generations.csv")
-        best = max(rows, key=lambda r: float(r["centre_fitness"]))
+        if generation is None:
+            best = max(rows, key=lambda r: float(r["centre_fitness"]))
+            chosen = "the centre of the search distribution with the best noiseless fitness"
+        else:
+            matching = [r for r in rows if int(r["generation"]) == generation]
+            if not matching:
+                raise DataFormatError(f"{run / 'generations.csv'}: no row for generation {generation}")
+            best = matching[0]
+            chosen = f"the centre of generation {generation}, chosen by its scores on the full protocols"
         last, fit = rows[-1], float(best["centre_fitness"])
+        selected = [r for r in read_rows(run / "selection.csv") if int(r["generation"]) == int(best["generation"])]
+        full = (
+            f"| its full v2 protocols (3 Nm plant): performance / robustness / final | {selected[0]['performance']:.4f}"
+            f" / {selected[0]['robustness']:.4f} / {selected[0]['final']:.4f} (`selection.csv`) |\n"
+            if selected
+            else ""
+        )
+        for extra in ("selection.csv", "selection.png"):  # never leave an earlier policy's selection behind
+            if (run / extra).is_file():
+                shutil.copyfile(run / extra, dest / extra)
+            else:
+                (dest / extra).unlink(missing_ok=True)
         from workbench.training.evolsac import _plot_curve as plot_finetuning
 
         plot_finetuning(rows, dest / "finetuning_curve.png",
@@ -136,8 +170,8 @@ Made by (seed {config["seed"]}):
         text = f"""# EvolSAC policy, {system}
 
 `actor.npz`: a SAC actor (`start_actor.npz`) fine-tuned by SNES (EvoTorch) directly on {target}; the
-registered controller runs it deterministically at every 2 ms step. It is the centre of the search
-distribution with the best noiseless fitness (`generations.csv`, `finetuning_curve.png`).
+registered controller runs it deterministically at every 2 ms step. It is {chosen}
+(`generations.csv`, `finetuning_curve.png`).
 
 Made by (seed {config["seed"]}):
 
@@ -150,11 +184,11 @@ Made by (seed {config["seed"]}):
 | population / initial σ / action noise σ | {config["popsize"]} / {config["sigma"]} / {config["action_noise"]:.4f} |
 | this policy | generation {int(float(best["generation"]))}, after {float(best["wall_time_s"]) / 60:.1f} min |
 | its noiseless fitness (performance score) | {fit:.4f} ({float(best["centre_performance"]):.4f}) |
-| run | {int(float(last["generation"])) + 1} generations, {float(last["wall_time_s"]) / 60:.1f} min |
+{full}| run | {int(float(last["generation"])) + 1} generations, {float(last["wall_time_s"]) / 60:.1f} min |
 """
     if note:
         title, _, body = text.partition("\n\n")
         text = f"{title}\n\n**{note}**\n\n{body}"
-    shutil.copyfile(run / "best" / "actor.npz", dest / "actor.npz")
+    shutil.copyfile(actor_path, dest / "actor.npz")
     (dest / "README.md").write_text(text)
     return dest

@@ -1,0 +1,132 @@
+"""Pick a fine-tuning run's centre by the leaderboard's own numbers, not by one rollout's fitness.
+
+SNES keeps the centre with the best noiseless fitness, which is one performance rollout (and, with the robust
+objective, a dozen grid runs). Pushing that rollout's score overfits it: from the 7.75 M pendubot SAC policy,
+381 generations on the noiseless performance score raised the score from 0.471 to 0.620 but lowered the full
+grid's robustness from 0.865 to 0.567, while generation 91 had 0.573 and 0.880. `select_centres` scores the
+centres a run keeps (``centres/gNNNNN.npz``, see `workbench.training.evolsac.finetune_evolsac`) and its best
+centre with the full v2 performance protocol and robustness grid, as `workbench compare` would, and appends
+them to ``selection.csv`` (centres already there are not run again) with a plot, ``selection.png``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from controllers.sac import DEFAULT_TORQUE, SACController, load_actor
+from workbench.errors import ConfigError
+from workbench.protocols import run_performance
+from workbench.robustness import TESTS, run_robustness
+from workbench.scores import final_score
+from workbench.training.runlog import append_row, read_rows
+
+__all__ = ["SELECTION_FIELDS", "best_selected", "kept_centres", "select_centres"]
+
+SELECTION_FIELDS = ["generation", "performance", "swingup_time", "robustness", "final", *TESTS]
+
+_KEPT = re.compile(r"g(\d+)\.npz$")
+
+
+def kept_centres(run: str | os.PathLike[str]) -> dict[int, Path]:
+    """The centres a fine-tuning run holds, by generation: ``centres/gNNNNN.npz`` and ``best/actor.npz``."""
+    run = Path(run)
+    if not (run / "config.json").is_file():
+        raise ConfigError(f"{run}: no config.json, not a fine-tuning run")
+    found = {int(m.group(1)): p for p in sorted((run / "centres").glob("g*.npz")) if (m := _KEPT.search(p.name))}
+    best = run / "best" / "actor.npz"
+    if best.is_file():
+        found.setdefault(int(load_actor(best).metadata.get("generation", -1)), best)
+    if not found:
+        raise ConfigError(f"{run} holds no centres (run `workbench finetune evolsac` with --keep-every first)")
+    return dict(sorted(found.items()))
+
+
+def select_centres(
+    run: str | os.PathLike[str],
+    *,
+    seed: int = 0,
+    plant_torque: float | None = None,
+    progress: Callable[[int, int, int], None] | None = None,
+) -> list[dict[str, float]]:
+    """Score every kept centre of ``run`` on the full v2 protocols; returns all rows of ``selection.csv``.
+
+    Parameters
+    ----------
+    run : path
+        A `finetune_evolsac` output directory.
+    seed : int
+        Seed of the robustness grid (the leaderboard's: 0).
+    plant_torque : float, optional
+        Plant torque limit [Nm]; default the actor's action scale (3 Nm for the learned entries).
+    progress : callable, optional
+        ``progress(generation, done, total)`` over the centres to score.
+
+    Returns
+    -------
+    list of dict
+        One row per centre (fields `SELECTION_FIELDS`), sorted by generation; ``final`` is the leaderboard's
+        final score (mean of performance and robustness).
+    """
+    run = Path(run)
+    system = str(_config_system(run))
+    path = run / "selection.csv"
+    done = {int(r["generation"]) for r in read_rows(path)}
+    todo = {g: p for g, p in kept_centres(run).items() if g not in done}
+    for i, (g, centre) in enumerate(todo.items()):
+        if progress is not None:
+            progress(g, i, len(todo))
+        actor = load_actor(centre)
+        torque = float(actor.metadata.get("torque", DEFAULT_TORQUE)) if plant_torque is None else plant_torque
+        controller = SACController(actor, system)
+        perf = run_performance(controller, system, plant_torque=torque).criteria
+        rob = run_robustness(controller, system, seed=seed, plant_torque=torque).scores
+        row: dict[str, Any] = {"generation": g, "performance": perf.score, "swingup_time": perf.swingup_time,
+                               "robustness": rob.overall, "final": final_score(perf.score, rob.overall),
+                               **{t: getattr(rob, t) for t in TESTS}}  # fmt: skip
+        append_row(path, SELECTION_FIELDS, row)
+    if progress is not None and todo:
+        progress(-1, len(todo), len(todo))
+    rows = sorted(read_rows(path), key=lambda r: r["generation"])
+    _plot(rows, run / "selection.png", f"{run.name}: kept centres on the full v2 protocols")
+    return rows
+
+
+def best_selected(rows: list[dict[str, float]]) -> dict[str, float]:
+    """The row with the highest final score (the earliest generation on ties)."""
+    if not rows:
+        raise ConfigError("no scored centres")
+    return max(rows, key=lambda r: (r["final"], -r["generation"]))
+
+
+def _config_system(run: Path) -> str:
+    import json
+
+    try:
+        return str(json.loads((run / "config.json").read_text())["system"])
+    except (OSError, ValueError, KeyError) as exc:
+        raise ConfigError(f"{run / 'config.json'}: not an EvolSAC configuration ({exc})") from exc
+
+
+def _plot(rows: list[dict[str, float]], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    g = [r["generation"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
+    for key, colour in (("performance", "tab:blue"), ("robustness", "tab:green"), ("final", "tab:red")):
+        ax.plot(g, [r[key] for r in rows], "o-", label=key, color=colour, lw=2 if key == "final" else 1)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("v2 score")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
