@@ -186,7 +186,7 @@ def test_ship_a_finetuning_run_and_load_it_as_a_controller(tmp_path, monkeypatch
         ship_run(run, "evolsca", root=tmp_path / "policies")
 
 
-def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generation(tmp_path):
+def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generation(tmp_path, monkeypatch):
     """A run keeps every N-th centre; `finetune select` scores them as the leaderboard would (here checked
     against `run_performance` / `run_robustness` of the same actor); `ship --generation` ships that centre."""
     from controllers.sac import SACController
@@ -220,6 +220,13 @@ def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generati
     assert rows[1]["final"] == pytest.approx((perf + rob) / 2, abs=1e-12)
     again = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=900)  # nothing left to score
     assert again.returncode == 0 and len(read_rows(run / "selection.csv")) == len(rows)
+    # a running fine-tuning rewrites best/actor.npz after the listing: the row is the generation read
+    from workbench.training import selection
+
+    stale = {7: run / "best" / "actor.npz"}
+    monkeypatch.setattr(selection, "kept_centres", lambda _run: stale)
+    assert [int(r["generation"]) for r in selection.select_centres(run)] == sorted(rows)
+    monkeypatch.undo()
 
     dest = ship_run(run, "evolsac", generation=1, root=tmp_path / "policies")
     assert load_actor(dest / "actor.npz").metadata["generation"] == 1

@@ -75,11 +75,16 @@ def select_centres(
     system = str(_config_system(run))
     path = run / "selection.csv"
     done = {int(r["generation"]) for r in read_rows(path)}
-    todo = {g: p for g, p in kept_centres(run).items() if g not in done}
-    for i, (g, centre) in enumerate(todo.items()):
+    todo = [(g, p) for g, p in kept_centres(run).items() if g not in done]
+    for i, (listed, centre) in enumerate(todo):
         if progress is not None:
-            progress(g, i, len(todo))
+            progress(listed, i, len(todo))
         actor = load_actor(centre)
+        # a running fine-tuning rewrites best/actor.npz: the generation is the one read, not the one listed
+        g = int(actor.metadata.get("generation", listed))
+        if g != listed and (g in done or centre.parent.name != "best"):
+            continue
+        done.add(g)
         torque = float(actor.metadata.get("torque", DEFAULT_TORQUE)) if plant_torque is None else plant_torque
         controller = SACController(actor, system)
         perf = run_performance(controller, system, plant_torque=torque).criteria

@@ -94,6 +94,9 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, generatio
                               f"{', '.join(map(str, kept)) or 'none'}")  # fmt: skip
         actor_path = kept[generation]
     actor = load_actor(actor_path)
+    if generation is not None and actor.metadata.get("generation") != generation:
+        raise ConfigError(f"{actor_path} no longer holds generation {generation} (the run is still going?); "
+                          "ship a kept centre or stop the run first")  # fmt: skip
     cmd = _command(run, command)
     if kind == "sac":
         system = config["env"]["system"]
@@ -189,6 +192,12 @@ Made by (seed {config["seed"]}):
     if note:
         title, _, body = text.partition("\n\n")
         text = f"{title}\n\n**{note}**\n\n{body}"
-    shutil.copyfile(actor_path, dest / "actor.npz")
+    tmp = dest / ".actor.tmp.npz"
+    shutil.copyfile(actor_path, tmp)
+    if generation is not None and load_actor(tmp).metadata.get("generation") != generation:
+        tmp.unlink()
+        raise ConfigError(f"{actor_path} no longer holds generation {generation} (the run is still going?); "
+                          "ship a kept centre or stop the run first")  # fmt: skip
+    os.replace(tmp, dest / "actor.npz")
     (dest / "README.md").write_text(text)
     return dest
