@@ -38,7 +38,7 @@ from workbench.protocols import performance_scenario
 from workbench.robustness import TESTS, grid_scenarios, perturbation_profiles
 from workbench.scores import final_state_success, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate
-from workbench.training.runlog import append_row, read_rows
+from workbench.training.runlog import append_row, read_rows, save_figure
 from workbench.trajectory import Rollouts
 
 __all__ = [
@@ -304,10 +304,7 @@ def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path)
 
 
 class SNESSearch:
@@ -523,14 +520,14 @@ def finetune_evolsac(
             "centre_success_fraction": float(res.success_fraction[-1]),
             "sigma_mean": float(search.stdev.mean()),
         }  # fmt: skip
-        if row["centre_fitness"] > best:
-            best = row["centre_fitness"]
-            layout.actor(last["centre"], finetuned="evolsac", objective=config.objective, generation=g).save(best_path)
-        if keep_every and g % keep_every == 0:
-            (out / "centres").mkdir(exist_ok=True)
-            layout.actor(last["centre"], finetuned="evolsac", objective=config.objective, generation=g).save(
-                centre_path(out, g)
-            )
+        improved, kept = row["centre_fitness"] > best, bool(keep_every) and g % keep_every == 0
+        if improved or kept:
+            centre = layout.actor(last["centre"], finetuned="evolsac", objective=config.objective, generation=g)
+            if improved:
+                best = row["centre_fitness"]
+                centre.save(best_path)
+            if kept:
+                centre.save(centre_path(out, g))  # save() creates centres/
         append_row(log_path, _LOG_FIELDS, row)
         rows.append(row)
         tmp = out / ".checkpoint.tmp.npz"

@@ -1,13 +1,15 @@
-"""The CSV logs of training runs (``evaluations.csv``, ``generations.csv``): read them, append a row."""
+"""The CSV logs of training runs (``evaluations.csv``, ``generations.csv``): read them, append a row; save their
+curves so that a reader never sees a half-written PNG."""
 
 from __future__ import annotations
 
 import csv
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["append_row", "read_rows"]
+__all__ = ["append_row", "read_rows", "save_figure"]
 
 
 def read_rows(path: Path) -> list[dict[str, float]]:
@@ -26,3 +28,13 @@ def append_row(path: Path, fields: Sequence[str], row: Mapping[str, Any]) -> Non
         if new:
             writer.writeheader()
         writer.writerow({k: row[k] for k in fields})
+
+
+def save_figure(fig: Any, path: Path, *, dpi: int = 110) -> None:
+    """Write a matplotlib figure to ``path`` through a temporary file (atomic replace) and close it."""
+    import matplotlib.pyplot as plt
+
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=dpi)
+    plt.close(fig)
+    os.replace(tmp, path)

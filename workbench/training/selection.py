@@ -11,6 +11,7 @@ them to ``selection.csv`` (centres already there are not run again) with a plot,
 
 from __future__ import annotations
 
+import json
 import os
 import re
 from collections.abc import Callable
@@ -22,7 +23,7 @@ from workbench.errors import ConfigError
 from workbench.protocols import run_performance
 from workbench.robustness import TESTS, run_robustness
 from workbench.scores import final_score
-from workbench.training.runlog import append_row, read_rows
+from workbench.training.runlog import append_row, read_rows, save_figure
 
 __all__ = ["SELECTION_FIELDS", "best_selected", "kept_centres", "select_centres"]
 
@@ -108,8 +109,6 @@ def best_selected(rows: list[dict[str, float]]) -> dict[str, float]:
 
 
 def _config_system(run: Path) -> str:
-    import json
-
     try:
         return str(json.loads((run / "config.json").read_text())["system"])
     except (OSError, ValueError, KeyError) as exc:
@@ -131,7 +130,4 @@ def _plot(rows: list[dict[str, float]], path: Path, title: str) -> None:
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path)

@@ -192,12 +192,6 @@ Made by (seed {config["seed"]}):
     if note:
         title, _, body = text.partition("\n\n")
         text = f"{title}\n\n**{note}**\n\n{body}"
-    tmp = dest / ".actor.tmp.npz"
-    shutil.copyfile(actor_path, tmp)
-    if generation is not None and load_actor(tmp).metadata.get("generation") != generation:
-        tmp.unlink()
-        raise ConfigError(f"{actor_path} no longer holds generation {generation} (the run is still going?); "
-                          "ship a kept centre or stop the run first")  # fmt: skip
-    os.replace(tmp, dest / "actor.npz")
+    actor.save(dest / "actor.npz")  # the actor read (and checked) above, even if a running job rewrites the file
     (dest / "README.md").write_text(text)
     return dest
