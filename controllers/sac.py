@@ -45,15 +45,21 @@ def normalize_observation(x: np.ndarray, max_velocity: float) -> np.ndarray:
     return obs.astype(np.float32)
 
 
-#: Input layers an actor may start with: the observation itself, or its trigonometric features.
-FEATURES = ("raw", "trig")
+#: Input layers an actor may start with: the observation itself, or its trigonometric features (velocities in
+#: the observation's units of ``max_velocity``, or ``trig10``: in units of 10 rad/s).
+FEATURES = ("raw", "trig", "trig10")
+
+#: Gain on the velocity observations of each input layer (the observation's velocity is ``dq / max_velocity``).
+VELOCITY_GAIN = {"raw": 1.0, "trig": 1.0, "trig10": 5.0}
 
 
 def observation_features(obs: np.ndarray, features: str) -> np.ndarray:
     """The actor's input for observations ``obs`` (B, 4) float32: themselves (``raw``) or (B, 6) ``trig``.
 
     ``trig``: ``[cos q1, sin q1, cos q2, sin q2, o3, o4]`` with ``q = pi o + pi`` (representation 3 of spec 2.7
-    from representation 2; see `controllers.sb3_features`), float32.
+    from representation 2; see `controllers.sb3_features`), float32. ``trig10``: the same with ``5 o3, 5 o4``
+    (velocities in units of 10 rad/s when ``max_velocity`` is 50: near the upright they are then of order 0.1
+    instead of 0.01, so a stabilising law needs no large first-layer weights).
     """
     if features == "raw":
         return obs
@@ -62,6 +68,8 @@ def observation_features(obs: np.ndarray, features: str) -> np.ndarray:
     out[:, 0], out[:, 1] = np.cos(q[:, 0]), np.sin(q[:, 0])
     out[:, 2], out[:, 3] = np.cos(q[:, 1]), np.sin(q[:, 1])
     out[:, 4:] = obs[:, 2:]
+    if VELOCITY_GAIN[features] != 1.0:
+        out[:, 4:] *= np.float32(VELOCITY_GAIN[features])
     return out
 
 
@@ -108,7 +116,7 @@ class MLPActor:
 
     @property
     def features(self) -> str:
-        """The input layer: ``raw`` (the observation) or ``trig`` (see `observation_features`)."""
+        """The input layer: ``raw`` (the observation), ``trig`` or ``trig10`` (see `observation_features`)."""
         return str(self.metadata.get("features", "raw"))
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
@@ -195,7 +203,8 @@ def actor_from_sb3(model: Any, metadata: dict[str, Any]) -> MLPActor:
 
     layers = [m for m in model.policy.actor.latent_pi if isinstance(m, torch.nn.Linear)] + [model.policy.actor.mu]
     metadata = dict(metadata)
-    metadata["features"] = "trig" if isinstance(model.policy.actor.features_extractor, TrigFeatures) else "raw"
+    extractor = model.policy.actor.features_extractor
+    metadata["features"] = extractor.name if isinstance(extractor, TrigFeatures) else "raw"
     weights = tuple(m.weight.detach().cpu().numpy().astype(np.float32) for m in layers)
     biases = tuple(m.bias.detach().cpu().numpy().astype(np.float32) for m in layers)
     return MLPActor(weights, biases, metadata)

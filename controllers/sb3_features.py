@@ -18,12 +18,27 @@ __all__ = ["TrigFeatures"]
 
 
 class TrigFeatures(BaseFeaturesExtractor):  # type: ignore[misc]
-    """``[o1, o2, o3, o4] -> [cos q1, sin q1, cos q2, sin q2, o3, o4]`` with ``q = pi o + pi``."""
+    """``[o1, o2, o3, o4] -> [cos q1, sin q1, cos q2, sin q2, g o3, g o4]`` with ``q = pi o + pi``.
 
-    def __init__(self, observation_space: gym.spaces.Box) -> None:
+    Parameters
+    ----------
+    observation_space : gymnasium.spaces.Box
+    name : {"trig", "trig10"}
+        The input layer of `controllers.sac.observation_features` it computes; sets the velocity gain ``g``
+        (`controllers.sac.VELOCITY_GAIN`: 1, or 5 for velocities in units of 10 rad/s).
+    """
+
+    def __init__(self, observation_space: gym.spaces.Box, name: str = "trig") -> None:
+        from controllers.sac import VELOCITY_GAIN
+
+        if name not in ("trig", "trig10"):
+            raise ValueError(f"TrigFeatures computes 'trig' or 'trig10', not {name!r}")
         super().__init__(observation_space, features_dim=6)
+        self.name = name
+        self.velocity_gain = float(VELOCITY_GAIN[name])
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         q = torch.pi * observations[:, :2] + torch.pi
+        dq = observations[:, 2:] if self.velocity_gain == 1.0 else observations[:, 2:] * self.velocity_gain
         return torch.cat([torch.cos(q[:, :1]), torch.sin(q[:, :1]), torch.cos(q[:, 1:2]), torch.sin(q[:, 1:2]),
-                          observations[:, 2:]], dim=1)  # fmt: skip
+                          dq], dim=1)  # fmt: skip

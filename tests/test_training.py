@@ -165,17 +165,18 @@ def test_missing_or_corrupt_policy_files_name_the_file(tmp_path):
         load_policy(tmp_path / "missing.zip", "acrobot")
 
 
-def test_trig_features_train_export_and_match_the_sb3_policy(tmp_path):
+@pytest.mark.parametrize("features", ["trig", "trig10"])
+def test_trig_features_train_export_and_match_the_sb3_policy(tmp_path, features):
     from stable_baselines3 import SAC
 
-    out = tmp_path / "trig"
+    out = tmp_path / features
     args = [sys.executable, "-m", "workbench.cli", "train", "sac", "--system", "acrobot", "--timesteps", "640",
             "--n-envs", "32", "--learning-starts", "64", "--eval-every", "640", "--checkpoint-every", "640",
-            "--net-arch", "16,16", "--features", "trig", "--target-entropy", "-2.5", "--out", str(out)]  # fmt: skip
+            "--net-arch", "16,16", "--features", features, "--target-entropy", "-2.5", "--out", str(out)]  # fmt: skip
     proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stderr
     actor = load_actor(out / "best" / "actor.npz")
-    assert actor.features == "trig" and actor.weights[0].shape == (16, 6)
+    assert actor.features == features and actor.weights[0].shape == (16, 6)
     model = SAC.load(out / "best" / "model.zip", device="cpu")
     assert model.target_entropy == -2.5
     x = np.random.default_rng(3).normal(0, 3, (8, 4))

@@ -218,7 +218,11 @@ def train_sac_command(
     gradient_steps: Annotated[int, typer.Option(help="gradient steps per vector step of n-envs transitions")] = 1,
     net_arch: Annotated[str, typer.Option(help="hidden layers, e.g. 256,256")] = "256,256",
     features: Annotated[
-        str, typer.Option(help="network input: raw (the spec observation) | trig (its cos/sin, no seam at q2=0)")
+        str,
+        typer.Option(
+            help="network input: raw (the spec observation) | trig (its cos/sin, no seam at q2=0) | trig10 (trig with "
+            "velocities in units of 10 rad/s)"
+        ),
     ] = "raw",
     target_entropy: Annotated[
         float | None, typer.Option(help="SAC entropy target (default: SB3's -1 for one action)")

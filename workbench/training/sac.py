@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.sac import MLPActor, SACController, actor_from_sb3
+from controllers.sac import FEATURES, MLPActor, SACController, actor_from_sb3
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, RewardConfig
 from workbench.training.runlog import append_row, read_rows
@@ -45,9 +45,10 @@ class SACConfig:
     learning_rate, batch_size, buffer_size, learning_starts, gamma, tau : SB3 SAC settings.
     net_arch : tuple of int
         Hidden layers of actor and critics.
-    features : {"raw", "trig"}
+    features : {"raw", "trig", "trig10"}
         Input layer of actor and critics: the spec 2.7 observation as it is, or its trigonometric features
-        (`controllers.sb3_features.TrigFeatures`; no seam at the upright).
+        (`controllers.sb3_features.TrigFeatures`; no seam at the upright), ``trig10`` with the velocities in
+        units of 10 rad/s instead of 50.
     target_entropy : float or None
         SAC's entropy target (None: SB3's ``-dim(action) = -1``). Lower means less exploration noise once the
         entropy coefficient has adapted: a lever for the fine control the stabilisation needs.
@@ -83,8 +84,8 @@ class SACConfig:
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)!r}")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
-        if self.features not in ("raw", "trig"):
-            raise ConfigError(f"features must be 'raw' or 'trig', got {self.features!r}")
+        if self.features not in FEATURES:
+            raise ConfigError(f"features must be one of {', '.join(FEATURES)}, got {self.features!r}")
         if self.target_entropy is not None and not np.isfinite(self.target_entropy):
             raise ConfigError(f"target_entropy must be a finite number or None, got {self.target_entropy!r}")
 
@@ -101,10 +102,11 @@ class SACConfig:
 
 def _policy_kwargs(config: SACConfig) -> dict[str, Any]:
     kwargs: dict[str, Any] = {"net_arch": list(config.net_arch)}
-    if config.features == "trig":
+    if config.features != "raw":
         from controllers.sb3_features import TrigFeatures
 
         kwargs["features_extractor_class"] = TrigFeatures
+        kwargs["features_extractor_kwargs"] = {"name": config.features}
     return kwargs
 
 
