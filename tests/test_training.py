@@ -172,13 +172,14 @@ def test_trig_features_train_export_and_match_the_sb3_policy(tmp_path, features)
     out = tmp_path / features
     args = [sys.executable, "-m", "workbench.cli", "train", "sac", "--system", "acrobot", "--timesteps", "640",
             "--n-envs", "32", "--learning-starts", "64", "--eval-every", "640", "--checkpoint-every", "640",
-            "--net-arch", "16,16", "--features", features, "--target-entropy", "-2.5", "--out", str(out)]  # fmt: skip
+            "--net-arch", "16,16", "--features", features, "--target-entropy", "-2.5", "--gamma", "0.98",
+            "--out", str(out)]  # fmt: skip
     proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stderr
     actor = load_actor(out / "best" / "actor.npz")
     assert actor.features == features and actor.weights[0].shape == (16, 6)
     model = SAC.load(out / "best" / "model.zip", device="cpu")
-    assert model.target_entropy == -2.5
+    assert model.target_entropy == -2.5 and model.gamma == 0.98
     x = np.random.default_rng(3).normal(0, 3, (8, 4))
     obs = normalize_observation(x, 50.0)
     expected, _ = model.predict(obs, deterministic=True)
@@ -190,3 +191,12 @@ def test_trig_features_train_export_and_match_the_sb3_policy(tmp_path, features)
     assert abs(a[0] - a[1]) < 1e-2
     with pytest.raises(DataFormatError, match="6 inputs"):
         type(actor)((np.zeros((16, 4), np.float32), *actor.weights[1:]), actor.biases, actor.metadata)
+
+
+@pytest.mark.parametrize("field, value", [("gamma", 1.5), ("gamma", 0.0), ("features", "cos"), ("n_envs", 0)])
+def test_sac_config_rejects_bad_settings(field, value):
+    from workbench.errors import ConfigError
+    from workbench.training.sac import SACConfig
+
+    with pytest.raises(ConfigError, match=field):
+        SACConfig(env=EnvConfig(system="acrobot"), **{field: value})

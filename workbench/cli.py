@@ -215,6 +215,7 @@ def train_sac_command(
     ),
     resume: Annotated[bool, typer.Option(help="continue the run in --out from its last checkpoint")] = False,
     learning_rate: Annotated[float, typer.Option(help="Adam learning rate")] = 1e-3,
+    gamma: Annotated[float, typer.Option(help="discount factor per 0.01 s control step")] = 0.99,
     gradient_steps: Annotated[int, typer.Option(help="gradient steps per vector step of n-envs transitions")] = 1,
     net_arch: Annotated[str, typer.Option(help="hidden layers, e.g. 256,256")] = "256,256",
     features: Annotated[
@@ -254,7 +255,7 @@ def train_sac_command(
         config = SACConfig(
             env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top, top_noise=noise),
             timesteps=timesteps, n_envs=n_envs, seed=seed, learning_rate=learning_rate, gradient_steps=gradient_steps,
-            net_arch=arch, features=features, target_entropy=target_entropy,
+            net_arch=arch, features=features, target_entropy=target_entropy, gamma=gamma,
             learning_starts=learning_starts, eval_every=eval_every, checkpoint_every=checkpoint_every, threads=threads,
         )  # fmt: skip
         best = train_sac(config, out, resume=resume, progress_bar=err.is_terminal, command=_invocation())

@@ -86,6 +86,8 @@ class SACConfig:
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         if self.features not in FEATURES:
             raise ConfigError(f"features must be one of {', '.join(FEATURES)}, got {self.features!r}")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ConfigError(f"gamma must be in (0, 1], got {self.gamma!r}")
         if self.target_entropy is not None and not np.isfinite(self.target_entropy):
             raise ConfigError(f"target_entropy must be a finite number or None, got {self.target_entropy!r}")
 
