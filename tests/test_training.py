@@ -108,6 +108,33 @@ def test_vecenv_resets_and_reports_truncation():
     assert all(np.isfinite(info["episode"]["r"]) for info in infos)
 
 
+def test_terminate_on_fall_ends_an_episode_once_the_end_effector_drops_below_the_threshold():
+    config = EnvConfig(system="acrobot", reset_near_top=1.0, top_noise=(0.0, 0.0, 0.0, 0.0), terminate_on_fall=True)
+    env = DoublePendulumVecEnv(config, n_envs=2, seed=0)
+    env.reset()
+    env._core.x[1] = [np.pi - 0.3, 0.0, -4.0, 0.0]  # falling fast from above the 0.375 m line
+    up = np.ones(2, dtype=bool)
+    for _ in range(100):
+        heights = env._core.height(env._core.x)
+        obs, rew, done, infos = env.step(np.zeros((2, 1), dtype=np.float32))
+        fell = np.flatnonzero(done)
+        if fell.size:
+            break
+        up &= heights > 0.375
+    assert fell.tolist() == [1] and up.all()
+    assert rew[1] == -1.0 and infos[1]["TimeLimit.truncated"] is False and "terminal_observation" in infos[1]
+    end = infos[1]["terminal_observation"]
+    q = np.pi * end[:2].astype(float) + np.pi
+    assert -0.2 * np.cos(q[0]) - 0.3 * np.cos(q[0] + q[1]) < 0.375
+    np.testing.assert_allclose(env._core.x[1], [np.pi, 0, 0, 0])  # reset (near the top, no noise)
+    assert not env._core.was_up[1] and env._core.was_up[0]
+    # off (the reference recipe): the same fall does not end the episode
+    plain = DoublePendulumVecEnv(EnvConfig(system="acrobot", reset_near_top=1.0), n_envs=1, seed=0)
+    plain.reset()
+    plain._core.x[0] = [np.pi - 0.3, 0.0, -4.0, 0.0]
+    assert not any(plain.step(np.zeros((1, 1), dtype=np.float32))[2][0] for _ in range(100))
+
+
 def test_resets_near_the_top():
     env = DoublePendulumVecEnv(EnvConfig(system="acrobot", reset_near_top=1.0), n_envs=64, seed=3)
     obs = env.reset()

@@ -229,6 +229,9 @@ def train_sac_command(
         float | None, typer.Option(help="SAC entropy target (default: SB3's -1 for one action)")
     ] = None,
     reset_near_top: Annotated[float, typer.Option(help="fraction of episodes starting near the upright")] = 0.0,
+    terminate_on_fall: Annotated[
+        bool, typer.Option(help="end an episode (reward -1) when the end effector drops below the reward's line")
+    ] = False,
     top_noise: Annotated[
         str, typer.Option(help="std of the near-upright starts: q1,q2 [rad], dq1,dq2 [rad/s]")
     ] = "0.2,0.2,0.5,0.5",
@@ -253,7 +256,8 @@ def train_sac_command(
         if len(noise) != 4 or min(noise) < 0:
             raise WorkbenchError(f"--top-noise must be 4 non-negative numbers, got {top_noise!r}")
         config = SACConfig(
-            env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top, top_noise=noise),
+            env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top, top_noise=noise,
+                          terminate_on_fall=terminate_on_fall),
             timesteps=timesteps, n_envs=n_envs, seed=seed, learning_rate=learning_rate, gradient_steps=gradient_steps,
             net_arch=arch, features=features, target_entropy=target_entropy, gamma=gamma,
             learning_starts=learning_starts, eval_every=eval_every, checkpoint_every=checkpoint_every, threads=threads,

@@ -66,7 +66,7 @@ class EnvConfig:
     dt : float
         Control and integration step [s].
     episode_time : float
-        Episode length [s] (truncation; the task never terminates).
+        Episode length [s] (truncation).
     torque : float
         Action scale on the actuated joint [Nm].
     max_velocity : float
@@ -78,6 +78,11 @@ class EnvConfig:
         hanging: a lever for learning the stabilisation.
     top_noise : tuple of 4 float
         Standard deviations of those offsets.
+    terminate_on_fall : bool
+        End an episode (reward -1, no bootstrap) when the end effector falls below the reward's height threshold
+        after having been above it in that episode. Off in the reference recipe (spec 5.1: the reference code has
+        this branch but never terminates); the earlier AI Olympics SAC of the same authors terminated this way.
+        A lever for the stabilisation: falling then costs the whole future reward of the upright.
     reward : RewardConfig
     """
 
@@ -89,6 +94,7 @@ class EnvConfig:
     model: str = "model_1.1"
     reset_near_top: float = 0.0
     top_noise: tuple[float, float, float, float] = (0.2, 0.2, 0.5, 0.5)
+    terminate_on_fall: bool = False
     reward: RewardConfig = field(default_factory=RewardConfig)
 
     def __post_init__(self) -> None:
@@ -134,12 +140,14 @@ class _BatchCore:
         self.x = np.zeros((n, 4))
         self.prev_action = np.zeros(n)
         self.steps = np.zeros(n, dtype=int)
+        self.was_up = np.zeros(n, dtype=bool)
         self.rng = np.random.default_rng(seed)
 
     def reset_rows(self, rows: np.ndarray) -> None:
         self.x[rows] = 0.0
         self.prev_action[rows] = 0.0
         self.steps[rows] = 0
+        self.was_up[rows] = False
         if self.config.reset_near_top > 0.0 and rows.size:
             top = rows[self.rng.random(rows.size) < self.config.reset_near_top]
             if top.size:
@@ -150,8 +158,12 @@ class _BatchCore:
     def observe(self) -> np.ndarray:
         return normalize_observation(self.x, self.config.max_velocity)
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Advance all envs with actions (n,) in [-1, 1]; returns (reward (n,), truncated (n,) bool)."""
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance all envs with actions (n,) in [-1, 1]; returns reward (n,), terminated and truncated (n,) bool.
+
+        Reset rows start above the threshold when their initial state is (``was_up`` is set from the first
+        step's state on, as the reference sets its stabilisation mode after a step).
+        """
         a = np.clip(np.asarray(action, dtype=float).reshape(self.n), -1.0, 1.0)
         inp = self.plant.inputs
         inp["x"][:] = self.x
@@ -163,7 +175,17 @@ class _BatchCore:
         reward = self.reward(self.x, a, self.prev_action)
         self.prev_action = a
         self.steps += 1
-        return reward, self.steps >= self.config.max_steps
+        terminated = np.zeros(self.n, dtype=bool)
+        if self.config.terminate_on_fall:
+            up = self.height(self.x) > self.threshold
+            terminated = self.was_up & ~up
+            self.was_up |= up
+            reward = np.where(terminated, -1.0, reward)
+        return reward, terminated, ~terminated & (self.steps >= self.config.max_steps)
+
+    def height(self, x: np.ndarray) -> np.ndarray:
+        """End-effector height [m] of states ``x`` (n, 4)."""
+        return end_effector_height(x, self.params.l1, self.params.l2)
 
     def reward(self, x: np.ndarray, a: np.ndarray, prev_a: np.ndarray) -> np.ndarray:
         """The surrogate reward of next states ``x`` (n, 4) for actions ``a`` (n,) after ``prev_a`` (n,)."""
@@ -206,16 +228,18 @@ class DoublePendulumEnv(gym.Env):
         return self._core.observe()[0], {"state": self._core.x[0].copy()}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        reward, truncated = self._core.step(np.asarray(action, dtype=float).reshape(1))
+        reward, terminated, truncated = self._core.step(np.asarray(action, dtype=float).reshape(1))
         obs = self._core.observe()[0]
-        return obs, float(reward[0]), False, bool(truncated[0]), {"state": self._core.x[0].copy()}
+        info = {"state": self._core.x[0].copy()}
+        return obs, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
 
 class DoublePendulumVecEnv(VecEnv):
     """``n_envs`` environments stepped as one compiled batch (a stable-baselines3 VecEnv).
 
     Ended episodes are reset automatically; their last observation is in ``infos[i]["terminal_observation"]``
-    and ``infos[i]["TimeLimit.truncated"]`` is True (time-limit truncation, so SAC bootstraps through it).
+    and ``infos[i]["TimeLimit.truncated"]`` is True for a time-limit truncation (SAC bootstraps through it) and
+    False for a termination (`EnvConfig.terminate_on_fall`).
     """
 
     def __init__(self, config: EnvConfig, n_envs: int, seed: int = 0) -> None:
@@ -236,20 +260,21 @@ class DoublePendulumVecEnv(VecEnv):
         self._actions = np.asarray(actions, dtype=float).reshape(self.num_envs)
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
-        reward, truncated = self._core.step(self._actions)
+        reward, terminated, truncated = self._core.step(self._actions)
         self._returns += reward
         obs = self._core.observe()
         infos: list[dict] = [{} for _ in range(self.num_envs)]
-        done_rows = np.flatnonzero(truncated)
+        done = terminated | truncated
+        done_rows = np.flatnonzero(done)
         if done_rows.size:
             for i in done_rows:
                 infos[i]["terminal_observation"] = obs[i].copy()
-                infos[i]["TimeLimit.truncated"] = True
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i])
                 infos[i]["episode"] = {"r": float(self._returns[i]), "l": int(self._core.steps[i]), "t": 0.0}
             self._returns[done_rows] = 0.0
             self._core.reset_rows(done_rows)
             obs[done_rows] = self._core.observe()[done_rows]
-        return obs, reward.astype(np.float32), truncated.copy(), infos
+        return obs, reward.astype(np.float32), done, infos
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         self._core.rng = np.random.default_rng(seed)
