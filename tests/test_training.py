@@ -16,6 +16,7 @@ from models.parameters import load_parameters
 from workbench.errors import DataFormatError
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, _BatchCore
+from workbench.training.runlog import read_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -170,10 +171,18 @@ def test_smoke_training_through_the_cli_writes_a_loadable_policy(tmp_path):
     # a used directory needs --resume; with it the run continues to the new total
     again = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert again.returncode == 2 and "--resume" in again.stderr
+    log = out / "evaluations.csv"
+    header = log.read_text().splitlines()[0].split(",")
+    assert header[-2:] == ["hold_time", "hold_fraction"]
+    # a log written before the hold diagnostic existed is upgraded (NaN) when the run resumes
+    with log.open() as fh:
+        old = [",".join(line.split(",")[:-2]) for line in fh.read().splitlines()]
+    log.write_text("\n".join(old) + "\n")
     args[args.index("640")] = "960"
     resumed = subprocess.run([*args, "--resume"], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
-    assert len((out / "evaluations.csv").read_text().splitlines()) == 4
+    rows = read_rows(log)
+    assert len(rows) == 3 and np.isnan(rows[0]["hold_time"]) and 0.0 <= rows[2]["hold_time"] <= 4.0
     assert json.loads((out / "config.json").read_text())["timesteps"] == 960
 
 
@@ -218,6 +227,19 @@ def test_trig_features_train_export_and_match_the_sb3_policy(tmp_path, features)
     assert abs(a[0] - a[1]) < 1e-2
     with pytest.raises(DataFormatError, match="6 inputs"):
         type(actor)((np.zeros((16, 4), np.float32), *actor.weights[1:]), actor.biases, actor.metadata)
+
+
+def test_hold_diagnostic_tells_a_stabilising_policy_from_a_passive_one():
+    from controllers.sac import shipped_sac
+    from workbench.training.sac import hold_diagnostic
+
+    shipped = shipped_sac("pendubot").actor  # holds the upright (robustness 0.865)
+    held = hold_diagnostic(shipped, "pendubot", n=4)
+    zero = type(shipped)((*shipped.weights[:-1], shipped.weights[-1] * 0),
+                         (*shipped.biases[:-1], shipped.biases[-1] * 0), shipped.metadata)  # fmt: skip
+    fell = hold_diagnostic(zero, "pendubot", n=4)  # no torque: falls within about a second
+    assert held["hold_fraction"] >= 0.75 and held["hold_time"] > 3.0
+    assert fell["hold_fraction"] == 0.0 and 0.0 < fell["hold_time"] < 1.5
 
 
 @pytest.mark.parametrize("field, value", [("gamma", 1.5), ("gamma", 0.0), ("features", "cos"), ("n_envs", 0)])

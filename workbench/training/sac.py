@@ -25,7 +25,7 @@ import numpy as np
 from controllers.sac import FEATURES, MLPActor, SACController, actor_from_sb3
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, RewardConfig
-from workbench.training.runlog import append_row, read_rows
+from workbench.training.runlog import append_row, read_rows, save_figure
 
 __all__ = ["SACConfig", "evaluate_actor", "export_actor", "train_sac"]
 
@@ -126,8 +126,57 @@ def evaluate_actor(actor: MLPActor, system: str) -> dict[str, float]:
     return run_performance(SACController(actor, system), system).criteria.as_dict()
 
 
+#: Standard deviations of the near-upright starts of `hold_diagnostic` [rad, rad, rad/s, rad/s].
+HOLD_NOISE = (0.05, 0.05, 0.125, 0.125)
+
+
+def hold_diagnostic(actor: MLPActor, system: str, *, n: int = 16, seed: int = 0, t_final: float = 4.0) -> dict:
+    """How long an actor keeps the end effector above the reward's line from ``n`` seeded near-upright starts.
+
+    The stabilisation is what SAC learns last; the v2 score (from the hanging state) shows nothing of it until
+    the policy also swings up. Each start is ``[pi, 0, 0, 0]`` plus Gaussian offsets of std `HOLD_NOISE` (drawn
+    from ``seed``), simulated for ``t_final`` s at dt 0.002 (RK4) on the leaderboard's model with the actor's
+    torque limit.
+
+    Returns
+    -------
+    dict
+        ``hold_time``: mean time [s] until the end effector is first below the line (``t_final`` if never);
+        ``hold_fraction``: the fraction of starts that never drop below it.
+    """
+    from workbench.protocols import performance_scenario
+    from workbench.scores import end_effector_height
+    from workbench.simulator import SimulationConfig, simulate
+
+    controller = SACController(actor, system)
+    scenario = performance_scenario(system, controller.torque)
+    line = RewardConfig().threshold(system)
+    starts = np.array([np.pi, 0.0, 0.0, 0.0]) + np.random.default_rng(seed).normal(0.0, HOLD_NOISE, size=(n, 4))
+    times = []
+    for x0 in starts:
+        run = simulate(controller, scenario, config=SimulationConfig(t_final=t_final, x0=tuple(x0)))
+        params = scenario.plant
+        below = np.flatnonzero(end_effector_height(run.x[0], params.l1, params.l2) < line)
+        times.append(run.t[below[0]] if below.size else t_final)
+    held = np.asarray(times) >= t_final
+    return {"hold_time": float(np.mean(times)), "hold_fraction": float(np.mean(held))}
+
+
 _EVAL_FIELDS = ["transitions", "wall_time_s", "success", "swingup_time", "energy", "torque_cost",
-                "torque_smoothness", "velocity_cost", "score", "mean_episode_return"]  # fmt: skip
+                "torque_smoothness", "velocity_cost", "score", "mean_episode_return", "hold_time",
+                "hold_fraction"]  # fmt: skip
+
+
+def _upgrade_log(path: Path) -> list[dict[str, float]]:
+    """The rows of ``evaluations.csv``, rewritten with NaN for the fields an older version did not log."""
+    rows = read_rows(path)
+    if rows and set(rows[0]) != set(_EVAL_FIELDS):
+        tmp = path.with_name(f".{path.name}.tmp")
+        for row in rows:
+            append_row(tmp, _EVAL_FIELDS, {k: row.get(k, float("nan")) for k in _EVAL_FIELDS})
+        os.replace(tmp, path)
+        rows = read_rows(path)
+    return rows
 
 
 def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
@@ -139,18 +188,20 @@ def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
     if not rows:
         return
     x = [r["transitions"] / 1e6 for r in rows]
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     ax[0].plot(x, [r["score"] for r in rows], "o-")
     ax[0].set_ylabel("v2 performance score")
-    ax[0].grid(alpha=0.3)
-    ax[1].plot(x, [r["mean_episode_return"] for r in rows], "o-", color="tab:orange")
-    ax[1].set_ylabel("mean episode return")
-    ax[1].set_xlabel("transitions [millions]")
-    ax[1].grid(alpha=0.3)
+    ax[1].plot(x, [r.get("hold_time", np.nan) for r in rows], "o-", color="tab:green")
+    ax[1].set_ylabel("held from near\nthe upright [s]")
+    ax[1].set_ylim(0, 4.1)
+    ax[2].plot(x, [r["mean_episode_return"] for r in rows], "o-", color="tab:orange")
+    ax[2].set_ylabel("mean episode return")
+    ax[2].set_xlabel("transitions [millions]")
+    for a in ax:
+        a.grid(alpha=0.3)
     ax[0].set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def train_sac(
@@ -212,7 +263,7 @@ def train_sac(
             target_entropy="auto" if config.target_entropy is None else float(config.target_entropy),
             policy_kwargs=_policy_kwargs(config), device="cpu", verbose=0,
         )  # fmt: skip
-    evaluations = read_rows(eval_path)
+    evaluations = _upgrade_log(eval_path)
     best = max((r["score"] for r in evaluations), default=-1.0)
     started = time.monotonic()
     start_steps = model.num_timesteps
@@ -239,13 +290,16 @@ def train_sac(
                 crit = evaluate_actor(actor, config.env.system)
                 returns = [e["r"] for e in self.model.ep_info_buffer] if self.model.ep_info_buffer else [np.nan]
                 row = {"transitions": n, "wall_time_s": wall_offset + time.monotonic() - started, **crit,
-                       "mean_episode_return": float(np.mean(returns))}  # fmt: skip
+                       "mean_episode_return": float(np.mean(returns)),
+                       **hold_diagnostic(actor, config.env.system)}  # fmt: skip
                 append_row(eval_path, _EVAL_FIELDS, row)
                 evaluations.append({k: float(row[k]) for k in _EVAL_FIELDS})
                 rate = (n - start_steps) / max(time.monotonic() - started, 1e-9)
                 print(f"[{time.strftime('%H:%M:%S')}] {n} transitions ({rate:.0f}/s): v2 score {crit['score']:.4f} "
                       f"(success {crit['success']}, swing-up {crit['swingup_time']:.3f} s), mean episode return "
-                      f"{row['mean_episode_return']:.1f}, best {max(best, crit['score']):.4f}", flush=True)  # fmt: skip
+                      f"{row['mean_episode_return']:.1f}, held from near the upright {row['hold_time']:.2f} s "
+                      f"({row['hold_fraction']:.0%} the whole 4 s), best {max(best, crit['score']):.4f}",
+                      flush=True)  # fmt: skip
                 _plot_curve(evaluations, out / "learning_curve.png", f"SAC {config.env.system}")
                 if crit["score"] > best:
                     best = crit["score"]
