@@ -227,11 +227,25 @@ def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generati
     monkeypatch.setattr(selection, "kept_centres", lambda _run: stale)
     assert [int(r["generation"]) for r in selection.select_centres(run)] == sorted(rows)
     monkeypatch.undo()
+    # rows record their protocol; a file from before that is upgraded with the defaults it was scored with
+    from workbench.training.runlog import append_row
+
+    log = run / "selection.csv"
+    assert {(r["seed"], r["plant_torque"]) for r in read_rows(log)} == {(0.0, 3.0)}
+    lines = [line.split(",") for line in log.read_text().splitlines()]
+    log.write_text("".join(",".join(cells[:1] + cells[3:]) + "\n" for cells in lines))
+    assert "seed" not in log.read_text().splitlines()[0]
+    assert [int(r["generation"]) for r in selection.select_centres(run)] == sorted(rows)  # nothing re-scored
+    assert log.read_text().splitlines()[0].startswith("generation,seed,plant_torque,")
+    other = {**rows[1], "seed": 0, "plant_torque": 6.0, "performance": 0.999}  # as if `--plant-torque 6`
+    append_row(log, selection.SELECTION_FIELDS, other)
+    assert all(r["plant_torque"] == 3.0 for r in selection.select_centres(run))
 
     dest = ship_run(run, "evolsac", generation=1, root=tmp_path / "policies")
     assert load_actor(dest / "actor.npz").metadata["generation"] == 1
     readme = (dest / "README.md").read_text()
     assert "generation 1, chosen by its scores on the full protocols" in readme and "selection.csv" in readme
+    assert f"(3 Nm plant, grid seed 0): performance / robustness / final | {rows[1]['performance']:.4f}" in readme
     with pytest.raises(ConfigError, match="kept: 0, 1"):
         ship_run(run, "evolsac", generation=5, root=tmp_path / "policies")
     bad = subprocess.run([sys.executable, "-m", "workbench.cli", "finetune", "select", str(tmp_path)],

@@ -9,7 +9,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["append_row", "read_rows", "save_figure"]
+__all__ = ["append_row", "read_rows", "save_figure", "upgrade_log"]
 
 
 def read_rows(path: Path) -> list[dict[str, float]]:
@@ -28,6 +28,23 @@ def append_row(path: Path, fields: Sequence[str], row: Mapping[str, Any]) -> Non
         if new:
             writer.writeheader()
         writer.writerow({k: row[k] for k in fields})
+
+
+def upgrade_log(path: Path, fields: Sequence[str], defaults: Mapping[str, float]) -> list[dict[str, float]]:
+    """The rows of a log, first rewritten (atomically) with ``fields`` if an older version wrote other columns.
+
+    A column the old file lacks gets its value from ``defaults`` (NaN if absent there); columns no longer in
+    ``fields`` are dropped.
+    """
+    rows = read_rows(path)
+    if rows and list(rows[0]) != list(fields):
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.unlink(missing_ok=True)
+        for row in rows:
+            append_row(tmp, fields, {k: row.get(k, defaults.get(k, float("nan"))) for k in fields})
+        os.replace(tmp, path)
+        rows = read_rows(path)
+    return rows
 
 
 def save_figure(fig: Any, path: Path, *, dpi: int = 110) -> None:

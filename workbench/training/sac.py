@@ -25,7 +25,7 @@ import numpy as np
 from controllers.sac import FEATURES, MLPActor, SACController, actor_from_sb3
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, RewardConfig
-from workbench.training.runlog import append_row, read_rows, save_figure
+from workbench.training.runlog import append_row, save_figure, upgrade_log
 
 __all__ = ["SACConfig", "evaluate_actor", "export_actor", "train_sac"]
 
@@ -167,18 +167,6 @@ _EVAL_FIELDS = ["transitions", "wall_time_s", "success", "swingup_time", "energy
                 "hold_fraction"]  # fmt: skip
 
 
-def _upgrade_log(path: Path) -> list[dict[str, float]]:
-    """The rows of ``evaluations.csv``, rewritten with NaN for the fields an older version did not log."""
-    rows = read_rows(path)
-    if rows and set(rows[0]) != set(_EVAL_FIELDS):
-        tmp = path.with_name(f".{path.name}.tmp")
-        for row in rows:
-            append_row(tmp, _EVAL_FIELDS, {k: row.get(k, float("nan")) for k in _EVAL_FIELDS})
-        os.replace(tmp, path)
-        rows = read_rows(path)
-    return rows
-
-
 def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
     import matplotlib
 
@@ -263,7 +251,7 @@ def train_sac(
             target_entropy="auto" if config.target_entropy is None else float(config.target_entropy),
             policy_kwargs=_policy_kwargs(config), device="cpu", verbose=0,
         )  # fmt: skip
-    evaluations = _upgrade_log(eval_path)
+    evaluations = upgrade_log(eval_path, _EVAL_FIELDS, {})
     best = max((r["score"] for r in evaluations), default=-1.0)
     started = time.monotonic()
     start_steps = model.num_timesteps

@@ -23,11 +23,15 @@ from workbench.errors import ConfigError
 from workbench.protocols import run_performance
 from workbench.robustness import TESTS, run_robustness
 from workbench.scores import final_score
-from workbench.training.runlog import append_row, read_rows, save_figure
+from workbench.training.runlog import append_row, read_rows, save_figure, upgrade_log
 
-__all__ = ["SELECTION_FIELDS", "best_selected", "kept_centres", "select_centres"]
+__all__ = ["LEGACY_ROW_DEFAULTS", "SELECTION_FIELDS", "best_selected", "kept_centres", "select_centres"]
 
-SELECTION_FIELDS = ["generation", "performance", "swingup_time", "robustness", "final", *TESTS]
+SELECTION_FIELDS = ["generation", "seed", "plant_torque", "performance", "swingup_time", "robustness", "final",
+                    *TESTS]  # fmt: skip
+
+#: What a selection.csv written before rows recorded their protocol settings was scored with (the defaults).
+LEGACY_ROW_DEFAULTS = {"seed": 0.0, "plant_torque": DEFAULT_TORQUE}
 
 _KEPT = re.compile(r"g(\d+)\.npz$")
 
@@ -69,14 +73,24 @@ def select_centres(
     Returns
     -------
     list of dict
-        One row per centre (fields `SELECTION_FIELDS`), sorted by generation; ``final`` is the leaderboard's
-        final score (mean of performance and robustness).
+        One row per centre scored with this ``seed`` and plant torque (fields `SELECTION_FIELDS`), sorted by
+        generation; ``final`` is the leaderboard's final score (mean of performance and robustness). Rows of
+        other settings stay in ``selection.csv``.
     """
     run = Path(run)
     system = str(_config_system(run))
     path = run / "selection.csv"
-    done = {int(r["generation"]) for r in read_rows(path)}
-    todo = [(g, p) for g, p in kept_centres(run).items() if g not in done]
+    centres = kept_centres(run)
+    if plant_torque is None:  # every centre of a run has its start actor's action scale
+        first = load_actor(next(iter(centres.values())))
+        plant_torque = float(first.metadata.get("torque", DEFAULT_TORQUE))
+    torque = float(plant_torque)
+
+    def same_protocol(r: dict[str, float]) -> bool:
+        return int(r["seed"]) == seed and r["plant_torque"] == torque
+
+    done = {int(r["generation"]) for r in upgrade_log(path, SELECTION_FIELDS, LEGACY_ROW_DEFAULTS) if same_protocol(r)}
+    todo = [(g, p) for g, p in centres.items() if g not in done]
     for i, (listed, centre) in enumerate(todo):
         if progress is not None:
             progress(listed, i, len(todo))
@@ -86,18 +100,19 @@ def select_centres(
         if g != listed and (g in done or centre.parent.name != "best"):
             continue
         done.add(g)
-        torque = float(actor.metadata.get("torque", DEFAULT_TORQUE)) if plant_torque is None else plant_torque
         controller = SACController(actor, system)
         perf = run_performance(controller, system, plant_torque=torque).criteria
         rob = run_robustness(controller, system, seed=seed, plant_torque=torque).scores
-        row: dict[str, Any] = {"generation": g, "performance": perf.score, "swingup_time": perf.swingup_time,
-                               "robustness": rob.overall, "final": final_score(perf.score, rob.overall),
+        row: dict[str, Any] = {"generation": g, "seed": seed, "plant_torque": torque, "performance": perf.score,
+                               "swingup_time": perf.swingup_time, "robustness": rob.overall,
+                               "final": final_score(perf.score, rob.overall),
                                **{t: getattr(rob, t) for t in TESTS}}  # fmt: skip
         append_row(path, SELECTION_FIELDS, row)
     if progress is not None and todo:
         progress(-1, len(todo), len(todo))
-    rows = sorted(read_rows(path), key=lambda r: r["generation"])
-    _plot(rows, run / "selection.png", f"{run.name}: kept centres on the full v2 protocols")
+    rows = sorted((r for r in read_rows(path) if same_protocol(r)), key=lambda r: r["generation"])
+    _plot(rows, run / "selection.png", f"{run.name}: kept centres on the full v2 protocols ({torque:g} Nm plant, "
+          f"grid seed {seed})")  # fmt: skip
     return rows
 
 

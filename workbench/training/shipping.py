@@ -13,7 +13,7 @@ import os
 import shutil
 from pathlib import Path
 
-from controllers.sac import load_actor
+from controllers.sac import DEFAULT_TORQUE, load_actor
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.runlog import read_rows
 
@@ -146,13 +146,19 @@ Made by (seed {config["seed"]}):
             best = matching[0]
             chosen = f"the centre of generation {generation}, chosen by its scores on the full protocols"
         last, fit = rows[-1], float(best["centre_fitness"])
-        selected = [r for r in read_rows(run / "selection.csv") if int(r["generation"]) == int(best["generation"])]
-        full = (
-            f"| its full v2 protocols (3 Nm plant): performance / robustness / final | {selected[0]['performance']:.4f}"
-            f" / {selected[0]['robustness']:.4f} / {selected[0]['final']:.4f} (`selection.csv`) |\n"
-            if selected
-            else ""
-        )
+        from workbench.training.selection import LEGACY_ROW_DEFAULTS
+
+        scored = [{**LEGACY_ROW_DEFAULTS, **r} for r in read_rows(run / "selection.csv")]
+        own_torque = float(actor.metadata.get("torque", DEFAULT_TORQUE))
+        # the leaderboard's protocol first: grid seed 0 and the actor's own torque limit as the plant's
+        selected = sorted((r for r in scored if int(r["generation"]) == int(best["generation"])),
+                          key=lambda r: (r["seed"] != 0, r["plant_torque"] != own_torque))  # fmt: skip
+        full = ""
+        if selected:
+            r = selected[0]
+            full = (f"| its full v2 protocols ({r['plant_torque']:g} Nm plant, grid seed {int(r['seed'])}): performance"
+                    f" / robustness / final | {r['performance']:.4f} / {r['robustness']:.4f} / {r['final']:.4f}"
+                    " (`selection.csv`) |\n")  # fmt: skip
         for extra in ("selection.csv", "selection.png"):  # never leave an earlier policy's selection behind
             if (run / extra).is_file():
                 shutil.copyfile(run / extra, dest / extra)
