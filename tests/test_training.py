@@ -229,6 +229,32 @@ def test_trig_features_train_export_and_match_the_sb3_policy(tmp_path, features)
         type(actor)((np.zeros((16, 4), np.float32), *actor.weights[1:]), actor.biases, actor.metadata)
 
 
+def test_a_run_starts_from_another_runs_networks(tmp_path):
+    def train(out, *extra):
+        args = [sys.executable, "-m", "workbench.cli", "train", "sac", "--system", "acrobot", "--n-envs", "32",
+                "--learning-starts", "64", "--eval-every", "100000", "--checkpoint-every", "100000",
+                "--out", str(out), *extra]  # fmt: skip
+        return subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
+
+    first = train(tmp_path / "balance", "--timesteps", "320", "--net-arch", "16,16", "--reset-near-top", "1")
+    assert first.returncode == 0, first.stderr
+    zip_path = tmp_path / "balance" / "checkpoints" / "latest.zip"
+    # no gradient step in the second run (32 transitions < learning_starts): its policy is the first run's
+    second = train(tmp_path / "whole", "--timesteps", "32", "--net-arch", "16,16", "--init-from", str(zip_path))
+    assert second.returncode == 0, second.stderr
+    obs = normalize_observation(np.random.default_rng(1).normal(0, 2, (16, 4)), 50.0)
+    np.testing.assert_array_equal(load_policy(zip_path, "acrobot")(obs),
+                                  load_actor(tmp_path / "whole" / "best" / "actor.npz")(obs))  # fmt: skip
+    assert (tmp_path / "whole" / "init_from.txt").read_text().strip() == str(zip_path)
+    # another network: a clear error naming the file, and nothing written that would block a corrected run
+    wrong = train(tmp_path / "wrong", "--timesteps", "32", "--net-arch", "8,8", "--init-from", str(zip_path))
+    assert wrong.returncode == 2 and "latest.zip" in wrong.stderr
+    assert not (tmp_path / "wrong" / "config.json").exists()
+    again = train(tmp_path / "whole", "--timesteps", "64", "--net-arch", "16,16", "--init-from", str(zip_path),
+                  "--resume")  # fmt: skip
+    assert again.returncode == 2 and "--init-from starts a new run" in again.stderr
+
+
 def test_hold_diagnostic_tells_a_stabilising_policy_from_a_passive_one():
     from controllers.sac import shipped_sac
     from workbench.training.sac import hold_diagnostic

@@ -229,6 +229,9 @@ def train_sac_command(
         float | None, typer.Option(help="SAC entropy target (default: SB3's -1 for one action)")
     ] = None,
     reset_near_top: Annotated[float, typer.Option(help="fraction of episodes starting near the upright")] = 0.0,
+    init_from: Annotated[
+        Path | None, typer.Option(help="start a new run from this SAC zip's networks (e.g. a balancing run's)")
+    ] = None,
     terminate_on_fall: Annotated[
         bool, typer.Option(help="end an episode (reward -1) when the end effector drops below the reward's line")
     ] = False,
@@ -262,7 +265,8 @@ def train_sac_command(
             net_arch=arch, features=features, target_entropy=target_entropy, gamma=gamma,
             learning_starts=learning_starts, eval_every=eval_every, checkpoint_every=checkpoint_every, threads=threads,
         )  # fmt: skip
-        best = train_sac(config, out, resume=resume, progress_bar=err.is_terminal, command=_invocation())
+        best = train_sac(config, out, resume=resume, progress_bar=err.is_terminal, command=_invocation(),
+                         init_from=init_from)  # fmt: skip
     print(f"best policy: {best}")
 
 

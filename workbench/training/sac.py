@@ -199,13 +199,25 @@ def train_sac(
     resume: bool = False,
     progress_bar: bool = True,
     command: str | None = None,
+    init_from: str | os.PathLike[str] | None = None,
 ) -> Path:
     """Train (or continue training) SAC; returns the path of the best actor (``best/actor.npz``).
+
+    Parameters
+    ----------
+    init_from : path, optional
+        An SB3 SAC zip of the same network (e.g. another run's ``checkpoints/latest.zip``) whose actor, critics,
+        optimiser states and entropy coefficient a new run starts from (a curriculum: first learn to balance
+        from starts near the upright, then the whole task); its replay buffer is not taken. Only for a new run;
+        recorded in ``init_from.txt``.
 
     Raises
     ------
     ConfigError
-        ``out_dir`` holds another run (without ``resume``), or a resumed run's config differs.
+        ``out_dir`` holds another run (without ``resume``), a resumed run's config differs, or ``init_from``
+        is given for a resumed run.
+    DataFormatError
+        ``init_from`` is missing, unreadable or of another network.
     """
     import torch
     from stable_baselines3 import SAC
@@ -225,12 +237,13 @@ def train_sac(
             raise ConfigError(f"{cfg_path} differs from the requested configuration; resume with the same settings")
     elif resume and out.exists() and any(out.iterdir()):
         raise ConfigError(f"{out} has no config.json: nothing to resume")
+    if init_from is not None and (resume or cfg_path.exists()):
+        raise ConfigError("--init-from starts a new run; a resumed run continues from its own checkpoint")
+    if init_from is not None and not Path(init_from).is_file():
+        raise DataFormatError(f"{init_from}: no such SAC checkpoint")
     out.mkdir(parents=True, exist_ok=True)
     ckpt_dir.mkdir(exist_ok=True)
     best_dir.mkdir(exist_ok=True)
-    cfg_path.write_text(json.dumps(config.to_json(), indent=1))
-    if command and not (out / "command.txt").exists():  # the command that started the run, for its README
-        (out / "command.txt").write_text(command + "\n")
     torch.set_num_threads(config.threads)
 
     env = DoublePendulumVecEnv(config.env, config.n_envs, seed=config.seed)
@@ -251,6 +264,17 @@ def train_sac(
             target_entropy="auto" if config.target_entropy is None else float(config.target_entropy),
             policy_kwargs=_policy_kwargs(config), device="cpu", verbose=0,
         )  # fmt: skip
+        if init_from is not None:
+            try:
+                model.set_parameters(str(init_from), exact_match=True, device="cpu")
+            except Exception as exc:  # wrong network or not an SB3 zip: name the file
+                raise DataFormatError(
+                    f"{init_from}: cannot start this run from it ({type(exc).__name__}: {exc})"
+                ) from exc
+            (out / "init_from.txt").write_text(f"{init_from}\n")
+    cfg_path.write_text(json.dumps(config.to_json(), indent=1))  # only once the model stands
+    if command and not (out / "command.txt").exists():  # the command that started the run, for its README
+        (out / "command.txt").write_text(command + "\n")
     evaluations = upgrade_log(eval_path, _EVAL_FIELDS, {})
     best = max((r["score"] for r in evaluations), default=-1.0)
     started = time.monotonic()
