@@ -164,6 +164,7 @@ def test_smoke_training_through_the_cli_writes_a_loadable_policy(tmp_path):
     assert u.shape == (2,) and u[1] == 0.0 and abs(u[0]) <= 3.0
     rows = (out / "evaluations.csv").read_text().splitlines()
     assert len(rows) == 3  # header + evaluations at 320 and 640 transitions
+    assert load_actor(out / "best_hold" / "actor.npz").n_parameters == actor.n_parameters  # the best stabiliser
     # the SB3 zip loads too, and gives the same actions as the export
     zipped = load_policy(out / "best" / "model.zip", "pendubot")
     obs = np.random.default_rng(0).uniform(-1, 1, (16, 4)).astype(np.float32)

@@ -6,8 +6,10 @@ Layout of an output directory::
     config.json              the SACConfig (a resumed run must match it, apart from the timesteps)
     checkpoints/latest.zip   SB3 model, written every ``checkpoint_every`` transitions
     checkpoints/replay.pkl   its replay buffer
-    evaluations.csv          transitions, wall time, v2 criteria and score of each evaluation
+    evaluations.csv          transitions, wall time, v2 criteria and score, and `hold_diagnostic`, of each evaluation
     best/model.zip, best/actor.npz   the best-scoring checkpoint (SB3 zip and the exported actor)
+    best_hold/model.zip, best_hold/actor.npz   the checkpoint that held the upright longest (`hold_diagnostic`)
+    init_from.txt            the SB3 zip a run started from (``init_from``), if any
     learning_curve.png
 """
 
@@ -277,6 +279,7 @@ def train_sac(
         (out / "command.txt").write_text(command + "\n")
     evaluations = upgrade_log(eval_path, _EVAL_FIELDS, {})
     best = max((r["score"] for r in evaluations), default=-1.0)
+    best_hold = max((r["hold_time"] for r in evaluations if np.isfinite(r["hold_time"])), default=-1.0)
     started = time.monotonic()
     start_steps = model.num_timesteps
     wall_offset = evaluations[-1]["wall_time_s"] if evaluations else 0.0
@@ -288,7 +291,7 @@ def train_sac(
             self.next_ckpt = (model.num_timesteps // config.checkpoint_every + 1) * config.checkpoint_every
 
         def _on_step(self) -> bool:
-            nonlocal best
+            nonlocal best, best_hold
             n = self.num_timesteps
             if n >= self.next_ckpt:
                 self.next_ckpt += config.checkpoint_every
@@ -317,6 +320,11 @@ def train_sac(
                     best = crit["score"]
                     self.model.save(best_dir / "model.zip")
                     actor.save(best_dir / "actor.npz")
+                if row["hold_time"] > best_hold:  # the best stabiliser so far, e.g. to start a run from
+                    best_hold = row["hold_time"]
+                    (out / "best_hold").mkdir(exist_ok=True)
+                    self.model.save(out / "best_hold" / "model.zip")
+                    actor.save(out / "best_hold" / "actor.npz")
             return True
 
     remaining = config.timesteps - model.num_timesteps
