@@ -247,6 +247,16 @@ def test_a_run_starts_from_another_runs_networks(tmp_path):
     np.testing.assert_array_equal(load_policy(zip_path, "acrobot")(obs),
                                   load_actor(tmp_path / "whole" / "best" / "actor.npz")(obs))  # fmt: skip
     assert (tmp_path / "whole" / "init_from.txt").read_text().strip() == str(zip_path)
+    from stable_baselines3 import SAC
+
+    source, started = (
+        SAC.load(zip_path, device="cpu"),
+        SAC.load(tmp_path / "whole" / "best" / "model.zip", device="cpu"),
+    )
+    assert started.log_ent_coef.item() == pytest.approx(source.log_ent_coef.item()) != 0.0  # not SB3's initial 1
+    other_input = train(tmp_path / "trig", "--timesteps", "32", "--net-arch", "16,16", "--features", "trig",
+                        "--init-from", str(zip_path))  # fmt: skip
+    assert other_input.returncode == 2 and "input layer is 'raw'" in other_input.stderr
     # another network: a clear error naming the file, and nothing written that would block a corrected run
     wrong = train(tmp_path / "wrong", "--timesteps", "32", "--net-arch", "8,8", "--init-from", str(zip_path))
     assert wrong.returncode == 2 and "latest.zip" in wrong.stderr

@@ -3,7 +3,8 @@
 The dynamics are the simulator's: one RK4 step of the compiled plant (`workbench.plant.BatchPlantStep`) of
 length ``dt`` (0.01 s in training) with the torque held, as the reference gym wrapper (spec 2.7: no noise,
 delay or responsiveness). Observation as spec 2.7, one action in [-1, 1] scaled to ``torque`` on the actuated
-joint, 10 s episodes from the hanging state (optionally some resets near the top), never terminating.
+joint, 10 s episodes from the hanging state (optionally some resets near the top), never terminating unless
+`EnvConfig.terminate_on_fall` asks for it.
 
 The reward is the EvolSAC paper's surrogate (`RewardConfig`), computed on the next state with the angles in
 [0, 2 pi) and the velocities clipped at ``max_velocity``, as the reference training.
@@ -82,7 +83,9 @@ class EnvConfig:
         End an episode (reward -1, no bootstrap) when the end effector falls below the reward's height threshold
         after having been above it in that episode. Off in the reference recipe (spec 5.1: the reference code has
         this branch but never terminates); the earlier AI Olympics SAC of the same authors terminated this way.
-        A lever for the stabilisation: falling then costs the whole future reward of the upright.
+        A lever for the stabilisation: falling from the upright then costs the whole future reward of staying
+        there. Below the line the rewards are negative (about -3.8 per step hanging), so ending at -1 is also
+        better than staying down: the termination rewards reaching the line fast, even without holding it.
     reward : RewardConfig
     """
 

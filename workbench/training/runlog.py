@@ -37,7 +37,8 @@ def upgrade_log(path: Path, fields: Sequence[str], defaults: Mapping[str, float]
     ``fields`` are dropped.
     """
     rows = read_rows(path)
-    if rows and list(rows[0]) != list(fields):
+    header = path.read_text().partition("\n")[0].split(",") if path.is_file() else list(fields)
+    if header != list(fields):
         tmp = path.with_name(f".{path.name}.tmp")
         tmp.unlink(missing_ok=True)
         for row in rows:

@@ -158,7 +158,8 @@ def hold_diagnostic(actor: MLPActor, system: str, *, n: int = 16, seed: int = 0,
     for x0 in starts:
         run = simulate(controller, scenario, config=SimulationConfig(t_final=t_final, x0=tuple(x0)))
         params = scenario.plant
-        below = np.flatnonzero(end_effector_height(run.x[0], params.l1, params.l2) < line)
+        height = end_effector_height(run.x[0], params.l1, params.l2)
+        below = np.flatnonzero(~(height >= line))  # a failed rollout (NaN from its failure on) has fallen
         times.append(run.t[below[0]] if below.size else t_final)
     held = np.asarray(times) >= t_final
     return {"hold_time": float(np.mean(times)), "hold_fraction": float(np.mean(held))}
@@ -194,6 +195,29 @@ def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
     save_figure(fig, path, dpi=100)
 
 
+def _start_from(model: Any, path: Path, config: SACConfig) -> None:
+    """Load another SB3 SAC zip's networks, optimiser states and entropy coefficient into ``model``.
+
+    ``set_parameters`` alone loads the state dicts but not ``log_ent_coef`` (a saved variable), which would
+    restart the entropy coefficient at 1; the input layer is compared too (``trig`` and ``trig10`` have the same
+    shapes but not the same inputs).
+    """
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    try:
+        data, params, variables = load_from_zip_file(path, device="cpu")
+        kwargs = dict((data or {}).get("policy_kwargs", {}))
+        extractor = kwargs.get("features_extractor_class")
+        features = "raw" if extractor is None else kwargs.get("features_extractor_kwargs", {}).get("name", "trig")
+        if features != config.features:
+            raise ConfigError(f"its input layer is {features!r}, this run's {config.features!r}")
+        model.set_parameters(params, exact_match=True, device="cpu")
+        if model.log_ent_coef is not None and variables and "log_ent_coef" in variables:
+            model.log_ent_coef.data.copy_(variables["log_ent_coef"].data)
+    except Exception as exc:  # wrong network or not an SB3 zip: name the file
+        raise DataFormatError(f"{path}: cannot start this run from it ({type(exc).__name__}: {exc})") from exc
+
+
 def train_sac(
     config: SACConfig,
     out_dir: str | os.PathLike[str],
@@ -211,7 +235,7 @@ def train_sac(
         An SB3 SAC zip of the same network (e.g. another run's ``checkpoints/latest.zip``) whose actor, critics,
         optimiser states and entropy coefficient a new run starts from (a curriculum: first learn to balance
         from starts near the upright, then the whole task); its replay buffer is not taken. Only for a new run;
-        recorded in ``init_from.txt``.
+        recorded in ``init_from.txt`` (a run resumed before its first checkpoint starts from it again).
 
     Raises
     ------
@@ -266,13 +290,10 @@ def train_sac(
             target_entropy="auto" if config.target_entropy is None else float(config.target_entropy),
             policy_kwargs=_policy_kwargs(config), device="cpu", verbose=0,
         )  # fmt: skip
+        if init_from is None and resume and (out / "init_from.txt").is_file():  # stopped before its 1st checkpoint
+            init_from = (out / "init_from.txt").read_text().strip()
         if init_from is not None:
-            try:
-                model.set_parameters(str(init_from), exact_match=True, device="cpu")
-            except Exception as exc:  # wrong network or not an SB3 zip: name the file
-                raise DataFormatError(
-                    f"{init_from}: cannot start this run from it ({type(exc).__name__}: {exc})"
-                ) from exc
+            _start_from(model, Path(init_from), config)
             (out / "init_from.txt").write_text(f"{init_from}\n")
     cfg_path.write_text(json.dumps(config.to_json(), indent=1))  # only once the model stands
     if command and not (out / "command.txt").exists():  # the command that started the run, for its README
@@ -320,7 +341,9 @@ def train_sac(
                     best = crit["score"]
                     self.model.save(best_dir / "model.zip")
                     actor.save(best_dir / "actor.npz")
-                if row["hold_time"] > best_hold:  # the best stabiliser so far, e.g. to start a run from
+                if (
+                    row["hold_time"] >= best_hold
+                ):  # the best stabiliser so far (the latest of equals), e.g. to start from
                     best_hold = row["hold_time"]
                     (out / "best_hold").mkdir(exist_ok=True)
                     self.model.save(out / "best_hold" / "model.zip")

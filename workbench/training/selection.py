@@ -25,13 +25,17 @@ from workbench.robustness import TESTS, run_robustness
 from workbench.scores import final_score
 from workbench.training.runlog import append_row, read_rows, save_figure, upgrade_log
 
-__all__ = ["LEGACY_ROW_DEFAULTS", "SELECTION_FIELDS", "best_selected", "kept_centres", "select_centres"]
+__all__ = ["SELECTION_FIELDS", "best_selected", "kept_centres", "legacy_defaults", "select_centres"]
 
 SELECTION_FIELDS = ["generation", "seed", "plant_torque", "performance", "swingup_time", "robustness", "final",
                     *TESTS]  # fmt: skip
 
-#: What a selection.csv written before rows recorded their protocol settings was scored with (the defaults).
-LEGACY_ROW_DEFAULTS = {"seed": 0.0, "plant_torque": DEFAULT_TORQUE}
+
+def legacy_defaults(actor_torque: float) -> dict[str, float]:
+    """What a selection.csv row written before rows recorded their protocol was scored with: the defaults,
+    grid seed 0 and the plant torque of the run's actors (``actor_torque`` [Nm])."""
+    return {"seed": 0.0, "plant_torque": float(actor_torque)}
+
 
 _KEPT = re.compile(r"g(\d+)\.npz$")
 
@@ -57,7 +61,8 @@ def select_centres(
     plant_torque: float | None = None,
     progress: Callable[[int, int, int], None] | None = None,
 ) -> list[dict[str, float]]:
-    """Score every kept centre of ``run`` on the full v2 protocols; returns all rows of ``selection.csv``.
+    """Score every kept centre of ``run`` on the full v2 protocols; returns the rows of ``selection.csv`` scored
+    with this ``seed`` and plant torque.
 
     Parameters
     ----------
@@ -81,15 +86,18 @@ def select_centres(
     system = str(_config_system(run))
     path = run / "selection.csv"
     centres = kept_centres(run)
-    if plant_torque is None:  # every centre of a run has its start actor's action scale
-        first = load_actor(next(iter(centres.values())))
-        plant_torque = float(first.metadata.get("torque", DEFAULT_TORQUE))
-    torque = float(plant_torque)
+    # every centre of a run has its start actor's action scale
+    own_torque = float(load_actor(next(iter(centres.values()))).metadata.get("torque", DEFAULT_TORQUE))
+    torque = own_torque if plant_torque is None else float(plant_torque)
 
     def same_protocol(r: dict[str, float]) -> bool:
         return int(r["seed"]) == seed and r["plant_torque"] == torque
 
-    done = {int(r["generation"]) for r in upgrade_log(path, SELECTION_FIELDS, LEGACY_ROW_DEFAULTS) if same_protocol(r)}
+    done = {
+        int(r["generation"])
+        for r in upgrade_log(path, SELECTION_FIELDS, legacy_defaults(own_torque))
+        if same_protocol(r)
+    }
     todo = [(g, p) for g, p in centres.items() if g not in done]
     for i, (listed, centre) in enumerate(todo):
         if progress is not None:

@@ -146,10 +146,10 @@ Made by (seed {config["seed"]}):
             best = matching[0]
             chosen = f"the centre of generation {generation}, chosen by its scores on the full protocols"
         last, fit = rows[-1], float(best["centre_fitness"])
-        from workbench.training.selection import LEGACY_ROW_DEFAULTS
+        from workbench.training.selection import legacy_defaults
 
-        scored = [{**LEGACY_ROW_DEFAULTS, **r} for r in read_rows(run / "selection.csv")]
         own_torque = float(actor.metadata.get("torque", DEFAULT_TORQUE))
+        scored = [{**legacy_defaults(own_torque), **r} for r in read_rows(run / "selection.csv")]
         # the leaderboard's protocol first: grid seed 0 and the actor's own torque limit as the plant's
         selected = sorted((r for r in scored if int(r["generation"]) == int(best["generation"])),
                           key=lambda r: (r["seed"] != 0, r["plant_torque"] != own_torque))  # fmt: skip
