@@ -111,6 +111,7 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, generatio
         plot_learning(rows, dest / "learning_curve.png",
                       f"SAC {system}")  # fmt: skip
         shutil.copyfile(run / "evaluations.csv", dest / "evaluations.csv")
+        ends = "on a fall below the reward's line (reward -1) or" if config["env"].get("terminate_on_fall") else "only"
         text = f"""# SAC policy, {system}
 
 `actor.npz`: the deterministic actor (tanh-squashed mean) exported from `model.zip` (stable-baselines3 SAC);
@@ -126,7 +127,9 @@ Made by (seed {config["seed"]}):
 | network | {config["net_arch"]}, {actor.n_parameters} actor parameters |
 | environments / gradient steps per vector step | {config["n_envs"]} / {config["gradient_steps"]} |
 | learning rate / batch / buffer | {config["learning_rate"]} / {config["batch_size"]} / {config["buffer_size"]} |
+| input layer / discount | {config.get("features", "raw")} / {config.get("gamma", 0.99)} |
 | starts near the upright | {config["env"]["reset_near_top"]} (noise {config["env"]["top_noise"]}) |
+| episodes end | {ends} after {config["env"]["episode_time"]} s |
 | this policy | {int(float(best["transitions"])):,} transitions, {float(best["wall_time_s"]) / 3600:.2f} h of training |
 | its v2 performance score (training evaluation) | {float(best["score"]):.4f} (swing-up {t_up:.3f} s) |
 | run so far | {int(float(last["transitions"])):,} transitions, {float(last["wall_time_s"]) / 3600:.2f} h |
