@@ -154,10 +154,10 @@ def hold_diagnostic(actor: MLPActor, system: str, *, n: int = 16, seed: int = 0,
     scenario = performance_scenario(system, controller.torque)
     line = RewardConfig().threshold(system)
     starts = np.array([np.pi, 0.0, 0.0, 0.0]) + np.random.default_rng(seed).normal(0.0, HOLD_NOISE, size=(n, 4))
+    params = scenario.plant
     times = []
     for x0 in starts:
         run = simulate(controller, scenario, config=SimulationConfig(t_final=t_final, x0=tuple(x0)))
-        params = scenario.plant
         height = end_effector_height(run.x[0], params.l1, params.l2)
         below = np.flatnonzero(~(height >= line))  # a failed rollout (NaN from its failure on) has fallen
         times.append(run.t[below[0]] if below.size else t_final)
@@ -341,9 +341,8 @@ def train_sac(
                     best = crit["score"]
                     self.model.save(best_dir / "model.zip")
                     actor.save(best_dir / "actor.npz")
-                if (
-                    row["hold_time"] >= best_hold
-                ):  # the best stabiliser so far (the latest of equals), e.g. to start from
+                # the best stabiliser so far (the latest of equals), e.g. to start a run from
+                if row["hold_time"] >= best_hold:
                     best_hold = row["hold_time"]
                     (out / "best_hold").mkdir(exist_ok=True)
                     self.model.save(out / "best_hold" / "model.zip")
