@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import workbench.training  # noqa: F401 - registers the environments
 from controllers.sac import SACController, load_actor, load_policy, normalize_observation
 from models.parameters import load_parameters
-from workbench.errors import DataFormatError
+from workbench.errors import ConfigError, DataFormatError
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, _BatchCore
 from workbench.training.runlog import read_rows
@@ -165,6 +165,10 @@ def test_smoke_training_through_the_cli_writes_a_loadable_policy(tmp_path):
     rows = (out / "evaluations.csv").read_text().splitlines()
     assert len(rows) == 3  # header + evaluations at 320 and 640 transitions
     assert load_actor(out / "best_hold" / "actor.npz").n_parameters == actor.n_parameters  # the best stabiliser
+    # every evaluated actor is kept (with its SB3 zip) for a selection on the full protocols
+    kept = sorted(p.name for p in (out / "centres").iterdir())
+    assert kept == ["t0000000320.npz", "t0000000320.zip", "t0000000640.npz", "t0000000640.zip"]
+    assert load_actor(out / "centres" / "t0000000320.npz").metadata["transitions"] == 320
     # the SB3 zip loads too, and gives the same actions as the export
     zipped = load_policy(out / "best" / "model.zip", "pendubot")
     obs = np.random.default_rng(0).uniform(-1, 1, (16, 4)).astype(np.float32)
@@ -185,6 +189,41 @@ def test_smoke_training_through_the_cli_writes_a_loadable_policy(tmp_path):
     rows = read_rows(log)
     assert len(rows) == 3 and np.isnan(rows[0]["hold_time"]) and 0.0 <= rows[2]["hold_time"] <= 4.0
     assert json.loads((out / "config.json").read_text())["timesteps"] == 960
+
+
+def test_a_sac_run_is_selected_on_the_full_protocols_and_shipped_by_transitions(tmp_path):
+    """`finetune select` scores a SAC run's evaluated actors as the leaderboard would; `ship --transitions`
+    ships one of them with its SB3 zip and its full-protocol scores in the README."""
+    from workbench.protocols import run_performance
+    from workbench.robustness import run_robustness
+    from workbench.training.sac import SACConfig, kept_path, train_sac
+    from workbench.training.selection import best_selected, kept_centres, select_centres
+    from workbench.training.shipping import ship_run
+
+    out = tmp_path / "run"
+    config = SACConfig(env=EnvConfig(system="acrobot"), timesteps=128, n_envs=32, learning_starts=32,
+                       eval_every=64, checkpoint_every=64, net_arch=(8, 8))  # fmt: skip
+    train_sac(config, out, progress_bar=False, command="workbench train sac ...")
+    assert sorted(kept_centres(out)) == [64, 128]
+    rows = select_centres(out)
+    assert [int(r["transitions"]) for r in rows] == [64, 128]
+    assert (out / "selection.csv").read_text().startswith("transitions,seed,plant_torque,")
+    actor = load_actor(kept_path(out, 64))
+    ctrl = SACController(actor, "acrobot")
+    perf = run_performance(ctrl, "acrobot", plant_torque=3.0).criteria.score
+    rob = run_robustness(ctrl, "acrobot", plant_torque=3.0).scores.overall
+    assert rows[0]["performance"] == pytest.approx(perf, abs=1e-12)
+    assert rows[0]["robustness"] == pytest.approx(rob, abs=1e-12)
+    assert best_selected(rows, "transitions") in rows
+    dest = ship_run(out, "sac", transitions=64, root=tmp_path / "policies")
+    assert load_actor(dest / "actor.npz").metadata["transitions"] == 64
+    assert (dest / "model.zip").read_bytes() == kept_path(out, 64).with_suffix(".zip").read_bytes()
+    readme = (dest / "README.md").read_text()
+    assert "64 transitions" in readme and f"{rob:.4f}" in readme and (dest / "selection.csv").is_file()
+    with pytest.raises(ConfigError, match="keeps no actor of transitions 65; kept: 64, 128"):
+        ship_run(out, "sac", transitions=65, root=tmp_path / "policies")
+    with pytest.raises(ConfigError, match="--transitions"):
+        ship_run(out, "sac", generation=1, root=tmp_path / "policies")
 
 
 def test_missing_or_corrupt_policy_files_name_the_file(tmp_path):

@@ -334,35 +334,37 @@ def finetune_evolsac_command(
 
 @finetune_app.command("select")
 def finetune_select_command(
-    run: Annotated[Path, typer.Argument(help="output directory of 'finetune evolsac'")],
+    run: Annotated[Path, typer.Argument(help="output directory of 'finetune evolsac' or 'train sac'")],
     seed: Annotated[int, typer.Option(help="seed of the robustness grid")] = 0,
     plant_torque: Annotated[
         float | None, typer.Option(help="plant torque limit [Nm] (default: the actor's action scale, 3)")
     ] = None,
 ) -> None:
-    """Score a run's kept centres on the full v2 protocols (selection.csv, .png); names the best final score."""
+    """Score a run's kept actors (fine-tuning centres, SAC evaluations) on the full v2 protocols (selection.csv,
+    .png); names the best final score."""
     with _user_errors():
-        from workbench.training.selection import best_selected, select_centres
+        from workbench.training.selection import best_selected, run_key, select_centres
 
+        _, key = run_key(run)
         with _progress() as bar:
-            task = bar.add_task("centres", total=None)
+            task = bar.add_task("kept actors", total=None)
 
-            def step(generation: int, done: int, total: int) -> None:
-                label = f"generation {generation}" if generation >= 0 else "done"
+            def step(at: int, done: int, total: int) -> None:
+                label = f"{key} {at}" if at >= 0 else "done"
                 bar.update(task, completed=done, total=total, description=label)
 
             rows = select_centres(run, seed=seed, plant_torque=plant_torque, progress=step)
-        top = best_selected(rows)
-    table = Table(title=f"{run}: kept centres, v2 protocols (seed {seed})")
-    for col in ("generation", "performance", "robustness", "final"):
+        top = best_selected(rows, key)
+    table = Table(title=f"{run}: kept actors, v2 protocols (seed {seed})")
+    for col in (key, "performance", "robustness", "final"):
         table.add_column(col, justify="right")
     for r in rows:
         mark = " *" if r is top else ""
-        table.add_row(f"{int(r['generation'])}{mark}", f"{r['performance']:.4f}", f"{r['robustness']:.4f}",
+        table.add_row(f"{int(r[key])}{mark}", f"{r['performance']:.4f}", f"{r['robustness']:.4f}",
                       f"{r['final']:.4f}")  # fmt: skip
     out.print(table)
-    print(f"best final score: generation {int(top['generation'])} ({top['final']:.4f}); "
-          f"ship it with: workbench ship {run} --name NAME --generation {int(top['generation'])}")  # fmt: skip
+    print(f"best final score: {key} {int(top[key])} ({top['final']:.4f}); "
+          f"ship it with: workbench ship {run} --name NAME --{key} {int(top[key])}")  # fmt: skip
 
 
 @app.command("ship")
@@ -376,12 +378,15 @@ def ship_command(
     generation: Annotated[
         int | None, typer.Option(help="ship this kept centre of a fine-tuning run (see 'finetune select')")
     ] = None,
+    transitions: Annotated[
+        int | None, typer.Option(help="ship the actor a SAC run kept at this evaluation (see 'finetune select')")
+    ] = None,
 ) -> None:
     """Copy a run's best policy into controllers/data/policies/<system>/<name>/ with its README."""
     with _user_errors():
         from workbench.training.shipping import ship_run
 
-        dest = ship_run(run, name, command=command, note=note, generation=generation)
+        dest = ship_run(run, name, command=command, note=note, generation=generation, transitions=transitions)
     print(f"shipped: {dest}")
 
 

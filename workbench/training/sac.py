@@ -9,6 +9,9 @@ Layout of an output directory::
     evaluations.csv          transitions, wall time, v2 criteria and score, and `hold_diagnostic`, of each evaluation
     best/model.zip, best/actor.npz   the best-scoring checkpoint (SB3 zip and the exported actor)
     best_hold/model.zip, best_hold/actor.npz   the checkpoint that held the upright longest (`hold_diagnostic`)
+    centres/tNNNNNNNNNN.npz, .zip   the actor and SB3 model of every evaluation, by transitions (one rollout's
+                             score jumps between checkpoints: `workbench finetune select` scores them all on
+                             the full protocols, `workbench ship --transitions` ships one)
     init_from.txt            the SB3 zip a run started from (``init_from``), if any
     learning_curve.png
 """
@@ -29,7 +32,7 @@ from workbench.errors import ConfigError, DataFormatError
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, RewardConfig
 from workbench.training.runlog import append_row, save_figure, upgrade_log
 
-__all__ = ["SACConfig", "evaluate_actor", "export_actor", "train_sac"]
+__all__ = ["SACConfig", "evaluate_actor", "export_actor", "kept_path", "train_sac"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -112,6 +115,11 @@ def _policy_kwargs(config: SACConfig) -> dict[str, Any]:
         kwargs["features_extractor_class"] = TrigFeatures
         kwargs["features_extractor_kwargs"] = {"name": config.features}
     return kwargs
+
+
+def kept_path(out: str | os.PathLike[str], transitions: int) -> Path:
+    """Where a SAC run keeps the actor evaluated after ``transitions`` (its SB3 zip: the same name, ``.zip``)."""
+    return Path(out) / "centres" / f"t{transitions:010d}.npz"
 
 
 def export_actor(model: Any, config: SACConfig, **provenance: Any) -> MLPActor:
@@ -323,6 +331,10 @@ def train_sac(
             if n >= self.next_eval:
                 self.next_eval += config.eval_every
                 actor = export_actor(self.model, config, transitions=int(n))
+                kept = kept_path(out, int(n))
+                kept.parent.mkdir(exist_ok=True)
+                self.model.save(kept.with_suffix(".zip"))
+                actor.save(kept)
                 crit = evaluate_actor(actor, config.env.system)
                 returns = [e["r"] for e in self.model.ep_info_buffer] if self.model.ep_info_buffer else [np.nan]
                 row = {"transitions": n, "wall_time_s": wall_offset + time.monotonic() - started, **crit,

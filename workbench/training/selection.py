@@ -7,6 +7,10 @@ grid's robustness from 0.865 to 0.567, while generation 91 had 0.573 and 0.880. 
 centres a run keeps (``centres/gNNNNN.npz``, see `workbench.training.evolsac.finetune_evolsac`) and its best
 centre with the full v2 performance protocol and robustness grid, as `workbench compare` would, and appends
 them to ``selection.csv`` (centres already there are not run again) with a plot, ``selection.png``.
+
+SAC runs are selected the same way: `workbench.training.sac.train_sac` keeps the actor of every evaluation
+(``centres/tNNNNNNNNNN.npz``, by transitions), whose single-rollout score jumps between checkpoints; their
+``selection.csv`` is keyed by ``transitions`` instead of ``generation``.
 """
 
 from __future__ import annotations
@@ -25,10 +29,16 @@ from workbench.robustness import TESTS, run_robustness
 from workbench.scores import final_score
 from workbench.training.runlog import append_row, read_rows, save_figure, upgrade_log
 
-__all__ = ["SELECTION_FIELDS", "best_selected", "kept_centres", "legacy_defaults", "select_centres"]
+__all__ = ["SELECTION_FIELDS", "best_selected", "kept_centres", "legacy_defaults", "run_key", "select_centres",
+           "selection_fields"]  # fmt: skip
 
 SELECTION_FIELDS = ["generation", "seed", "plant_torque", "performance", "swingup_time", "robustness", "final",
                     *TESTS]  # fmt: skip
+
+
+def selection_fields(key: str) -> list[str]:
+    """The columns of ``selection.csv`` for runs keyed by ``key`` (``generation`` or ``transitions``)."""
+    return [key, *SELECTION_FIELDS[1:]]
 
 
 def legacy_defaults(actor_torque: float) -> dict[str, float]:
@@ -37,20 +47,37 @@ def legacy_defaults(actor_torque: float) -> dict[str, float]:
     return {"seed": 0.0, "plant_torque": float(actor_torque)}
 
 
-_KEPT = re.compile(r"g(\d+)\.npz$")
+_KEPT = {"generation": re.compile(r"^g(\d+)\.npz$"), "transitions": re.compile(r"^t(\d+)\.npz$")}
+
+
+def run_key(run: str | os.PathLike[str]) -> tuple[str, str]:
+    """``(system, key)`` of a run directory: key ``generation`` (``finetune evolsac``) or ``transitions``
+    (``train sac``), by which its kept actors and ``selection.csv`` rows are known."""
+    path = Path(run) / "config.json"
+    try:
+        config = json.loads(path.read_text())
+        if "env" in config:
+            return str(config["env"]["system"]), "transitions"
+        return str(config["system"]), "generation"
+    except FileNotFoundError:
+        raise ConfigError(f"{run}: no config.json, not a training or fine-tuning run") from None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(f"{path}: not a SAC or EvolSAC configuration ({exc})") from exc
 
 
 def kept_centres(run: str | os.PathLike[str]) -> dict[int, Path]:
-    """The centres a fine-tuning run holds, by generation: ``centres/gNNNNN.npz`` and ``best/actor.npz``."""
+    """The actors a run keeps, by generation (``centres/gNNNNN.npz``, fine-tuning) or transitions
+    (``centres/tNNNNNNNNNN.npz``, SAC), and its ``best/actor.npz``."""
     run = Path(run)
-    if not (run / "config.json").is_file():
-        raise ConfigError(f"{run}: no config.json, not a fine-tuning run")
-    found = {int(m.group(1)): p for p in sorted((run / "centres").glob("g*.npz")) if (m := _KEPT.search(p.name))}
+    _, key = run_key(run)
+    pattern = _KEPT[key]
+    found = {int(m.group(1)): p for p in sorted((run / "centres").glob("*.npz")) if (m := pattern.match(p.name))}
     best = run / "best" / "actor.npz"
     if best.is_file():
-        found.setdefault(int(load_actor(best).metadata.get("generation", -1)), best)
+        found.setdefault(int(load_actor(best).metadata.get(key, -1)), best)
     if not found:
-        raise ConfigError(f"{run} holds no centres (run `workbench finetune evolsac` with --keep-every first)")
+        hint = "--keep-every" if key == "generation" else "an evaluation (--eval-every)"
+        raise ConfigError(f"{run} holds no kept actors (run it with {hint} first)")
     return dict(sorted(found.items()))
 
 
@@ -67,23 +94,24 @@ def select_centres(
     Parameters
     ----------
     run : path
-        A `finetune_evolsac` output directory.
+        A `finetune_evolsac` or `train_sac` output directory.
     seed : int
         Seed of the robustness grid (the leaderboard's: 0).
     plant_torque : float, optional
         Plant torque limit [Nm]; default the actor's action scale (3 Nm for the learned entries).
     progress : callable, optional
-        ``progress(generation, done, total)`` over the centres to score.
+        ``progress(generation, done, total)`` over the centres to score (transitions for SAC runs).
 
     Returns
     -------
     list of dict
-        One row per centre scored with this ``seed`` and plant torque (fields `SELECTION_FIELDS`), sorted by
-        generation; ``final`` is the leaderboard's final score (mean of performance and robustness). Rows of
-        other settings stay in ``selection.csv``.
+        One row per centre scored with this ``seed`` and plant torque (fields `selection_fields`), sorted by
+        generation (transitions); ``final`` is the leaderboard's final score (mean of performance and
+        robustness). Rows of other settings stay in ``selection.csv``.
     """
     run = Path(run)
-    system = str(_config_system(run))
+    system, key = run_key(run)
+    fields = selection_fields(key)
     path = run / "selection.csv"
     centres = kept_centres(run)
     # every centre of a run has its start actor's action scale
@@ -93,62 +121,51 @@ def select_centres(
     def same_protocol(r: dict[str, float]) -> bool:
         return int(r["seed"]) == seed and r["plant_torque"] == torque
 
-    done = {
-        int(r["generation"])
-        for r in upgrade_log(path, SELECTION_FIELDS, legacy_defaults(own_torque))
-        if same_protocol(r)
-    }
+    done = {int(r[key]) for r in upgrade_log(path, fields, legacy_defaults(own_torque)) if same_protocol(r)}
     todo = [(g, p) for g, p in centres.items() if g not in done]
     for i, (listed, centre) in enumerate(todo):
         if progress is not None:
             progress(listed, i, len(todo))
         actor = load_actor(centre)
-        # a running fine-tuning rewrites best/actor.npz: the generation is the one read, not the one listed
-        g = int(actor.metadata.get("generation", listed))
+        # a running job rewrites best/actor.npz: the generation is the one read, not the one listed
+        g = int(actor.metadata.get(key, listed))
         if g != listed and (g in done or centre.parent.name != "best"):
             continue
         done.add(g)
         controller = SACController(actor, system)
         perf = run_performance(controller, system, plant_torque=torque).criteria
         rob = run_robustness(controller, system, seed=seed, plant_torque=torque).scores
-        row: dict[str, Any] = {"generation": g, "seed": seed, "plant_torque": torque, "performance": perf.score,
+        row: dict[str, Any] = {key: g, "seed": seed, "plant_torque": torque, "performance": perf.score,
                                "swingup_time": perf.swingup_time, "robustness": rob.overall,
                                "final": final_score(perf.score, rob.overall),
                                **{t: getattr(rob, t) for t in TESTS}}  # fmt: skip
-        append_row(path, SELECTION_FIELDS, row)
+        append_row(path, fields, row)
     if progress is not None and todo:
         progress(-1, len(todo), len(todo))
-    rows = sorted((r for r in read_rows(path) if same_protocol(r)), key=lambda r: r["generation"])
-    _plot(rows, run / "selection.png", f"{run.name}: kept centres on the full v2 protocols ({torque:g} Nm plant, "
+    rows = sorted((r for r in read_rows(path) if same_protocol(r)), key=lambda r: r[key])
+    _plot(rows, key, run / "selection.png", f"{run.name}: kept actors on the full v2 protocols ({torque:g} Nm plant, "
           f"grid seed {seed})")  # fmt: skip
     return rows
 
 
-def best_selected(rows: list[dict[str, float]]) -> dict[str, float]:
-    """The row with the highest final score (the earliest generation on ties)."""
+def best_selected(rows: list[dict[str, float]], key: str = "generation") -> dict[str, float]:
+    """The row with the highest final score (the earliest ``key``, generation or transitions, on ties)."""
     if not rows:
         raise ConfigError("no scored centres")
-    return max(rows, key=lambda r: (r["final"], -r["generation"]))
+    return max(rows, key=lambda r: (r["final"], -r[key]))
 
 
-def _config_system(run: Path) -> str:
-    try:
-        return str(json.loads((run / "config.json").read_text())["system"])
-    except (OSError, ValueError, KeyError) as exc:
-        raise ConfigError(f"{run / 'config.json'}: not an EvolSAC configuration ({exc})") from exc
-
-
-def _plot(rows: list[dict[str, float]], path: Path, title: str) -> None:
+def _plot(rows: list[dict[str, float]], key: str, path: Path, title: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    g = [r["generation"] for r in rows]
+    g = [r[key] for r in rows]
     fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
     for key, colour in (("performance", "tab:blue"), ("robustness", "tab:green"), ("final", "tab:red")):
         ax.plot(g, [r[key] for r in rows], "o-", label=key, color=colour, lw=2 if key == "final" else 1)
-    ax.set_xlabel("generation")
+    ax.set_xlabel(key)
     ax.set_ylabel("v2 score")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)

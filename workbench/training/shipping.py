@@ -13,7 +13,7 @@ import os
 import shutil
 from pathlib import Path
 
-from controllers.sac import DEFAULT_TORQUE, load_actor
+from controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.runlog import read_rows
 
@@ -42,6 +42,23 @@ def _command(run: Path, command: str | None) -> str:
     raise ConfigError(f"{run} has no command.txt: pass the exact command that made the run (--command)")
 
 
+def _full_protocols(run: Path, key: str, value: int, actor: MLPActor) -> str:
+    """The README row of the full-protocol scores of the shipped actor, if ``selection.csv`` holds them."""
+    from workbench.training.selection import legacy_defaults
+
+    own_torque = float(actor.metadata.get("torque", DEFAULT_TORQUE))
+    scored = [{**legacy_defaults(own_torque), **r} for r in read_rows(run / "selection.csv")]
+    # the leaderboard's protocol first: grid seed 0 and the actor's own torque limit as the plant's
+    selected = sorted((r for r in scored if key in r and int(r[key]) == value),
+                      key=lambda r: (r["seed"] != 0, r["plant_torque"] != own_torque))  # fmt: skip
+    if not selected:
+        return ""
+    r = selected[0]
+    return (f"| its full v2 protocols ({r['plant_torque']:g} Nm plant, grid seed {int(r['seed'])}): performance"
+            f" / robustness / final | {r['performance']:.4f} / {r['robustness']:.4f} / {r['final']:.4f}"
+            " (`selection.csv`) |\n")  # fmt: skip
+
+
 def ship_run(
     run: str | os.PathLike[str],
     name: str,
@@ -49,13 +66,15 @@ def ship_run(
     command: str | None = None,
     note: str | None = None,
     generation: int | None = None,
+    transitions: int | None = None,
     root: Path = POLICY_ROOT,
 ) -> Path:
     """Copy the best policy of a run to ``root/<system>/<name>/`` with its README; returns the directory.
 
     ``note`` (e.g. a status: "interim, training continues") goes at the top of the README. ``generation``
     (fine-tuning runs) ships that generation's kept centre instead of the best-fitness one, e.g. the best
-    final score of ``workbench finetune select``; its full-protocol scores go into the README.
+    final score of ``workbench finetune select``; its full-protocol scores go into the README. ``transitions``
+    (SAC runs) likewise ships the actor and SB3 model the run kept at that evaluation.
 
     Raises
     ------
@@ -67,12 +86,13 @@ def ship_run(
                           f"got {name!r}")  # fmt: skip
     run = Path(run)
     try:
-        return _ship(run, name, command, note, generation, root)
+        return _ship(run, name, command, note, generation, transitions, root)
     except FileNotFoundError as exc:
         raise DataFormatError(f"{exc.filename}: missing from the run directory {run}") from None
 
 
-def _ship(run: Path, name: str, command: str | None, note: str | None, generation: int | None, root: Path) -> Path:
+def _ship(run: Path, name: str, command: str | None, note: str | None, generation: int | None,
+          transitions: int | None, root: Path) -> Path:  # fmt: skip
     cfg_path = run / "config.json"
     if not cfg_path.is_file():
         raise ConfigError(f"{run}: no config.json, not a training or fine-tuning run")
@@ -83,29 +103,48 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, generatio
     if SHIPPABLE[name] != kind:
         raise ConfigError(f"{run} is a {kind} run: it cannot be shipped as {name!r}")
     actor_path = run / "best" / "actor.npz"
-    if generation is not None:
-        if kind != "evolsac":
-            raise ConfigError(f"{run} is a SAC run: --generation applies to fine-tuning runs")
+    if generation is not None and kind != "evolsac":
+        raise ConfigError(f"{run} is a SAC run: --generation applies to fine-tuning runs (use --transitions)")
+    if transitions is not None and kind != "sac":
+        raise ConfigError(f"{run} is a fine-tuning run: --transitions applies to SAC runs (use --generation)")
+    key, wanted = ("generation", generation) if kind == "evolsac" else ("transitions", transitions)
+    if wanted is not None:
         from workbench.training.selection import kept_centres
 
         kept = kept_centres(run)
-        if generation not in kept:
-            raise ConfigError(f"{run} keeps no centre of generation {generation}; kept: "
+        if wanted not in kept:
+            raise ConfigError(f"{run} keeps no actor of {key} {wanted}; kept: "
                               f"{', '.join(map(str, kept)) or 'none'}")  # fmt: skip
-        actor_path = kept[generation]
+        actor_path = kept[wanted]
     actor = load_actor(actor_path)
-    if generation is not None and actor.metadata.get("generation") != generation:
-        raise ConfigError(f"{actor_path} no longer holds generation {generation} (the run is still going?); "
-                          "ship a kept centre or stop the run first")  # fmt: skip
+    if wanted is not None and actor.metadata.get(key) != wanted:
+        raise ConfigError(f"{actor_path} no longer holds {key} {wanted} (the run is still going?); "
+                          "ship a kept actor or stop the run first")  # fmt: skip
     cmd = _command(run, command)
+    dest = root / (config["env"]["system"] if kind == "sac" else config["system"]) / name
+    dest.mkdir(parents=True, exist_ok=True)
+    for extra in ("selection.csv", "selection.png"):  # never leave an earlier policy's selection behind
+        if (run / extra).is_file():
+            shutil.copyfile(run / extra, dest / extra)
+        else:
+            (dest / extra).unlink(missing_ok=True)
     if kind == "sac":
         system = config["env"]["system"]
-        dest = root / system / name
-        dest.mkdir(parents=True, exist_ok=True)
         rows = _rows(run / "evaluations.csv")
-        best = max(rows, key=lambda r: float(r["score"]))
+        if transitions is None:
+            best = max(rows, key=lambda r: float(r["score"]))
+            chosen = "the best of the run's periodic evaluations with the true v2 performance score"
+            model_path = run / "best" / "model.zip"
+        else:
+            matching = [r for r in rows if int(float(r["transitions"])) == transitions]
+            if not matching:
+                raise DataFormatError(f"{run / 'evaluations.csv'}: no row for {transitions} transitions")
+            best = matching[0]
+            chosen = "the evaluated checkpoint with the best scores on the full protocols (`selection.csv`)"
+            model_path = actor_path.with_suffix(".zip")
         last, t_up = rows[-1], float(best["swingup_time"])
-        shutil.copyfile(run / "best" / "model.zip", dest / "model.zip")
+        full = _full_protocols(run, "transitions", int(float(best["transitions"])), actor)
+        shutil.copyfile(model_path, dest / "model.zip")
         from workbench.training.sac import _plot_curve as plot_learning
 
         plot_learning(rows, dest / "learning_curve.png",
@@ -115,8 +154,8 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, generatio
         text = f"""# SAC policy, {system}
 
 `actor.npz`: the deterministic actor (tanh-squashed mean) exported from `model.zip` (stable-baselines3 SAC);
-the registered `sac` controller runs it at every 2 ms step (spec 4.6). Selected as the best of the run's
-periodic evaluations with the true v2 performance score (`evaluations.csv`, `learning_curve.png`).
+the registered `sac` controller runs it at every 2 ms step (spec 4.6). Selected as {chosen}
+(`evaluations.csv`, `learning_curve.png`).
 
 Made by (seed {config["seed"]}):
 
@@ -132,12 +171,10 @@ Made by (seed {config["seed"]}):
 | episodes end | {ends} after {config["env"]["episode_time"]} s |
 | this policy | {int(float(best["transitions"])):,} transitions, {float(best["wall_time_s"]) / 3600:.2f} h of training |
 | its v2 performance score (training evaluation) | {float(best["score"]):.4f} (swing-up {t_up:.3f} s) |
-| run so far | {int(float(last["transitions"])):,} transitions, {float(last["wall_time_s"]) / 3600:.2f} h |
+{full}| run so far | {int(float(last["transitions"])):,} transitions, {float(last["wall_time_s"]) / 3600:.2f} h |
 """
     else:
         system = config["system"]
-        dest = root / system / name
-        dest.mkdir(parents=True, exist_ok=True)
         rows = _rows(run / "generations.csv")
         if generation is None:
             best = max(rows, key=lambda r: float(r["centre_fitness"]))
@@ -149,24 +186,7 @@ Made by (seed {config["seed"]}):
             best = matching[0]
             chosen = f"the centre of generation {generation}, chosen by its scores on the full protocols"
         last, fit = rows[-1], float(best["centre_fitness"])
-        from workbench.training.selection import legacy_defaults
-
-        own_torque = float(actor.metadata.get("torque", DEFAULT_TORQUE))
-        scored = [{**legacy_defaults(own_torque), **r} for r in read_rows(run / "selection.csv")]
-        # the leaderboard's protocol first: grid seed 0 and the actor's own torque limit as the plant's
-        selected = sorted((r for r in scored if int(r["generation"]) == int(best["generation"])),
-                          key=lambda r: (r["seed"] != 0, r["plant_torque"] != own_torque))  # fmt: skip
-        full = ""
-        if selected:
-            r = selected[0]
-            full = (f"| its full v2 protocols ({r['plant_torque']:g} Nm plant, grid seed {int(r['seed'])}): performance"
-                    f" / robustness / final | {r['performance']:.4f} / {r['robustness']:.4f} / {r['final']:.4f}"
-                    " (`selection.csv`) |\n")  # fmt: skip
-        for extra in ("selection.csv", "selection.png"):  # never leave an earlier policy's selection behind
-            if (run / extra).is_file():
-                shutil.copyfile(run / extra, dest / extra)
-            else:
-                (dest / extra).unlink(missing_ok=True)
+        full = _full_protocols(run, "generation", int(float(best["generation"])), actor)
         from workbench.training.evolsac import _plot_curve as plot_finetuning
 
         plot_finetuning(rows, dest / "finetuning_curve.png",
