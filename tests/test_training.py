@@ -201,12 +201,16 @@ def test_a_sac_run_is_selected_on_the_full_protocols_and_shipped_by_transitions(
     from workbench.training.shipping import ship_run
 
     out = tmp_path / "run"
-    config = SACConfig(env=EnvConfig(system="acrobot"), timesteps=128, n_envs=32, learning_starts=32,
+    config = SACConfig(env=EnvConfig(system="acrobot"), timesteps=192, n_envs=32, learning_starts=32,
                        eval_every=64, checkpoint_every=64, net_arch=(8, 8))  # fmt: skip
     train_sac(config, out, progress_bar=False, command="workbench train sac ...")
-    assert sorted(kept_centres(out)) == [64, 128]
+    assert sorted(kept_centres(out)) == [64, 128, 192]
+    # a coarse pass (every other one and the last), then the rest
+    assert [int(r["transitions"]) for r in select_centres(out, every=2)] == [64, 192]
     rows = select_centres(out)
-    assert [int(r["transitions"]) for r in rows] == [64, 128]
+    assert [int(r["transitions"]) for r in rows] == [64, 128, 192]
+    with pytest.raises(ConfigError, match="every must be a positive integer"):
+        select_centres(out, every=0)
     assert (out / "selection.csv").read_text().startswith("transitions,seed,plant_torque,")
     actor = load_actor(kept_path(out, 64))
     ctrl = SACController(actor, "acrobot")
@@ -220,7 +224,7 @@ def test_a_sac_run_is_selected_on_the_full_protocols_and_shipped_by_transitions(
     assert (dest / "model.zip").read_bytes() == kept_path(out, 64).with_suffix(".zip").read_bytes()
     readme = (dest / "README.md").read_text()
     assert "64 transitions" in readme and f"{rob:.4f}" in readme and (dest / "selection.csv").is_file()
-    with pytest.raises(ConfigError, match="keeps no actor of transitions 65; kept: 64, 128"):
+    with pytest.raises(ConfigError, match="keeps no actor of transitions 65; kept: 64, 128, 192"):
         ship_run(out, "sac", transitions=65, root=tmp_path / "policies")
     with pytest.raises(ConfigError, match="--transitions"):
         ship_run(out, "sac", generation=1, root=tmp_path / "policies")

@@ -86,9 +86,10 @@ def select_centres(
     *,
     seed: int = 0,
     plant_torque: float | None = None,
+    every: int = 1,
     progress: Callable[[int, int, int], None] | None = None,
 ) -> list[dict[str, float]]:
-    """Score every kept centre of ``run`` on the full v2 protocols; returns the rows of ``selection.csv`` scored
+    """Score the kept centres of ``run`` on the full v2 protocols; returns the rows of ``selection.csv`` scored
     with this ``seed`` and plant torque.
 
     Parameters
@@ -99,6 +100,9 @@ def select_centres(
         Seed of the robustness grid (the leaderboard's: 0).
     plant_torque : float, optional
         Plant torque limit [Nm]; default the actor's action scale (3 Nm for the learned entries).
+    every : int
+        Score every ``every``-th kept centre (by generation or transitions, from the first) and the last one,
+        e.g. a first coarse pass over a long run; a later call with a smaller ``every`` adds the rest.
     progress : callable, optional
         ``progress(generation, done, total)`` over the centres to score (transitions for SAC runs).
 
@@ -113,7 +117,11 @@ def select_centres(
     system, key = run_key(run)
     fields = selection_fields(key)
     path = run / "selection.csv"
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise ConfigError(f"every must be a positive integer, got {every!r}")
     centres = kept_centres(run)
+    listed = list(centres)
+    centres = {k: centres[k] for i, k in enumerate(listed) if i % every == 0 or i == len(listed) - 1}
     # every centre of a run has its start actor's action scale
     own_torque = float(load_actor(next(iter(centres.values()))).metadata.get("torque", DEFAULT_TORQUE))
     torque = own_torque if plant_torque is None else float(plant_torque)
