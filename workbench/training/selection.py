@@ -120,8 +120,8 @@ def select_centres(
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise ConfigError(f"every must be a positive integer, got {every!r}")
     centres = kept_centres(run)
-    listed = list(centres)
-    centres = {k: centres[k] for i, k in enumerate(listed) if i % every == 0 or i == len(listed) - 1}
+    keys = list(centres)
+    centres = {k: centres[k] for i, k in enumerate(keys) if i % every == 0 or i == len(keys) - 1}
     # every centre of a run has its start actor's action scale
     own_torque = float(load_actor(next(iter(centres.values()))).metadata.get("torque", DEFAULT_TORQUE))
     torque = own_torque if plant_torque is None else float(plant_torque)
