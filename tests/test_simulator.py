@@ -6,6 +6,7 @@ import pytest
 from controllers.base import BatchControllerBase
 from controllers.official import ref_ilqr_riccati
 from models.parameters import v2_parameters
+from workbench.errors import ConfigError
 from workbench.perturbations import PerturbationProfile
 from workbench.protocols import performance_scenario, run_performance
 from workbench.scores import performance_criteria
@@ -91,6 +92,22 @@ def test_a_batch_equals_its_rollouts_run_alone_and_both_backends_agree():
         np.testing.assert_array_equal(alone.u[0], batch.u[i])
     vm = simulate(ref_ilqr_riccati("pendubot"), scen[:2], seed=7, backend="casadi")
     np.testing.assert_allclose(vm.x, batch.x[:2], rtol=0, atol=1e-9)
+
+
+def test_per_rollout_initial_states_equal_rollouts_started_alone():
+    scen = _scenarios()[:3]
+    starts = np.array([[0.1, -0.2, 0.5, 0.0], [np.pi, 0.05, 0.0, -1.0], [3.0, 0.3, 0.2, 0.1]])
+    config = SimulationConfig(t_final=1.0)
+    batch = simulate(ref_ilqr_riccati("pendubot"), scen, config=config, seed=7, x0=starts)
+    for i, s in enumerate(scen):
+        own = SimulationConfig(t_final=1.0, x0=tuple(starts[i]))
+        alone = simulate(ref_ilqr_riccati("pendubot"), [s], config=own, seed=7, seed_keys=[i])
+        np.testing.assert_array_equal(alone.x[0], batch.x[i])
+        np.testing.assert_array_equal(alone.u[0], batch.u[i])
+    with pytest.raises(ConfigError, match=r"x0 must be a finite array of shape \(3, 4\)"):
+        simulate(Constant((0.0, 0.0)), scen, config=config, x0=starts[:2])
+    with pytest.raises(ConfigError, match="x0 must be a finite"):
+        simulate(Constant((0.0, 0.0)), scen, config=config, x0=np.full((3, 4), np.nan))
 
 
 def test_same_seed_same_bits_other_seed_other_noise():

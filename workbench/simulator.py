@@ -206,6 +206,7 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     backend: Literal["auto", "c", "casadi"] = "auto",
     seed_keys: Sequence[int] | None = None,
+    x0: Any = None,
 ) -> Rollouts:
     """Simulate ``controller`` on every scenario at once.
 
@@ -227,6 +228,8 @@ def simulate(
     seed_keys : sequence of int, optional
         Noise stream number of each rollout instead of its position ``i`` (the robustness grid passes the
         runs' grid positions so that a run's noise does not depend on how the grid is batched).
+    x0 : array_like, optional
+        Initial state of each rollout, shape (B, 4) [rad, rad, rad/s, rad/s], instead of ``config.x0``.
 
     Returns
     -------
@@ -261,7 +264,14 @@ def simulate(
 
     X = np.empty((n_steps + 1, n, 4))  # time-major: each step writes one contiguous block
     U = np.empty((n_steps, n, 2))
-    X[0] = config.x0
+    if x0 is None:
+        X[0] = config.x0
+    else:
+        starts = np.asarray(x0, dtype=float)
+        if starts.shape != (n, 4) or not np.all(np.isfinite(starts)):
+            raise ConfigError(f"x0 must be a finite array of shape ({n}, 4) (one state per scenario), "
+                              f"got shape {starts.shape}")  # fmt: skip
+        X[0] = starts
 
     # noise, drawn up front per rollout from its own generator
     def noise_block(attr: str, stream: int, width: int) -> tuple[np.ndarray, np.ndarray | None]:

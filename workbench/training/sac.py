@@ -163,10 +163,10 @@ def hold_diagnostic(actor: MLPActor, system: str, *, n: int = 16, seed: int = 0,
     line = RewardConfig().threshold(system)
     starts = np.array([np.pi, 0.0, 0.0, 0.0]) + np.random.default_rng(seed).normal(0.0, HOLD_NOISE, size=(n, 4))
     params = scenario.plant
+    run = simulate(controller, [scenario] * n, config=SimulationConfig(t_final=t_final), x0=starts)
     times = []
-    for x0 in starts:
-        run = simulate(controller, scenario, config=SimulationConfig(t_final=t_final, x0=tuple(x0)))
-        height = end_effector_height(run.x[0], params.l1, params.l2)
+    for x in run.x:
+        height = end_effector_height(x, params.l1, params.l2)
         below = np.flatnonzero(~(height >= line))  # a failed rollout (NaN from its failure on) has fallen
         times.append(run.t[below[0]] if below.size else t_final)
     held = np.asarray(times) >= t_final
