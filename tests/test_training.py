@@ -329,3 +329,66 @@ def test_sac_config_rejects_bad_settings(field, value):
 
     with pytest.raises(ConfigError, match=field):
         SACConfig(env=EnvConfig(system="acrobot"), **{field: value})
+
+
+def test_randomization_draws_the_robustness_protocols_disturbances_per_episode():
+    """Model changes from the grid's lists, delayed and noisy observations, torque pulses; the reward and the
+    true state stay the plant's."""
+    from workbench.robustness import MODEL_TESTS, model_parameter_values, vary_parameter
+    from workbench.training.env import Randomization
+    from workbench.training.sac import SACConfig
+
+    cfg = EnvConfig(system="acrobot", randomize=Randomization(model=1.0))
+    env = DoublePendulumVecEnv(cfg, n_envs=64, seed=1)
+    env.reset()
+    core = env._core
+    nominal = core.params.vector()
+    np.testing.assert_array_equal(core.plant.inputs["p"], core.p)
+    # every episode's plant is one of the 210 plants of the model test (the grid includes the nominal values)
+    plants = np.stack([vary_parameter(core.params, name, v).vector() for name in MODEL_TESTS
+                       for v in model_parameter_values(name, core.params)])  # fmt: skip
+    assert all((plants == row).all(axis=1).any() for row in core.p)
+    assert ((core.p != nominal).any(axis=1)).mean() > 0.8
+    # the observation is the state `delay` steps ago (no noise here), the first steps repeat the start
+    cfg = EnvConfig(system="pendubot", randomize=Randomization(delay=0.04))
+    env = DoublePendulumVecEnv(cfg, n_envs=16, seed=2)
+    obs = [env.reset()]
+    states = [env._core.x.copy()]
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        obs.append(env.step(rng.uniform(-1, 1, (16, 1)))[0])
+        states.append(env._core.x.copy())
+    delay = env._core.delay
+    assert set(delay) <= {0, 1, 2, 3, 4} and len(set(delay)) > 1
+    for k in range(9):
+        seen = np.stack([states[max(k - d, 0)][i] for i, d in enumerate(delay)])
+        np.testing.assert_allclose(obs[k], normalize_observation(seen, 50.0), atol=1e-6)
+    # velocity noise on the observation only
+    cfg = EnvConfig(system="acrobot", randomize=Randomization(velocity_noise=0.5))
+    env = DoublePendulumVecEnv(cfg, n_envs=16, seed=3)
+    obs = env.reset()
+    np.testing.assert_array_equal(obs[:, :2], normalize_observation(np.zeros((16, 4)), 50.0)[:, :2])
+    assert np.abs(obs[:, 2:]).max() > 0 and np.all(env._core.x == 0.0)
+    # torque pulses move the resting pendulum; without them it stays at rest
+    moved = DoublePendulumVecEnv(EnvConfig(system="acrobot", randomize=Randomization(perturbation=1.0)), 4, seed=4)
+    still = DoublePendulumVecEnv(EnvConfig(system="acrobot"), 4, seed=4)
+    moved.reset(), still.reset()
+    for _ in range(990):  # within the episode (1000 steps)
+        moved.step(np.zeros((4, 1)))
+        still.step(np.zeros((4, 1)))
+    assert np.abs(still._core.x).max() == 0.0 and np.abs(moved._core.x).max() > 0.1
+    # the configuration round-trips through a run's config.json (older files: no randomisation)
+    config = SACConfig(env=EnvConfig(system="acrobot", randomize=Randomization(model=0.5, delay=0.02)))
+    assert SACConfig.from_json(json.loads(json.dumps(config.to_json()))) == config
+    old = config.to_json()
+    del old["env"]["randomize"]
+    assert SACConfig.from_json(old).env.randomize == Randomization()
+
+
+@pytest.mark.parametrize("field, value", [("model", 1.5), ("perturbation", -0.1), ("delay", -1.0),
+                                          ("velocity_noise", float("nan"))])  # fmt: skip
+def test_randomization_rejects_bad_settings(field, value):
+    from workbench.training.env import Randomization
+
+    with pytest.raises(ConfigError, match=field):
+        Randomization(**{field: value})

@@ -238,6 +238,18 @@ def train_sac_command(
     top_noise: Annotated[
         str, typer.Option(help="std of the near-upright starts: q1,q2 [rad], dq1,dq2 [rad/s]")
     ] = "0.2,0.2,0.5,0.5",
+    randomize_model: Annotated[
+        float, typer.Option(help="probability of an episode with one model parameter changed (robustness grid values)")
+    ] = 0.0,
+    randomize_velocity_noise: Annotated[
+        float, typer.Option(help="largest std of the observed velocities' noise per episode [rad/s] (grid: 0.5)")
+    ] = 0.0,
+    randomize_delay: Annotated[
+        float, typer.Option(help="largest observation delay per episode [s] (grid: 0.04)")
+    ] = 0.0,
+    randomize_perturbation: Annotated[
+        float, typer.Option(help="probability of an episode with the v2 protocol's torque pulses")
+    ] = 0.0,
     learning_starts: Annotated[int, typer.Option(help="transitions before the first gradient step")] = 10_000,
     eval_every: Annotated[int, typer.Option(help="transitions between v2 evaluations")] = 200_000,
     checkpoint_every: Annotated[int, typer.Option(help="transitions between checkpoints")] = 200_000,
@@ -245,7 +257,7 @@ def train_sac_command(
 ) -> None:
     """Train SAC (stable-baselines3) on the paper's surrogate reward; keeps the best v2-scoring policy."""
     with _user_errors():
-        from workbench.training.env import EnvConfig
+        from workbench.training.env import EnvConfig, Randomization
         from workbench.training.sac import SACConfig, train_sac
 
         try:
@@ -260,7 +272,9 @@ def train_sac_command(
             raise WorkbenchError(f"--top-noise must be 4 non-negative numbers, got {top_noise!r}")
         config = SACConfig(
             env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top, top_noise=noise,
-                          terminate_on_fall=terminate_on_fall),
+                          terminate_on_fall=terminate_on_fall,
+                          randomize=Randomization(model=randomize_model, velocity_noise=randomize_velocity_noise,
+                                                  delay=randomize_delay, perturbation=randomize_perturbation)),
             timesteps=timesteps, n_envs=n_envs, seed=seed, learning_rate=learning_rate, gradient_steps=gradient_steps,
             net_arch=arch, features=features, target_entropy=target_entropy, gamma=gamma,
             learning_starts=learning_starts, eval_every=eval_every, checkpoint_every=checkpoint_every, threads=threads,

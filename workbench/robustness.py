@@ -61,7 +61,9 @@ def model_parameter_values(name: str, nominal: DoublePendulumParameters) -> np.n
     raise KeyError(f"unknown model test {name!r}; known: {', '.join(MODEL_TESTS)}")
 
 
-def _varied(nominal: DoublePendulumParameters, name: str, value: float) -> DoublePendulumParameters:
+def vary_parameter(nominal: DoublePendulumParameters, name: str, value: float) -> DoublePendulumParameters:
+    """``nominal`` with the model test ``name`` (`MODEL_TESTS`) set to ``value`` (one of
+    `model_parameter_values`): ``m1r1``/``m2r2`` change r through the product m r, with m and I fixed."""
     if name == "m1r1":  # r changes through m r with m and I fixed
         return nominal.replace(r1=value / nominal.m1)
     if name == "m2r2":
@@ -99,7 +101,7 @@ def grid_scenarios(
 
     for name in MODEL_TESTS:
         for v in model_parameter_values(name, nominal):
-            add("model", name, v, 0, _varied(nominal, name, v))
+            add("model", name, v, 0, vary_parameter(nominal, name, v))
     for sigma in np.linspace(0.0, 0.5, N_VALUES):
         for rep in range(N_REPETITIONS):
             add("measurement_noise", "sigma", sigma, rep, nominal, measurement_noise=(0.0, 0.0, sigma, sigma))

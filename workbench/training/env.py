@@ -8,6 +8,10 @@ joint, 10 s episodes from the hanging state (optionally some resets near the top
 
 The reward is the EvolSAC paper's surrogate (`RewardConfig`), computed on the next state with the angles in
 [0, 2 pi) and the velocities clipped at ``max_velocity``, as the reference training.
+
+`Randomization` (off by default) draws disturbances of the v2 robustness protocol per episode, a domain
+randomisation for robust policies: a model-parameter change from the grid's lists, noise on the observed
+velocities, an observation delay and torque pulses. The reward always sees the true state.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from workbench.errors import ConfigError
 from workbench.plant import BatchPlantStep
 from workbench.scores import end_effector_height
 
-__all__ = ["DoublePendulumEnv", "DoublePendulumVecEnv", "EnvConfig", "RewardConfig", "register_envs"]
+__all__ = ["DoublePendulumEnv", "DoublePendulumVecEnv", "EnvConfig", "Randomization", "RewardConfig", "register_envs"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,6 +59,47 @@ class RewardConfig:
         if self.height_threshold is not None:
             return self.height_threshold
         return 0.375 if check_system(system) == "acrobot" else 0.35
+
+
+@dataclass(frozen=True, kw_only=True)
+class Randomization:
+    """Per-episode disturbances of the v2 robustness protocol (spec 3.2) drawn in training.
+
+    Attributes
+    ----------
+    model : float
+        Probability that an episode's plant has one model parameter changed: a test of
+        `workbench.robustness.MODEL_TESTS` and one of its 21 grid values, drawn uniformly (the controller's
+        observation and the reward keep the nominal model).
+    velocity_noise : float
+        Largest std [rad/s] of the Gaussian noise on the observed velocities; an episode's std is uniform in
+        [0, ``velocity_noise``] (the grid: 0-0.5 rad/s).
+    delay : float
+        Largest delay [s] of the observed state (positions and velocities); an episode's delay is a uniform
+        whole number of control steps in [0, ``delay`` / dt] (the grid: 0-0.04 s).
+    perturbation : float
+        Probability that an episode has torque pulses on both joints, a random profile of the v2 protocol
+        (3 per joint, 1 s apart, widths 0.05-0.1 s, 0.5-5 Nm), added after the torque limit.
+    """
+
+    model: float = 0.0
+    velocity_noise: float = 0.0
+    delay: float = 0.0
+    perturbation: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("model", "perturbation"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ConfigError(f"randomization {name} is a probability in [0, 1], got {value!r}")
+        for name in ("velocity_noise", "delay"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ConfigError(f"randomization {name} must be a finite number >= 0, got {value!r}")
+
+    @property
+    def active(self) -> bool:
+        return any((self.model, self.velocity_noise, self.delay, self.perturbation))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -87,6 +132,8 @@ class EnvConfig:
         there. Below the line the rewards are negative (about -3.8 per step hanging), so ending at -1 is also
         better than staying down: the termination rewards reaching the line fast, even without holding it.
     reward : RewardConfig
+    randomize : Randomization
+        Per-episode disturbances of the robustness protocol (default: none, as the reference recipe).
     """
 
     system: str
@@ -99,6 +146,7 @@ class EnvConfig:
     top_noise: tuple[float, float, float, float] = (0.2, 0.2, 0.5, 0.5)
     terminate_on_fall: bool = False
     reward: RewardConfig = field(default_factory=RewardConfig)
+    randomize: Randomization = field(default_factory=Randomization)
 
     def __post_init__(self) -> None:
         check_system(self.system)
@@ -110,6 +158,11 @@ class EnvConfig:
     @property
     def max_steps(self) -> int:
         return round(self.episode_time / self.dt)
+
+    @property
+    def delay_steps(self) -> int:
+        """The largest observation delay in control steps."""
+        return round(self.randomize.delay / self.dt)
 
 
 @cache
@@ -130,7 +183,8 @@ class _BatchCore:
         self.params = params
         self.joint = actuated_joint(config.system)
         self.plant = BatchPlantStep(n, "rk4")
-        self.plant.set_static("p", np.tile(params.vector(), (n, 1)))
+        self.p = np.tile(params.vector(), (n, 1))  # each episode's plant (`Randomization.model`)
+        self.plant.set_static("p", self.p)
         self.plant.set_static("torque_limit", np.tile(params.torque_limit, (n, 1)))
         sel = np.zeros(2)
         sel[self.joint] = 1.0
@@ -145,6 +199,11 @@ class _BatchCore:
         self.steps = np.zeros(n, dtype=int)
         self.was_up = np.zeros(n, dtype=bool)
         self.rng = np.random.default_rng(seed)
+        # randomisation state: velocity noise std, delay [steps], the observed-state history (newest first), pulses
+        self.noise_std = np.zeros(n)
+        self.delay = np.zeros(n, dtype=int)
+        self.history = np.zeros((config.delay_steps + 1, n, 4))
+        self.pulses = np.zeros((n, config.max_steps, 2))
 
     def reset_rows(self, rows: np.ndarray) -> None:
         self.x[rows] = 0.0
@@ -157,9 +216,41 @@ class _BatchCore:
                 self.x[top] = np.array([np.pi, 0.0, 0.0, 0.0]) + self.rng.normal(
                     0.0, self.config.top_noise, size=(top.size, 4)
                 )
+        if self.config.randomize.active and rows.size:
+            self._randomize(rows)
+        self.history[:, rows] = self.x[rows]
+
+    def _randomize(self, rows: np.ndarray) -> None:
+        from workbench.robustness import MODEL_TESTS, model_parameter_values, vary_parameter
+
+        cfg = self.config.randomize
+        self.p[rows] = self.params.vector()
+        for i in rows[self.rng.random(rows.size) < cfg.model]:
+            name = MODEL_TESTS[self.rng.integers(len(MODEL_TESTS))]
+            value = self.rng.choice(model_parameter_values(name, self.params))
+            self.p[i] = vary_parameter(self.params, name, float(value)).vector()
+        self.plant.set_static("p", self.p)
+        self.noise_std[rows] = self.rng.uniform(0.0, cfg.velocity_noise, rows.size)
+        self.delay[rows] = self.rng.integers(0, self.config.delay_steps + 1, rows.size)
+        self.pulses[rows] = 0.0
+        if cfg.perturbation > 0.0:
+            from workbench.perturbations import random_profile
+
+            grid = np.arange(self.config.max_steps) * self.config.dt
+            for i in rows[self.rng.random(rows.size) < cfg.perturbation]:
+                self.pulses[i] = random_profile(self.rng, t_max=self.config.episode_time).signal(grid).T
+
+    def observed_state(self) -> np.ndarray:
+        """The state the policy sees (n, 4): delayed by ``delay`` steps, with noise on the velocities."""
+        if not self.config.randomize.active:
+            return self.x
+        seen = self.history[self.delay, np.arange(self.n)]
+        if self.config.randomize.velocity_noise > 0.0:
+            seen[:, 2:] += self.noise_std[:, None] * self.rng.standard_normal((self.n, 2))
+        return seen
 
     def observe(self) -> np.ndarray:
-        return normalize_observation(self.x, self.config.max_velocity)
+        return normalize_observation(self.observed_state(), self.config.max_velocity)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance all envs with actions (n,) in [-1, 1]; returns reward (n,), terminated and truncated (n,) bool.
@@ -173,8 +264,13 @@ class _BatchCore:
         inp["u_cmd"][:] = 0.0
         inp["u_cmd"][:, self.joint] = self.config.torque * a
         inp["u_last"][:] = inp["u_cmd"]
+        if self.config.randomize.perturbation > 0.0:
+            inp["perturbation"][:] = self.pulses[np.arange(self.n), np.minimum(self.steps, self.config.max_steps - 1)]
         self.plant.step()
         self.x[:] = self.plant.outputs["x_next"]
+        if self.history.shape[0] > 1:
+            self.history[1:] = self.history[:-1].copy()
+        self.history[0] = self.x
         reward = self.reward(self.x, a, self.prev_action)
         self.prev_action = a
         self.steps += 1

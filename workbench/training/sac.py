@@ -29,7 +29,7 @@ import numpy as np
 
 from controllers.sac import FEATURES, MLPActor, SACController, actor_from_sb3
 from workbench.errors import ConfigError, DataFormatError
-from workbench.training.env import DoublePendulumVecEnv, EnvConfig, RewardConfig
+from workbench.training.env import DoublePendulumVecEnv, EnvConfig, Randomization, RewardConfig
 from workbench.training.runlog import append_row, save_figure, upgrade_log
 
 __all__ = ["SACConfig", "evaluate_actor", "export_actor", "kept_path", "train_sac"]
@@ -104,6 +104,7 @@ class SACConfig:
         env = dict(data["env"])
         env["reward"] = RewardConfig(**env["reward"])
         env["top_noise"] = tuple(env["top_noise"])
+        env["randomize"] = Randomization(**env.get("randomize", {}))  # runs from before it: none
         return cls(**{**data, "env": EnvConfig(**env), "net_arch": tuple(data["net_arch"])})
 
 

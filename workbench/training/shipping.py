@@ -151,6 +151,8 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, generatio
                       f"SAC {system}")  # fmt: skip
         shutil.copyfile(run / "evaluations.csv", dest / "evaluations.csv")
         ends = "on a fall below the reward's line (reward -1) or" if config["env"].get("terminate_on_fall") else "only"
+        drawn = {k: v for k, v in config["env"].get("randomize", {}).items() if v}
+        randomized = ", ".join(f"{k} {v}" for k, v in drawn.items()) or "none"
         text = f"""# SAC policy, {system}
 
 `actor.npz`: the deterministic actor (tanh-squashed mean) exported from `model.zip` (stable-baselines3 SAC);
@@ -169,6 +171,7 @@ Made by (seed {config["seed"]}):
 | input layer / discount | {config.get("features", "raw")} / {config.get("gamma", 0.99)} |
 | starts near the upright | {config["env"]["reset_near_top"]} (noise {config["env"]["top_noise"]}) |
 | episodes end | {ends} after {config["env"]["episode_time"]} s |
+| disturbances drawn per episode (`Randomization`) | {randomized} |
 | this policy | {int(float(best["transitions"])):,} transitions, {float(best["wall_time_s"]) / 3600:.2f} h of training |
 | its v2 performance score (training evaluation) | {float(best["score"]):.4f} (swing-up {t_up:.3f} s) |
 {full}| run so far | {int(float(last["transitions"])):,} transitions, {float(last["wall_time_s"]) / 3600:.2f} h |
