@@ -95,11 +95,12 @@ def test_population_actions_and_the_papers_noise(features):
         ctrl.reset_batch(5)
 
 
-@pytest.mark.parametrize("objective", ["performance", "robust"])
-def test_batched_fitness_equals_the_candidate_alone(objective):
+@pytest.mark.parametrize("objective, resample", [("performance", False), ("robust", False), ("robust", True)])
+def test_batched_fitness_equals_the_candidate_alone(objective, resample):
     actor = _actor(seed=2)
     layout = ActorLayout(actor, "hidden")
-    config = EvolSACConfig(system="acrobot", objective=objective, robust_conditions=3, action_noise=0.2)
+    config = EvolSACConfig(system="acrobot", objective=objective, robust_conditions=3, action_noise=0.2,
+                           resample_conditions=resample)  # fmt: skip
     fit = PopulationFitness(layout, config)
     rng = np.random.default_rng(0)
     flat = layout.flatten() + 0.05 * rng.standard_normal((4, layout.size)).astype(np.float32)
@@ -133,6 +134,18 @@ def test_robust_conditions_are_a_fixed_stratified_sample():
     tests = {s.label.split(":")[0] for _, s in a}
     assert tests == {"model", "measurement_noise", "torque_noise", "responsiveness", "delay", "perturbation"}
     assert [i for i, _ in robust_conditions("pendubot", 12, seed=5)] != [i for i, _ in a]
+    # a fresh sample per generation (resample_conditions), the same for the same generation
+    g3 = [i for i, _ in robust_conditions("pendubot", 12, seed=4, generation=3)]
+    assert g3 == [i for i, _ in robust_conditions("pendubot", 12, seed=4, generation=3)]
+    assert g3 != [i for i, _ in robust_conditions("pendubot", 12, seed=4, generation=4)] and g3 != [i for i, _ in a]
+    fit = PopulationFitness(
+        ActorLayout(_actor(seed=2), "hidden"),
+        EvolSACConfig(system="pendubot", objective="robust", seed=4, resample_conditions=True),
+    )
+    assert fit.conditions(3)[0][1:] == g3 and fit.conditions(None)[0][1:] == [i for i, _ in a]
+    fixed = PopulationFitness(ActorLayout(_actor(seed=2), "hidden"),
+                              EvolSACConfig(system="pendubot", objective="robust", seed=4))  # fmt: skip
+    assert fixed.conditions(3)[0][1:] == [i for i, _ in a]
 
 
 def test_smoke_finetuning_through_the_cli(tmp_path):

@@ -307,6 +307,9 @@ def finetune_evolsac_command(
         ),
     ] = "auto",
     robust_conditions: Annotated[int, typer.Option(help="grid runs in the robust objective")] = 12,
+    resample_conditions: Annotated[
+        bool, typer.Option(help="draw the robust objective's grid runs afresh every generation (else one fixed sample)")
+    ] = False,
     seed: Annotated[int, typer.Option(help="seed of SNES, the noise and the condition sample")] = 0,
     out: Annotated[Path, typer.Option(help="output directory")] = Path("runs/evolsac"),
     resume: Annotated[bool, typer.Option(help="continue the run in --out from its checkpoint")] = False,
@@ -339,7 +342,8 @@ def finetune_evolsac_command(
                 raise WorkbenchError(f"--action-noise must be a number or 'auto', got {action_noise!r}") from None
         config = EvolSACConfig(
             system=system, generations=generations, popsize=popsize, sigma=sigma, objective=objective,  # type: ignore[arg-type]
-            parameters=parameters, action_noise=noise, robust_conditions=robust_conditions, seed=seed,  # type: ignore[arg-type]
+            parameters=parameters, action_noise=noise, robust_conditions=robust_conditions,  # type: ignore[arg-type]
+            resample_conditions=resample_conditions, seed=seed,
         )  # fmt: skip
         best = finetune_evolsac(config, from_, out, resume=resume, progress_bar=err.is_terminal, command=_invocation(),
                                 threads=threads, keep_every=keep_every)  # fmt: skip

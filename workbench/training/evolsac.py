@@ -78,6 +78,10 @@ class EvolSACConfig:
         cannot see smoothness; 0 scores the noiseless rollout, the leaderboard's own.
     robust_conditions : int
         Grid runs in the robust fitness (stratified over the six tests).
+    resample_conditions : bool
+        Draw the robust fitness' grid runs afresh every generation (seeded by ``seed`` and the generation; all
+        candidates of a generation share them) instead of one fixed sample: a fixed dozen can be overfitted
+        (on the acrobot, 12 fixed conditions rose to 11/12 while the full grid stayed at 0.50-0.55).
     center_learning_rate, stdev_learning_rate : float or None
         SNES step sizes (None: EvoTorch's defaults, 1 and ``0.2 (3 + ln n) / sqrt(n)``).
     seed : int
@@ -94,6 +98,7 @@ class EvolSACConfig:
     parameters: Literal["hidden", "all"] = "hidden"
     action_noise: float = 0.1
     robust_conditions: int = 12
+    resample_conditions: bool = False
     center_learning_rate: float | None = None
     stdev_learning_rate: float | None = None
     seed: int = 0
@@ -123,14 +128,19 @@ class EvolSACConfig:
         return cls(**data)
 
 
-def robust_conditions(system: str, n: int, seed: int, plant_torque: float = 6.0) -> list[tuple[int, Scenario]]:
-    """A fixed sample of ``n`` robustness-grid runs: ``(grid position, scenario)``, stratified over the tests.
+def robust_conditions(
+    system: str, n: int, seed: int, plant_torque: float = 6.0, *, generation: int | None = None, runs: Any = None
+) -> list[tuple[int, Scenario]]:
+    """A sample of ``n`` robustness-grid runs: ``(grid position, scenario)``, stratified over the tests.
 
     Tests take turns (model, noises, responsiveness, delay, perturbation, model, ...); within a test the run is
-    drawn without replacement by ``default_rng(seed)``. Perturbation profiles are those of ``seed``.
+    drawn without replacement by ``default_rng(seed)`` (and ``generation``, for a fresh sample per generation).
+    Perturbation profiles are those of ``seed``. ``runs``: the grid (`grid_scenarios`), if already built.
     """
-    runs = grid_scenarios(system, perturbations=perturbation_profiles(seed), plant_torque=plant_torque)
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7,)))
+    if runs is None:
+        runs = grid_scenarios(system, perturbations=perturbation_profiles(seed), plant_torque=plant_torque)
+    key = (7,) if generation is None else (7, int(generation))
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
     pools = {t: list(rng.permutation([i for i, r in enumerate(runs) if r.test == t])) for t in TESTS}
     picked: list[int] = []
     while len(picked) < n and any(pools.values()):
@@ -177,15 +187,29 @@ class PopulationFitness:
             raise ConfigError(f"threads must be >= 1, got {threads}")
         self.layout, self.config, self.threads = layout, config, int(threads)
         self.perf_scenario = performance_scenario(config.system, config.plant_torque)
-        conditions: list[tuple[int, Scenario]] = [(_PERFORMANCE_KEY, self.perf_scenario)]
+        self._grid, self._fixed = None, None
         if config.objective == "robust":
-            conditions += robust_conditions(config.system, config.robust_conditions, config.seed, config.plant_torque)
-        self.keys = [k for k, _ in conditions]
-        self.scenarios = [s for _, s in conditions]
+            self._grid = grid_scenarios(config.system, perturbations=perturbation_profiles(config.seed),
+                                        plant_torque=config.plant_torque)  # fmt: skip
+        self.keys, self.scenarios = self._fixed = self.conditions(None)  # the first or only sample
         meta = layout.base.metadata
         self.torque = float(meta.get("torque", 3.0))
         self.max_velocity = float(meta.get("max_velocity", 50.0))
         self.sim_config = SimulationConfig()
+
+    def conditions(self, generation: int | None) -> tuple[list[int], list[Scenario]]:
+        """Noise keys and scenarios of one candidate's rollouts in ``generation``: the performance protocol
+        first, then the robust objective's grid runs (the fixed sample, or the one drawn for ``generation``
+        with `EvolSACConfig.resample_conditions`; None: the fixed sample of seed alone)."""
+        cfg = self.config
+        drawn_for = generation if cfg.resample_conditions else None
+        if drawn_for is None and self._fixed is not None:
+            return self._fixed
+        conditions: list[tuple[int, Scenario]] = [(_PERFORMANCE_KEY, self.perf_scenario)]
+        if cfg.objective == "robust":
+            conditions += robust_conditions(cfg.system, cfg.robust_conditions, cfg.seed, cfg.plant_torque,
+                                            generation=drawn_for, runs=self._grid)  # fmt: skip
+        return [k for k, _ in conditions], [s for _, s in conditions]
 
     def simulate(
         self,
@@ -241,7 +265,8 @@ class PopulationFitness:
         progress: Callable[[int, int], None] | None,
     ) -> Rollouts:
         p = flat.shape[0]
-        population = ActorPopulation(self.layout, flat, rows_per_candidate=len(self.scenarios))
+        keys, scenarios = self.conditions(generation)
+        population = ActorPopulation(self.layout, flat, rows_per_candidate=len(scenarios))
         noise = self.config.action_noise if action_noise is None else action_noise
         sigma: float | Sequence[float] = (
             noise if np.ndim(noise) == 0 else list(np.asarray(noise, dtype=float)[first : first + p])
@@ -249,12 +274,12 @@ class PopulationFitness:
         n_steps = len(np.arange(0.0, self.sim_config.t_final, self.sim_config.dt))
         controller = PopulationController(
             population, self.config.system, action_noise=sigma, noise_seed=self._noise_seed(generation),
-            noise_keys=self.keys, n_steps=n_steps + 8, dt=self.sim_config.dt, torque=self.torque,
+            noise_keys=keys, n_steps=n_steps + 8, dt=self.sim_config.dt, torque=self.torque,
             max_velocity=self.max_velocity,
         )  # fmt: skip
         return simulate(
-            controller, self.scenarios * p, config=self.sim_config, seed=self.config.seed,
-            seed_keys=self.keys * p, progress=progress,
+            controller, scenarios * p, config=self.sim_config, seed=self.config.seed,
+            seed_keys=keys * p, progress=progress,
         )  # fmt: skip
 
     def evaluate(
@@ -267,7 +292,7 @@ class PopulationFitness:
     ) -> FitnessResult:
         """Fitness of the candidates ``flat`` (P, layout.size) in generation ``generation`` (see `simulate`)."""
         flat = np.atleast_2d(np.asarray(flat, dtype=np.float32))
-        p, k = flat.shape[0], len(self.scenarios)
+        p, k = flat.shape[0], len(self.scenarios)  # the same number of conditions in every generation
         rollouts = self.simulate(flat, generation=generation, action_noise=action_noise, progress=progress)
         l1, l2 = self.perf_scenario.plant.l1, self.perf_scenario.plant.l2
         perf = np.zeros(p)
