@@ -142,6 +142,20 @@ def test_resets_near_the_top():
     assert np.abs(obs[:, 0]).max() < 0.5  # q1 near pi maps near 0
 
 
+def test_resets_at_random_states_share_the_draw_with_the_top_ones():
+    env = DoublePendulumVecEnv(EnvConfig(system="acrobot", reset_near_top=0.25, reset_random=0.5), n_envs=400, seed=3)
+    env.reset()
+    x = env._core.x
+    hanging = np.all(x == 0.0, axis=1)
+    top = np.abs(x[:, 0] - np.pi) < 1.0
+    assert 0.15 < hanging.mean() < 0.35 and 0.2 < top.mean() < 0.45  # a quarter; random starts fall near pi too
+    anywhere = ~hanging & (np.abs(x[:, 0] - np.pi) > 1.0)  # random starts away from the top's q1
+    assert anywhere.mean() > 0.25 and x[anywhere, :2].min() >= 0.0 and x[anywhere, :2].max() < 2 * np.pi
+    assert x[anywhere, 2:].std() > 1.0  # their velocities, std 2 rad/s
+    with pytest.raises(ConfigError, match="reset_random"):
+        EnvConfig(system="acrobot", reset_near_top=0.6, reset_random=0.5)
+
+
 def test_observation_mapping():
     x = np.array([[0.0, 0.0, 0.0, 0.0], [np.pi, 0.0, 60.0, -25.0], [-0.1, 2 * np.pi, 0, 0]])
     obs = normalize_observation(x, 50.0)

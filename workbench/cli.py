@@ -229,6 +229,9 @@ def train_sac_command(
         float | None, typer.Option(help="SAC entropy target (default: SB3's -1 for one action)")
     ] = None,
     reset_near_top: Annotated[float, typer.Option(help="fraction of episodes starting near the upright")] = 0.0,
+    reset_random: Annotated[
+        float, typer.Option(help="fraction of episodes starting at a random state (angles uniform, velocities 2 rad/s)")
+    ] = 0.0,
     init_from: Annotated[
         Path | None, typer.Option(help="start a new run from this SAC zip's networks (e.g. a balancing run's)")
     ] = None,
@@ -272,7 +275,7 @@ def train_sac_command(
             raise WorkbenchError(f"--top-noise must be 4 non-negative numbers, got {top_noise!r}")
         config = SACConfig(
             env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top, top_noise=noise,
-                          terminate_on_fall=terminate_on_fall,
+                          reset_random=reset_random, terminate_on_fall=terminate_on_fall,
                           randomize=Randomization(model=randomize_model, velocity_noise=randomize_velocity_noise,
                                                   delay=randomize_delay, perturbation=randomize_perturbation)),
             timesteps=timesteps, n_envs=n_envs, seed=seed, learning_rate=learning_rate, gradient_steps=gradient_steps,

@@ -61,6 +61,10 @@ class RewardConfig:
         return 0.375 if check_system(system) == "acrobot" else 0.35
 
 
+#: Std of the velocities of `EnvConfig.reset_random` starts [rad/s].
+RANDOM_START_VELOCITY = 2.0
+
+
 @dataclass(frozen=True, kw_only=True)
 class Randomization:
     """Per-episode disturbances of the v2 robustness protocol (spec 3.2) drawn in training.
@@ -124,6 +128,11 @@ class EnvConfig:
         hanging: a lever for learning the stabilisation.
     top_noise : tuple of 4 float
         Standard deviations of those offsets.
+    reset_random : float
+        Fraction of resets at a random state: both angles uniform in [0, 2 pi), velocities Gaussian with std
+        `RANDOM_START_VELOCITY`. With ``terminate_on_fall`` an episode ends at a fall, so the policy never sees
+        what follows one; these starts teach it to swing up from wherever a fall (or a model change, a
+        perturbation) leaves it.
     terminate_on_fall : bool
         End an episode (reward -1, no bootstrap) when the end effector falls below the reward's height threshold
         after having been above it in that episode. Off in the reference recipe (spec 5.1: the reference code has
@@ -144,6 +153,7 @@ class EnvConfig:
     model: str = "model_1.1"
     reset_near_top: float = 0.0
     top_noise: tuple[float, float, float, float] = (0.2, 0.2, 0.5, 0.5)
+    reset_random: float = 0.0
     terminate_on_fall: bool = False
     reward: RewardConfig = field(default_factory=RewardConfig)
     randomize: Randomization = field(default_factory=Randomization)
@@ -154,6 +164,9 @@ class EnvConfig:
             raise ConfigError(f"invalid environment timing or scales: {self}")
         if not 0.0 <= self.reset_near_top <= 1.0:
             raise ConfigError(f"reset_near_top must be in [0, 1], got {self.reset_near_top}")
+        if not (0.0 <= self.reset_random <= 1.0 and self.reset_near_top + self.reset_random <= 1.0):
+            raise ConfigError(f"reset_random must be in [0, 1] and reset_near_top + reset_random <= 1, got "
+                              f"{self.reset_random} and {self.reset_near_top}")  # fmt: skip
 
     @property
     def max_steps(self) -> int:
@@ -210,12 +223,18 @@ class _BatchCore:
         self.prev_action[rows] = 0.0
         self.steps[rows] = 0
         self.was_up[rows] = False
-        if self.config.reset_near_top > 0.0 and rows.size:
-            top = rows[self.rng.random(rows.size) < self.config.reset_near_top]
+        p_top, p_random = self.config.reset_near_top, self.config.reset_random
+        if (p_top > 0.0 or p_random > 0.0) and rows.size:
+            draw = self.rng.random(rows.size)
+            top = rows[draw < p_top]
             if top.size:
                 self.x[top] = np.array([np.pi, 0.0, 0.0, 0.0]) + self.rng.normal(
                     0.0, self.config.top_noise, size=(top.size, 4)
                 )
+            anywhere = rows[(draw >= p_top) & (draw < p_top + p_random)]
+            if anywhere.size:
+                self.x[anywhere, :2] = self.rng.uniform(0.0, 2 * np.pi, size=(anywhere.size, 2))
+                self.x[anywhere, 2:] = self.rng.normal(0.0, RANDOM_START_VELOCITY, size=(anywhere.size, 2))
         if self.config.randomize.active and rows.size:
             self._randomize(rows)
         self.history[:, rows] = self.x[rows]

@@ -153,6 +153,8 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, generatio
         ends = "on a fall below the reward's line (reward -1) or" if config["env"].get("terminate_on_fall") else "only"
         drawn = {k: v for k, v in config["env"].get("randomize", {}).items() if v}
         randomized = ", ".join(f"{k} {v}" for k, v in drawn.items()) or "none"
+        starts = (f"{config['env']['reset_near_top']} (noise {config['env']['top_noise']}) / "
+                  f"{config['env'].get('reset_random', 0.0)}")  # fmt: skip
         text = f"""# SAC policy, {system}
 
 `actor.npz`: the deterministic actor (tanh-squashed mean) exported from `model.zip` (stable-baselines3 SAC);
@@ -169,7 +171,7 @@ Made by (seed {config["seed"]}):
 | environments / gradient steps per vector step | {config["n_envs"]} / {config["gradient_steps"]} |
 | learning rate / batch / buffer | {config["learning_rate"]} / {config["batch_size"]} / {config["buffer_size"]} |
 | input layer / discount | {config.get("features", "raw")} / {config.get("gamma", 0.99)} |
-| starts near the upright | {config["env"]["reset_near_top"]} (noise {config["env"]["top_noise"]}) |
+| starts near the upright / at random states | {starts} |
 | episodes end | {ends} after {config["env"]["episode_time"]} s |
 | disturbances drawn per episode (`Randomization`) | {randomized} |
 | this policy | {int(float(best["transitions"])):,} transitions, {float(best["wall_time_s"]) / 3600:.2f} h of training |
