@@ -345,6 +345,37 @@ def test_sac_config_rejects_bad_settings(field, value):
         SACConfig(env=EnvConfig(system="acrobot"), **{field: value})
 
 
+def test_a_resumed_sac_run_forgets_the_evaluations_after_its_checkpoint(tmp_path):
+    """An interrupted run evaluated past its last checkpoint; resumed, it evaluates those transitions again with
+    another actor: the old rows go (log and selection), the kept actor is the new one."""
+    from workbench.training.runlog import append_row
+    from workbench.training.sac import _EVAL_FIELDS, SACConfig, kept_path, train_sac
+    from workbench.training.selection import kept_centres, selection_fields
+    from workbench.training.shipping import ship_run
+
+    out = tmp_path / "run"
+    config = SACConfig(env=EnvConfig(system="acrobot"), timesteps=128, n_envs=32, learning_starts=32,
+                       eval_every=64, checkpoint_every=64, net_arch=(8, 8))  # fmt: skip
+    train_sac(config, out, progress_bar=False, command="workbench train sac ...")
+    stale = {**read_rows(out / "evaluations.csv")[-1], "transitions": 192.0, "score": 0.75}
+    append_row(out / "evaluations.csv", _EVAL_FIELDS, stale)  # as if evaluated at 192, then interrupted
+    row = {k: 0.5 for k in selection_fields("transitions")} | {"transitions": 192, "seed": 0, "plant_torque": 3.0}
+    append_row(out / "selection.csv", selection_fields("transitions"), row)
+    train_sac(SACConfig(**{**config.__dict__, "timesteps": 192}), out, resume=True, progress_bar=False)
+    rows = read_rows(out / "evaluations.csv")
+    assert [int(r["transitions"]) for r in rows] == [64, 128, 192] and rows[-1]["score"] != 0.75
+    assert read_rows(out / "selection.csv") == []
+    assert load_actor(kept_path(out, 192)).metadata["transitions"] == 192
+    # a run from before the kept actors (only best/): `ship --transitions` takes best/'s own zip
+    import shutil
+
+    shutil.rmtree(out / "centres")
+    best = int(load_actor(out / "best" / "actor.npz").metadata["transitions"])
+    assert list(kept_centres(out)) == [best]
+    dest = ship_run(out, "sac", transitions=best, root=tmp_path / "policies")
+    assert (dest / "model.zip").read_bytes() == (out / "best" / "model.zip").read_bytes()
+
+
 def test_randomization_draws_the_robustness_protocols_disturbances_per_episode():
     """Model changes from the grid's lists, delayed and noisy observations, torque pulses; the reward and the
     true state stay the plant's."""
@@ -363,19 +394,21 @@ def test_randomization_draws_the_robustness_protocols_disturbances_per_episode()
                        for v in model_parameter_values(name, core.params)])  # fmt: skip
     assert all((plants == row).all(axis=1).any() for row in core.p)
     assert ((core.p != nominal).any(axis=1)).mean() > 0.8
-    # the observation is the state `delay` steps ago (no noise here), the first steps repeat the start
-    cfg = EnvConfig(system="pendubot", randomize=Randomization(delay=0.04))
+    # the observation is the state `delay` steps ago (no noise here); after an (automatic) reset it starts
+    # again from the new start: 5-step episodes, 12 steps
+    cfg = EnvConfig(system="pendubot", episode_time=0.05, reset_random=1.0, randomize=Randomization(delay=0.04))
     env = DoublePendulumVecEnv(cfg, n_envs=16, seed=2)
     obs = [env.reset()]
-    states = [env._core.x.copy()]
+    states, delays = [env._core.x.copy()], [env._core.delay.copy()]
     rng = np.random.default_rng(0)
-    for _ in range(8):
+    for _ in range(12):
         obs.append(env.step(rng.uniform(-1, 1, (16, 1)))[0])
-        states.append(env._core.x.copy())
-    delay = env._core.delay
-    assert set(delay) <= {0, 1, 2, 3, 4} and len(set(delay)) > 1
-    for k in range(9):
-        seen = np.stack([states[max(k - d, 0)][i] for i, d in enumerate(delay)])
+        states.append(env._core.x.copy())  # after step 5 and 10: the new episode's start
+        delays.append(env._core.delay.copy())
+    assert set(np.concatenate(delays)) == {0, 1, 2, 3, 4} and not np.array_equal(delays[4], delays[5])
+    for k in range(13):
+        first = 5 * (k // 5)  # the step at which this episode started
+        seen = np.stack([states[max(k - d, first)][i] for i, d in enumerate(delays[k])])
         np.testing.assert_allclose(obs[k], normalize_observation(seen, 50.0), atol=1e-6)
     # velocity noise on the observation only
     cfg = EnvConfig(system="acrobot", randomize=Randomization(velocity_noise=0.5))
@@ -383,20 +416,30 @@ def test_randomization_draws_the_robustness_protocols_disturbances_per_episode()
     obs = env.reset()
     np.testing.assert_array_equal(obs[:, :2], normalize_observation(np.zeros((16, 4)), 50.0)[:, :2])
     assert np.abs(obs[:, 2:]).max() > 0 and np.all(env._core.x == 0.0)
-    # torque pulses move the resting pendulum; without them it stays at rest
-    moved = DoublePendulumVecEnv(EnvConfig(system="acrobot", randomize=Randomization(perturbation=1.0)), 4, seed=4)
-    still = DoublePendulumVecEnv(EnvConfig(system="acrobot"), 4, seed=4)
-    moved.reset(), still.reset()
-    for _ in range(990):  # within the episode (1000 steps)
-        moved.step(np.zeros((4, 1)))
-        still.step(np.zeros((4, 1)))
-    assert np.abs(still._core.x).max() == 0.0 and np.abs(moved._core.x).max() > 0.1
+    # torque pulses act as the simulator's perturbations: at the start of each step, after the torque limit
+    from workbench.perturbations import random_profile
+    from workbench.simulator import Disturbances, time_grid
+
+    profile = random_profile(np.random.default_rng(5))
+    env = DoublePendulumVecEnv(EnvConfig(system="pendubot", randomize=Randomization(perturbation=1.0)), 1, seed=4)
+    env.reset()
+    # the simulator reads its pulse grid at int(t / dt) of the accumulated float time (the reference's quirk,
+    # often the step before at dt 0.01); the env at the step's index: give the env the simulator's samples
+    times, _ = time_grid(SimulationConfig(dt=0.01, t_final=10.0))
+    env._core.pulses[0] = profile.signal(np.arange(1000) * 0.01).T[[int(t / 0.01) for t in times[:1000]]]
+    plant = load_parameters("model_1.1").for_system("pendubot", 3.0)
+    scenario = Scenario(plant=plant, actuation="selection", disturbances=Disturbances(perturbation=profile))
+    ref = simulate(_Hold(np.zeros(2)), scenario, config=SimulationConfig(dt=0.01, t_final=9.0))
+    for k in range(900):
+        env.step(np.zeros((1, 1)))
+        np.testing.assert_allclose(env._core.x[0], ref.x[0, k + 1], rtol=0, atol=1e-12)
+    assert np.abs(ref.x[0]).max() > 0.1  # the pulses moved it
     # the configuration round-trips through a run's config.json (older files: no randomisation)
     config = SACConfig(env=EnvConfig(system="acrobot", randomize=Randomization(model=0.5, delay=0.02)))
     assert SACConfig.from_json(json.loads(json.dumps(config.to_json()))) == config
     old = config.to_json()
-    del old["env"]["randomize"]
-    assert SACConfig.from_json(old).env.randomize == Randomization()
+    del old["env"]["randomize"], old["env"]["reset_random"]
+    assert SACConfig.from_json(old).env == EnvConfig(system="acrobot")
 
 
 @pytest.mark.parametrize("field, value", [("model", 1.5), ("perturbation", -0.1), ("delay", -1.0),

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from controllers.base import is_batch_controller
 from models.parameters import DoublePendulumParameters
@@ -206,7 +207,7 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     backend: Literal["auto", "c", "casadi"] = "auto",
     seed_keys: Sequence[int] | None = None,
-    x0: Any = None,
+    x0: ArrayLike | None = None,
 ) -> Rollouts:
     """Simulate ``controller`` on every scenario at once.
 
@@ -269,8 +270,8 @@ def simulate(
     else:
         starts = np.asarray(x0, dtype=float)
         if starts.shape != (n, 4) or not np.all(np.isfinite(starts)):
-            raise ConfigError(f"x0 must be a finite array of shape ({n}, 4) (one state per scenario), "
-                              f"got shape {starts.shape}")  # fmt: skip
+            what = f"shape {starts.shape}" if starts.shape != (n, 4) else "non-finite values"
+            raise ConfigError(f"x0 must be a finite array of shape ({n}, 4) (one state per scenario), got {what}")
         X[0] = starts
 
     # noise, drawn up front per rollout from its own generator

@@ -82,8 +82,9 @@ class Randomization:
         Largest delay [s] of the observed state (positions and velocities); an episode's delay is a uniform
         whole number of control steps in [0, ``delay`` / dt] (the grid: 0-0.04 s).
     perturbation : float
-        Probability that an episode has torque pulses on both joints, a random profile of the v2 protocol
-        (3 per joint, 1 s apart, widths 0.05-0.1 s, 0.5-5 Nm), added after the torque limit.
+        Probability that an episode has torque pulses, a random profile of the v2 protocol over 10 s (3 per
+        joint, 1 s apart, widths 0.05-0.1 s, 0.5-5 Nm), added after the torque limit; as in the protocol's
+        plant, the actuation selection keeps only the actuated joint's pulses.
     """
 
     model: float = 0.0
@@ -257,7 +258,7 @@ class _BatchCore:
 
             grid = np.arange(self.config.max_steps) * self.config.dt
             for i in rows[self.rng.random(rows.size) < cfg.perturbation]:
-                self.pulses[i] = random_profile(self.rng, t_max=self.config.episode_time).signal(grid).T
+                self.pulses[i] = random_profile(self.rng).signal(grid).T  # the protocol's 10 s profiles
 
     def observed_state(self) -> np.ndarray:
         """The state the policy sees (n, 4): delayed by ``delay`` steps, with noise on the velocities."""

@@ -9,7 +9,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["append_row", "read_rows", "save_figure", "upgrade_log"]
+__all__ = ["append_row", "read_rows", "rewrite_log", "save_figure", "upgrade_log"]
 
 
 def read_rows(path: Path) -> list[dict[str, float]]:
@@ -46,6 +46,17 @@ def upgrade_log(path: Path, fields: Sequence[str], defaults: Mapping[str, float]
         os.replace(tmp, path)
         rows = read_rows(path)
     return rows
+
+
+def rewrite_log(path: Path, fields: Sequence[str], rows: Sequence[Mapping[str, float]]) -> list[dict[str, float]]:
+    """Replace a log with ``rows`` (atomically), e.g. without the rows a resumed run repeats; returns them."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.unlink(missing_ok=True)
+    tmp.write_text(",".join(fields) + "\n")
+    for row in rows:
+        append_row(tmp, fields, {k: row[k] for k in fields})
+    os.replace(tmp, path)
+    return read_rows(path)
 
 
 def save_figure(fig: Any, path: Path, *, dpi: int = 110) -> None:

@@ -30,7 +30,7 @@ import numpy as np
 from controllers.sac import FEATURES, MLPActor, SACController, actor_from_sb3
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, Randomization, RewardConfig
-from workbench.training.runlog import append_row, save_figure, upgrade_log
+from workbench.training.runlog import append_row, read_rows, rewrite_log, save_figure, upgrade_log
 
 __all__ = ["SACConfig", "evaluate_actor", "export_actor", "kept_path", "train_sac"]
 
@@ -179,6 +179,19 @@ _EVAL_FIELDS = ["transitions", "wall_time_s", "success", "swingup_time", "energy
                 "hold_fraction"]  # fmt: skip
 
 
+def _forget_after(out: Path, transitions: int, evaluations: list[dict[str, float]]) -> None:
+    """A run resumed from a checkpoint evaluates the transitions after it again (SAC does not replay bit for
+    bit): drop the log and selection rows of the lost evaluations (their kept actors get overwritten)."""
+    from workbench.training.selection import selection_fields
+
+    rewrite_log(out / "evaluations.csv", _EVAL_FIELDS, [r for r in evaluations if r["transitions"] <= transitions])
+    selection = out / "selection.csv"
+    if selection.is_file():
+        fields = selection_fields("transitions")
+        rows = read_rows(selection)  # SAC selections are all of the current format
+        rewrite_log(selection, fields, [r for r in rows if r["transitions"] <= transitions])
+
+
 def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
     import matplotlib
 
@@ -308,6 +321,9 @@ def train_sac(
     if command and not (out / "command.txt").exists():  # the command that started the run, for its README
         (out / "command.txt").write_text(command + "\n")
     evaluations = upgrade_log(eval_path, _EVAL_FIELDS, {})
+    if any(r["transitions"] > model.num_timesteps for r in evaluations):  # evaluated after the checkpoint
+        _forget_after(out, model.num_timesteps, evaluations)
+        evaluations = read_rows(eval_path)
     best = max((r["score"] for r in evaluations), default=-1.0)
     best_hold = max((r["hold_time"] for r in evaluations if np.isfinite(r["hold_time"])), default=-1.0)
     started = time.monotonic()

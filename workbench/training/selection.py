@@ -101,8 +101,9 @@ def select_centres(
     plant_torque : float, optional
         Plant torque limit [Nm]; default the actor's action scale (3 Nm for the learned entries).
     every : int
-        Score every ``every``-th kept centre (by generation or transitions, from the first) and the last one,
-        e.g. a first coarse pass over a long run; a later call with a smaller ``every`` adds the rest.
+        Score every ``every``-th kept centre (by generation or transitions, from the first), the last one and
+        the run's best (``best/actor.npz``), e.g. a first coarse pass over a long run; a later call with a
+        smaller ``every`` adds the rest.
     progress : callable, optional
         ``progress(generation, done, total)`` over the centres to score (transitions for SAC runs).
 
@@ -120,8 +121,9 @@ def select_centres(
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise ConfigError(f"every must be a positive integer, got {every!r}")
     centres = kept_centres(run)
-    keys = list(centres)
-    centres = {k: centres[k] for i, k in enumerate(keys) if i % every == 0 or i == len(keys) - 1}
+    kept = [k for k, path in centres.items() if path.parent.name != "best"]
+    coarse = {k for i, k in enumerate(kept) if i % every == 0 or i == len(kept) - 1}
+    centres = {k: path for k, path in centres.items() if k in coarse or path.parent.name == "best"}
     # every centre of a run has its start actor's action scale
     own_torque = float(load_actor(next(iter(centres.values()))).metadata.get("torque", DEFAULT_TORQUE))
     torque = own_torque if plant_torque is None else float(plant_torque)
@@ -171,8 +173,8 @@ def _plot(rows: list[dict[str, float]], key: str, path: Path, title: str) -> Non
 
     g = [r[key] for r in rows]
     fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
-    for key, colour in (("performance", "tab:blue"), ("robustness", "tab:green"), ("final", "tab:red")):
-        ax.plot(g, [r[key] for r in rows], "o-", label=key, color=colour, lw=2 if key == "final" else 1)
+    for score, colour in (("performance", "tab:blue"), ("robustness", "tab:green"), ("final", "tab:red")):
+        ax.plot(g, [r[score] for r in rows], "o-", label=score, color=colour, lw=2 if score == "final" else 1)
     ax.set_xlabel(key)
     ax.set_ylabel("v2 score")
     ax.set_title(title, fontsize=10)

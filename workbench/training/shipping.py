@@ -123,11 +123,6 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, generatio
     cmd = _command(run, command)
     dest = root / (config["env"]["system"] if kind == "sac" else config["system"]) / name
     dest.mkdir(parents=True, exist_ok=True)
-    for extra in ("selection.csv", "selection.png"):  # never leave an earlier policy's selection behind
-        if (run / extra).is_file():
-            shutil.copyfile(run / extra, dest / extra)
-        else:
-            (dest / extra).unlink(missing_ok=True)
     if kind == "sac":
         system = config["env"]["system"]
         rows = _rows(run / "evaluations.csv")
@@ -139,9 +134,12 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, generatio
             matching = [r for r in rows if int(float(r["transitions"])) == transitions]
             if not matching:
                 raise DataFormatError(f"{run / 'evaluations.csv'}: no row for {transitions} transitions")
-            best = matching[0]
-            chosen = "the evaluated checkpoint with the best scores on the full protocols (`selection.csv`)"
-            model_path = actor_path.with_suffix(".zip")
+            best = matching[-1]
+            chosen = f"the actor kept at {transitions:,} transitions, chosen by its scores on the full protocols"
+            # a kept actor's zip beside it; best/ holds model.zip
+            model_path = (
+                run / "best" / "model.zip" if actor_path.parent.name == "best" else actor_path.with_suffix(".zip")
+            )
         last, t_up = rows[-1], float(best["swingup_time"])
         full = _full_protocols(run, "transitions", int(float(best["transitions"])), actor)
         shutil.copyfile(model_path, dest / "model.zip")
@@ -181,6 +179,10 @@ Made by (seed {config["seed"]}):
     else:
         system = config["system"]
         rows = _rows(run / "generations.csv")
+        if generation is None and config.get("resample_conditions"):
+            raise ConfigError(f"{run} drew its robust conditions afresh every generation: its centres' fitnesses "
+                              "are not comparable; pick one with 'workbench finetune select' and ship it with "
+                              "--generation")  # fmt: skip
         if generation is None:
             best = max(rows, key=lambda r: float(r["centre_fitness"]))
             chosen = "the centre of the search distribution with the best noiseless fitness"
@@ -202,7 +204,8 @@ Made by (seed {config["seed"]}):
             "the v2 performance score"
             if config["objective"] == "performance"
             else f"the robust objective (mean of the v2 performance score and the success fraction over "
-            f"{config['robust_conditions']} fixed grid runs)"
+            f"{config['robust_conditions']} grid runs, "
+            f"{'drawn afresh every generation' if config.get('resample_conditions') else 'a fixed sample'})"
         )
         text = f"""# EvolSAC policy, {system}
 
@@ -223,6 +226,11 @@ Made by (seed {config["seed"]}):
 | its noiseless fitness (performance score) | {fit:.4f} ({float(best["centre_performance"]):.4f}) |
 {full}| run | {int(float(last["generation"])) + 1} generations, {float(last["wall_time_s"]) / 60:.1f} min |
 """
+    for extra in ("selection.csv", "selection.png"):  # never leave an earlier policy's selection behind
+        if (run / extra).is_file():
+            shutil.copyfile(run / extra, dest / extra)
+        else:
+            (dest / extra).unlink(missing_ok=True)
     if note:
         title, _, body = text.partition("\n\n")
         text = f"{title}\n\n**{note}**\n\n{body}"
