@@ -43,7 +43,6 @@ register(
 register(
     "evolsac-robust",
     "controllers.sac:shipped_evolsac_robust",
-    systems=("pendubot",),
     description="EvolSAC fine-tuned further on the robust objective (v2 score and grid successes), 3 Nm",
     plant_torque=3.0,
 )
