@@ -142,7 +142,7 @@ def test_robust_conditions_are_a_fixed_stratified_sample():
         ActorLayout(_actor(seed=2), "hidden"),
         EvolSACConfig(system="pendubot", objective="robust", seed=4, resample_conditions=True),
     )
-    assert fit.conditions(3)[0][1:] == g3 and fit.conditions(None)[0][1:] == [i for i, _ in a]
+    assert fit.conditions(3)[0][1:] == g3 and fit.keys[1:] == [i for i, _ in a]
     fixed = PopulationFitness(ActorLayout(_actor(seed=2), "hidden"),
                               EvolSACConfig(system="pendubot", objective="robust", seed=4))  # fmt: skip
     assert fixed.conditions(3)[0][1:] == [i for i, _ in a]

@@ -187,28 +187,30 @@ class PopulationFitness:
             raise ConfigError(f"threads must be >= 1, got {threads}")
         self.layout, self.config, self.threads = layout, config, int(threads)
         self.perf_scenario = performance_scenario(config.system, config.plant_torque)
-        self._grid, self._fixed = None, None
+        self._grid = None
         if config.objective == "robust":
             self._grid = grid_scenarios(config.system, perturbations=perturbation_profiles(config.seed),
                                         plant_torque=config.plant_torque)  # fmt: skip
-        self.keys, self.scenarios = self._fixed = self.conditions(None)  # the first or only sample
+        self.keys, self.scenarios = self._draw(None)  # the fixed sample (with resampling: its size)
         meta = layout.base.metadata
         self.torque = float(meta.get("torque", 3.0))
         self.max_velocity = float(meta.get("max_velocity", 50.0))
         self.sim_config = SimulationConfig()
 
-    def conditions(self, generation: int | None) -> tuple[list[int], list[Scenario]]:
+    def conditions(self, generation: int) -> tuple[list[int], list[Scenario]]:
         """Noise keys and scenarios of one candidate's rollouts in ``generation``: the performance protocol
         first, then the robust objective's grid runs (the fixed sample, or the one drawn for ``generation``
-        with `EvolSACConfig.resample_conditions`; None: the fixed sample of seed alone)."""
+        with `EvolSACConfig.resample_conditions`)."""
+        if self.config.resample_conditions:
+            return self._draw(generation)
+        return self.keys, self.scenarios
+
+    def _draw(self, generation: int | None) -> tuple[list[int], list[Scenario]]:
         cfg = self.config
-        drawn_for = generation if cfg.resample_conditions else None
-        if drawn_for is None and self._fixed is not None:
-            return self._fixed
         conditions: list[tuple[int, Scenario]] = [(_PERFORMANCE_KEY, self.perf_scenario)]
         if cfg.objective == "robust":
             conditions += robust_conditions(cfg.system, cfg.robust_conditions, cfg.seed, cfg.plant_torque,
-                                            generation=drawn_for, runs=self._grid)  # fmt: skip
+                                            generation=generation, runs=self._grid)  # fmt: skip
         return [k for k, _ in conditions], [s for _, s in conditions]
 
     def simulate(
@@ -231,14 +233,16 @@ class PopulationFitness:
         p = flat.shape[0]
         chunk = max(1, min(self.candidates_per_batch // self.threads, -(-p // self.threads)))
         starts = list(range(0, p, chunk))
+        conditions = self.conditions(generation)  # drawn once for all chunks
         if self.threads == 1 or len(starts) == 1:
-            parts = [self._simulate_chunk(flat[i : i + chunk], generation, action_noise, i, progress) for i in starts]
+            parts = [self._simulate_chunk(flat[i : i + chunk], generation, conditions, action_noise, i, progress)
+                     for i in starts]  # fmt: skip
         else:
             from concurrent.futures import ThreadPoolExecutor
 
             with ThreadPoolExecutor(max_workers=self.threads) as pool:
-                parts = list(pool.map(lambda i: self._simulate_chunk(flat[i : i + chunk], generation, action_noise,
-                                                                     i, None), starts))  # fmt: skip
+                parts = list(pool.map(lambda i: self._simulate_chunk(flat[i : i + chunk], generation, conditions,
+                                                                     action_noise, i, None), starts))  # fmt: skip
         if len(parts) == 1:
             return parts[0]
         return Rollouts(
@@ -260,12 +264,13 @@ class PopulationFitness:
         self,
         flat: np.ndarray,
         generation: int,
+        conditions: tuple[list[int], list[Scenario]],
         action_noise: float | Sequence[float] | None,
         first: int,
         progress: Callable[[int, int], None] | None,
     ) -> Rollouts:
         p = flat.shape[0]
-        keys, scenarios = self.conditions(generation)
+        keys, scenarios = conditions
         population = ActorPopulation(self.layout, flat, rows_per_candidate=len(scenarios))
         noise = self.config.action_noise if action_noise is None else action_noise
         sigma: float | Sequence[float] = (

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -179,17 +180,24 @@ _EVAL_FIELDS = ["transitions", "wall_time_s", "success", "swingup_time", "energy
                 "hold_fraction"]  # fmt: skip
 
 
-def _forget_after(out: Path, transitions: int, evaluations: list[dict[str, float]]) -> None:
+def _copy_kept(kept: Path, dest: Path) -> None:
+    """Copy an evaluation's kept actor and SB3 zip (see `kept_path`) to ``dest/actor.npz``, ``dest/model.zip``."""
+    shutil.copyfile(kept.with_suffix(".zip"), dest / "model.zip")
+    shutil.copyfile(kept, dest / "actor.npz")
+
+
+def _forget_after(out: Path, transitions: int, evaluations: list[dict[str, float]]) -> list[dict[str, float]]:
     """A run resumed from a checkpoint evaluates the transitions after it again (SAC does not replay bit for
     bit): drop the log and selection rows of the lost evaluations (their kept actors get overwritten)."""
     from workbench.training.selection import selection_fields
 
-    rewrite_log(out / "evaluations.csv", _EVAL_FIELDS, [r for r in evaluations if r["transitions"] <= transitions])
     selection = out / "selection.csv"
     if selection.is_file():
-        fields = selection_fields("transitions")
         rows = read_rows(selection)  # SAC selections are all of the current format
-        rewrite_log(selection, fields, [r for r in rows if r["transitions"] <= transitions])
+        rewrite_log(selection, selection_fields("transitions"), [r for r in rows if r["transitions"] <= transitions])
+    return rewrite_log(
+        out / "evaluations.csv", _EVAL_FIELDS, [r for r in evaluations if r["transitions"] <= transitions]
+    )
 
 
 def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
@@ -322,8 +330,7 @@ def train_sac(
         (out / "command.txt").write_text(command + "\n")
     evaluations = upgrade_log(eval_path, _EVAL_FIELDS, {})
     if any(r["transitions"] > model.num_timesteps for r in evaluations):  # evaluated after the checkpoint
-        _forget_after(out, model.num_timesteps, evaluations)
-        evaluations = read_rows(eval_path)
+        evaluations = _forget_after(out, model.num_timesteps, evaluations)
     best = max((r["score"] for r in evaluations), default=-1.0)
     best_hold = max((r["hold_time"] for r in evaluations if np.isfinite(r["hold_time"])), default=-1.0)
     started = time.monotonic()
@@ -368,14 +375,12 @@ def train_sac(
                 _plot_curve(evaluations, out / "learning_curve.png", f"SAC {config.env.system}")
                 if crit["score"] > best:
                     best = crit["score"]
-                    self.model.save(best_dir / "model.zip")
-                    actor.save(best_dir / "actor.npz")
+                    _copy_kept(kept, best_dir)
                 # the best stabiliser so far (the latest of equals), e.g. to start a run from
                 if row["hold_time"] >= best_hold:
                     best_hold = row["hold_time"]
                     (out / "best_hold").mkdir(exist_ok=True)
-                    self.model.save(out / "best_hold" / "model.zip")
-                    actor.save(out / "best_hold" / "actor.npz")
+                    _copy_kept(kept, out / "best_hold")
             return True
 
     remaining = config.timesteps - model.num_timesteps
