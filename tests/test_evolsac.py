@@ -1,5 +1,6 @@
 """EvolSAC: SNES on a toy objective, exact resume, batched population fitness, and the fine-tuning CLI."""
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -9,7 +10,7 @@ import pytest
 
 from controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
 from controllers.sac import MLPActor, load_actor, normalize_observation
-from workbench.errors import ConfigError
+from workbench.errors import ConfigError, DataFormatError
 from workbench.training.evolsac import EvolSACConfig, PopulationFitness, SNESSearch, robust_conditions
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -157,6 +158,10 @@ def test_smoke_finetuning_through_the_cli(tmp_path):
     proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert len((out / "generations.csv").read_text().splitlines()) == 3
+    from workbench.registry import plant_torque
+
+    config = json.loads((out / "config.json").read_text())
+    assert config["plant_torque"] == plant_torque("evolsac") == 3.0  # the fitness' plant is the leaderboard's
     best = load_actor(out / "best" / "actor.npz")
     assert best.metadata["finetuned"] == "evolsac" and best.metadata["system"] == "pendubot"
     again = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
@@ -186,6 +191,7 @@ def test_ship_a_finetuning_run_and_load_it_as_a_controller(tmp_path, monkeypatch
     assert dest == tmp_path / "policies" / "pendubot" / "evolsac"
     readme = (dest / "README.md").read_text()
     assert "workbench finetune evolsac --system pendubot ..." in readme and "seed 0" in readme
+    assert "a SAC actor (`start_actor.npz`)" in readme
     monkeypatch.setattr(
         sac, "shipped_policy_path", lambda system, name: tmp_path / "policies" / system / name / "actor.npz"
     )
@@ -197,6 +203,10 @@ def test_ship_a_finetuning_run_and_load_it_as_a_controller(tmp_path, monkeypatch
         ship_run(run, "sac", root=tmp_path / "policies")
     with pytest.raises(ConfigError, match="evolsac-robust"):
         ship_run(run, "evolsca", root=tmp_path / "policies")
+    (run / "start_actor.npz").unlink()  # a failed ship leaves nothing behind
+    with pytest.raises(DataFormatError, match="start_actor.npz"):
+        ship_run(run, "evolsac-robust", root=tmp_path / "policies")
+    assert not (tmp_path / "policies" / "pendubot" / "evolsac-robust").exists()
 
 
 def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generation(tmp_path, monkeypatch):

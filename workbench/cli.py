@@ -320,6 +320,10 @@ def finetune_evolsac_command(
     keep_every: Annotated[
         int, typer.Option(help="keep every N-th generation's centre for 'finetune select' (0: none)")
     ] = 25,
+    plant_torque: Annotated[
+        float | None,
+        typer.Option(help="plant torque limit in the fitness [Nm] (default: a resumed run's, else 3 as ranked)"),
+    ] = None,
 ) -> None:
     """Fine-tune a SAC actor with SNES (EvoTorch) on the true v2 score; keeps the best centre."""
     with _user_errors():
@@ -343,10 +347,17 @@ def finetune_evolsac_command(
                 noise = float(action_noise)
             except ValueError:
                 raise WorkbenchError(f"--action-noise must be a number or 'auto', got {action_noise!r}") from None
+        if plant_torque is None:
+            if resume and stored.is_file():  # runs made before the option ran under 6 Nm
+                plant_torque = float(json.loads(stored.read_text()).get("plant_torque", 6.0))
+            else:
+                from controllers.sac import DEFAULT_TORQUE
+
+                plant_torque = DEFAULT_TORQUE
         config = EvolSACConfig(
             system=system, generations=generations, popsize=popsize, sigma=sigma, objective=objective,  # type: ignore[arg-type]
             parameters=parameters, action_noise=noise, robust_conditions=robust_conditions,  # type: ignore[arg-type]
-            resample_conditions=resample_conditions, seed=seed,
+            resample_conditions=resample_conditions, seed=seed, plant_torque=plant_torque,
         )  # fmt: skip
         best = finetune_evolsac(config, from_, out, resume=resume, progress_bar=err.is_terminal, command=_invocation(),
                                 threads=threads, keep_every=keep_every)  # fmt: skip

@@ -87,7 +87,9 @@ class EvolSACConfig:
     seed : int
         Seed of SNES, of the action noise and of the condition sample.
     plant_torque : float
-        Plant torque limit on the actuated joint [Nm] (6, as the leaderboard).
+        Plant torque limit on the actuated joint [Nm]: 3, the leaderboard's for the learned entries (their
+        action scale). Runs made before this default ran under 6 Nm, which differs only where torque noise or a
+        perturbation pushes the applied torque past 3 Nm.
     """
 
     system: str
@@ -102,7 +104,7 @@ class EvolSACConfig:
     center_learning_rate: float | None = None
     stdev_learning_rate: float | None = None
     seed: int = 0
-    plant_torque: float = 6.0
+    plant_torque: float = 3.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "system", check_system(self.system))
@@ -129,7 +131,7 @@ class EvolSACConfig:
 
 
 def robust_conditions(
-    system: str, n: int, seed: int, plant_torque: float = 6.0, *, generation: int | None = None, runs: Any = None
+    system: str, n: int, seed: int, plant_torque: float = 3.0, *, generation: int | None = None, runs: Any = None
 ) -> list[tuple[int, Scenario]]:
     """A sample of ``n`` robustness-grid runs: ``(grid position, scenario)``, stratified over the tests.
 

@@ -121,8 +121,7 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, generatio
         raise ConfigError(f"{actor_path} no longer holds {key} {wanted} (the run is still going?); "
                           "ship a kept actor or stop the run first")  # fmt: skip
     cmd = _command(run, command)
-    dest = root / (config["env"]["system"] if kind == "sac" else config["system"]) / name
-    dest.mkdir(parents=True, exist_ok=True)
+    dest = root / (config["env"]["system"] if kind == "sac" else config["system"]) / name  # made once checked
     if kind == "sac":
         system = config["env"]["system"]
         rows = _rows(run / "evaluations.csv")
@@ -142,6 +141,9 @@ def _ship(run: Path, name: str, command: str | None, note: str | None, generatio
             )
         last, t_up = rows[-1], float(best["swingup_time"])
         full = _full_protocols(run, "transitions", int(float(best["transitions"])), actor)
+        if not model_path.is_file():
+            raise DataFormatError(f"{model_path}: missing from the run directory {run} (the SB3 zip of the actor)")
+        dest.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(model_path, dest / "model.zip")
         from workbench.training.sac import _plot_curve as plot_learning
 
@@ -194,6 +196,9 @@ Made by (seed {config["seed"]}):
             chosen = f"the centre of generation {generation}, chosen by its scores on the full protocols"
         last, fit = rows[-1], float(best["centre_fitness"])
         full = _full_protocols(run, "generation", int(float(best["generation"])), actor)
+        start_kind = ("an earlier EvolSAC centre" if load_actor(run / "start_actor.npz").metadata.get("finetuned")
+                      else "a SAC actor")  # fmt: skip
+        dest.mkdir(parents=True, exist_ok=True)
         from workbench.training.evolsac import _plot_curve as plot_finetuning
 
         plot_finetuning(rows, dest / "finetuning_curve.png",
@@ -209,7 +214,7 @@ Made by (seed {config["seed"]}):
         )
         text = f"""# EvolSAC policy, {system}
 
-`actor.npz`: a SAC actor (`start_actor.npz`) fine-tuned by SNES (EvoTorch) directly on {target}; the
+`actor.npz`: {start_kind} (`start_actor.npz`) fine-tuned by SNES (EvoTorch) directly on {target}; the
 registered controller runs it deterministically at every 2 ms step. It is {chosen}
 (`generations.csv`, `finetuning_curve.png`).
 
