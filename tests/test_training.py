@@ -219,12 +219,16 @@ def test_a_sac_run_is_selected_on_the_full_protocols_and_shipped_by_transitions(
                        eval_every=64, checkpoint_every=64, net_arch=(8, 8))  # fmt: skip
     train_sac(config, out, progress_bar=False, command="workbench train sac ...")
     assert sorted(kept_centres(out)) == [64, 128, 192]
-    # a coarse pass (every other one and the last), then the rest
-    assert [int(r["transitions"]) for r in select_centres(out, every=2)] == [64, 192]
+    # only those from 150 on (and the best), a coarse pass (every other one and the last), then the rest
+    best = int(load_actor(out / "best" / "actor.npz").metadata["transitions"])
+    assert {int(r["transitions"]) for r in select_centres(out, since=150)} == {192, best}
+    assert {int(r["transitions"]) for r in select_centres(out, every=2)} == {64, 192, best}
     rows = select_centres(out)
     assert [int(r["transitions"]) for r in rows] == [64, 128, 192]
     with pytest.raises(ConfigError, match="every must be a positive integer"):
         select_centres(out, every=0)
+    with pytest.raises(ConfigError, match="since must be"):
+        select_centres(out, since=-1)
     assert (out / "selection.csv").read_text().startswith("transitions,seed,plant_torque,")
     actor = load_actor(kept_path(out, 64))
     ctrl = SACController(actor, "acrobot")

@@ -372,6 +372,9 @@ def finetune_select_command(
         float | None, typer.Option(help="plant torque limit [Nm] (default: the actor's action scale, 3)")
     ] = None,
     every: Annotated[int, typer.Option(help="score every N-th kept actor (and the last): a coarse first pass")] = 1,
+    since: Annotated[
+        int, typer.Option(help="only the kept actors from this generation (transitions) on, e.g. a resumption's")
+    ] = 0,
 ) -> None:
     """Score a run's kept actors (fine-tuning centres, SAC evaluations) on the full v2 protocols (selection.csv,
     .png); names the best final score."""
@@ -386,7 +389,7 @@ def finetune_select_command(
                 label = f"{key} {at}" if at >= 0 else "done"
                 bar.update(task, completed=done, total=total, description=label)
 
-            rows = select_centres(run, seed=seed, plant_torque=plant_torque, every=every, progress=step)
+            rows = select_centres(run, seed=seed, plant_torque=plant_torque, every=every, since=since, progress=step)
         top = best_selected(rows, key)
     table = Table(title=f"{run}: kept actors, v2 protocols (seed {seed})")
     for col in (key, "performance", "robustness", "final"):

@@ -87,6 +87,7 @@ def select_centres(
     seed: int = 0,
     plant_torque: float | None = None,
     every: int = 1,
+    since: int = 0,
     progress: Callable[[int, int, int], None] | None = None,
 ) -> list[dict[str, float]]:
     """Score the kept centres of ``run`` on the full v2 protocols; returns the rows of ``selection.csv`` scored
@@ -104,6 +105,9 @@ def select_centres(
         Score every ``every``-th kept centre (by generation or transitions, from the first), the last one and
         the run's best (``best/actor.npz``), e.g. a first coarse pass over a long run; a later call with a
         smaller ``every`` adds the rest.
+    since : int
+        Score only the kept centres from this generation (transitions) on, e.g. those a resumed run added; the
+        run's best is scored all the same.
     progress : callable, optional
         ``progress(generation, done, total)`` over the centres to score (transitions for SAC runs).
 
@@ -120,10 +124,14 @@ def select_centres(
     path = run / "selection.csv"
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise ConfigError(f"every must be a positive integer, got {every!r}")
+    if isinstance(since, bool) or not isinstance(since, int) or since < 0:
+        raise ConfigError(f"since must be a generation (transitions) >= 0, got {since!r}")
     centres = kept_centres(run)
-    kept = [k for k, path in centres.items() if path.parent.name != "best"]
+    kept = [k for k, path in centres.items() if path.parent.name != "best" and k >= since]
     coarse = {k for i, k in enumerate(kept) if i % every == 0 or i == len(kept) - 1}
-    centres = {k: path for k, path in centres.items() if k in coarse or path.parent.name == "best"}
+    best = Path(run) / "best" / "actor.npz"  # its generation (transitions) may also be kept under centres/
+    best_key = int(load_actor(best).metadata.get(key, -1)) if best.is_file() else None
+    centres = {k: p for k, p in centres.items() if k in coarse or k == best_key or p.parent.name == "best"}
     # every centre of a run has its start actor's action scale
     own_torque = float(load_actor(next(iter(centres.values()))).metadata.get("torque", DEFAULT_TORQUE))
     torque = own_torque if plant_torque is None else float(plant_torque)
