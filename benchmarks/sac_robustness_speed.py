@@ -24,11 +24,12 @@ def main() -> None:
     system = args.system or actor.metadata.get("system", "acrobot")
     controller = SACController(actor, system)
     t0 = time.perf_counter()
-    result = run_robustness(controller, system, seed=0)
+    torque = float(actor.metadata.get("torque", 3.0))  # the leaderboard's plant for the learned entries
+    result = run_robustness(controller, system, seed=0, plant_torque=torque)
     elapsed = time.perf_counter() - t0
     layers = [w.shape for w in actor.weights]
     print(f"{system} SAC actor {layers} ({actor.n_parameters} parameters): 722-run grid {elapsed:.1f} s "
-          f"({722 / elapsed:.0f} simulations/s), overall robustness {result.scores.overall:.3f}")  # fmt: skip
+          f"({722 / elapsed:.0f} simulations/s), overall robustness {result.scores.overall:.3f} ({torque:g} Nm plant)")  # fmt: skip
 
 
 if __name__ == "__main__":
