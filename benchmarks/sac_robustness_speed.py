@@ -29,7 +29,8 @@ def main() -> None:
     elapsed = time.perf_counter() - t0
     layers = [w.shape for w in actor.weights]
     print(f"{system} SAC actor {layers} ({actor.n_parameters} parameters): 722-run grid {elapsed:.1f} s "
-          f"({722 / elapsed:.0f} simulations/s), overall robustness {result.scores.overall:.3f} ({torque:g} Nm plant)")  # fmt: skip
+          f"({722 / elapsed:.0f} simulations/s), overall robustness {result.scores.overall:.3f} "
+          f"({torque:g} Nm plant)")  # fmt: skip
 
 
 if __name__ == "__main__":
