@@ -12,6 +12,7 @@ import argparse
 import time
 
 from controllers.sac import SACController, load_policy
+from workbench.registry import plant_torque
 from workbench.robustness import run_robustness
 
 
@@ -24,7 +25,7 @@ def main() -> None:
     system = args.system or actor.metadata.get("system", "acrobot")
     controller = SACController(actor, system)
     t0 = time.perf_counter()
-    torque = float(actor.metadata.get("torque", 3.0))  # the leaderboard's plant for the learned entries
+    torque = plant_torque(args.actor)  # the leaderboard's plant for a policy file: its action scale
     result = run_robustness(controller, system, seed=0, plant_torque=torque)
     elapsed = time.perf_counter() - t0
     layers = [w.shape for w in actor.weights]

@@ -31,7 +31,7 @@ from typing import Any, Literal
 import numpy as np
 
 from controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
-from controllers.sac import MLPActor, load_actor
+from controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
 from models.parameters import check_system
 from workbench.errors import ConfigError, DataFormatError
 from workbench.protocols import performance_scenario
@@ -104,7 +104,7 @@ class EvolSACConfig:
     center_learning_rate: float | None = None
     stdev_learning_rate: float | None = None
     seed: int = 0
-    plant_torque: float = 3.0
+    plant_torque: float = DEFAULT_TORQUE
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "system", check_system(self.system))
@@ -131,7 +131,13 @@ class EvolSACConfig:
 
 
 def robust_conditions(
-    system: str, n: int, seed: int, plant_torque: float = 3.0, *, generation: int | None = None, runs: Any = None
+    system: str,
+    n: int,
+    seed: int,
+    plant_torque: float = DEFAULT_TORQUE,
+    *,
+    generation: int | None = None,
+    runs: Any = None,
 ) -> list[tuple[int, Scenario]]:
     """A sample of ``n`` robustness-grid runs: ``(grid position, scenario)``, stratified over the tests.
 

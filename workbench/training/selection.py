@@ -65,6 +65,12 @@ def run_key(run: str | os.PathLike[str]) -> tuple[str, str]:
         raise ConfigError(f"{path}: not a SAC or EvolSAC configuration ({exc})") from exc
 
 
+def _best_key(run: Path, key: str) -> int | None:
+    """The generation (transitions) of the run's ``best/actor.npz`` (-1 if unrecorded), None without one."""
+    best = run / "best" / "actor.npz"
+    return int(load_actor(best).metadata.get(key, -1)) if best.is_file() else None
+
+
 def kept_centres(run: str | os.PathLike[str]) -> dict[int, Path]:
     """The actors a run keeps, by generation (``centres/gNNNNN.npz``, fine-tuning) or transitions
     (``centres/tNNNNNNNNNN.npz``, SAC), and its ``best/actor.npz``."""
@@ -72,9 +78,9 @@ def kept_centres(run: str | os.PathLike[str]) -> dict[int, Path]:
     _, key = run_key(run)
     pattern = _KEPT[key]
     found = {int(m.group(1)): p for p in sorted((run / "centres").glob("*.npz")) if (m := pattern.match(p.name))}
-    best = run / "best" / "actor.npz"
-    if best.is_file():
-        found.setdefault(int(load_actor(best).metadata.get(key, -1)), best)
+    best = _best_key(run, key)
+    if best is not None:
+        found.setdefault(best, run / "best" / "actor.npz")
     if not found:
         hint = "--keep-every" if key == "generation" else "an evaluation (--eval-every)"
         raise ConfigError(f"{run} holds no kept actors (run it with {hint} first)")
@@ -129,8 +135,7 @@ def select_centres(
     centres = kept_centres(run)
     kept = [k for k, path in centres.items() if path.parent.name != "best" and k >= since]
     coarse = {k for i, k in enumerate(kept) if i % every == 0 or i == len(kept) - 1}
-    best = Path(run) / "best" / "actor.npz"  # its generation (transitions) may also be kept under centres/
-    best_key = int(load_actor(best).metadata.get(key, -1)) if best.is_file() else None
+    best_key = _best_key(run, key)  # its generation (transitions) may also be kept under centres/
     centres = {k: p for k, p in centres.items() if k in coarse or k == best_key or p.parent.name == "best"}
     # every centre of a run has its start actor's action scale
     own_torque = float(load_actor(next(iter(centres.values()))).metadata.get("torque", DEFAULT_TORQUE))
