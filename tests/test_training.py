@@ -327,6 +327,27 @@ def test_a_run_starts_from_another_runs_networks(tmp_path):
     assert again.returncode == 2 and "--init-from starts a new run" in again.stderr
 
 
+def test_runs_train_with_fused_adam_also_from_a_zip_saved_without_it(tmp_path):
+    from stable_baselines3 import SAC
+
+    from workbench.training.sac import SACConfig, _policy_kwargs, _start_from
+
+    config = SACConfig(env=EnvConfig(system="acrobot"), net_arch=(16, 16), learning_starts=64)
+    env = DoublePendulumVecEnv(config.env, 32, seed=0)
+    plain = SAC("MlpPolicy", env, learning_starts=64, policy_kwargs={"net_arch": [16, 16]}, device="cpu", seed=0)
+    plain.learn(128)  # an older run's zip: default (unfused) Adam states
+    plain.save(tmp_path / "plain.zip")
+    model = SAC("MlpPolicy", env, learning_starts=64, policy_kwargs=_policy_kwargs(config), device="cpu", seed=0)
+    _start_from(model, tmp_path / "plain.zip", config)
+    for optimizer in (model.actor.optimizer, model.critic.optimizer):
+        assert all(group["fused"] for group in optimizer.param_groups)
+    before = [p.detach().clone() for p in model.actor.parameters()]
+    model.learn(128)
+    after = [p.detach().numpy() for p in model.actor.parameters()]
+    assert any(not np.allclose(b.numpy(), a) for b, a in zip(before, after, strict=True))
+    assert all(np.isfinite(a).all() for a in after)
+
+
 def test_hold_diagnostic_tells_a_stabilising_policy_from_a_passive_one():
     from controllers.sac import shipped_sac
     from workbench.training.sac import hold_diagnostic

@@ -110,7 +110,9 @@ class SACConfig:
 
 
 def _policy_kwargs(config: SACConfig) -> dict[str, Any]:
-    kwargs: dict[str, Any] = {"net_arch": list(config.net_arch)}
+    # fused CPU Adam: the same update in one kernel per parameter list, 1.15x the transitions per second
+    # of a [64, 64] run (benchmarks/sac_training_speed.py)
+    kwargs: dict[str, Any] = {"net_arch": list(config.net_arch), "optimizer_kwargs": {"fused": True}}
     if config.features != "raw":
         from controllers.sb3_features import TrigFeatures
 
@@ -242,6 +244,9 @@ def _start_from(model: Any, path: Path, config: SACConfig) -> None:
         if features != config.features:
             raise ConfigError(f"its input layer is {features!r}, this run's {config.features!r}")
         model.set_parameters(params, exact_match=True, device="cpu")
+        for optimizer in (model.actor.optimizer, model.critic.optimizer):  # loading took the saved run's flag
+            for group in optimizer.param_groups:
+                group["fused"] = True
         if model.log_ent_coef is not None and variables and "log_ent_coef" in variables:
             model.log_ent_coef.data.copy_(variables["log_ent_coef"].data)
     except Exception as exc:  # wrong network or not an SB3 zip: name the file
