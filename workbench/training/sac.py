@@ -110,7 +110,7 @@ class SACConfig:
 
 
 def _policy_kwargs(config: SACConfig) -> dict[str, Any]:
-    # fused CPU Adam: the same update in one kernel per parameter list, 1.15x the transitions per second
+    # fused CPU Adam: the same update in one kernel per parameter list, 1.14x the transitions per second
     # of a [64, 64] run (benchmarks/sac_training_speed.py)
     kwargs: dict[str, Any] = {"net_arch": list(config.net_arch), "optimizer_kwargs": {"fused": True}}
     if config.features != "raw":
