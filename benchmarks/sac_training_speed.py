@@ -3,10 +3,10 @@
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/sac_training_speed.py --system pendubot \
         --net-arch 64,64 --features trig10 --gradient-steps 4
 
-Each variant builds the same SAC model (same seed), fills its buffer to ``learning_starts`` and then times
-``learn`` over ``--transitions`` more; the variants alternate for ``--repeats`` rounds so that a background
-load shifts both alike. Prints the median transitions per second of each and their ratio. Run it on a quiet
-machine for absolute figures.
+Each variant builds the model `train sac` builds (`workbench.training.sac.new_model`, same seed), fills its
+buffer to ``learning_starts`` and then times ``learn`` over ``--transitions`` more; the variants alternate for
+``--repeats`` rounds so that a background load shifts both alike. Prints the median transitions per second of
+each and their ratio. Run it on a quiet machine for absolute figures.
 """
 
 from __future__ import annotations
@@ -14,21 +14,15 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
-from typing import Any
 
 import torch
-from stable_baselines3 import SAC
 
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig
-from workbench.training.sac import SACConfig, _policy_kwargs
+from workbench.training.sac import SACConfig, new_model
 
 
 def _throughput(config: SACConfig, fused: bool, transitions: int) -> float:
-    kwargs: dict[str, Any] = {**_policy_kwargs(config), "optimizer_kwargs": {"fused": fused}}
-    env = DoublePendulumVecEnv(config.env, config.n_envs, seed=config.seed)
-    model = SAC("MlpPolicy", env, learning_rate=config.learning_rate, learning_starts=config.learning_starts,
-                batch_size=config.batch_size, train_freq=1, gradient_steps=config.gradient_steps,
-                policy_kwargs=kwargs, device="cpu", seed=config.seed)  # fmt: skip
+    model = new_model(config, DoublePendulumVecEnv(config.env, config.n_envs, seed=config.seed), fused_adam=fused)
     model.learn(config.learning_starts + 4 * config.n_envs)  # fill the buffer, first gradient steps
     t0 = time.perf_counter()
     model.learn(transitions, reset_num_timesteps=False)

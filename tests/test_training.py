@@ -330,14 +330,14 @@ def test_a_run_starts_from_another_runs_networks(tmp_path):
 def test_runs_train_with_fused_adam_also_from_a_zip_saved_without_it(tmp_path):
     from stable_baselines3 import SAC
 
-    from workbench.training.sac import SACConfig, _policy_kwargs, _start_from
+    from workbench.training.sac import SACConfig, _start_from, new_model
 
     config = SACConfig(env=EnvConfig(system="acrobot"), net_arch=(16, 16), learning_starts=64)
     env = DoublePendulumVecEnv(config.env, 32, seed=0)
     plain = SAC("MlpPolicy", env, learning_starts=64, policy_kwargs={"net_arch": [16, 16]}, device="cpu", seed=0)
     plain.learn(128)  # an older run's zip: default (unfused) Adam states
     plain.save(tmp_path / "plain.zip")
-    model = SAC("MlpPolicy", env, learning_starts=64, policy_kwargs=_policy_kwargs(config), device="cpu", seed=0)
+    model = new_model(config, env)
     _start_from(model, tmp_path / "plain.zip", config)
     for optimizer in (model.actor.optimizer, model.critic.optimizer):
         assert all(group["fused"] for group in optimizer.param_groups)

@@ -33,7 +33,7 @@ from workbench.errors import ConfigError, DataFormatError
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, Randomization, RewardConfig
 from workbench.training.runlog import append_row, read_rows, rewrite_log, save_figure, upgrade_log
 
-__all__ = ["SACConfig", "evaluate_actor", "export_actor", "kept_path", "train_sac"]
+__all__ = ["SACConfig", "evaluate_actor", "export_actor", "kept_path", "new_model", "train_sac"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -110,15 +110,32 @@ class SACConfig:
 
 
 def _policy_kwargs(config: SACConfig) -> dict[str, Any]:
-    # fused CPU Adam: the same update in one kernel per parameter list, 1.14x the transitions per second
-    # of a [64, 64] run (benchmarks/sac_training_speed.py)
-    kwargs: dict[str, Any] = {"net_arch": list(config.net_arch), "optimizer_kwargs": {"fused": True}}
+    kwargs: dict[str, Any] = {"net_arch": list(config.net_arch)}
     if config.features != "raw":
         from controllers.sb3_features import TrigFeatures
 
         kwargs["features_extractor_class"] = TrigFeatures
         kwargs["features_extractor_kwargs"] = {"name": config.features}
     return kwargs
+
+
+def new_model(config: SACConfig, env: Any, *, fused_adam: bool = True) -> Any:
+    """A new SB3 SAC model of ``config`` on ``env``.
+
+    Actor and critic use the fused CPU Adam (the same update in one kernel per parameter list): 1.14x the
+    transitions per second of a [64, 64] run (`benchmarks/sac_training_speed.py`, which alone passes
+    ``fused_adam=False``).
+    """
+    from stable_baselines3 import SAC
+
+    policy_kwargs = {**_policy_kwargs(config), "optimizer_kwargs": {"fused": fused_adam}}
+    return SAC(
+        "MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
+        learning_starts=config.learning_starts, batch_size=config.batch_size, tau=config.tau,
+        gamma=config.gamma, train_freq=1, gradient_steps=config.gradient_steps, seed=config.seed,
+        target_entropy="auto" if config.target_entropy is None else float(config.target_entropy),
+        policy_kwargs=policy_kwargs, device="cpu", verbose=0,
+    )  # fmt: skip
 
 
 def kept_path(out: str | os.PathLike[str], transitions: int) -> Path:
@@ -318,13 +335,7 @@ def train_sac(
         else:  # a checkpoint without its buffer (e.g. from git): refill before the next gradient step
             model.learning_starts = model.num_timesteps + config.learning_starts
     else:
-        model = SAC(
-            "MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
-            learning_starts=config.learning_starts, batch_size=config.batch_size, tau=config.tau,
-            gamma=config.gamma, train_freq=1, gradient_steps=config.gradient_steps, seed=config.seed,
-            target_entropy="auto" if config.target_entropy is None else float(config.target_entropy),
-            policy_kwargs=_policy_kwargs(config), device="cpu", verbose=0,
-        )  # fmt: skip
+        model = new_model(config, env)
         if init_from is None and resume and (out / "init_from.txt").is_file():  # stopped before its 1st checkpoint
             init_from = (out / "init_from.txt").read_text().strip()
         if init_from is not None:
