@@ -1,6 +1,8 @@
 """Model-based baselines: LQR closed form, TVLQR vs DARE, iLQR on an LQ problem, trajectory optimisation,
 closed-loop success, typed solver errors."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -63,22 +65,106 @@ def test_tvlqr_at_the_upright_converges_to_the_dare_gain():
     np.testing.assert_allclose(K[0], Kc, rtol=5e-2)  # O(dt) apart: the closed loop is fast at these weights
 
 
-def test_ilqr_solves_a_linear_quadratic_problem_in_one_iteration():
+def _lq_problem(N: int = 200):
+    """A double integrator with its DARE terminal cost: iLQR's first step is already the optimum."""
     dt = 0.05
     A = np.array([[1.0, dt], [0.0, 1.0]])
     B = np.array([[0.5 * dt**2], [dt]])
     Q, R = np.diag([1.0, 0.1]), np.array([[0.01]])
     P = scipy.linalg.solve_discrete_are(A, B, Q, R)
-    N = 200
     problem = ILQRProblem(x_ref=np.zeros((N, 2)), u_ref=np.zeros((N, 1)), x_goal=np.zeros(2), Q=Q, R=R, Qf=P)
     step = lambda x, u: A @ x + B @ u  # noqa: E731
     jac = lambda X, U: (np.tile(A, (len(X), 1, 1)), np.tile(B, (len(X), 1, 1)))  # noqa: E731
-    x0 = np.array([1.0, -0.5])
-    result = ilqr(step, jac, problem, x0, np.zeros((N, 1)), mu_init=0.0, max_iter=5)
-    assert result.iterations <= 2  # the second iteration only confirms convergence
-    np.testing.assert_allclose(result.history[1], 0.5 * x0 @ P @ x0, rtol=1e-9)  # optimal after one step
     K_dare = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    return problem, step, jac, P, K_dare
+
+
+def _rounded(problem, sign):
+    if sign is None:
+        return problem
+    return _RoundedProblem(**{f.name: getattr(problem, f.name) for f in dataclasses.fields(ILQRProblem)}, sign=sign)
+
+
+def _optimal_inputs(step, K_dare, x0, N):
+    """The LQ optimum: the DARE feedback rolled out (the terminal cost is the DARE cost-to-go)."""
+    x, u = x0.copy(), np.empty((N, 1))
+    for k in range(N):
+        u[k] = -K_dare @ x
+        x = step(x, u[k])
+    return u
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class _RoundedProblem(ILQRProblem):
+    """The same cost, moved by ``sign`` ulp more at every evaluation: each later rollout looks 1 ulp worse
+    (``sign=+1``) or better (``-1``) than the one before, as another CPU's rounding may make it."""
+
+    sign: float
+    calls: list = dataclasses.field(default_factory=list)
+
+    def cost(self, x, u):
+        c = super().cost(x, u)
+        self.calls.append(None)
+        for _ in range(len(self.calls)):
+            c = np.nextafter(c, self.sign * np.inf)
+        return c
+
+
+@pytest.mark.parametrize("sign", [None, 1.0, -1.0])
+def test_ilqr_solves_a_linear_quadratic_problem_in_one_iteration(sign):
+    problem, step, jac, P, K_dare = _lq_problem()
+    problem = _rounded(problem, sign)
+    x0 = np.array([1.0, -0.5])
+    result = ilqr(step, jac, problem, x0, np.zeros((problem.x_ref.shape[0], 1)), mu_init=0.0, max_iter=5)
+    # the first step is the optimum; the second backward pass predicts no decrease, whatever the rounding
+    assert result.converged and result.iterations == 2 and result.reason == "expected decrease"
+    assert len(result.history) == 2
+    np.testing.assert_allclose(result.history[1], 0.5 * x0 @ P @ x0, rtol=1e-9)
     np.testing.assert_allclose(result.K[0], -K_dare, rtol=1e-9)
+
+
+@pytest.mark.parametrize("sign", [None, 1.0, -1.0])
+@pytest.mark.parametrize("mu_init", [0.0, 1e-6])
+def test_ilqr_started_at_its_optimum_converges_at_the_first_iteration(sign, mu_init):
+    problem, step, jac, P, K_dare = _lq_problem()
+    problem = _rounded(problem, sign)
+    x0 = np.array([1.0, -0.5])
+    u = _optimal_inputs(step, K_dare, x0, problem.x_ref.shape[0])
+    result = ilqr(step, jac, problem, x0, u, mu_init=mu_init, max_iter=5)
+    assert result.converged and result.iterations == 1 and result.reason == "expected decrease"
+    np.testing.assert_allclose(result.cost, 0.5 * x0 @ P @ x0, rtol=1e-9)
+    np.testing.assert_allclose(result.u, u, atol=1e-12)
+
+
+def test_ilqr_rejected_step_of_rounding_size_is_convergence_and_max_iter_is_not():
+    problem, step, jac, P, K_dare = _lq_problem()
+    x0 = np.array([1.0, -0.5])
+    # at the optimum with a regularisation above mu_min, every rollout 1 ulp worse than the last: the step is
+    # rejected, and a rejected step whose predicted decrease is rounding is convergence
+    u = _optimal_inputs(step, K_dare, x0, 200)
+    result = ilqr(step, jac, _rounded(problem, 1.0), x0, u, mu_init=1e-3, max_iter=5)
+    assert result.converged and result.reason == "rejected step" and result.iterations == 1
+    # a run cut short says so
+    nonlinear = lambda x, u: np.array([x[0] + 0.05 * x[1], x[1] + 0.05 * (np.sin(x[0]) + u[0])])  # noqa: E731
+    jac_nl = lambda X, U: (  # noqa: E731
+        np.array([[[1.0, 0.05], [0.05 * np.cos(xi[0]), 1.0]] for xi in X]),
+        np.tile([[0.0], [0.05]], (len(X), 1, 1)),
+    )
+    cut = ilqr(nonlinear, jac_nl, problem, np.array([2.0, 0.0]), np.zeros((200, 1)), max_iter=1)
+    assert not cut.converged and cut.reason == "max_iter" and cut.iterations == 1
+
+
+def test_ilqr_regularisation_grows_from_zero_until_it_gives_up():
+    problem, step, jac, P, _ = _lq_problem(N=5)
+    # every rollout is NaN after the first: no step can be accepted, so mu must grow from 0 to mu_max
+    calls = []
+
+    def poisoned(x, u):
+        calls.append(None)
+        return step(x, u) if len(calls) <= 5 else step(x, u) * np.nan
+
+    with pytest.raises(SolverError, match="no descent step"):
+        ilqr(poisoned, jac, problem, np.array([1.0, -0.5]), np.zeros((5, 1)), mu_init=0.0, mu_max=1e-3)
 
 
 def test_trajectory_optimisation_satisfies_dynamics_and_torque_limit():
