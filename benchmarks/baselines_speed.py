@@ -15,7 +15,7 @@ import time
 from controllers.baselines import ilqr_mpc, ilqr_riccati, tvlqr
 from controllers.swingup import SwingUpPipelineConfig, build_reference
 from workbench.protocols import run_performance
-from workbench.robustness import run_robustness
+from workbench.robustness_grid import run_robustness
 
 
 def main() -> None:

@@ -19,7 +19,7 @@ import numpy as np
 from controllers.base import BatchControllerBase
 from controllers.official import ref_ilqr_riccati
 from workbench.protocols import performance_scenario
-from workbench.robustness import run_robustness
+from workbench.robustness_grid import run_robustness
 from workbench.simulator import simulate
 
 

@@ -25,6 +25,8 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
+from models.errors import ConfigError
+
 __all__ = ["BatchFunction"]
 
 _BATCH_C = """
@@ -126,7 +128,7 @@ class BatchFunction:
         feedback: tuple[tuple[int, int], ...] = (),
     ) -> None:
         if backend not in ("auto", "c", "casadi"):
-            raise ValueError(f"backend must be 'auto', 'c' or 'casadi', got {backend!r}")
+            raise ConfigError(f"backend must be 'auto', 'c' or 'casadi', got {backend!r}")
         self.n = n
         self._fun = fun
         self._feedback = feedback
@@ -136,7 +138,7 @@ class BatchFunction:
         self.outputs = {k: np.zeros((n, fun.nnz_out(i))) for i, k in enumerate(self._out_names)}
         fn = _compiled_library(fun, feedback) if backend in ("auto", "c") else None
         if backend == "c" and fn is None:
-            raise RuntimeError("no C compiler found for the compiled batch function (set CC or use backend='casadi')")
+            raise ConfigError("no C compiler found for the compiled batch function (set CC or use backend='casadi')")
         self.backend = "c" if fn is not None else "casadi"
         if fn is not None:
             ptr = ctypes.POINTER(ctypes.c_double)

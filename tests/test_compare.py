@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from workbench.compare import compare, slug
+from workbench.comparison import compare, slug
 from workbench.leaderboard import COLUMNS, leaderboard_frame, to_markdown
 
 PLUGINS = """
@@ -103,7 +103,7 @@ def test_robustness_columns_are_filled(tmp_path, plugins):
 
 
 def test_records_list_their_dependencies_and_only_those_invalidate_them(tmp_path, monkeypatch):
-    from workbench import compare as cmp
+    from workbench import comparison as cmp
 
     out = tmp_path / "reports"
     first = compare("pendubot", ["ref-ilqr-riccati"], out=out, robustness=False, animations=False)

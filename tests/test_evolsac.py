@@ -214,7 +214,7 @@ def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generati
     against `run_performance` / `run_robustness` of the same actor); `ship --generation` ships that centre."""
     from controllers.sac import SACController
     from workbench.protocols import run_performance
-    from workbench.robustness import run_robustness
+    from workbench.robustness_grid import run_robustness
     from workbench.training.evolsac import centre_path, finetune_evolsac
     from workbench.training.shipping import ship_run
 

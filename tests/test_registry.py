@@ -58,30 +58,13 @@ def test_import_workbench_is_light():
 
 @pytest.mark.parametrize("system", ["acrobot", "pendubot"])
 def test_contract_of_every_registered_controller(system):
-    """Output shape, finite values, torque limits, reset determinism."""
-    from workbench.protocols import performance_scenario
-    from workbench.simulator import SimulationConfig, simulate
+    """Output shape, finite values, torque limits, reset determinism, batch == scalar: `check_controller`,
+    the same function as `workbench check`."""
+    from workbench.check import check_controller
 
-    limit = np.array(performance_scenario(system).plant.torque_limit)
-    rng = np.random.default_rng(0)
-    example = Path(__file__).resolve().parents[1] / "examples" / "my_controller.py"
-    examples = [f"{example}:EnergyShapingLQR"] if system == "pendubot" else []
-    for name in registry.names(system) + examples:
-        ctrl = registry.make(name, system)
-        ctrl.reset()
-        xs = rng.uniform([-7, -7, -20, -20], [7, 7, 20, 20], size=(50, 4))
-        outs = [np.asarray(ctrl.get_control_output(x, 0.01 * k), dtype=float) for k, x in enumerate(xs)]
-        for u in outs:
-            assert u.shape == (2,), name
-            assert np.isfinite(u).all(), name
-            assert (np.abs(u) <= limit + 1e-12).all(), name
-        ctrl.reset()
-        again = [np.asarray(ctrl.get_control_output(x, 0.01 * k), dtype=float) for k, x in enumerate(xs)]
-        np.testing.assert_array_equal(outs, again)
-        cfg = SimulationConfig(t_final=1.0)
-        a = simulate(ctrl, performance_scenario(system), config=cfg)
-        b = simulate(ctrl, performance_scenario(system), config=cfg)
-        np.testing.assert_array_equal(a.x, b.x)
+    for name in registry.names(system):
+        report = check_controller(name, system)
+        assert report.passed, str(report)
 
 
 def test_entry_point_of_an_installed_package(tmp_path):

@@ -209,7 +209,7 @@ def test_a_sac_run_is_selected_on_the_full_protocols_and_shipped_by_transitions(
     """`finetune select` scores a SAC run's evaluated actors as the leaderboard would; `ship --transitions`
     ships one of them with its SB3 zip and its full-protocol scores in the README."""
     from workbench.protocols import run_performance
-    from workbench.robustness import run_robustness
+    from workbench.robustness_grid import run_robustness
     from workbench.training.sac import SACConfig, kept_path, train_sac
     from workbench.training.selection import best_selected, kept_centres, select_centres
     from workbench.training.shipping import ship_run
@@ -404,7 +404,7 @@ def test_a_resumed_sac_run_forgets_the_evaluations_after_its_checkpoint(tmp_path
 def test_randomization_draws_the_robustness_protocols_disturbances_per_episode():
     """Model changes from the grid's lists, delayed and noisy observations, torque pulses; the reward and the
     true state stay the plant's."""
-    from workbench.robustness import MODEL_TESTS, model_parameter_values, vary_parameter
+    from workbench.robustness_grid import MODEL_TESTS, model_parameter_values, vary_parameter
     from workbench.training.env import Randomization
     from workbench.training.sac import SACConfig
 

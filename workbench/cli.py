@@ -37,12 +37,12 @@ ControllerOpt = Annotated[
 
 @contextmanager
 def _user_errors() -> Iterator[None]:
-    """Print a workbench error as one line and exit 2, without a traceback."""
+    """Print a workbench error (the typed errors of `workbench.errors`) as one line and exit 2, without a
+    traceback. Any other exception is a bug and keeps its traceback."""
     try:
         yield
-    except (WorkbenchError, KeyError, ValueError) as exc:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-        err.print(f"[red]error:[/red] {message}", highlight=False, soft_wrap=True)
+    except WorkbenchError as exc:
+        err.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(2) from None
 
 
@@ -144,7 +144,7 @@ def robustness(
     from workbench.perturbations import load_profiles
     from workbench.registry import make
     from workbench.registry import plant_torque as entry_torque
-    from workbench.robustness import TESTS, run_robustness
+    from workbench.robustness_grid import TESTS, run_robustness
 
     with _user_errors():
         profiles = load_profiles(perturbations) if perturbations is not None else None
@@ -438,7 +438,7 @@ def compare_command(
     force: Annotated[bool, typer.Option(help="recompute cached results")] = False,
 ) -> None:
     """Rank every registered controller (and plug-ins) on both v2 protocols; write leaderboard and reports."""
-    from workbench.compare import compare
+    from workbench.comparison import compare
     from workbench.registry import names
 
     with _user_errors():
@@ -457,6 +457,35 @@ def compare_command(
     print(out_console)
     print(f"computed {len(result.computed)}, reused {len(result.reused)} cached result(s); "
           f"reports in {result.leaderboard_md.parent}")  # fmt: skip
+
+
+@app.command("check")
+def check_command(
+    system: SystemOpt,
+    controller: ControllerOpt,
+    plant_torque: Annotated[
+        float | None, typer.Option(help="plant torque limit on the actuated joint [Nm] (default: the entry's, 6 or 3)")
+    ] = None,
+    max_ms: Annotated[
+        float | None, typer.Option("--max-ms", help="fail when a call takes longer than this on average [ms]")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="seed of the states the checks feed the controller")] = 0,
+) -> None:
+    """Check a controller against the contract every built-in passes; exit 1 when a check fails."""
+    from workbench.check import check_controller
+
+    with _user_errors():
+        report = check_controller(controller, system, plant_torque=plant_torque, seed=seed,
+                                  max_seconds_per_call=None if max_ms is None else max_ms / 1e3)  # fmt: skip
+    table = Table(title=f"{controller} on the {system}: {'PASS' if report.passed else 'FAIL'}")
+    table.add_column("check")
+    table.add_column("result")
+    table.add_column("detail")
+    for item in report.items:
+        table.add_row(item.name, "[green]ok[/green]" if item.passed else "[red]FAIL[/red]", item.detail)
+    out.print(table)
+    if not report.passed:
+        raise typer.Exit(1)
 
 
 @app.command("list")

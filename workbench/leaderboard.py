@@ -1,6 +1,6 @@
 """The leaderboard table: one row per controller from the compare results, official column names.
 
-Pure functions of result records (dicts written by `workbench.compare`); the markdown is rendered from the
+Pure functions of result records (dicts written by `workbench.comparison`); the markdown is rendered from the
 same DataFrame as the CSV.
 """
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.errors import DataFormatError
+from workbench.errors import ConfigError, DataFormatError
 
 __all__ = ["PerturbationProfile", "load_profiles", "random_profile", "save_profiles"]
 
@@ -68,7 +68,7 @@ def random_profile(
     n = 2 * n_per_joint
     wiggle = (t_max - (n + 1) * min_t_dist) / n
     if wiggle < 0:
-        raise ValueError(f"{n} pulses {min_t_dist} s apart do not fit in {t_max} s")
+        raise ConfigError(f"{n} pulses {min_t_dist} s apart do not fit in {t_max} s")
     centres = np.empty(n)
     previous = 0.0
     for i in range(n):

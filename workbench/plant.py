@@ -15,6 +15,7 @@ from typing import Literal
 import casadi as ca
 
 from models.compiled import BatchFunction
+from models.errors import ConfigError
 from models.symbolic import NP, symbolic_dynamics
 
 __all__ = ["INPUTS", "OUTPUTS", "BatchPlantStep", "plant_step_function"]
@@ -69,7 +70,7 @@ class BatchPlantStep(BatchFunction):
 
     def __init__(self, n: int, integrator: Integrator = "rk4", backend: Literal["auto", "c", "casadi"] = "auto"):
         if integrator not in ("rk4", "euler"):
-            raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
+            raise ConfigError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
         super().__init__(plant_step_function(integrator), n, backend, feedback=((0, 0), (2, 1)))
 
     def step(self) -> None:

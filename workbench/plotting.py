@@ -59,7 +59,7 @@ def plot_trajectory(
 def plot_robustness(runs: list[dict], path: str | os.PathLike[str], *, title: str = "") -> Path:
     """Success of every robustness run against the varied quantity (one panel per test).
 
-    ``runs``: the per-run dicts of `workbench.robustness.RobustnessResult.to_json` (``test``, ``parameter``,
+    ``runs``: the per-run dicts of `workbench.robustness_grid.RobustnessResult.to_json` (``test``, ``parameter``,
     ``value``, ``success``).
     """
     fig, axes = plt.subplots(2, 3, figsize=(13, 7))

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from models.parameters import check_system, v2_parameters
 from workbench.scores import PerformanceCriteria, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["PROTOCOL_VERSION", "PerformanceResult", "performance_scenario", "run_performance"]
 
@@ -28,6 +31,20 @@ class PerformanceResult:
     system: str
     trajectory: Trajectory
     criteria: PerformanceCriteria
+
+    @property
+    def score(self) -> float:
+        """The RealAI score (0 without a swing-up)."""
+        return self.criteria.score
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row: the criteria and the score, as the leaderboard's performance columns."""
+        import pandas as pd
+
+        return pd.DataFrame([{"system": self.system, **self.criteria.as_dict()}])
+
+    def _repr_html_(self) -> str:
+        return str(self.to_frame().to_html(index=False))
 
 
 def run_performance(

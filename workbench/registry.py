@@ -24,12 +24,30 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from models.parameters import SYSTEMS, check_system
 from workbench.errors import ConfigError, UnknownControllerError, did_you_mean
 
-__all__ = ["ControllerEntry", "entry", "load_attr", "make", "names", "plant_torque", "register", "registered"]
+__all__ = [
+    "ControllerEntry",
+    "ControllerSource",
+    "build",
+    "entry",
+    "label",
+    "load_attr",
+    "make",
+    "names",
+    "plant_torque",
+    "register",
+    "registered",
+]
+
+if TYPE_CHECKING:
+    from controllers.base import BatchController, Controller
+
+#: What the API's functions accept as a controller: a spec, a controller, or a factory returning one.
+ControllerSource: TypeAlias = "str | Controller | BatchController | Callable[..., Controller | BatchController]"
 
 ENTRY_POINT_GROUP = "workbench.controllers"
 DEFAULT_PLANT_TORQUE = 6.0
@@ -103,12 +121,14 @@ def entry(name: str) -> ControllerEntry:
     return _REGISTRY[name]
 
 
-def plant_torque(spec: str, given: float | None = None) -> float:
+def plant_torque(spec: ControllerSource, given: float | None = None) -> float:
     """The plant torque limit [Nm] a controller spec runs under: ``given`` when not None; else its registry
     entry's; for a policy file its action scale (the learned entries' convention, `controllers.sac.DEFAULT_TORQUE`
-    unless the exported actor says otherwise); else 6 Nm."""
+    unless the exported actor says otherwise); else (other specs, objects, factories) 6 Nm."""
     if given is not None:
         return float(given)
+    if not isinstance(spec, str):
+        return DEFAULT_PLANT_TORQUE
     _ensure_builtins()
     e = _REGISTRY.get(spec)
     if e is not None:
@@ -210,6 +230,65 @@ def make(spec: str, system: str) -> Any:
     if spec in plugins:
         return _call(plugins[spec].load(), spec)
     raise UnknownControllerError(_unknown_message(spec))
+
+
+def _is_controller(obj: object) -> bool:
+    from controllers.base import is_batch_controller
+
+    if isinstance(obj, type):  # a class has the methods too, unbound: it is a factory
+        return False
+    return is_batch_controller(obj) or (
+        callable(getattr(obj, "get_control_output", None)) and callable(getattr(obj, "reset", None))
+    )
+
+
+def label(controller: ControllerSource) -> str:
+    """The name a controller goes by in reports: the spec itself, else its class's or factory's name."""
+    if isinstance(controller, str):
+        return controller
+    if _is_controller(controller):
+        return type(controller).__name__
+    return (
+        getattr(controller, "__qualname__", None) or getattr(controller, "__name__", None) or type(controller).__name__
+    )
+
+
+def build(controller: ControllerSource, system: str) -> tuple[Any, str]:
+    """A controller and its `label` from a spec, a controller object or a factory.
+
+    Parameters
+    ----------
+    controller : str, controller or callable
+        A spec (see `make`); an object with the scalar or batch protocol (returned as it is); or a callable
+        returning one, called as ``factory(system)`` when it takes one argument, else ``factory()``.
+    system : {"acrobot", "pendubot"}
+
+    Raises
+    ------
+    ConfigError
+        ``controller`` is none of these, or the factory returned something that is not a controller.
+    """
+    system = check_system(system)
+    if isinstance(controller, str):
+        return make(controller, system), controller
+    if _is_controller(controller):
+        return controller, label(controller)
+    if callable(controller):
+        name = label(controller)
+        try:
+            takes_system = len(inspect.signature(controller).parameters) == 1
+        except (TypeError, ValueError):
+            takes_system = False
+        made = _call(controller, name, system) if takes_system else _call(controller, name)
+        if not _is_controller(made):
+            raise ConfigError(
+                f"factory {name!r} returned a {type(made).__name__}, not a controller (it needs reset() and "
+                "get_control_output(x, t), or reset_batch(n) and get_control_output_batch(x, t, index))"
+            )
+        return made, name
+    raise ConfigError(
+        f"a controller must be a spec string, a controller object or a factory, got a {type(controller).__name__}"
+    )
 
 
 _BUILTINS_LOADED = False

@@ -12,12 +12,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from models.tables import read_table, write_table
 from workbench.errors import DataFormatError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["CSV_COLUMNS", "Rollouts", "Trajectory", "read_trajectory_csv", "write_trajectory_csv"]
 
@@ -74,6 +77,12 @@ class Trajectory:
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
+
+    def to_frame(self) -> pd.DataFrame:
+        """The trajectory as a DataFrame with the official CSV columns (`CSV_COLUMNS`)."""
+        import pandas as pd
+
+        return pd.DataFrame(np.column_stack([self.t, self.x, self.u]), columns=list(CSV_COLUMNS))
 
 
 @dataclass(frozen=True, kw_only=True)

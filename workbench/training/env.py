@@ -73,7 +73,7 @@ class Randomization:
     ----------
     model : float
         Probability that an episode's plant has one model parameter changed: a test of
-        `workbench.robustness.MODEL_TESTS` and one of its 21 grid values, drawn uniformly (the controller's
+        `workbench.robustness_grid.MODEL_TESTS` and one of its 21 grid values, drawn uniformly (the controller's
         observation and the reward keep the nominal model).
     velocity_noise : float
         Largest std [rad/s] of the Gaussian noise on the observed velocities; an episode's std is uniform in
@@ -241,7 +241,7 @@ class _BatchCore:
         self.history[:, rows] = self.x[rows]
 
     def _randomize(self, rows: np.ndarray) -> None:
-        from workbench.robustness import MODEL_TESTS, model_parameter_values, vary_parameter
+        from workbench.robustness_grid import MODEL_TESTS, model_parameter_values, vary_parameter
 
         cfg = self.config.randomize
         self.p[rows] = self.params.vector()

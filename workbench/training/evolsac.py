@@ -35,7 +35,7 @@ from controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
 from models.parameters import check_system
 from workbench.errors import ConfigError, DataFormatError
 from workbench.protocols import performance_scenario
-from workbench.robustness import TESTS, grid_scenarios, perturbation_profiles
+from workbench.robustness_grid import TESTS, grid_scenarios, perturbation_profiles
 from workbench.scores import final_state_success, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.training.runlog import append_row, read_rows, save_figure

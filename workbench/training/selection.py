@@ -25,7 +25,7 @@ from typing import Any
 from controllers.sac import DEFAULT_TORQUE, SACController, load_actor
 from workbench.errors import ConfigError
 from workbench.protocols import run_performance
-from workbench.robustness import TESTS, run_robustness
+from workbench.robustness_grid import TESTS, run_robustness
 from workbench.scores import final_score
 from workbench.training.runlog import append_row, read_rows, save_figure, upgrade_log
 

@@ -27,13 +27,19 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from models.errors import ConfigError
 from models.parameters import check_system
 from models.tables import atomic_write
 from workbench import registry
 from workbench.leaderboard import leaderboard_frame, to_markdown
 from workbench.protocols import PROTOCOL_VERSION
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from workbench.registry import ControllerSource
 
 __all__ = ["CompareResult", "compare", "controller_key", "slug"]
 
@@ -81,9 +87,10 @@ class _Opened:
 
 #: Directories under the project whose files are outputs or environments, never dependencies.
 _NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
-#: Modules loaded on the way to a compare that cannot change a result: the command line, and the leaderboard
-#: formatter (it builds the tables from the stored records every time).
-_NOT_RESULT_MODULES = ("workbench/cli.py", "workbench/leaderboard.py")
+#: Modules loaded on the way to a compare that cannot change a result: the command line and the public API's
+#: entrance (they only hand the arguments on), and the leaderboard formatter (it builds the tables from the
+#: stored records every time).
+_NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cli.py", "workbench/leaderboard.py")
 
 
 def _dependencies(opened: set[str], outputs: Path) -> dict[str, str]:
@@ -153,19 +160,26 @@ class CompareResult:
     computed: tuple[str, ...]
     reused: tuple[str, ...]
 
+    def to_frame(self) -> pd.DataFrame:
+        """The leaderboard (the rows of ``leaderboard.csv``), sorted by final score."""
+        return leaderboard_frame(list(self.records))
+
+    def _repr_html_(self) -> str:
+        columns = ["Rank", "Controller", "RealAI Score", "Overall Robustness Score", "Final Score", "Status"]
+        return str(self.to_frame()[columns].to_html(index=False))
+
 
 Progress = Callable[[str, str, int, int], None]
 
 
-def _evaluate(spec: str, system: str, seed: int, plant_torque: float, robustness: bool, folder: Path,
-              progress: Progress | None, animations: bool) -> dict[str, Any]:  # fmt: skip
+def _evaluate(source: ControllerSource, spec: str, system: str, seed: int, plant_torque: float, robustness: bool,
+              folder: Path, progress: Progress | None, animations: bool) -> dict[str, Any]:  # fmt: skip
     from workbench.plotting import animate_trajectory, plot_robustness, plot_trajectory
     from workbench.protocols import run_performance
-    from workbench.registry import make
-    from workbench.robustness import run_robustness
+    from workbench.robustness_grid import run_robustness
     from workbench.trajectory import write_trajectory_csv
 
-    controller = make(spec, system)
+    controller, _ = registry.build(source, system)
     report = (lambda stage, done, total: progress(spec, stage, done, total)) if progress else None
     perf = run_performance(controller, system, plant_torque=plant_torque,
                            progress=(lambda d, t: report("performance", d, t)) if report else None)  # fmt: skip
@@ -187,9 +201,23 @@ def _evaluate(spec: str, system: str, seed: int, plant_torque: float, robustness
     return record
 
 
+def _named(specs: Sequence[ControllerSource]) -> dict[str, ControllerSource]:
+    """Each entry under its name: a spec is its own name (given twice, run once); an object or factory goes by
+    its class's or function's name, numbered when two share one."""
+    named: dict[str, ControllerSource] = {}
+    for source in specs:
+        name = registry.label(source)
+        if not isinstance(source, str):
+            base, n = name, 2
+            while name in named:
+                name, n = f"{base}-{n}", n + 1
+        named[name] = source
+    return named
+
+
 def compare(
     system: str,
-    specs: Sequence[str],
+    specs: Sequence[ControllerSource],
     *,
     out: str | os.PathLike[str] = "reports",
     seed: int = 0,
@@ -203,6 +231,9 @@ def compare(
 
     Parameters
     ----------
+    specs : sequence of str, controller objects or factories
+        Specs are cached (see the module docstring); an object or a factory has no key to find it by next
+        time, so it is computed on every call and its record is not cached.
     plant_torque : float, optional
         Plant torque limit on the actuated joint [Nm] for every entry; None: each entry's own
         (`workbench.registry.plant_torque`: 3 Nm for the learned policies, else 6 Nm).
@@ -213,15 +244,16 @@ def compare(
     """
     system = check_system(system)
     if not specs:
-        raise ValueError("compare needs at least one controller")
+        raise ConfigError("compare needs at least one controller")
     base = Path(out) / system
     records: list[dict[str, Any]] = []
     computed, reused = [], []
-    for spec in dict.fromkeys(specs):
-        torque = registry.plant_torque(spec, plant_torque)
+    for spec, source in _named(specs).items():
+        cached = isinstance(source, str)
+        torque = registry.plant_torque(source, plant_torque)
         key = controller_key(spec, system=system, seed=seed, plant_torque=torque, robustness=robustness)
         cache = base / "cache" / f"{slug(spec)}.json"
-        if not force and cache.is_file():
+        if cached and not force and cache.is_file():
             try:
                 stored = json.loads(cache.read_text())
             except json.JSONDecodeError:
@@ -236,14 +268,14 @@ def compare(
         try:
             _Opened.start()
             try:
-                record |= _evaluate(spec, system, seed, torque, robustness, base / slug(spec), progress,
+                record |= _evaluate(source, spec, system, seed, torque, robustness, base / slug(spec), progress,
                                     animations)  # fmt: skip
             finally:
                 record["dependencies"] = _dependencies(_Opened.stop(), Path(out))
             record["status"] = "ok" if "performance_failure" not in record else "failed"
             if record["status"] != "ok":
                 record["error"] = record["performance_failure"]
-            else:  # only complete successes are cached: a failure is retried next time
+            elif cached:  # only complete successes of specs are cached: a failure is retried next time
                 atomic_write(cache, json.dumps(record, indent=1))
         except KeyboardInterrupt:
             raise

@@ -10,14 +10,18 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from models.errors import ConfigError
 from models.parameters import DoublePendulumParameters, actuated_joint, check_system, v2_parameters
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.scores import RobustnessScores, final_state_success, free_cost
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "MODEL_TESTS",
@@ -58,7 +62,7 @@ def model_parameter_values(name: str, nominal: DoublePendulumParameters) -> np.n
             return scale * (nominal.m2 * nominal.r2)
         case "I1" | "I2" | "m2":
             return scale * getattr(nominal, name)
-    raise KeyError(f"unknown model test {name!r}; known: {', '.join(MODEL_TESTS)}")
+    raise ConfigError(f"unknown model test {name!r}; known: {', '.join(MODEL_TESTS)}")
 
 
 def vary_parameter(nominal: DoublePendulumParameters, name: str, value: float) -> DoublePendulumParameters:
@@ -115,7 +119,7 @@ def grid_scenarios(
     for d in np.linspace(0.0, 0.04, N_VALUES):
         add("delay", "delay", d, 0, nominal, delay=d, delay_mode="posvel")
     if len(perturbations) != N_PERTURBATIONS:
-        raise ValueError(f"the protocol uses {N_PERTURBATIONS} perturbation profiles, got {len(perturbations)}")
+        raise ConfigError(f"the protocol uses {N_PERTURBATIONS} perturbation profiles, got {len(perturbations)}")
     for i, profile in enumerate(perturbations):
         add("perturbation", "profile", i, 0, nominal, perturbation=profile)
     return runs
@@ -159,6 +163,21 @@ class RobustnessResult:
 
     def dumps(self) -> str:
         return json.dumps(self.to_json(), indent=1)
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per grid run: test, parameter, value, repetition, success, free cost, failure."""
+        import pandas as pd
+
+        return pd.DataFrame([asdict(r) for r in self.runs])
+
+    def scores_frame(self) -> pd.DataFrame:
+        """One row: the six sub-scores and the overall robustness."""
+        import pandas as pd
+
+        return pd.DataFrame([{"system": self.system, "seed": self.seed, **self.scores.as_dict()}])
+
+    def _repr_html_(self) -> str:
+        return str(self.scores_frame().to_html(index=False))
 
 
 def sub_scores(runs: Sequence[RunResult]) -> RobustnessScores:
@@ -223,7 +242,7 @@ def run_robustness(
     system = check_system(system)
     unknown = set(tests) - set(TESTS)
     if unknown:
-        raise KeyError(f"unknown robustness test(s) {sorted(unknown)}; known: {', '.join(TESTS)}")
+        raise ConfigError(f"unknown robustness test(s) {sorted(unknown)}; known: {', '.join(TESTS)}")
     profiles = list(perturbations) if perturbations is not None else perturbation_profiles(seed)
     runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
     config = SimulationConfig()
