@@ -1,19 +1,23 @@
 """Controllers that run a trained SAC actor (deterministic mean action, tanh-squashed), batched in numpy.
 
 The actor is stored as an ``.npz`` export of the stable-baselines3 policy's ``latent_pi`` MLP and ``mu`` head
-(written by `workbench.training.sac`), so that running a policy needs neither torch nor stable-baselines3.
+(written by `workbench.training.sac`), so that running a policy needs neither torch nor stable-baselines3. An
+SB3 SAC zip is read too (`load_policy`): its actor's tensors and input layer, with torch but without
+stable-baselines3, so that no pickled object of the zip is executed (loading a whole SB3 model, to train it,
+is `workbench.training.sb3_zips`).
 Observations follow spec 2.7 (state representation 2): wrapped angles scaled to [-1, 1), velocities clipped at
 ``max_velocity`` and scaled; the action in [-1, 1] is scaled to ``torque`` on the actuated joint.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import pickle
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -22,7 +26,7 @@ from models.errors import DataFormatError
 from models.parameters import actuated_joint, check_system
 
 __all__ = [
-    "MLPActor", "SACController", "actor_from_sb3", "load_actor", "load_policy", "normalize_observation",
+    "MLPActor", "SACController", "load_actor", "load_policy", "normalize_observation",
     "shipped_evolsac", "shipped_policy_path", "shipped_sac",
 ]  # fmt: skip
 
@@ -57,7 +61,7 @@ def observation_features(obs: np.ndarray, features: str) -> np.ndarray:
     """The actor's input for observations ``obs`` (B, 4) float32: themselves (``raw``) or (B, 6) ``trig``.
 
     ``trig``: ``[cos q1, sin q1, cos q2, sin q2, o3, o4]`` with ``q = pi o + pi`` (representation 3 of spec 2.7
-    from representation 2; see `controllers.sb3_features`), float32. ``trig10``: the same with ``5 o3, 5 o4``
+    from representation 2; see `workbench.training.features`), float32. ``trig10``: the same with ``5 o3, 5 o4``
     (velocities in units of 10 rad/s when ``max_velocity`` is 50: near the upright they are then of order 0.1
     instead of 0.01, so a stabilising law needs no large first-layer weights).
     """
@@ -195,23 +199,8 @@ def load_actor(path: str | os.PathLike[str]) -> MLPActor:
         raise DataFormatError(f"{path}: {exc}") from exc
 
 
-def actor_from_sb3(model: Any, metadata: dict[str, Any]) -> MLPActor:
-    """The deterministic actor of a stable-baselines3 SAC model: its ``latent_pi`` layers and ``mu`` head."""
-    import torch
-
-    from controllers.sb3_features import TrigFeatures
-
-    layers = [m for m in model.policy.actor.latent_pi if isinstance(m, torch.nn.Linear)] + [model.policy.actor.mu]
-    metadata = dict(metadata)
-    extractor = model.policy.actor.features_extractor
-    metadata["features"] = extractor.name if isinstance(extractor, TrigFeatures) else "raw"
-    weights = tuple(m.weight.detach().cpu().numpy().astype(np.float32) for m in layers)
-    biases = tuple(m.bias.detach().cpu().numpy().astype(np.float32) for m in layers)
-    return MLPActor(weights, biases, metadata)
-
-
 def load_policy(path: str | os.PathLike[str], system: str) -> MLPActor:
-    """Load an exported actor (``.npz``) or a stable-baselines3 SAC zip (``.zip``, needs torch).
+    """Load an exported actor (``.npz``) or the actor of a stable-baselines3 SAC zip (``.zip``, needs torch).
 
     A missing or corrupt file raises `DataFormatError` naming the file.
     """
@@ -220,15 +209,47 @@ def load_policy(path: str | os.PathLike[str], system: str) -> MLPActor:
         return load_actor(path)
     if not path.is_file():
         raise DataFormatError(f"{path}: no such policy file")
-    from stable_baselines3 import SAC
-
     try:
-        model = SAC.load(path, device="cpu")
-    except Exception as exc:  # SB3 raises many types on a bad zip; all mean "corrupt file"
+        weights, biases, features = _actor_from_zip(path)
+    except (OSError, KeyError, ValueError, RuntimeError, EOFError, zipfile.BadZipFile, pickle.UnpicklingError) as exc:
         raise DataFormatError(
             f"{path}: not a loadable stable-baselines3 SAC policy ({type(exc).__name__}: {exc})"
         ) from exc
-    return actor_from_sb3(model, {"system": system, "source": str(path)})
+    try:
+        return MLPActor(weights, biases, {"system": system, "source": str(path), "features": features})
+    except DataFormatError as exc:
+        raise DataFormatError(f"{path}: {exc}") from exc
+
+
+def _actor_from_zip(path: Path) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...], str]:
+    """The deterministic actor's weights, biases and input layer in an SB3 SAC zip (``actor.latent_pi``, ``mu``).
+
+    The tensors are ``policy.pth``'s; the input layer comes from the readable copy of ``policy_kwargs`` SB3
+    writes beside its pickle in ``data`` (``features_extractor_class`` by name, ``features_extractor_kwargs``):
+    the classes stay unpickled, so a zip from another SB3 version, or naming the input layer by a module path
+    that has moved, reads the same.
+    The hidden layers are ReLU (SB3's SAC default, the only one the workbench trains).
+    """
+    import torch
+
+    with zipfile.ZipFile(path) as archive:
+        data = json.loads(archive.read("data"))
+        state = torch.load(io.BytesIO(archive.read("policy.pth")), map_location="cpu", weights_only=True)
+    kwargs = data.get("policy_kwargs") or {}
+    extractor = str(kwargs.get("features_extractor_class", "FlattenExtractor"))
+    if "TrigFeatures" in extractor:
+        features = str((kwargs.get("features_extractor_kwargs") or {}).get("name", "trig"))
+    elif "FlattenExtractor" in extractor:
+        features = "raw"
+    else:
+        raise ValueError(f"input layer {extractor}; known: FlattenExtractor (raw), TrigFeatures (trig, trig10)")
+    hidden = sorted(
+        int(k.split(".")[2]) for k in state if k.startswith("actor.latent_pi.") and k.endswith(".weight")
+    )  # fmt: skip
+    names = [f"actor.latent_pi.{i}" for i in hidden] + ["actor.mu"]
+    weights = tuple(state[f"{n}.weight"].numpy().astype(np.float32) for n in names)
+    biases = tuple(state[f"{n}.bias"].numpy().astype(np.float32) for n in names)
+    return weights, biases, features
 
 
 class SACController(BatchControllerBase):

@@ -43,7 +43,7 @@ def test_snes_resume_continues_the_same_run():
 
     straight = SNESSearch(fitness, np.zeros(6), 0.2, popsize=8, seed=3)
     for _ in range(6):
-        straight.step()
+        straight_last = straight.step()
     first = SNESSearch(fitness, np.zeros(6), 0.2, popsize=8, seed=3)
     for _ in range(3):
         first.step()
@@ -55,7 +55,55 @@ def test_snes_resume_continues_the_same_run():
     assert resumed.generation == straight.generation == 6
     np.testing.assert_array_equal(resumed.centre, straight.centre)
     np.testing.assert_array_equal(resumed.stdev, straight.stdev)
-    np.testing.assert_array_equal(last, straight.state()["evals"][:, 0])
+    np.testing.assert_array_equal(last, straight_last)
+    np.testing.assert_array_equal(resumed.state()["next_mu"], straight.state()["next_mu"])
+
+
+def test_snes_checkpoint_holds_the_distribution_not_the_population(tmp_path):
+    """The state is the next distribution and the generator: its size does not grow with the population."""
+
+    def fitness(cands, centre, generation):
+        return -np.sum((cands - 0.3) ** 2, axis=1)
+
+    n = 67072  # the hidden-layer parameters of a [256, 256] actor
+    search = SNESSearch(fitness, np.zeros(n), 0.0075, popsize=40, seed=0)
+    search.step()
+    state = search.state()
+    assert set(state) == {"format", "next_mu", "next_sigma", "generation", "generator"}
+    path = tmp_path / "checkpoint.npz"
+    np.savez(path, **state)
+    assert path.stat().st_size <= 2 * 4 * n + 10_000  # two float32 vectors and the generator: 0.54 MB, not 11.3
+
+
+def test_snes_resumes_bit_for_bit_from_a_checkpoint_that_holds_the_population():
+    """Format 1 (before the population was dropped): mu and sigma it was drawn from, values, evals."""
+
+    def fitness(cands, centre, generation):
+        return -np.sum((cands - 0.3) ** 2, axis=1) + 0.01 * generation
+
+    straight = SNESSearch(fitness, np.zeros(6), 0.2, popsize=8, seed=3)
+    for _ in range(5):
+        straight_last = straight.step()
+    first = SNESSearch(fitness, np.zeros(6), 0.2, popsize=8, seed=3)
+    for _ in range(3):
+        first.step()
+    population = first._searcher.population
+    legacy = {
+        "mu": first.centre, "sigma": first.stdev, "values": population.values.numpy().copy(),
+        "evals": population.evals.numpy().copy(), "generation": np.array(first.generation),
+        "generator": first.problem.generator.get_state().numpy().copy(),
+    }  # fmt: skip
+    resumed = SNESSearch(fitness, np.zeros(6), 0.2, popsize=8, seed=3)
+    resumed.load_state(legacy)
+    for _ in range(2):
+        last = resumed.step()
+    np.testing.assert_array_equal(resumed.centre, straight.centre)
+    np.testing.assert_array_equal(resumed.stdev, straight.stdev)
+    np.testing.assert_array_equal(last, straight_last)
+    with pytest.raises(ValueError, match="format 7"):
+        resumed.load_state({**resumed.state(), "format": np.array(7)})
+    with pytest.raises(ValueError, match="shape"):
+        SNESSearch(fitness, np.zeros(5), 0.2, popsize=8, seed=3).load_state(resumed.state())
 
 
 def test_layout_round_trip_and_the_papers_parameter_count():

@@ -474,3 +474,75 @@ def test_randomization_rejects_bad_settings(field, value):
 
     with pytest.raises(ConfigError, match=field):
         Randomization(**{field: value})
+
+
+def _doctored_zip(source, dest, *, lr_schedule=None):
+    """A copy of the SB3 zip ``source`` whose ``lr_schedule`` pickle names a class this SB3 lacks, as a zip
+    written by another SB3 version (whose schedules were closures) does on this one."""
+    import base64
+    import zipfile
+
+    with zipfile.ZipFile(source) as src, zipfile.ZipFile(dest, "w") as out:
+        for item in src.infolist():
+            content = src.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                pickled = lr_schedule or b"cstable_baselines3.common.utils\nScheduleOfAnotherVersion\n."
+                data["lr_schedule"][":serialized:"] = base64.b64encode(pickled).decode()
+                content = json.dumps(data).encode()
+            out.writestr(item, content)
+    return dest
+
+
+@pytest.mark.parametrize("system", ["acrobot", "pendubot"])
+def test_shipped_sb3_zips_load_without_warnings_and_give_the_shipped_actor(tmp_path, system, capsys):
+    """Acrobot: trig10 input, pickled as ``controllers.sb3_features.TrigFeatures`` (its old module); pendubot: raw."""
+    import warnings
+
+    from stable_baselines3 import SAC
+
+    from workbench.training.sb3_zips import actor_from_sb3, load_sac
+
+    shipped = ROOT / "controllers" / "data" / "policies" / system / "sac"
+    doctored = _doctored_zip(shipped / "model.zip", tmp_path / "model.zip")
+    if system == "acrobot":
+        with pytest.raises(ModuleNotFoundError, match="controllers.sb3_features"):
+            SAC.load(doctored, device="cpu")  # what the renaming is for
+    else:
+        with pytest.warns(UserWarning, match="Could not deserialize object lr_schedule"):
+            SAC.load(doctored, device="cpu")  # what the placeholder schedule is for
+    capsys.readouterr()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = load_sac(doctored)
+        from_zip = load_policy(doctored, system)
+    assert [str(w.message) for w in caught] == []
+    assert capsys.readouterr() == ("", "")
+    assert model.lr_schedule(1.0) == model.learning_rate == (0.005 if system == "acrobot" else 0.001)  # rebuilt
+    exported = actor_from_sb3(model, {"system": system})
+    expected = load_actor(shipped / "actor.npz")
+    assert from_zip.features == exported.features == expected.features == ("trig10" if system == "acrobot" else "raw")
+    for a, b, c in zip(from_zip.weights + from_zip.biases, exported.weights + exported.biases,
+                       expected.weights + expected.biases, strict=True):  # fmt: skip
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c)
+
+
+def test_the_feature_extractor_lives_in_the_training_code():
+    """No module of controllers/ imports stable-baselines3 (nor workbench/): the old module is gone."""
+    import ast
+    import importlib.util
+
+    from workbench.training.features import TrigFeatures
+    from workbench.training.sb3_zips import RENAMED_MODULES
+
+    assert importlib.util.find_spec("controllers.sb3_features") is None
+    assert RENAMED_MODULES["controllers.sb3_features"] == TrigFeatures.__module__
+    imported = set()
+    for path in (ROOT / "controllers").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                imported.add(node.module.split(".")[0])
+    assert not imported & {"workbench", "stable_baselines3"}

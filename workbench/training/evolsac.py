@@ -10,7 +10,7 @@ Layout of an output directory::
 
     config.json            the EvolSACConfig (a resumed run must match it, apart from the generations)
     start_actor.npz        the actor fine-tuning started from
-    checkpoint.npz         search distribution, last population, generator state (every generation)
+    checkpoint.npz         next search distribution (centre, sigma), generator state (0.54 MB for [256, 256])
     generations.csv        per generation: best, mean, the centre's noiseless fitness and score, ...
     best/actor.npz         the centre with the best noiseless fitness so far
     centres/gNNNNN.npz     the centre of every ``keep_every``-th generation (for `select_centres`)
@@ -23,7 +23,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -363,10 +363,17 @@ class SNESSearch:
 
     Notes
     -----
-    `state` / `load_state` capture everything the next `step` uses (the distribution, the last population and
-    its fitness, whose gradient the next step follows, and the sampling generator), so a resumed search
-    continues bit for bit as if it had not stopped.
+    Each `step` samples and evaluates a population, then at once moves the distribution along that
+    population's natural gradient (the update EvoTorch's SNES would make at the start of the next step: the same
+    operations in the same order, so a run gives the same numbers as EvoTorch's own loop). The state between
+    two steps is therefore only the next distribution and the sampling generator: `state` / `load_state`
+    capture those (for the hidden layers of a [256, 256] actor, 2 x 67,072 float32 and 5 kB of generator,
+    0.54 MB, where a population of 40 would add 10.7 MB), and a resumed search continues bit for bit as if it
+    had not stopped.
     """
+
+    #: Version of the arrays of `state`; 1 (no ``format`` key) held the last population instead of its update.
+    STATE_FORMAT = 2
 
     def __init__(
         self,
@@ -408,44 +415,83 @@ class SNESSearch:
         self._searcher = SNES(self.problem, popsize=popsize, center_init=torch.as_tensor(centre),
                               stdev_init=torch.as_tensor(stdev_arr), **kwargs)  # fmt: skip
         self.popsize = popsize
+        self._drawn_from = self._searcher._distribution
 
     def step(self) -> np.ndarray:
-        """One generation (update from the last population, sample, evaluate); returns its fitness (P,)."""
-        self._searcher.step()
-        return self._searcher.population.evals.detach().cpu().numpy()[:, 0].astype(np.float64)
+        """One generation (sample, evaluate, update the distribution); returns its fitness (P,)."""
+        self._drawn_from = self._searcher._distribution
+        self._searcher.step()  # with _first_iter set: sample and evaluate only
+        evals = self._searcher.population.evals.detach().cpu().numpy()[:, 0].astype(np.float64)
+        self._update_from_population()
+        return evals
+
+    def _update_from_population(self) -> None:
+        """Follow the last population's gradient now (as EvoTorch's next step would); that step then only samples."""
+        searcher = self._searcher
+        population = searcher.population
+        index = searcher._obj_index
+        gradients = searcher._distribution.compute_gradients(
+            population.access_values(keep_evals=True), population.access_evals()[:, index],
+            objective_sense=self.problem.senses[index], ranking_method=searcher._ranking_method,
+        )  # fmt: skip
+        searcher._update_distribution(gradients)
+        searcher._first_iter = True
 
     @property
     def centre(self) -> np.ndarray:
-        return self._searcher._distribution.mu.detach().cpu().numpy().copy()
+        """Mean (D,) of the distribution the last population was drawn from (before any step: the next one)."""
+        return self._drawn_from.mu.detach().cpu().numpy().copy()
 
     @property
     def stdev(self) -> np.ndarray:
-        return self._searcher._distribution.sigma.detach().cpu().numpy().copy()
+        """Standard deviation (D,) of the distribution the last population was drawn from."""
+        return self._drawn_from.sigma.detach().cpu().numpy().copy()
 
     def state(self) -> dict[str, np.ndarray]:
-        """Arrays that `load_state` restores."""
-        pop = self._searcher.population
+        """Arrays that `load_state` restores: the next distribution, the generation and the generator."""
+        dist = self._searcher._distribution
         return {
-            "mu": self.centre, "sigma": self.stdev, "values": pop.values.detach().cpu().numpy().copy(),
-            "evals": pop.evals.detach().cpu().numpy().copy(), "generation": np.array(self.generation),
+            "format": np.array(self.STATE_FORMAT), "next_mu": dist.mu.detach().cpu().numpy().copy(),
+            "next_sigma": dist.sigma.detach().cpu().numpy().copy(), "generation": np.array(self.generation),
             "generator": self.problem.generator.get_state().numpy().copy(),
         }  # fmt: skip
 
-    def load_state(self, state: dict[str, np.ndarray]) -> None:
-        """Continue from `state` (made by a search with the same settings)."""
+    def load_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """Continue from `state` (made by a search with the same settings).
+
+        A format-1 state (written before the checkpoint dropped the population: ``mu``, ``sigma``, ``values``,
+        ``evals``) is taken too: its population's update is made here, as the next step would have made it.
+
+        Raises
+        ------
+        KeyError
+            ``state`` lacks an array of its format.
+        ValueError
+            ``state`` is of an unknown format or of another problem size.
+        """
         torch = self._torch
+        version = int(state["format"]) if "format" in state else 1
+        if version not in (1, self.STATE_FORMAT):
+            raise ValueError(f"checkpoint format {version}; this version reads 1 and {self.STATE_FORMAT}")
+        mu, sigma = (state["next_mu"], state["next_sigma"]) if version == 2 else (state["mu"], state["sigma"])
+        size = self.problem.solution_length
+        if np.shape(mu) != (size,) or np.shape(sigma) != (size,):
+            raise ValueError(f"the checkpoint's distribution has shape {np.shape(mu)}, this search's ({size},)")
         dist = self._searcher._distribution
         self._searcher._distribution = dist.modified_copy(
-            mu=torch.as_tensor(state["mu"], dtype=torch.float32),
-            sigma=torch.as_tensor(state["sigma"], dtype=torch.float32),
+            mu=torch.as_tensor(mu, dtype=torch.float32), sigma=torch.as_tensor(sigma, dtype=torch.float32)
         )
-        population = self._batch_type(self.problem, popsize=len(state["values"]), empty=True)
-        population.access_values()[:] = torch.as_tensor(state["values"])
-        population.set_evals(torch.as_tensor(state["evals"]))
-        self._searcher._population = population
-        self._searcher._first_iter = False
+        self._drawn_from = self._searcher._distribution
         self.generation = int(state["generation"])
         self.problem.generator.set_state(torch.as_tensor(state["generator"], dtype=torch.uint8))
+        if version == 1:
+            population = self._batch_type(self.problem, popsize=len(state["values"]), empty=True)
+            population.access_values()[:] = torch.as_tensor(state["values"])
+            population.set_evals(torch.as_tensor(state["evals"]))
+            self._searcher._population = population
+            self._update_from_population()
+        else:
+            self._searcher._first_iter = True
 
 
 def finetune_evolsac(
@@ -599,20 +645,12 @@ def sac_action_std(path: str | os.PathLike[str], system: str) -> float:
     The paper's choice of the fine-tuning noise σ. Raises `DataFormatError` naming an unreadable file.
     """
     import torch
-    from stable_baselines3 import SAC
 
-    from controllers.sac import SACController, actor_from_sb3, normalize_observation
+    from controllers.sac import SACController, normalize_observation
     from workbench.protocols import run_performance
+    from workbench.training.sb3_zips import actor_from_sb3, load_sac
 
-    path = Path(path)
-    if not path.is_file():
-        raise DataFormatError(f"{path}: no such policy file")
-    try:
-        model = SAC.load(path, device="cpu")
-    except Exception as exc:  # SB3 raises many types on a bad zip
-        raise DataFormatError(
-            f"{path}: not a loadable stable-baselines3 SAC policy ({type(exc).__name__}: {exc})"
-        ) from exc
+    model = load_sac(path)
     actor = actor_from_sb3(model, {"system": system})
     traj = run_performance(SACController(actor, system), system).trajectory
     obs = torch.from_numpy(normalize_observation(traj.x, 50.0))

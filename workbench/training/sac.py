@@ -28,10 +28,11 @@ from typing import Any
 
 import numpy as np
 
-from controllers.sac import FEATURES, MLPActor, SACController, actor_from_sb3
+from controllers.sac import FEATURES, MLPActor, SACController
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, Randomization, RewardConfig
 from workbench.training.runlog import append_row, read_rows, rewrite_log, save_figure, upgrade_log
+from workbench.training.sb3_zips import actor_from_sb3, load_sac, read_sac_zip
 
 __all__ = ["SACConfig", "evaluate_actor", "export_actor", "kept_path", "new_model", "train_sac"]
 
@@ -53,7 +54,7 @@ class SACConfig:
         Hidden layers of actor and critics.
     features : {"raw", "trig", "trig10"}
         Input layer of actor and critics: the spec 2.7 observation as it is, or its trigonometric features
-        (`controllers.sb3_features.TrigFeatures`; no seam at the upright), ``trig10`` with the velocities in
+        (`workbench.training.features.TrigFeatures`; no seam at the upright), ``trig10`` with the velocities in
         units of 10 rad/s instead of 50.
     target_entropy : float or None
         SAC's entropy target (None: SB3's ``-dim(action) = -1``). Lower means less exploration noise once the
@@ -112,7 +113,7 @@ class SACConfig:
 def _policy_kwargs(config: SACConfig) -> dict[str, Any]:
     kwargs: dict[str, Any] = {"net_arch": list(config.net_arch)}
     if config.features != "raw":
-        from controllers.sb3_features import TrigFeatures
+        from workbench.training.features import TrigFeatures
 
         kwargs["features_extractor_class"] = TrigFeatures
         kwargs["features_extractor_kwargs"] = {"name": config.features}
@@ -251,11 +252,9 @@ def _start_from(model: Any, path: Path, config: SACConfig) -> None:
     restart the entropy coefficient at 1; the input layer is compared too (``trig`` and ``trig10`` have the same
     shapes but not the same inputs).
     """
-    from stable_baselines3.common.save_util import load_from_zip_file
-
     try:
-        data, params, variables = load_from_zip_file(path, device="cpu")
-        kwargs = dict((data or {}).get("policy_kwargs", {}))
+        data, params, variables = read_sac_zip(path)
+        kwargs = dict(data.get("policy_kwargs", {}))
         extractor = kwargs.get("features_extractor_class")
         features = "raw" if extractor is None else kwargs.get("features_extractor_kwargs", {}).get("name", "trig")
         if features != config.features:
@@ -298,7 +297,6 @@ def train_sac(
         ``init_from`` is missing, unreadable or of another network.
     """
     import torch
-    from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
     out = Path(out_dir)
@@ -326,10 +324,7 @@ def train_sac(
 
     env = DoublePendulumVecEnv(config.env, config.n_envs, seed=config.seed)
     if resume and latest.is_file():
-        try:
-            model = SAC.load(latest, env=env, device="cpu")
-        except Exception as exc:  # any unreadable checkpoint is reported with its path
-            raise DataFormatError(f"{latest}: cannot load the checkpoint ({type(exc).__name__}: {exc})") from exc
+        model = load_sac(latest, env=env)
         if replay.is_file():
             model.load_replay_buffer(replay)
         else:  # a checkpoint without its buffer (e.g. from git): refill before the next gradient step
