@@ -163,8 +163,9 @@ class NativeRecording:
         pass
 
     def get_control_output(self, x, t):
-        u = -2.0 * x[0] - 0.5 * x[2] + 0.2 * np.arctan(100 * x[2]) + 0.1 * x[2]
-        return np.array([u, 0.0])
+        law = np.array([-2.0 * x[0] - 0.5 * x[2], 0.0])
+        friction = np.array([0.2 * np.arctan(100.0 * x[2]) + 0.1 * x[2], 0.0 * np.arctan(100.0 * x[3]) + 0.0 * x[3]])
+        return law + friction + np.zeros(2)  # in the official order: law, + friction, + gravity
 
 
 def test_an_official_style_controller_runs_with_the_official_call_order():
@@ -182,9 +183,12 @@ def test_an_official_style_controller_runs_with_the_official_call_order():
     ctrl.get_control_output(np.array([0.1, 0.0, 0.2, 0.0]), 0.0)
     assert copy_log[-1] == "get" and len(ctrl.x_hist) == len(ctrl.u_fric_hist) == 1
     np.testing.assert_allclose(ctrl.u_fric_hist[0], [0.2 * np.arctan(20.0) + 0.02, 0.0])
-    native = wb.simulate(NativeRecording(), "pendubot", config=wb.SimulationConfig(t_final=2.0))[0]
-    official = wb.simulate(Recording([]), "pendubot", config=wb.SimulationConfig(t_final=2.0))[0]
-    np.testing.assert_array_equal(official.x, native.x)  # the same arithmetic, the same trajectory
+    # from a swinging start (at the hanging equilibrium both would stay at zero and prove nothing)
+    start = dict(config=wb.SimulationConfig(t_final=2.0, x0=(0.3, 0.0, 0.5, 0.0)))
+    native = wb.simulate(NativeRecording(), "pendubot", **start)[0]
+    official = wb.simulate(Recording([]), "pendubot", **start)[0]
+    assert np.abs(native.x[:, 0]).max() > 0.1 and np.abs(native.u[:, 0]).max() > 0.1  # it does move
+    np.testing.assert_array_equal(official.x, native.x)  # the same arithmetic in the same order: same bits
 
 
 def test_official_filters_and_gravity_compensation():

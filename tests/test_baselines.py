@@ -79,10 +79,11 @@ def _lq_problem(N: int = 200):
     return problem, step, jac, P, K_dare
 
 
-def _rounded(problem, sign):
+def _rounded(problem, sign, relative=0.0):
     if sign is None:
         return problem
-    return _RoundedProblem(**{f.name: getattr(problem, f.name) for f in dataclasses.fields(ILQRProblem)}, sign=sign)
+    fields = {f.name: getattr(problem, f.name) for f in dataclasses.fields(ILQRProblem)}
+    return _RoundedProblem(**fields, sign=sign, relative=relative)
 
 
 def _optimal_inputs(step, K_dare, x0, N):
@@ -97,14 +98,19 @@ def _optimal_inputs(step, K_dare, x0, N):
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class _RoundedProblem(ILQRProblem):
     """The same cost, moved by ``sign`` ulp more at every evaluation: each later rollout looks 1 ulp worse
-    (``sign=+1``) or better (``-1``) than the one before, as another CPU's rounding may make it."""
+    (``sign=+1``) or better (``-1``) than the one before, as another CPU's rounding may make it. With
+    ``relative``, by that fraction of the cost per evaluation instead: more than any rounding (a rollout at the
+    optimum differs by up to ~7 ulp between BLAS kernels), far less than the solver's tolerance."""
 
     sign: float
+    relative: float = 0.0
     calls: list = dataclasses.field(default_factory=list)
 
     def cost(self, x, u):
         c = super().cost(x, u)
         self.calls.append(None)
+        if self.relative:
+            return c * (1.0 + self.sign * self.relative * len(self.calls))
         for _ in range(len(self.calls)):
             c = np.nextafter(c, self.sign * np.inf)
         return c
@@ -139,10 +145,11 @@ def test_ilqr_started_at_its_optimum_converges_at_the_first_iteration(sign, mu_i
 def test_ilqr_rejected_step_of_rounding_size_is_convergence_and_max_iter_is_not():
     problem, step, jac, P, K_dare = _lq_problem()
     x0 = np.array([1.0, -0.5])
-    # at the optimum with a regularisation above mu_min, every rollout 1 ulp worse than the last: the step is
-    # rejected, and a rejected step whose predicted decrease is rounding is convergence
+    # at the optimum with a regularisation above mu_min, every rollout 1e-12 worse than the last (more than the
+    # rounding of any CPU, so the step is rejected everywhere): a rejected step whose predicted decrease is
+    # rounding is convergence
     u = _optimal_inputs(step, K_dare, x0, 200)
-    result = ilqr(step, jac, _rounded(problem, 1.0), x0, u, mu_init=1e-3, max_iter=5)
+    result = ilqr(step, jac, _rounded(problem, 1.0, relative=1e-12), x0, u, mu_init=1e-3, max_iter=5)
     assert result.converged and result.reason == "rejected step" and result.iterations == 1
     # a run cut short says so
     nonlinear = lambda x, u: np.array([x[0] + 0.05 * x[1], x[1] + 0.05 * (np.sin(x[0]) + u[0])])  # noqa: E731
@@ -211,7 +218,7 @@ def test_closed_loop_success_under_the_performance_protocol(system, factory, pub
 def test_solver_failures_raise_typed_errors_with_the_status():
     with pytest.raises(SolverError) as info:
         optimise_swingup(SwingUpConfig(system="acrobot", horizon=0.4, intervals=40))
-    assert "Infeasible" in info.value.status or "Maximum" in info.value.status
+    assert info.value.status != "Solve_Succeeded"  # infeasible; which failure IPOPT reports depends on its BLAS
     problem = ILQRProblem(x_ref=np.zeros((5, 1)), u_ref=np.zeros((5, 1)), x_goal=np.zeros(1), Q=np.eye(1),
                           R=np.eye(1), Qf=np.eye(1))  # fmt: skip
     with pytest.raises(SolverError, match="diverges") as info:

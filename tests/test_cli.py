@@ -106,7 +106,7 @@ class Swing:
     def reset(self):
         pass
     def get_control_output(self, x, t):
-        return np.array([np.clip(2.0 * x[2], -6, 6), 0.0])
+        return np.array([np.clip(2.0 * x[2] + (0.5 if t < 0.2 else 0.0), -6, 6), 0.0])  # a kick, then pumping
 
 NOT_CALLABLE = 3
 '''

@@ -13,6 +13,14 @@ from controllers.sac import MLPActor, load_actor, normalize_observation
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.evolsac import EvolSACConfig, PopulationFitness, SNESSearch, robust_conditions
 
+#: The population's products equal the deployed actor's bit for bit only where the BLAS gives the same bits for
+#: the same row whatever the batch's shape: OpenBLAS does (numpy's PyPI wheels ship it); MKL without its CNR mode
+#: does not promise it.
+same_bits_across_shapes = pytest.mark.skipif(
+    "openblas" not in np.show_config(mode="dicts")["Build Dependencies"]["blas"]["name"].lower(),
+    reason="numpy's BLAS is not OpenBLAS: bit equality across batch shapes is not promised",
+)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -121,6 +129,7 @@ def test_layout_round_trip_and_the_papers_parameter_count():
         ActorLayout(small).stacked(np.zeros((2, 3)))
 
 
+@same_bits_across_shapes
 @pytest.mark.parametrize("features", ["raw", "trig"])
 def test_population_actions_and_the_papers_noise(features):
     actor = _actor(features=features)
@@ -144,6 +153,7 @@ def test_population_actions_and_the_papers_noise(features):
         ctrl.reset_batch(5)
 
 
+@same_bits_across_shapes
 @pytest.mark.parametrize("objective, resample", [("performance", False), ("robust", False), ("robust", True)])
 def test_batched_fitness_equals_the_candidate_alone(objective, resample):
     actor = _actor(seed=2)

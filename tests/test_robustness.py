@@ -64,6 +64,8 @@ def test_deterministic_tests_reproduce_every_published_flag_and_cost(replay, pub
 def test_perturbation_replay_reproduces_the_costs_of_failed_runs_too(replay, published_robustness):
     # every perturbation run of this entry fails; their costs still prove the pulse timing (one-sample lag)
     mine = np.array([r.free_cost for r in _runs(replay, "perturbation")])
+    # rtol 1e-4, stated: 49 runs agree to 2.5e-7; the run of profile 38 ends spinning (q1 ~ 133 rad), chaotic, and
+    # its cost (dominated by the unwrapped final angle) is 6.6e-6 off here and moves by up to 3.2e-6 between CPUs
     np.testing.assert_allclose(mine, published_robustness["perturbation"]["free_costs"], rtol=1e-4)
 
 

@@ -47,13 +47,12 @@ def test_swingup_backward_scan(pattern, index):
 
 
 def test_swingup_threshold_is_strict_and_short_trajectories_are_inf():
-    # end effector exactly at 0.45 m is not "up": q1 = pi with a bent elbow so that the height is 0.45 m
-    q2 = np.arccos((0.45 - 0.2) / 0.3)
-    x = np.tile([np.pi, q2, 0.0, 0.0], (6, 1))
-    x[:, 1] = np.nextafter(q2, 0.0)  # just above 0.45 m
-    assert swingup_time(T10, x, 0.2, 0.3) == T10[1]
-    x[:, 1] = np.nextafter(q2, 4.0)  # just below
-    assert swingup_time(T10, x, 0.2, 0.3) == T10[5]
+    # an end effector exactly at the threshold is not "up". Exactly, on every CPU: hanging (cos 0 = 1 in every
+    # libm) the height is -(0.2 + 0.3) = -0.5, and the threshold is height * 0.5, a product that is exact
+    # (an arccos-made state 1 ulp off the threshold flips with the libm's last bit)
+    x = np.zeros((6, 4))
+    assert swingup_time(T10, x, 0.2, 0.3, height=-1.0) == T10[5]  # -0.5 > -0.5 is false: never up
+    assert swingup_time(T10, x, 0.2, 0.3, height=np.nextafter(-1.0, -2.0)) == T10[1]  # 1 ulp lower: up
     assert swingup_time(np.linspace(0, 5, 6), states("uuuuuu"), 0.2, 0.3) == math.inf
 
 
