@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: setup test lint demo compare clean
+.PHONY: setup test lint demo compare compare-acrobot compare-pendubot clean
 
 setup: $(STAMP)
 
@@ -31,8 +31,11 @@ demo: $(STAMP)
 
 # the main job: rank every registered controller on both v2 protocols (reports/<system>/)
 compare: $(STAMP)
-	$(VENV)/bin/workbench compare --system acrobot
-	$(VENV)/bin/workbench compare --system pendubot
+	$(MAKE) -j2 compare-acrobot compare-pendubot
+	$(VENV)/bin/python -m workbench.site reports
+
+compare-acrobot compare-pendubot: $(STAMP)
+	$(VENV)/bin/workbench compare --system $(@:compare-%=%)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -1,7 +1,12 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
+
+# Ray clusters the tests start listen on 127.0.0.1 only; without this Ray swaps a 127.0.0.1 address for the
+# machine's network address (it reads it when ray is first imported, by EvoTorch or by workbench.distributed)
+os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 
 import pytest
 

@@ -53,7 +53,9 @@ def test_objects_and_factories_go_through_every_verb(tmp_path):
     assert wb.score(traj, "pendubot").criteria == wb.score(Hold, "pendubot").criteria  # a trajectory, a class
     rob = wb.robustness(lambda system: wb.make("tvlqr", system), "pendubot")
     assert rob.to_frame().shape[0] == 722 and rob.scores.overall == wb.robustness("tvlqr", "pendubot").scores.overall
-    first = wb.compare([Hold(), Hold(), "lqr"], "pendubot", out=tmp_path, robustness=False, animations=False)
+    first = wb.compare(
+        [Hold(), Hold(), "lqr"], "pendubot", out=tmp_path, robustness=False, animations=False, published=False
+    )
     assert list(first.to_frame()["Controller"].sort_values()) == ["Hold", "Hold-2", "lqr"]
     again = wb.compare([Hold(), "lqr"], "pendubot", out=tmp_path, robustness=False, animations=False)
     assert again.reused == ("lqr",) and again.computed == ("Hold",)  # an object has no cache key

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from workbench.comparison import compare, slug
@@ -34,13 +35,24 @@ class Interrupt:
 """
 
 
-def record(name, score, overall, status="ok"):
-    return {"controller": name, "status": status, "protocol": "ai-olympics-v2", "seed": 0, "plant_torque": 6.0,
-            "key": "k" * 64, "versions": {"numpy": "x"}, "git_commit": "abc",
+def record(name, score, overall, status="ok", seeds=(0,)):
+    """A computed record; ``overall`` is one value (every seed) or one per seed."""
+    overall = overall if isinstance(overall, (list, tuple)) else [overall] * len(seeds)
+    rob = {
+        "model": 0.5,
+        "measurement_noise": 0.25,
+        "torque_noise": 1.0,
+        "responsiveness": 1.0,
+        "delay": 0.5,
+        "perturbation": 0.75,
+    }
+    return {"controller": name, "status": status, "protocol": "ai-olympics-v2", "plant_torque": 6.0,
+            "key": "k" * 64, "provenance": {"versions": {"numpy": "x"}, "git_commit": "abc", "platform": "cpu"},
             "performance": {"success": 1, "swingup_time": 1.0, "energy": 8.0, "torque_cost": 2.0,
                             "torque_smoothness": 0.01, "velocity_cost": 60.0, "score": score},
-            "robustness": {"model": 0.5, "measurement_noise": 0.25, "torque_noise": 1.0, "responsiveness": 1.0,
-                           "delay": 0.5, "perturbation": 0.75, "overall": overall}}  # fmt: skip
+            "seeds": list(seeds),
+            "robustness_seeds": {str(s): rob | {"overall": o} for s, o in zip(seeds, overall, strict=True)},
+            }  # fmt: skip
 
 
 def test_table_columns_sorting_and_formatting():
@@ -54,7 +66,7 @@ def test_table_columns_sorting_and_formatting():
     md = to_markdown(frame)
     header = [c.strip() for c in md.splitlines()[0].strip("|").split("|")]
     assert header[:2] == ["Rank", "Controller"] and "Final Score" in header and "Git Commit" not in header
-    assert " 0.7  |" in md and "failed: boom" in md
+    assert "| 0.700 " in md and "failed: boom" in md
 
 
 @pytest.fixture()
@@ -97,7 +109,7 @@ def test_resume_after_an_interruption(tmp_path, plugins):
 def test_robustness_columns_are_filled(tmp_path, plugins):
     result = compare("pendubot", [f"{plugins}:Zero"], out=tmp_path, robustness=True)
     row = result.records[0]
-    assert row["robustness"]["overall"] == 0.0 and row["status"] == "ok"
+    assert row["robustness_seeds"]["0"]["overall"] == 0.0 and row["status"] == "ok" and row["seeds"] == [0]
     folder = tmp_path / "pendubot" / slug(f"{plugins}:Zero")
     assert (folder / "robustness.png").is_file() and (folder / "swingup.gif").read_bytes()[:3] == b"GIF"
 
@@ -123,3 +135,47 @@ def test_records_list_their_dependencies_and_only_those_invalidate_them(tmp_path
     (fake / "controllers" / "official.py").write_text("# edited\n")
     assert not cmp._unchanged(deps)
     assert not cmp._unchanged({})  # a record without its list is stale
+
+
+def test_seeds_are_cached_one_by_one_and_ranked_with_intervals(tmp_path):
+    """Adding a seed computes only that seed; the leaderboard shows means and 95 % intervals over the seeds,
+    and the published rows beside ours."""
+    import workbench as wb
+    from workbench.comparison import load_robustness_runs
+
+    first = compare("pendubot", ["tvlqr"], out=tmp_path, seeds=(0, 1), animations=False)
+    assert first.computed == ("tvlqr",)
+    folder = tmp_path / "pendubot" / "tvlqr"
+    assert set(load_robustness_runs(folder, (0, 1, 2))) == {0, 1} and (folder / "robustness.png").is_file()
+    cache = tmp_path / "pendubot" / "cache"
+    stamps = {p: p.stat().st_mtime_ns for p in cache.rglob("*.json")}
+    again = compare("pendubot", ["tvlqr"], out=tmp_path, seeds=(0, 1), animations=False)
+    assert again.reused == ("tvlqr",) and {p: p.stat().st_mtime_ns for p in cache.rglob("*.json")} == stamps
+    more = compare("pendubot", ["tvlqr"], out=tmp_path, seeds=(0, 1, 2), animations=False)
+    assert more.computed == ("tvlqr",)
+    changed = {p for p in cache.rglob("*.json") if stamps.get(p) != p.stat().st_mtime_ns}
+    assert changed == {cache / "tvlqr" / "seed-2.json"}  # neither the performance run nor seeds 0 and 1
+    frame = more.to_frame()
+    ours = frame[frame["Controller"] == "tvlqr"].iloc[0]
+    per_seed = [more.records[0]["robustness_seeds"][s]["overall"] for s in ("0", "1", "2")]
+    assert ours["Overall Robustness Score"] == pytest.approx(np.mean(per_seed), abs=1e-12)
+    assert ours["Overall Robustness Score ±"] > 0 and ours["Seeds"] == "0 1 2"  # the seeds do move it
+    assert ours["Platform"] and "numpy" in ours["Platform"]
+    published = frame[frame["Source"] == "published"]
+    assert len(published) == 7 and published["Controller"].str.endswith("(published)").all()
+    assert (tmp_path / "pendubot" / "leaderboard.md").read_text().count("(published)") == 7
+    assert wb.robustness("tvlqr", "pendubot", seed=2).scores.overall == per_seed[2]
+
+
+def test_paired_difference_on_controllers_that_differ_and_on_a_copy(tmp_path, plugins):
+    """Neighbours on the board are tested on their shared seeds: a controller against a copy of itself is
+    not significantly different (the differences are all zero), one that never swings up is."""
+    import workbench as wb
+
+    board = compare("pendubot", ["tvlqr", wb.make("tvlqr", "pendubot"), f"{plugins}:Zero"], out=tmp_path,
+                    seeds=(0, 1, 2), animations=False, published=False)  # fmt: skip
+    frame = board.to_frame().set_index("Controller")
+    copy = [c for c in frame.index if c not in ("tvlqr", f"{plugins}:Zero")][0]
+    first, second = (copy, "tvlqr") if frame.loc[copy, "Rank"] < frame.loc["tvlqr", "Rank"] else ("tvlqr", copy)
+    assert frame.loc[first, "≈ Next"] == "≈" and frame.loc[first, "Next p"] == 1.0  # identical on every seed
+    assert frame.loc[second, "≈ Next"] == "" and frame.loc[second, "Next p"] < 0.01  # against Zero

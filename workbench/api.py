@@ -141,17 +141,19 @@ def compare(
     system: str,
     *,
     out: str | os.PathLike[str] = "reports",
-    seed: int = 0,
+    seeds: Sequence[int] = (0,),
     plant_torque: float | None = None,
     robustness: bool = True,
     force: bool = False,
     animations: bool = True,
     progress: Progress | None = None,
+    published: bool = True,
 ) -> CompareResult:
     """Rank ``controllers`` on both v2 protocols and write the leaderboard under ``out/<system>/``.
 
-    Specs are cached (an unchanged spec is not recomputed); objects and factories are computed every time.
-    See `workbench.comparison.compare` for the parameters.
+    Specs are cached (an unchanged spec or seed is not recomputed); objects and factories are computed every
+    time. ``seeds``: the robustness grid's seeds (the leaderboard shows means and 95 % intervals over them);
+    ``published``: add the official leaderboard's rows. See `workbench.comparison.compare` for the rest.
 
     Returns
     -------
@@ -160,5 +162,5 @@ def compare(
     """
     from workbench.comparison import compare as compare_system
 
-    return compare_system(system, controllers, out=out, seed=seed, plant_torque=plant_torque, robustness=robustness,
-                          force=force, progress=progress, animations=animations)  # fmt: skip
+    return compare_system(system, controllers, out=out, seeds=seeds, plant_torque=plant_torque, robustness=robustness,
+                          force=force, progress=progress, animations=animations, published=published)  # fmt: skip

@@ -26,6 +26,30 @@ app = typer.Typer(
 out = Console()
 err = Console(stderr=True)
 
+#: Robustness seeds of `workbench compare` (and so of `make compare`): 5 seeds, see the README for the cost.
+DEFAULT_SEEDS = "0-4"
+BackendOpt = Annotated[
+    str, typer.Option("--backend", help="local (this process, batched) or ray (chunks of runs on Ray workers)")
+]
+AddressOpt = Annotated[
+    str | None, typer.Option("--address", help="a running Ray cluster HOST:PORT or 'auto' (default: start one here)")
+]
+ChunkOpt = Annotated[int | None, typer.Option("--chunk-size", help="grid runs per Ray task (default: 2 per worker)")]
+
+
+def _ray_backend(backend: str, address: str | None, chunk_size: int | None) -> Any:
+    """The `workbench.distributed.RayBackend` of the options, or None for the local backend."""
+    if backend not in ("local", "ray"):
+        raise WorkbenchError(f"--backend must be 'local' or 'ray', got {backend!r}")
+    if backend == "local":
+        if address is not None or chunk_size is not None:
+            raise WorkbenchError("--address and --chunk-size need --backend ray")
+        return None
+    from workbench.distributed import RayBackend
+
+    return RayBackend(address=address, chunk_size=chunk_size)
+
+
 SystemOpt = Annotated[str, typer.Option("--system", "-s", help=f"one of: {', '.join(SYSTEMS)}")]
 ControllerOpt = Annotated[
     str,
@@ -132,6 +156,9 @@ def robustness(
     system: SystemOpt,
     controller: ControllerOpt,
     seed: Annotated[int, typer.Option(help="seed of the noise and of the perturbation profiles")] = 0,
+    seeds: Annotated[
+        str | None, typer.Option(help="several seeds ('0-9', '0,3,5'): mean and 95 % interval of each score")
+    ] = None,
     perturbations: Annotated[
         Path | None, typer.Option(help="JSON with mu, sigma, amplitude (50, 2, 3) to replay instead of drawing")
     ] = None,
@@ -139,35 +166,70 @@ def robustness(
         float | None, typer.Option(help="plant torque limit on the actuated joint [Nm] (default: the entry's, 6 or 3)")
     ] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help="write sub-scores and per-run results")] = None,
+    backend: BackendOpt = "local",
+    address: AddressOpt = None,
+    chunk_size: ChunkOpt = None,
 ) -> None:
     """Run the v2 robustness grid (722 runs): sub-scores and overall robustness score."""
     from workbench.perturbations import load_profiles
     from workbench.registry import make
     from workbench.registry import plant_torque as entry_torque
     from workbench.robustness_grid import TESTS, run_robustness
+    from workbench.statistics import mean_interval, parse_seeds
 
     with _user_errors():
+        seed_list = parse_seeds(seeds) if seeds is not None else (seed,)
+        if perturbations is not None and len(seed_list) > 1:
+            raise WorkbenchError("--perturbations replays one set of profiles: give one --seed, not --seeds")
         profiles = load_profiles(perturbations) if perturbations is not None else None
-        ctrl = make(controller, system)
+        ray = _ray_backend(backend, address, chunk_size)
+        torque = entry_torque(controller, plant_torque)
+        ctrl = make(controller, system)  # here too: a spec that cannot be built fails before any task is sent
+        results = _ray_grids(controller, system, seed_list, torque, profiles, ray) if ray is not None else {}
         with _progress() as bar:
-            tasks = {t: bar.add_task(t, total=5000) for t in TESTS}
-            result = run_robustness(
-                ctrl, system, seed=seed, perturbations=profiles,
-                plant_torque=entry_torque(controller, plant_torque),
-                progress=lambda test, done, total: bar.update(tasks[test], completed=done, total=total),
-            )  # fmt: skip
+            for s in seed_list if ray is None else ():
+                tasks = {t: bar.add_task(f"seed {s}: {t}", total=5000) for t in TESTS}
+
+                def step(test: str, done: int, total: int, tasks: dict[str, Any] = tasks) -> None:
+                    bar.update(tasks[test], completed=done, total=total)
+
+                results[s] = run_robustness(ctrl, system, seed=s, perturbations=profiles, plant_torque=torque,
+                                            progress=step)  # fmt: skip
         if json_out is not None:
             json_out.parent.mkdir(parents=True, exist_ok=True)
-            json_out.write_text(result.dumps())
-    failures = [r for r in result.runs if r.failure]
-    table = Table(title=f"{controller} on the {system}: robustness (ai-olympics-v2, seed {seed})")
+            one = len(seed_list) == 1
+            data = results[seed_list[0]].to_json() if one else {str(s): r.to_json() for s, r in results.items()}
+            json_out.write_text(json.dumps(data, indent=1))
+    names = list(results[seed_list[0]].scores.as_dict())
+    table = Table(title=f"{controller} on the {system}: robustness (ai-olympics-v2, seed(s) {seeds or seed})")
     table.add_column("test")
-    table.add_column("score", justify="right")
-    for name, value in result.scores.as_dict().items():
-        table.add_row(name, f"{value:.4f}")
+    for s in seed_list if len(seed_list) <= 10 else ():
+        table.add_column(f"seed {s}", justify="right")
+    if len(seed_list) > 1:
+        table.add_column("mean ± 95 %", justify="right")
+    for name in names:
+        values = [results[s].scores.as_dict()[name] for s in seed_list]
+        cells = [f"{v:.4f}" for v in values] if len(seed_list) <= 10 else []
+        if len(seed_list) > 1:
+            interval = mean_interval(values)
+            cells.append(f"{interval.mean:.4f} ± {interval.half_width:.4f}")
+        table.add_row(name, *cells)
     out.print(table)
+    failures = [r for res in results.values() for r in res.runs if r.failure]
     if failures:
         err.print(f"{len(failures)} run(s) failed in the controller, e.g.: {failures[0].failure}", highlight=False)
+
+
+def _ray_grids(
+    spec: str, system: str, seeds: tuple[int, ...], torque: float, profiles: Any, ray: Any
+) -> dict[int, Any]:
+    """Every seed's grid sent to Ray at once, then collected."""
+    from workbench.distributed import ray_session, submit_grid
+
+    with ray_session(ray):
+        pending = {s: submit_grid(spec, system, seed=s, plant_torque=torque, backend=ray, perturbations=profiles)
+                   for s in seeds}  # fmt: skip
+        return {s: result() for s, result in pending.items()}
 
 
 @app.command()
@@ -432,16 +494,25 @@ def compare_command(
     controller: Annotated[
         list[str] | None, typer.Option("--controller", "-c", help="plug-in specs to rank beside the registered ones")
     ] = None,
-    seed: Annotated[int, typer.Option(help="seed of the robustness noise and perturbations")] = 0,
+    seeds: Annotated[
+        str, typer.Option(help="robustness seeds: '0-4', '0,3,5' or '0-4,100-109' (each cached on its own)")
+    ] = DEFAULT_SEEDS,
     only_performance: Annotated[bool, typer.Option(help="skip the robustness protocol")] = False,
+    published: Annotated[bool, typer.Option(help="show the official leaderboard's published rows")] = True,
+    backend: BackendOpt = "local",
+    address: AddressOpt = None,
+    chunk_size: ChunkOpt = None,
     out: Annotated[Path, typer.Option(help="report directory")] = Path("reports"),
     force: Annotated[bool, typer.Option(help="recompute cached results")] = False,
 ) -> None:
     """Rank every registered controller (and plug-ins) on both v2 protocols; write leaderboard and reports."""
     from workbench.comparison import compare
     from workbench.registry import names
+    from workbench.statistics import parse_seeds
 
     with _user_errors():
+        seed_list = parse_seeds(seeds)
+        ray = _ray_backend(backend, address, chunk_size)
         specs = names(check_system(system)) + list(controller or [])
         with _progress() as bar:
             tasks: dict[str, Any] = {}
@@ -451,8 +522,8 @@ def compare_command(
                     tasks[spec] = bar.add_task(spec, total=total)
                 bar.update(tasks[spec], description=f"{spec}: {stage}", completed=done, total=total)
 
-            result = compare(system, specs, out=out, seed=seed, robustness=not only_performance, force=force,
-                             progress=report)  # fmt: skip
+            result = compare(system, specs, out=out, seeds=seed_list, robustness=not only_performance, force=force,
+                             progress=report, published=published, ray=ray)  # fmt: skip
     out_console = result.leaderboard_md.read_text()
     print(out_console)
     print(f"computed {len(result.computed)}, reused {len(result.reused)} cached result(s); "

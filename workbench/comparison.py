@@ -17,14 +17,17 @@ gets a row with the reason and the others are still ranked.
 
 from __future__ import annotations
 
+import gzip
 import hashlib
 import json
 import os
 import re
 import subprocess
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass
+from functools import cache, partial
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -33,8 +36,11 @@ from models.errors import ConfigError
 from models.parameters import check_system
 from models.tables import atomic_write
 from workbench import registry
+from workbench.distributed import RayBackend, ray_session
 from workbench.leaderboard import leaderboard_frame, to_markdown
 from workbench.protocols import PROTOCOL_VERSION
+from workbench.published import published_records
+from workbench.site import write_site
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -87,10 +93,12 @@ class _Opened:
 
 #: Directories under the project whose files are outputs or environments, never dependencies.
 _NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
-#: Modules loaded on the way to a compare that cannot change a result: the command line and the public API's
-#: entrance (they only hand the arguments on), and the leaderboard formatter (it builds the tables from the
-#: stored records every time).
-_NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cli.py", "workbench/leaderboard.py")
+#: Modules loaded on the way to a compare that cannot change a result: the command line, the public API's
+#: entrance and this module (they hand the arguments on; what a result depends on is in its key), and the
+#: leaderboard, its statistics, the published rows and the site (built from the stored records every time).
+_NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cli.py", "workbench/comparison.py",
+                       "workbench/leaderboard.py", "workbench/published.py", "workbench/site.py",
+                       "workbench/statistics.py")  # fmt: skip
 
 
 def _dependencies(opened: set[str], outputs: Path) -> dict[str, str]:
@@ -121,7 +129,7 @@ def _unchanged(deps: Any) -> bool:
     return True
 
 
-def controller_key(spec: str, *, system: str, seed: int, plant_torque: float, robustness: bool) -> str:
+def controller_key(spec: str, *, system: str, seed: int | None, plant_torque: float, robustness: bool) -> str:
     """Cache key of a controller's result (see the module docstring; the dependencies are checked apart)."""
     parts = {"spec": spec, "system": system, "seed": seed, "plant_torque": plant_torque, "robustness": robustness,
              "protocol": PROTOCOL_VERSION}  # fmt: skip
@@ -150,6 +158,35 @@ def _git_commit() -> str:
         return ""
 
 
+@cache
+def platform_description() -> str:
+    """What may change the last bits of a result: CPU model and instruction sets, numpy's BLAS, torch's build."""
+    import platform
+
+    import numpy as np
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    config = np.show_config(mode="dicts")
+    blas = config.get("Build Dependencies", {}).get("blas", {})
+    simd = config.get("SIMD Extensions", {}).get("found", [])
+    coretype = os.environ.get("OPENBLAS_CORETYPE")
+    parts = [f"{cpu} ({platform.machine()}{', ' + '/'.join(simd[:2]) if simd else ''})",
+             f"numpy {np.__version__} {blas.get('name', '?')} {blas.get('version', '?')}"
+             + (f" OPENBLAS_CORETYPE={coretype}" if coretype else ""),
+             f"torch {_versions()['torch']}"]  # fmt: skip
+    return "; ".join(parts)
+
+
+def provenance() -> dict[str, Any]:
+    """Package versions, git commit and platform of a result computed now."""
+    return {"versions": _versions(), "git_commit": _git_commit(), "platform": platform_description()}
+
+
 @dataclass(frozen=True)
 class CompareResult:
     """What a compare produced: the records (one per controller) and the report paths."""
@@ -159,10 +196,11 @@ class CompareResult:
     leaderboard_md: Path
     computed: tuple[str, ...]
     reused: tuple[str, ...]
+    published: tuple[dict[str, Any], ...] = ()
 
     def to_frame(self) -> pd.DataFrame:
-        """The leaderboard (the rows of ``leaderboard.csv``), sorted by final score."""
-        return leaderboard_frame(list(self.records))
+        """The leaderboard (the rows of ``leaderboard.csv``), sorted by final score, published rows included."""
+        return leaderboard_frame(list(self.records), published=self.published)
 
     def _repr_html_(self) -> str:
         columns = ["Rank", "Controller", "RealAI Score", "Overall Robustness Score", "Final Score", "Status"]
@@ -172,33 +210,99 @@ class CompareResult:
 Progress = Callable[[str, str, int, int], None]
 
 
-def _evaluate(source: ControllerSource, spec: str, system: str, seed: int, plant_torque: float, robustness: bool,
-              folder: Path, progress: Progress | None, animations: bool) -> dict[str, Any]:  # fmt: skip
-    from workbench.plotting import animate_trajectory, plot_robustness, plot_trajectory
+class _Built:
+    """A controller built on first use, with the files its construction opened (policies, trajectories):
+    every cached part that ran it depends on them."""
+
+    def __init__(self, source: ControllerSource, system: str) -> None:
+        self.source, self.system = source, system
+        self.controller: Any = None
+        self.opened: set[str] = set()
+
+    def get(self) -> Any:
+        if self.controller is None:
+            outer = _Opened.paths
+            _Opened.start()
+            try:
+                self.controller, _ = registry.build(self.source, self.system)
+            finally:
+                self.opened = _Opened.stop()
+                if outer is not None:
+                    _Opened.paths = outer | self.opened
+        return self.controller
+
+
+def _load_cached(path: Path, key: str) -> dict[str, Any] | None:
+    """The stored record at ``path`` if it was made for ``key`` and none of its dependencies changed."""
+    if not path.is_file():
+        return None
+    try:
+        stored = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    return stored if stored.get("key") == key and _unchanged(stored.get("dependencies")) else None
+
+
+def _computed(work: Callable[[], dict[str, Any]], built: _Built, out: Path) -> dict[str, Any]:
+    """Run ``work`` and add the dependencies it had: modules loaded, files it and the controller opened."""
+    _Opened.start()
+    try:
+        part = work()
+    except BaseException:
+        _Opened.stop()
+        raise
+    part["dependencies"] = _dependencies(_Opened.stop() | built.opened, out)
+    return part
+
+
+def _performance_part(built: _Built, spec: str, system: str, torque: float, folder: Path,
+                      report: Callable[[str, int, int], None] | None, animations: bool) -> dict[str, Any]:  # fmt: skip
+    from workbench.plotting import animate_trajectory, plot_trajectory
     from workbench.protocols import run_performance
-    from workbench.robustness_grid import run_robustness
     from workbench.trajectory import write_trajectory_csv
 
-    controller, _ = registry.build(source, system)
-    report = (lambda stage, done, total: progress(spec, stage, done, total)) if progress else None
-    perf = run_performance(controller, system, plant_torque=plant_torque,
+    perf = run_performance(built.get(), system, plant_torque=torque,
                            progress=(lambda d, t: report("performance", d, t)) if report else None)  # fmt: skip
     traj = perf.trajectory
     write_trajectory_csv(traj, folder / "trajectory.csv.gz")  # the official CSV, gzip-compressed
     plot_trajectory(traj, folder / "timeseries.png", title=f"{spec} on the {system} ({PROTOCOL_VERSION})")
     if animations:
         animate_trajectory(traj, folder / "swingup.gif", title=f"{spec} ({system})")
-    record: dict[str, Any] = {"performance": perf.criteria.as_dict(), "robustness": None}
+    part: dict[str, Any] = {"performance": perf.criteria.as_dict()}
     if traj.failure is not None:
-        record["performance_failure"] = traj.failure
-    if robustness:
-        rob = run_robustness(controller, system, seed=seed, plant_torque=plant_torque,
-                             progress=(lambda test, d, t: report(test, d, t)) if report else None)  # fmt: skip
-        data = rob.to_json()
-        atomic_write(folder / "robustness.json", json.dumps(data))
-        plot_robustness(data["runs"], folder / "robustness.png", title=f"{spec} on the {system}: robustness")
-        record["robustness"] = rob.scores.as_dict()
-    return record
+        part["performance_failure"] = traj.failure
+    return part
+
+
+def _robustness_part(built: _Built, system: str, seed: int, torque: float, folder: Path,
+                     report: Callable[[str, int, int], None] | None, remote: Callable[[], Any] | None
+                     ) -> dict[str, Any]:  # fmt: skip
+    """One seed's grid: run here, or collected from Ray (``remote``, from `workbench.distributed.submit_grid`)."""
+    from workbench.robustness_grid import run_robustness
+
+    if remote is not None:
+        rob = remote()
+    else:
+        rob = run_robustness(built.get(), system, seed=seed, plant_torque=torque,
+                             progress=(lambda test, d, t: report(f"robustness seed {seed}: {test}", d, t)) if report
+                             else None)  # fmt: skip
+    atomic_write(robustness_runs_path(folder, seed), gzip.compress(json.dumps(rob.to_json()).encode(), mtime=0))
+    return {"seed": seed, "scores": rob.scores.as_dict()}
+
+
+def robustness_runs_path(folder: Path, seed: int) -> Path:
+    """Where a controller's per-run robustness results of ``seed`` are (gzip-compressed JSON)."""
+    return folder / "robustness" / f"seed-{seed}.json.gz"
+
+
+def load_robustness_runs(folder: Path, seeds: Sequence[int]) -> dict[int, list[dict[str, Any]]]:
+    """Per-run results of each seed that has them (`workbench.robustness_grid.RobustnessResult.to_json`)."""
+    runs = {}
+    for seed in seeds:
+        path = robustness_runs_path(folder, seed)
+        if path.is_file():
+            runs[seed] = json.loads(gzip.decompress(path.read_bytes()))["runs"]
+    return runs
 
 
 def _named(specs: Sequence[ControllerSource]) -> dict[str, ControllerSource]:
@@ -215,17 +319,132 @@ def _named(specs: Sequence[ControllerSource]) -> dict[str, ControllerSource]:
     return named
 
 
+def _seed_cache(base: Path, spec: str, seed: int) -> Path:
+    return base / "cache" / slug(spec) / f"seed-{seed}.json"
+
+
+@dataclass(frozen=True)
+class _Job:
+    """What one `compare` call asks of every controller."""
+
+    system: str
+    seeds: tuple[int, ...]
+    plant_torque: float | None
+    robustness: bool
+    base: Path
+    out: Path
+    force: bool
+    progress: Progress | None
+    animations: bool
+
+
+Remote = Mapping[tuple[str, int], Callable[[], Any]]
+Record = dict[str, Any]
+Names = list[str]
+
+
+def _submit_grids(named: dict[str, ControllerSource], job: _Job, backend: RayBackend) -> Remote:
+    """Send every grid that is not cached (specs x seeds, each in chunks) to Ray at once; objects and factories
+    cannot travel as specs and run here."""
+    from workbench.distributed import submit_grid
+
+    pending = {}
+    for spec, source in named.items():
+        if not isinstance(source, str):
+            continue
+        torque = registry.plant_torque(source, job.plant_torque)
+        for seed in job.seeds:
+            key = controller_key(spec, system=job.system, seed=seed, plant_torque=torque, robustness=True)
+            if job.force or _load_cached(_seed_cache(job.base, spec, seed), key) is None:
+                grid = submit_grid(spec, job.system, seed=seed, plant_torque=torque, backend=backend)
+                pending[(spec, seed)] = grid
+    return pending
+
+
+def _entry(
+    spec: str, source: ControllerSource, torque: float, job: _Job, remote: Remote
+) -> tuple[dict[str, Any], bool]:
+    """One controller's record (performance, then each seed's robustness, each reused when cached), and
+    whether anything was computed. Only successes of specs are cached: a failure is retried next time."""
+    from workbench.plotting import plot_robustness
+
+    system, base, out, force, progress = job.system, job.base, job.out, job.force, job.progress
+
+    cached = isinstance(source, str)
+    folder = base / slug(spec)
+    built = _Built(source, system)
+    report = (lambda stage, done, total: progress(spec, stage, done, total)) if progress else None
+    key = controller_key(spec, system=system, seed=None, plant_torque=torque, robustness=False)
+    record: dict[str, Any] = {"controller": spec, "system": system, "protocol": PROTOCOL_VERSION,
+                              "plant_torque": torque, "key": key}  # fmt: skip
+    perf_cache = base / "cache" / f"{slug(spec)}.json"
+    part = None if force or not cached else _load_cached(perf_cache, key)
+    fresh = part is None
+    if part is None:
+        part = _computed(partial(_performance_part, built, spec, system, torque, folder, report, job.animations),
+                         built, out)  # fmt: skip
+        part |= {"key": key, "provenance": provenance()}
+        if cached and "performance_failure" not in part:
+            atomic_write(perf_cache, json.dumps(part, indent=1))
+    record |= {k: part[k] for k in ("performance", "provenance", "dependencies") if k in part}
+    if "performance_failure" in part:
+        return record | {"status": "failed", "error": part["performance_failure"], "seeds": []}, True
+    per_seed: dict[str, dict[str, float]] = {}
+    platforms = {part["provenance"]["platform"]}
+    for seed in job.seeds if job.robustness else ():
+        seed_key = controller_key(spec, system=system, seed=seed, plant_torque=torque, robustness=True)
+        seed_cache = _seed_cache(base, spec, seed)
+        rob = None if force or not cached else _load_cached(seed_cache, seed_key)
+        if rob is None:
+            work = partial(_robustness_part, built, system, seed, torque, folder, report, remote.get((spec, seed)))
+            rob = _computed(work, built, out)
+            rob |= {"key": seed_key, "provenance": provenance()}
+            fresh = True
+            if cached:
+                atomic_write(seed_cache, json.dumps(rob, indent=1))
+        per_seed[str(seed)] = rob["scores"]
+        platforms.add(rob["provenance"]["platform"])
+    if per_seed and (fresh or not (folder / "robustness.png").is_file()):
+        plot_robustness(load_robustness_runs(folder, job.seeds), folder / "robustness.png",
+                        title=f"{spec} on the {system}: robustness over {len(per_seed)} seed(s)")  # fmt: skip
+    record |= {"status": "ok", "seeds": [int(s) for s in per_seed], "robustness_seeds": per_seed,
+               "platforms": sorted(platforms)}  # fmt: skip
+    return record, fresh
+
+
+def _entries(named: dict[str, ControllerSource], job: _Job, remote: Remote) -> tuple[list[Record], Names, Names]:
+    """Every controller's record, and which were computed and which reused; a failure becomes its row."""
+    records: list[dict[str, Any]] = []
+    computed: list[str] = []
+    reused: list[str] = []
+    for spec, source in named.items():
+        torque = registry.plant_torque(source, job.plant_torque)
+        try:
+            record, fresh = _entry(spec, source, torque, job, remote)
+        except KeyboardInterrupt:
+            raise
+        except Exception as exc:  # noqa: BLE001 - one controller's failure becomes its row; the others go on
+            record = {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION, "plant_torque": torque,
+                      "status": "failed", "error": f"{type(exc).__name__}: {exc}".splitlines()[0]}  # fmt: skip
+            fresh = True
+        records.append(record)
+        (computed if fresh else reused).append(spec)
+    return records, computed, reused
+
+
 def compare(
     system: str,
     specs: Sequence[ControllerSource],
     *,
     out: str | os.PathLike[str] = "reports",
-    seed: int = 0,
+    seeds: Sequence[int] = (0,),
     plant_torque: float | None = None,
     robustness: bool = True,
     force: bool = False,
     progress: Progress | None = None,
     animations: bool = True,
+    published: bool = True,
+    ray: RayBackend | None = None,
 ) -> CompareResult:
     """Run (or reuse) every controller of ``specs`` and write the leaderboard of ``system``.
 
@@ -234,6 +453,8 @@ def compare(
     specs : sequence of str, controller objects or factories
         Specs are cached (see the module docstring); an object or a factory has no key to find it by next
         time, so it is computed on every call and its record is not cached.
+    seeds : sequence of int
+        Seeds of the robustness grid; each is cached on its own, so adding seeds computes only the new ones.
     plant_torque : float, optional
         Plant torque limit on the actuated joint [Nm] for every entry; None: each entry's own
         (`workbench.registry.plant_torque`: 3 Nm for the learned policies, else 6 Nm).
@@ -241,58 +462,52 @@ def compare(
         ``progress(controller, stage, done, total)`` during the simulations.
     animations : bool
         Write the swing-up GIF of each computed controller.
+    published : bool
+        Add the official leaderboard's published rows (`workbench.published`), marked as such.
+    ray : RayBackend, optional
+        Run the robustness grids on Ray: every uncached grid of every spec and seed is sent at once, in chunks
+        (`workbench.distributed`); the performance runs, and objects' grids, run here meanwhile. Same results.
     """
     system = check_system(system)
     if not specs:
         raise ConfigError("compare needs at least one controller")
+    seeds = tuple(dict.fromkeys(int(s) for s in seeds))
+    if robustness and not seeds:
+        raise ConfigError("compare with robustness needs at least one seed")
     base = Path(out) / system
-    records: list[dict[str, Any]] = []
-    computed, reused = [], []
-    for spec, source in _named(specs).items():
-        cached = isinstance(source, str)
-        torque = registry.plant_torque(source, plant_torque)
-        key = controller_key(spec, system=system, seed=seed, plant_torque=torque, robustness=robustness)
-        cache = base / "cache" / f"{slug(spec)}.json"
-        if cached and not force and cache.is_file():
-            try:
-                stored = json.loads(cache.read_text())
-            except json.JSONDecodeError:
-                stored = {}
-            if stored.get("key") == key and _unchanged(stored.get("dependencies")):
-                records.append(stored)
-                reused.append(spec)
-                continue
-        record: dict[str, Any] = {"controller": spec, "system": system, "protocol": PROTOCOL_VERSION, "seed": seed,
-                                  "plant_torque": torque, "key": key, "versions": _versions(),
-                                  "git_commit": _git_commit()}  # fmt: skip
-        try:
-            _Opened.start()
-            try:
-                record |= _evaluate(source, spec, system, seed, torque, robustness, base / slug(spec), progress,
-                                    animations)  # fmt: skip
-            finally:
-                record["dependencies"] = _dependencies(_Opened.stop(), Path(out))
-            record["status"] = "ok" if "performance_failure" not in record else "failed"
-            if record["status"] != "ok":
-                record["error"] = record["performance_failure"]
-            elif cached:  # only complete successes of specs are cached: a failure is retried next time
-                atomic_write(cache, json.dumps(record, indent=1))
-        except KeyboardInterrupt:
-            raise
-        except Exception as exc:  # noqa: BLE001 - one controller's failure becomes its row; the others go on
-            record |= {"status": "failed", "error": f"{type(exc).__name__}: {exc}".splitlines()[0]}
-        records.append(record)
-        computed.append(spec)
-    frame = leaderboard_frame(records)
+    named = _named(specs)
+    job = _Job(system, seeds, plant_torque, robustness, base, Path(out), force, progress, animations)
+    with ray_session(ray) if ray is not None else nullcontext():
+        remote = _submit_grids(named, job, ray) if ray is not None and robustness else {}
+        records, computed, reused = _entries(named, job, remote)
+    official = published_records(system) if published else ()
+    frame = leaderboard_frame(records, published=official)
     csv_path, md_path = base / "leaderboard.csv", base / "leaderboard.md"
     atomic_write(csv_path, frame.to_csv(index=False))
-    header = (
-        f"# {system} leaderboard ({PROTOCOL_VERSION}, seed {seed})\n\nFinal score = mean of the RealAI "
-        "performance score and the overall robustness score. Generated by `workbench compare`; do not edit.\n\n"
-    )
-    atomic_write(md_path, header + to_markdown(frame))
+    atomic_write(md_path, _markdown_header(system, seeds if robustness else ()) + to_markdown(frame))
+    shown = [{k: v for k, v in r.items() if k != "dependencies"} for r in records]
+    atomic_write(base / "records.json", json.dumps(shown, indent=1))
     _write_index(Path(out))
-    return CompareResult(tuple(records), csv_path, md_path, tuple(computed), tuple(reused))
+    write_site(Path(out))
+    return CompareResult(tuple(records), csv_path, md_path, tuple(computed), tuple(reused), official)
+
+
+def _markdown_header(system: str, seeds: Sequence[int]) -> str:
+    seed_text = f"robustness over {len(seeds)} seed(s) ({_seed_text(seeds)})" if seeds else "no robustness run"
+    return (
+        f"# {system} leaderboard ({PROTOCOL_VERSION}, {seed_text})\n\nFinal score = mean of the RealAI performance "
+        "score and the overall robustness score; robustness figures are means over the seeds with their 95 % "
+        "confidence interval (Student t), ranked by the mean. `≈` marks a row whose final score is not "
+        "significantly different from the next row's (paired t test on the shared seeds, 5 %). Rows marked "
+        "`published` are the official leaderboard's (not recomputed). Generated by `workbench compare`; do not "
+        "edit.\n\n"
+    )
+
+
+def _seed_text(seeds: Sequence[int]) -> str:
+    if len(seeds) > 2 and list(seeds) == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ", ".join(str(s) for s in seeds)
 
 
 def _write_index(out: Path) -> None:

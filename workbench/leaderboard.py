@@ -6,6 +6,7 @@ same DataFrame as the CSV.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -13,8 +14,9 @@ from typing import Any
 import pandas as pd
 
 from workbench.scores import final_score
+from workbench.statistics import mean_interval, paired_test
 
-__all__ = ["COLUMNS", "leaderboard_frame", "to_markdown"]
+__all__ = ["CI_SUFFIX", "COLUMNS", "leaderboard_frame", "seed_finals", "seed_scores", "to_markdown"]
 
 PERFORMANCE_COLUMNS = {
     "success": "Swingup Success",
@@ -34,47 +36,96 @@ ROBUSTNESS_COLUMNS = {
     "perturbation": "Perturbations [%]",
     "overall": "Overall Robustness Score",
 }
-PROVENANCE_COLUMNS = ["Status", "Protocol", "Seed", "Plant Torque [Nm]", "Config Hash", "Versions", "Git Commit"]
-COLUMNS = ["Rank", "Controller", *PERFORMANCE_COLUMNS.values(), *ROBUSTNESS_COLUMNS.values(), "Final Score",
-           *PROVENANCE_COLUMNS]  # fmt: skip
+PROVENANCE_COLUMNS = ["Status", "Protocol", "Seeds", "Plant Torque [Nm]", "Config Hash", "Versions", "Platform",
+                      "Git Commit"]  # fmt: skip
+#: The half-width of the 95 % confidence interval over seeds of a robustness column ``c`` is column ``c ±``.
+CI_SUFFIX = " ±"
+INTERVAL_COLUMNS = [*ROBUSTNESS_COLUMNS.values(), "Final Score"]
+COLUMNS = ["Rank", "Controller", "Source", *PERFORMANCE_COLUMNS.values(),
+           *[c for name in ROBUSTNESS_COLUMNS.values() for c in (name, name + CI_SUFFIX)],
+           "Final Score", "Final Score" + CI_SUFFIX, "≈ Next", "Next p", *PROVENANCE_COLUMNS]  # fmt: skip
+
+
+def seed_scores(record: dict[str, Any]) -> dict[int, dict[str, float]]:
+    """The robustness scores of each seed of a computed record (seed -> sub-scores and overall)."""
+    return {int(k): v for k, v in (record.get("robustness_seeds") or {}).items()}
+
+
+def seed_finals(record: dict[str, Any]) -> dict[int, float]:
+    """The final score of each seed: the (seed-free) RealAI score and that seed's overall robustness."""
+    score = (record.get("performance") or {}).get("score", math.nan)
+    return {seed: final_score(score, rob["overall"]) for seed, rob in seed_scores(record).items()}
+
+
+def _robustness_cells(record: dict[str, Any]) -> dict[str, Any]:
+    """Mean and half-width of each robustness column over the seeds (a published row: its value, no width)."""
+    cells: dict[str, Any] = {}
+    published = record.get("robustness_published")
+    per_seed = seed_scores(record)
+    for key, name in ROBUSTNESS_COLUMNS.items():
+        scale = 1.0 if key == "overall" else 100.0
+        if published is not None:
+            cells[name], cells[name + CI_SUFFIX] = scale * published[key], math.nan
+        else:
+            interval = mean_interval([scale * rob[key] for rob in per_seed.values()])
+            cells[name], cells[name + CI_SUFFIX] = interval.mean, interval.half_width
+    return cells
 
 
 def _row(record: dict[str, Any]) -> dict[str, Any]:
     perf = record.get("performance") or {}
-    rob = record.get("robustness") or {}
-    row: dict[str, Any] = {"Controller": record["controller"]}
+    ok = record.get("status") == "ok"
+    row: dict[str, Any] = {"Controller": record["controller"], "Source": record.get("source", "workbench")}
     for key, name in PERFORMANCE_COLUMNS.items():
         row[name] = perf.get(key, math.nan)
-    for key, name in ROBUSTNESS_COLUMNS.items():
-        value = rob.get(key, math.nan)
-        row[name] = 100.0 * value if key != "overall" and value is not None else value
-    p, r = perf.get("score", math.nan), rob.get("overall", math.nan)
-    row["Final Score"] = final_score(p, r) if record.get("status") == "ok" else math.nan
-    row["Status"] = "ok" if record.get("status") == "ok" else f"failed: {record.get('error', '')}"
+    row |= _robustness_cells(record)
+    if record.get("robustness_published") is not None:
+        final = final_score(perf["score"], record["robustness_published"]["overall"])
+        row["Final Score"], row["Final Score" + CI_SUFFIX] = final, math.nan
+    else:
+        interval = mean_interval(list(seed_finals(record).values()))
+        row["Final Score"], row["Final Score" + CI_SUFFIX] = (interval.mean, interval.half_width) if ok else (
+            math.nan, math.nan)  # fmt: skip
+    provenance = record.get("provenance") or {}
+    row["Status"] = "ok" if ok else f"failed: {record.get('error', '')}"
     row["Protocol"] = record.get("protocol", "")
-    row["Seed"] = record.get("seed")
+    row["Seeds"] = " ".join(str(s) for s in record.get("seeds", [])) or ("published" if "source" in record else "")
     row["Plant Torque [Nm]"] = record.get("plant_torque")
     row["Config Hash"] = record.get("key", "")[:12]
-    row["Versions"] = " ".join(f"{k}={v}" for k, v in sorted((record.get("versions") or {}).items()))
-    row["Git Commit"] = record.get("git_commit", "")
+    row["Versions"] = " ".join(f"{k}={v}" for k, v in sorted((provenance.get("versions") or {}).items()))
+    row["Platform"] = " | ".join(record.get("platforms") or [provenance.get("platform", "")])
+    row["Git Commit"] = provenance.get("git_commit", "")
     return row
 
 
-def leaderboard_frame(records: Sequence[dict[str, Any]]) -> pd.DataFrame:
-    """Rows sorted by final score (then RealAI score, then name); failed controllers last, with the reason."""
-    frame = pd.DataFrame([_row(r) for r in records])
+def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dict[str, Any]] = ()) -> pd.DataFrame:
+    """Rows sorted by mean final score (then RealAI score, then name), failed controllers last with the reason;
+    ``published`` rows (`workbench.published.published_records`) ranked among them. ``≈ Next`` marks a computed row
+    whose final score is not significantly different from the next computed row's (paired t test over the seeds
+    both have, `workbench.statistics.paired_test`; ``Next p`` its p-value, empty without two shared seeds)."""
+    frame = pd.DataFrame([_row(r) for r in [*records, *published]])
     if frame.empty:
         return pd.DataFrame(columns=COLUMNS)
     frame = frame.sort_values(["Final Score", "RealAI Score", "Controller"], ascending=[False, False, True],
                               na_position="last", kind="mergesort").reset_index(drop=True)  # fmt: skip
+    finals = {r["controller"]: seed_finals(r) for r in records if r.get("status") == "ok"}
+    ranked = [c for c in frame["Controller"] if finals.get(c)]  # computed rows with seeds, best first
+    below = dict(itertools.pairwise(ranked))
+    p_values, marks = [], []
+    for this in frame["Controller"]:
+        test = paired_test(finals[this], finals[below[this]]) if this in below else None
+        p_values.append(test.p_value if test is not None else math.nan)
+        marks.append("≈" if test is not None and math.isfinite(test.p_value) and not test.significant else "")
+    frame["Next p"], frame["≈ Next"] = p_values, marks
     frame.insert(0, "Rank", range(1, len(frame) + 1))
     return frame[COLUMNS]
 
 
 def to_markdown(frame: pd.DataFrame) -> str:
     """Markdown table with the official rounding: times, energy and costs 2 decimals, smoothness 3, scores 3,
-    robustness percentages 1 decimal; provenance columns other than status and plant torque are left to the CSV."""
-    shown = frame.drop(columns=["Protocol", "Seed", "Config Hash", "Versions", "Git Commit"])
+    robustness percentages 1 decimal, each robustness figure as ``mean ± half-width`` of its 95 % interval;
+    provenance columns other than status, seeds and plant torque are left to the CSV."""
+    shown = frame.drop(columns=["Protocol", "Config Hash", "Versions", "Platform", "Git Commit", "Next p"])
     rounding = {
         "Swingup Time [s]": 2,
         "Energy [J]": 2,
@@ -82,10 +133,17 @@ def to_markdown(frame: pd.DataFrame) -> str:
         "Torque Smoothness [Nm]": 3,
         "Velocity Cost [m²/s²]": 2,
         "RealAI Score": 3,
-        "Overall Robustness Score": 3,
-        "Final Score": 3,
     }
-    rounding |= {name: 1 for key, name in ROBUSTNESS_COLUMNS.items() if key != "overall"}
-    shown = shown.round(rounding)
-    shown = shown.astype(object).where(shown.notna(), None)  # missing values print as "-"
-    return shown.to_markdown(index=False, floatfmt="g", missingval="-") + "\n"
+    shown = shown.round(rounding).astype(object)
+    for name in INTERVAL_COLUMNS:
+        digits = 3 if name in ("Overall Robustness Score", "Final Score") else 1
+        shown[name] = [_with_interval(m, h, digits) for m, h in zip(frame[name], frame[name + CI_SUFFIX], strict=True)]
+        shown = shown.drop(columns=name + CI_SUFFIX)
+    shown = shown.map(lambda v: None if isinstance(v, float) and math.isnan(v) else v)  # missing: "-"
+    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n"
+
+
+def _with_interval(mean: float, half: float, digits: int) -> str | None:
+    if not math.isfinite(mean):
+        return None
+    return f"{mean:.{digits}f}" + (f" ± {half:.{digits}f}" if math.isfinite(half) else "")

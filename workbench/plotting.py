@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -56,41 +58,68 @@ def plot_trajectory(
     return _save(fig, path, dpi=110)
 
 
-def plot_robustness(runs: list[dict], path: str | os.PathLike[str], *, title: str = "") -> Path:
-    """Success of every robustness run against the varied quantity (one panel per test).
+def _rates(runs: list[dict[str, Any]], test: str) -> tuple[list[float], list[float]]:
+    """The values of ``test`` and the success rate of the runs at each value."""
+    sel = [r for r in runs if r["test"] == test]
+    values = sorted({r["value"] for r in sel})
+    return values, [float(np.mean([r["success"] for r in sel if r["value"] == v])) for v in values]
 
-    ``runs``: the per-run dicts of `workbench.robustness_grid.RobustnessResult.to_json` (``test``, ``parameter``,
-    ``value``, ``success``).
+
+def plot_robustness(
+    runs: Mapping[int, list[dict[str, Any]]] | list[dict[str, Any]], path: str | os.PathLike[str], *, title: str = ""
+) -> Path:
+    """Success of the robustness runs against the varied quantity (one panel per test), over seeds.
+
+    ``runs``: per seed, the per-run dicts of `workbench.robustness_grid.RobustnessResult.to_json` (``test``,
+    ``parameter``, ``value``, ``success``); a plain list is one seed. With several seeds each curve is the mean
+    success rate over the seeds, with a band from the lowest to the highest seed; the model panel shows the mean
+    success, the perturbation panel the success fraction of each seed (its profiles are drawn from the seed).
     """
+    by_seed = {0: runs} if isinstance(runs, list) else dict(runs)
+    seeds = sorted(by_seed)
     fig, axes = plt.subplots(2, 3, figsize=(13, 7))
-    model = [r for r in runs if r["test"] == "model"]
-    names = list(dict.fromkeys(r["parameter"] for r in model))
-    grid = np.array([[float(r["success"]) for r in model if r["parameter"] == n] for n in names])
+    model = [[r for r in by_seed[s] if r["test"] == "model"] for s in seeds]
+    names = list(dict.fromkeys(r["parameter"] for r in model[0])) if model and model[0] else []
     ax = axes[0, 0]
-    if grid.size:
+    if names:
+        flags = [[[float(r["success"]) for r in m if r["parameter"] == n] for n in names] for m in model]
+        grid = np.mean(flags, axis=0)
         ax.imshow(grid, aspect="auto", cmap="RdYlGn", vmin=0, vmax=1)
         ax.set_yticks(range(len(names)), names)
         ax.set_xticks([0, 10, 20], ["-25 %", "nominal", "+25 %"])
-    ax.set_title("model parameters (success)")
+    ax.set_title("model parameters (success" + (f", mean of {len(seeds)} seeds)" if len(seeds) > 1 else ")"))
     panels = [("measurement_noise", "velocity noise sigma [rad/s]", axes[0, 1]),
               ("torque_noise", "torque noise sigma [Nm]", axes[0, 2]),
               ("responsiveness", "torque responsiveness k", axes[1, 0]),
               ("delay", "measurement delay [s]", axes[1, 1])]  # fmt: skip
     for test, label, ax in panels:
-        sel = [r for r in runs if r["test"] == test]
-        values = sorted({r["value"] for r in sel})
-        rate = [np.mean([r["success"] for r in sel if r["value"] == v]) for v in values]
-        ax.plot(values, rate, "o-")
+        curves = [_rates(by_seed[s], test) for s in seeds]
+        if curves and curves[0][0]:
+            values = curves[0][0]
+            rates = np.array([c[1] for c in curves])
+            ax.plot(values, rates.mean(axis=0), "o-", label="mean over seeds" if len(seeds) > 1 else None)
+            if len(seeds) > 1:
+                ax.fill_between(values, rates.min(axis=0), rates.max(axis=0), alpha=0.25,
+                                label=f"range over {len(seeds)} seeds")  # fmt: skip
+                ax.legend(fontsize=7, loc="lower left")
         if test.endswith("noise"):
             ax.axhline(0.5, color="k", ls="--", lw=0.8)
         ax.set_ylim(-0.05, 1.05)
         ax.set_xlabel(label)
         ax.set_ylabel("success rate")
         ax.grid(alpha=0.3)
-    pert = [r for r in runs if r["test"] == "perturbation"]
-    axes[1, 2].bar(range(len(pert)), [float(r["success"]) for r in pert], color="tab:green")
-    axes[1, 2].set_xlabel("perturbation profile")
-    axes[1, 2].set_ylabel("success")
+    ax = axes[1, 2]
+    if len(seeds) > 1:
+        fractions = [np.mean([float(r["success"]) for r in by_seed[s] if r["test"] == "perturbation"]) for s in seeds]
+        ax.bar([str(s) for s in seeds], fractions, color="tab:green")
+        ax.set_xlabel("seed (its 50 perturbation profiles)")
+        ax.set_ylabel("success fraction")
+        ax.set_ylim(0, 1.05)
+    else:
+        pert = [r for r in by_seed[seeds[0]] if r["test"] == "perturbation"] if seeds else []
+        ax.bar(range(len(pert)), [float(r["success"]) for r in pert], color="tab:green")
+        ax.set_xlabel("perturbation profile")
+        ax.set_ylabel("success")
     if title:
         fig.suptitle(title)
     return _save(fig, path, dpi=90)

@@ -240,41 +240,55 @@ def run_robustness(
         ``progress(test, steps_done, n_steps)`` during each test's batch.
     """
     system = check_system(system)
-    unknown = set(tests) - set(TESTS)
-    if unknown:
-        raise ConfigError(f"unknown robustness test(s) {sorted(unknown)}; known: {', '.join(TESTS)}")
+    check_tests(tests)
     profiles = list(perturbations) if perturbations is not None else perturbation_profiles(seed)
     runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
-    config = SimulationConfig()
     results: list[RunResult] = []
     for test in TESTS:
         if test not in tests:
             continue
         positions = [i for i, r in enumerate(runs) if r.test == test]
-        batch = [runs[i].scenario for i in positions]
         report = (lambda done, total, _t=test: progress(_t, done, total)) if progress else None
-        rollouts = _simulate_positions(controller, batch, positions, config, seed, report, backend)
-        ok = final_state_success(rollouts.x_final) & np.array([f is None for f in rollouts.failures])
-        for k, i in enumerate(positions):
-            r = runs[i]
-            cost = free_cost(rollouts.x[k], rollouts.u[k], rollouts.x_final[k])
-            results.append(RunResult(r.test, r.parameter, r.value, r.repetition, bool(ok[k]), cost,
-                                     rollouts.failures[k]))  # fmt: skip
-    scores = sub_scores(results)
-    return RobustnessResult(system=system, seed=seed, scores=scores, runs=tuple(results), perturbations=tuple(profiles))
+        results += evaluate_runs(controller, runs, positions, seed=seed, progress=report, backend=backend)
+    return assemble(system, seed, results, profiles)
 
 
-def _simulate_positions(
+def check_tests(tests: Sequence[str]) -> None:
+    """`ConfigError` naming the tests of ``tests`` that the protocol does not have."""
+    unknown = set(tests) - set(TESTS)
+    if unknown:
+        raise ConfigError(f"unknown robustness test(s) {sorted(unknown)}; known: {', '.join(TESTS)}")
+
+
+def assemble(system: str, seed: int, results: Sequence[RunResult], profiles: Sequence[PerturbationProfile]
+             ) -> RobustnessResult:  # fmt: skip
+    """The result of a grid from its runs' results (in the protocol's order)."""
+    return RobustnessResult(system=system, seed=seed, scores=sub_scores(results), runs=tuple(results),
+                            perturbations=tuple(profiles))  # fmt: skip
+
+
+def evaluate_runs(
     controller: Any,
-    scenarios: list[Scenario],
-    positions: list[int],
-    config: SimulationConfig,
+    runs: Sequence[_Run],
+    positions: Sequence[int],
+    *,
     seed: int,
-    progress: Callable[[int, int], None] | None,
-    backend: str,
-) -> Any:
-    """Simulate a test's batch with the noise streams of the runs' grid positions."""
-    return simulate(
-        controller, scenarios, config=config, seed=seed, progress=progress, backend=backend,  # type: ignore[arg-type]
-        seed_keys=positions,
-    )  # fmt: skip
+    progress: Callable[[int, int], None] | None = None,
+    backend: str = "auto",
+) -> list[RunResult]:
+    """Simulate the grid runs at ``positions`` as one batch and judge each (success, free cost, failure).
+
+    Rollout ``i`` of the grid draws its noise from ``SeedSequence(seed, spawn_key=(i, stream))`` whatever the
+    batch around it, so any split of the grid into batches gives each run the same noise; a batch controller
+    whose rows do not depend on the batch (every built-in but the float32 networks, `workbench.check`) gives
+    the same numbers bit for bit.
+    """
+    rollouts = simulate(controller, [runs[i].scenario for i in positions], config=SimulationConfig(), seed=seed,
+                        progress=progress, backend=backend, seed_keys=list(positions))  # type: ignore[arg-type]  # fmt: skip
+    ok = final_state_success(rollouts.x_final) & np.array([f is None for f in rollouts.failures])
+    results = []
+    for k, i in enumerate(positions):
+        r = runs[i]
+        cost = free_cost(rollouts.x[k], rollouts.u[k], rollouts.x_final[k])
+        results.append(RunResult(r.test, r.parameter, r.value, r.repetition, bool(ok[k]), cost, rollouts.failures[k]))
+    return results

@@ -1,0 +1,164 @@
+"""The robustness grid on a real Ray cluster on 127.0.0.1 (started and stopped here, by its pid): the same
+results as the local backend bit for bit whatever the chunks, a killed worker retried, failures as locally."""
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from workbench.comparison import compare
+from workbench.distributed import ClusterError, RayBackend, ray_session, run_robustness_ray, submit_grid
+from workbench.errors import UnknownControllerError
+from workbench.registry import make
+from workbench.robustness_grid import run_robustness
+
+TESTS = ("responsiveness", "delay", "perturbation")  # 92 runs: short, and every kind of disturbance but noise
+
+PLUGINS = """
+import os, time
+import numpy as np
+
+class PD:
+    '''A scalar numpy controller (one copy per rollout): holds the shoulder near the hanging state.'''
+    def reset(self):
+        pass
+    def get_control_output(self, x, t):
+        return np.array([np.clip(-3.0 * x[0] - 0.3 * x[2] + 0.5 * np.sin(7 * t), -6, 6), 0.0])
+
+class Flaky(PD):
+    '''Raises in the runs whose measured elbow angle goes past 0.5 rad: a failure inside some runs.'''
+    def get_control_output(self, x, t):
+        if abs(x[1]) > 0.5:
+            raise RuntimeError("elbow out of range")
+        return super().get_control_output(x, t)
+
+class Sleepy(PD):
+    '''The first call in the whole cluster writes its worker's pid and waits to be killed.'''
+    def get_control_output(self, x, t):
+        flag = os.environ["WB_TEST_PID_FILE"]
+        if not os.path.exists(flag):
+            with open(flag + ".tmp", "w") as f:
+                f.write(str(os.getpid()))
+            os.replace(flag + ".tmp", flag)
+            time.sleep(120)
+        return super().get_control_output(x, t)
+"""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """`ray start --head` on 127.0.0.1 with its own temp dir, two CPUs; stopped by its pid at the end."""
+    port = _free_port()
+    temp = Path(f"/tmp/wbray-{os.getpid()}")  # Ray's socket paths must stay short
+    pid_file = tmp_path_factory.mktemp("ray") / "worker.pid"
+    env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "WB_TEST_PID_FILE": str(pid_file)}
+    ray_cli = str(Path(sys.executable).with_name("ray"))
+    head = subprocess.Popen(
+        [ray_cli, "start", "--head", "--block", "--node-ip-address=127.0.0.1", f"--port={port}",
+         f"--temp-dir={temp}", "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats"],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    address = f"127.0.0.1:{port}"
+    deadline = time.monotonic() + 120
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            break
+        except OSError:
+            if time.monotonic() > deadline or head.poll() is not None:
+                head.kill()
+                pytest.fail("the Ray head did not start")
+            time.sleep(0.5)
+    os.environ["WB_TEST_PID_FILE"] = str(pid_file)
+    try:
+        with ray_session(RayBackend(address=address)):
+            yield address, pid_file
+    finally:
+        head.send_signal(signal.SIGTERM)  # `ray start --block` stops the processes it started
+        try:
+            head.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            head.kill()
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+@pytest.fixture(scope="module")
+def plugins(tmp_path_factory):
+    path = tmp_path_factory.mktemp("plugins") / "grid_plugins.py"
+    path.write_text(PLUGINS)
+    return path
+
+
+@pytest.mark.parametrize("name", ["PD", "tvlqr"])
+def test_ray_gives_the_local_results_bit_for_bit_whatever_the_chunks(cluster, plugins, name):
+    address, _ = cluster
+    spec = f"{plugins}:{name}" if name == "PD" else name
+    local = run_robustness(make(spec, "pendubot"), "pendubot", seed=7, tests=TESTS).dumps()
+    for size in (1 if name == "tvlqr" else 13, 50, None):
+        backend = RayBackend(address=address, chunk_size=size)
+        remote = run_robustness_ray(spec, "pendubot", seed=7, backend=backend, tests=TESTS).dumps()
+        assert remote == local, size
+
+
+def test_a_killed_worker_is_retried_and_nothing_is_lost(cluster, plugins):
+    address, pid_file = cluster
+    spec = f"{plugins}:Sleepy"
+    backend = RayBackend(address=address, chunk_size=23)
+    pending = submit_grid(spec, "pendubot", seed=3, plant_torque=6.0, backend=backend, tests=TESTS)
+    deadline = time.monotonic() + 120
+    while not pid_file.is_file():
+        assert time.monotonic() < deadline, "no worker started the grid"
+        time.sleep(0.2)
+    os.kill(int(pid_file.read_text()), signal.SIGKILL)  # the worker process, by its pid, in the middle of a task
+    result = pending()
+    local = run_robustness(make(f"{plugins}:PD", "pendubot"), "pendubot", seed=3, tests=TESTS)
+    assert result.dumps() == local.dumps()  # Sleepy is PD once the flag exists: the retried chunk is complete
+
+
+def test_failures_are_the_local_ones(cluster, plugins):
+    address, _ = cluster
+    backend = RayBackend(address=address, chunk_size=30)
+    spec = f"{plugins}:Flaky"
+    local = run_robustness(make(spec, "pendubot"), "pendubot", seed=1, tests=TESTS)
+    remote = run_robustness_ray(spec, "pendubot", seed=1, backend=backend, tests=TESTS)
+    assert any(r.failure for r in local.runs) and remote.dumps() == local.dumps()  # the same failed runs, same reason
+    with pytest.raises(UnknownControllerError, match="tvlqx"):  # the worker's typed error, as locally
+        run_robustness_ray("tvlqx", "pendubot", backend=backend, tests=TESTS)
+
+
+def test_an_unreachable_address_is_one_clear_error():
+    started = time.monotonic()
+    with pytest.raises(ClusterError, match="cannot reach the Ray cluster at '127.0.0.1:9'"):
+        with ray_session(RayBackend(address="127.0.0.1:9")):
+            pass
+    assert time.monotonic() - started < 30
+    proc = subprocess.run([sys.executable, "-m", "workbench.cli", "robustness", "-s", "pendubot", "-c", "tvlqr",
+                           "--backend", "ray", "--address", "127.0.0.1:9"], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    assert proc.returncode == 2 and proc.stderr.count("\n") <= 2 and "Traceback" not in proc.stderr
+
+
+def test_compare_on_ray_matches_local_and_resumes_from_the_cache(cluster, tmp_path):
+    address, _ = cluster
+    backend = RayBackend(address=address)
+    local = compare("pendubot", ["tvlqr"], out=tmp_path / "local", seeds=(0, 1), animations=False)
+    first = compare("pendubot", ["tvlqr"], out=tmp_path / "ray", seeds=(0,), animations=False, ray=backend)
+    assert first.computed == ("tvlqr",)
+    more = compare("pendubot", ["tvlqr"], out=tmp_path / "ray", seeds=(0, 1), animations=False, ray=backend)
+    assert more.records[0]["robustness_seeds"] == local.records[0]["robustness_seeds"]
+    seed_files = sorted(p.name for p in (tmp_path / "ray" / "pendubot" / "cache" / "tvlqr").iterdir())
+    assert seed_files == ["seed-0.json", "seed-1.json"]
+    again = compare("pendubot", ["tvlqr"], out=tmp_path / "ray", seeds=(0, 1), animations=False, ray=backend)
+    assert again.reused == ("tvlqr",)  # nothing sent: every grid is cached

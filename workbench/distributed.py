@@ -1,0 +1,179 @@
+"""The robustness grid on Ray: chunks of runs sent as tasks to workers on one machine or a cluster.
+
+A worker builds the controller from its **spec** (`workbench.registry.make`, imported there), so registered
+names, plug-in files and policy files work without pickling a live controller. It rebuilds the grid from the
+seed, simulates its chunk of grid positions with `workbench.robustness_grid.evaluate_runs` (the same function
+the local path runs) and returns the runs' results. Each run draws its noise from its grid position, so the
+result is the same bit for bit whatever the chunk size and the number of workers, for every controller whose
+rows do not depend on the batch (all built-ins except the float32 networks, see `workbench.check`).
+
+Faults: a worker process that dies is retried by Ray (``max_retries``); a controller that raises in a run
+fails that run, as locally; a spec that cannot be built raises the same typed error as locally.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from functools import cache
+from typing import Any
+
+from models.errors import ConfigError, WorkbenchError
+
+__all__ = ["RayBackend", "chunks", "ray_session", "run_robustness_ray", "submit_grid"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class RayBackend:
+    """Where and how to run the grid on Ray.
+
+    Attributes
+    ----------
+    address : str or None
+        A running cluster (``"127.0.0.1:6379"``, ``"auto"``); None starts a local Ray instance with one worker
+        per core for the duration of the call.
+    chunk_size : int or None
+        Grid runs per task; None: the grid in two tasks per worker of the cluster (large batches for a batch
+        controller, and work for every worker).
+    max_retries : int
+        Retries of a task whose worker process died.
+    """
+
+    address: str | None = None
+    chunk_size: int | None = None
+    max_retries: int = 3
+
+    def __post_init__(self) -> None:
+        if self.chunk_size is not None and self.chunk_size < 1:
+            raise ConfigError(f"chunk_size must be >= 1, got {self.chunk_size}")
+        if self.max_retries < 0:
+            raise ConfigError(f"max_retries must be >= 0, got {self.max_retries}")
+
+
+class ClusterError(WorkbenchError, ConnectionError):
+    """The Ray cluster at ``--address`` cannot be reached."""
+
+
+@contextmanager
+def ray_session(backend: RayBackend) -> Iterator[None]:
+    """Connect to ``backend.address`` (or start a local instance), and disconnect at the end.
+
+    A Ray session already open in this process is used as it is.
+    """
+    if backend.address is not None and backend.address != "auto":
+        _check_reachable(backend.address)
+    # a local instance, and a cluster given on loopback, stay on loopback: without this Ray swaps 127.0.0.1
+    # for the machine's network address (it must be set before ray is imported)
+    loopback = backend.address is None or backend.address.startswith(("127.", "localhost"))
+    if loopback and "ray" not in sys.modules:
+        os.environ.setdefault(_LOOPBACK_ENV, "0")
+    import ray
+
+    if ray.is_initialized():
+        yield
+        return
+    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+    if backend.address is None:
+        kwargs |= {"num_cpus": os.cpu_count() or 1, "_node_ip_address": "127.0.0.1"}
+    else:
+        kwargs["address"] = backend.address
+    try:
+        ray.init(**kwargs)
+    except (ConnectionError, TimeoutError, RuntimeError, ValueError) as exc:
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        hint = "start one with `ray start --head`, or leave --address out for a local one"
+        raise ClusterError(f"cannot reach the Ray cluster at {backend.address!r}: {why} ({hint})") from None
+    try:
+        yield
+    finally:
+        ray.shutdown()
+
+
+#: Ray's switch that keeps "localhost" on the loopback address (its name speaks of Windows and macOS).
+_LOOPBACK_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+def _check_reachable(address: str, timeout: float = 5.0) -> None:
+    """One clear error, at once, for an address nothing listens on (Ray itself waits minutes)."""
+    host, _, port = address.rpartition(":")
+    try:
+        socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout).close()
+    except ValueError:
+        raise ClusterError(f"--address must be HOST:PORT (or 'auto'), got {address!r}") from None
+    except OSError as exc:
+        raise ClusterError(f"cannot reach the Ray cluster at {address!r}: {exc.strerror or exc} (start one with "
+                           "`ray start --head`, or leave --address out for a local one)") from None  # fmt: skip
+
+
+def chunks(positions: Sequence[int], size: int) -> list[list[int]]:
+    """``positions`` cut into consecutive chunks of at most ``size``."""
+    return [list(positions[i : i + size]) for i in range(0, len(positions), size)]
+
+
+@cache
+def _worker_controller(spec: str, system: str) -> Any:
+    """The controller of ``spec`` in this worker process, built once (a batch controller's ``reset_batch``
+    and a scalar one's copies make every chunk start from a fresh state)."""
+    from workbench.registry import make
+
+    return make(spec, system)
+
+
+def _run_chunk(spec: str, system: str, seed: int, plant_torque: float, profiles: Any, positions: list[int]
+               ) -> list[Any]:  # fmt: skip
+    """A task: the results of the grid runs at ``positions`` (in a worker process)."""
+    from workbench.robustness_grid import evaluate_runs, grid_scenarios
+
+    runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
+    return evaluate_runs(_worker_controller(spec, system), runs, positions, seed=seed)
+
+
+@cache
+def _remote() -> Any:
+    import ray
+
+    return ray.remote(num_cpus=1)(_run_chunk)
+
+
+def submit_grid(spec: str, system: str, *, seed: int, plant_torque: float, backend: RayBackend,
+                tests: Sequence[str] | None = None, perturbations: Sequence[Any] | None = None
+                ) -> Callable[[], Any]:  # fmt: skip
+    """Send the grid of ``spec`` as tasks; returns a function that waits for them and gives the
+    `workbench.robustness_grid.RobustnessResult` (so that several grids can run at once). Needs a session."""
+    import ray
+
+    from workbench.robustness_grid import TESTS, assemble, check_tests, grid_scenarios, perturbation_profiles
+
+    tests = tuple(tests) if tests is not None else TESTS
+    check_tests(tests)
+    profiles = list(perturbations) if perturbations is not None else perturbation_profiles(seed)
+    runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
+    positions = [i for i, r in enumerate(runs) if r.test in tests]
+    task = _remote().options(max_retries=backend.max_retries, retry_exceptions=False)
+    shared = ray.put(profiles)
+    size = backend.chunk_size or -(-len(positions) // (2 * max(1, int(ray.cluster_resources().get("CPU", 1)))))
+    futures = [task.remote(spec, system, seed, plant_torque, shared, c) for c in chunks(positions, size)]
+
+    def result() -> Any:
+        try:
+            parts = ray.get(futures)
+        except ray.exceptions.RayTaskError as exc:  # the worker's own exception, as it would be raised locally
+            cause = getattr(exc, "cause", None)
+            raise (cause if isinstance(cause, Exception) else exc) from None
+        return assemble(system, seed, [r for part in parts for r in part], profiles)
+
+    return result
+
+
+def run_robustness_ray(spec: str, system: str, *, seed: int = 0, plant_torque: float = 6.0,
+                       backend: RayBackend | None = None, tests: Sequence[str] | None = None,
+                       perturbations: Sequence[Any] | None = None) -> Any:  # fmt: skip
+    """`workbench.robustness_grid.run_robustness` of a controller spec, on Ray (see the module docstring)."""
+    backend = backend or RayBackend()
+    with ray_session(backend):
+        return submit_grid(spec, system, seed=seed, plant_torque=plant_torque, backend=backend, tests=tests,
+                           perturbations=perturbations)()  # fmt: skip
