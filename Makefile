@@ -3,6 +3,9 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export OPENBLAS_NUM_THREADS ?= 1
+# one thread per process: `make compare` runs the two systems at once on two cores, and torch (the learned
+# policies' large batches) would start one thread per core in each
+export OMP_NUM_THREADS ?= 1
 
 .PHONY: setup test lint demo compare compare-acrobot compare-pendubot clean
 
