@@ -195,6 +195,10 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
     sections = []
     for system in systems:
         frame = pd.read_csv(out / system / "leaderboard.csv", keep_default_na=True)
+        if not {*_TABLE_COLUMNS, "Final Score" + CI_SUFFIX} <= set(frame.columns):  # written by an older version
+            sections.append(f"<h2>{_esc(system)}</h2><p>The leaderboard of this system was written by an older "
+                            "version of the workbench: run <code>workbench compare</code> again.</p>")  # fmt: skip
+            continue
         records_path = out / system / "records.json"
         records = json.loads(records_path.read_text()) if records_path.is_file() else []
         pages = set()
