@@ -81,9 +81,8 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from controllers.official_api import AbstractController as OfficialController
-
     from controllers.base import BatchController, BatchControllerBase, Controller, wrap_angle_errors
+    from controllers.official_api import AbstractController as OfficialController
     from models.parameters import DoublePendulumParameters
     from models.parameters import v2_parameters as parameters
     from workbench.api import compare, robustness, score, simulate
