@@ -99,6 +99,8 @@ def test_check_controller_reports_each_failure_with_its_reason():
     batch = wb.check_controller(BatchOnly(), "pendubot")
     assert [i.name for i in batch.failures] == ["batch == scalar"] and "rollout 1 alone" in batch.failures[0].detail
     assert not wb.check_controller(object(), "pendubot").passed  # via `build`: not a controller at all
+    with pytest.raises(ConfigError, match="n_states >= batch_rows"):
+        wb.check_controller(BatchOnly(), "pendubot", n_states=3, batch_rows=5)
     slow = wb.check_controller(Hold(), "pendubot", max_seconds_per_call=1e-12)
     assert [i.name for i in slow.failures] == ["time per call"]
 

@@ -98,6 +98,18 @@ def test_cache_hit_miss_failures_and_determinism(tmp_path, plugins):
     assert (out / "README.md").is_file()
 
 
+def test_a_performance_only_board_has_no_published_rows_and_a_bad_policy_file_is_a_row(tmp_path, plugins):
+    """Published rows rank by their final score: beside a board without robustness they would lead it. A
+    policy file that cannot be read fails its own row, not the compare."""
+    bad = tmp_path / "broken.npz"
+    bad.write_bytes(b"not a policy")
+    board = compare("pendubot", [f"{plugins}:Pump", str(bad)], out=tmp_path, robustness=False, animations=False)
+    frame = board.to_frame()
+    assert (frame["Source"] == "workbench").all() and len(frame) == 2
+    row = frame.set_index("Controller").loc[str(bad)]
+    assert row["Status"].startswith("failed:") and "broken.npz" in row["Status"]
+
+
 def test_resume_after_an_interruption(tmp_path, plugins):
     out = tmp_path / "reports"
     with pytest.raises(KeyboardInterrupt):

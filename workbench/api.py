@@ -18,6 +18,7 @@ if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
     from workbench.comparison import CompareResult, Progress
+    from workbench.distributed import RayBackend
     from workbench.perturbations import PerturbationProfile
     from workbench.protocols import PerformanceResult
     from workbench.registry import ControllerSource
@@ -148,12 +149,14 @@ def compare(
     animations: bool = True,
     progress: Progress | None = None,
     published: bool = True,
+    ray: RayBackend | None = None,
 ) -> CompareResult:
     """Rank ``controllers`` on both v2 protocols and write the leaderboard under ``out/<system>/``.
 
     Specs are cached (an unchanged spec or seed is not recomputed); objects and factories are computed every
     time. ``seeds``: the robustness grid's seeds (the leaderboard shows means and 95 % intervals over them);
-    ``published``: add the official leaderboard's rows. See `workbench.comparison.compare` for the rest.
+    ``published``: add the official leaderboard's rows; ``ray``: a `workbench.distributed.RayBackend` to run the
+    grids on. See `workbench.comparison.compare` for the rest.
 
     Returns
     -------
@@ -163,4 +166,5 @@ def compare(
     from workbench.comparison import compare as compare_system
 
     return compare_system(system, controllers, out=out, seeds=seeds, plant_torque=plant_torque, robustness=robustness,
-                          force=force, progress=progress, animations=animations, published=published)  # fmt: skip
+                          force=force, progress=progress, animations=animations, published=published,
+                          ray=ray)  # fmt: skip

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from controllers.base import is_batch_controller
+from models.errors import ConfigError
 from models.parameters import check_system
 
 if TYPE_CHECKING:
@@ -38,7 +39,6 @@ if TYPE_CHECKING:
 
 __all__ = ["BATCH_ATOL", "BATCH_RTOL", "CheckItem", "CheckReport", "check_controller"]
 
-#: Relative tolerance of the batch == scalar check: the same arithmetic in another BLAS kernel differs in the
 #: Tolerances of the batch == scalar check. The same arithmetic in another BLAS kernel (BLAS picks kernels by
 #: batch size) differs in the last bits; float32 networks amplify that: the shipped SAC/EvolSAC policies differ
 #: by up to 5.3e-5 Nm between a batch of 5 and a batch of 1 (measured on 1000 states). 5e-4 Nm is ten times that
@@ -198,7 +198,8 @@ def check_controller(
     rollout_seconds : float
         Length of the closed-loop rollouts of the reset-determinism check [s] (0 skips them).
     max_seconds_per_call : float, optional
-        Fail when a call takes longer on average [s]; None: only report the time.
+        Fail when a call takes longer on average [s] (for a batch controller: per row of a call); None: only
+        report the time.
     seed : int
 
     Returns
@@ -212,6 +213,8 @@ def check_controller(
     from workbench.registry import plant_torque as spec_torque
 
     system = check_system(system)
+    if n_states < max(1, batch_rows) or batch_rows < 1:
+        raise ConfigError(f"need batch_rows >= 1 and n_states >= batch_rows, got {n_states} states, {batch_rows} rows")
     if isinstance(controller, str) or callable(controller):
         ctrl, label = build(controller, system)
     else:  # an object that may not be a controller: the interface check says what it lacks

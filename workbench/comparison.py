@@ -2,13 +2,17 @@
 
 Layout under ``out/<system>/``::
 
-    leaderboard.csv, leaderboard.md       one row per controller, sorted by final score
-    <controller>/trajectory.csv.gz        the performance run in the official format (gzip)
-    <controller>/timeseries.png, robustness.png, swingup.gif, robustness.json
-    cache/<controller>.json               the result record and the key it was computed for
+    leaderboard.csv, leaderboard.md        one row per entry (ours and the published ones), by mean final score
+    records.json                           the records behind them (what the site reads)
+    <controller>/trajectory.csv.gz         the performance run in the official format (gzip)
+    <controller>/timeseries.png, robustness.png, swingup.gif, index.html
+    <controller>/robustness/seed-K.json.gz the per-run results of each robustness seed
+    cache/<controller>.json                the performance part and the key it was computed for
+    cache/<controller>/seed-K.json         each seed's robustness part and its key
 
-A controller's record is reused when its key (controller spec, protocol version, seed, plant torque, whether
-robustness was run, the plug-in file's hash) is unchanged and so is every file it depended on: the record
+and ``out/index.html`` (`workbench.site`). Each part is reused when its key (controller spec, protocol version,
+seed for a robustness part, plant torque, the plug-in file's hash) is unchanged and so is every file it
+depended on: the record
 lists, with their hashes, the project's modules loaded when it was computed and the files opened while it was
 computed (its data: trajectories, policies, ...). An edit elsewhere does not invalidate it. Records are written
 atomically after each controller, so an interrupted compare resumes where it stopped; a controller that fails
@@ -32,7 +36,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from models.errors import ConfigError
+from models.errors import ConfigError, WorkbenchError
 from models.parameters import check_system
 from models.tables import atomic_write
 from workbench import registry
@@ -94,11 +98,12 @@ class _Opened:
 #: Directories under the project whose files are outputs or environments, never dependencies.
 _NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
 #: Modules loaded on the way to a compare that cannot change a result: the command line, the public API's
-#: entrance and this module (they hand the arguments on; what a result depends on is in its key), and the
-#: leaderboard, its statistics, the published rows and the site (built from the stored records every time).
+#: entrance, this module and the Ray backend (they hand the arguments on; what a result depends on is in its
+#: key, and Ray's results are the local ones, tested), and the leaderboard, its statistics, the published rows
+#: and the site (built from the stored records every time). A record that lists one of them is not stale for it.
 _NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cli.py", "workbench/comparison.py",
-                       "workbench/leaderboard.py", "workbench/published.py", "workbench/site.py",
-                       "workbench/statistics.py")  # fmt: skip
+                       "workbench/distributed.py", "workbench/leaderboard.py", "workbench/published.py",
+                       "workbench/site.py", "workbench/statistics.py")  # fmt: skip
 
 
 def _dependencies(opened: set[str], outputs: Path) -> dict[str, str]:
@@ -123,6 +128,8 @@ def _unchanged(deps: Any) -> bool:
     if not isinstance(deps, dict) or not deps:
         return False
     for rel, digest in deps.items():
+        if rel in _NOT_RESULT_MODULES:
+            continue
         path = _ROOT / rel
         if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != digest:
             return False
@@ -280,14 +287,17 @@ def _robustness_part(built: _Built, system: str, seed: int, torque: float, folde
     """One seed's grid: run here, or collected from Ray (``remote``, from `workbench.distributed.submit_grid`)."""
     from workbench.robustness_grid import run_robustness
 
+    platforms: tuple[str, ...] = ()
     if remote is not None:
+        built.get()  # the controller's modules and files are this record's dependencies, as for a local grid
         rob = remote()
+        platforms = tuple(getattr(remote, "platforms", ()))
     else:
         rob = run_robustness(built.get(), system, seed=seed, plant_torque=torque,
                              progress=(lambda test, d, t: report(f"robustness seed {seed}: {test}", d, t)) if report
                              else None)  # fmt: skip
     atomic_write(robustness_runs_path(folder, seed), gzip.compress(json.dumps(rob.to_json()).encode(), mtime=0))
-    return {"seed": seed, "scores": rob.scores.as_dict()}
+    return {"seed": seed, "scores": rob.scores.as_dict(), "platforms": list(platforms)}
 
 
 def robustness_runs_path(folder: Path, seed: int) -> Path:
@@ -352,7 +362,10 @@ def _submit_grids(named: dict[str, ControllerSource], job: _Job, backend: RayBac
     for spec, source in named.items():
         if not isinstance(source, str):
             continue
-        torque = registry.plant_torque(source, job.plant_torque)
+        try:
+            torque = registry.plant_torque(source, job.plant_torque)
+        except WorkbenchError:  # a spec that cannot be read: its row says why (`_entries`)
+            continue
         for seed in job.seeds:
             key = controller_key(spec, system=job.system, seed=seed, plant_torque=torque, robustness=True)
             if job.force or _load_cached(_seed_cache(job.base, spec, seed), key) is None:
@@ -403,7 +416,7 @@ def _entry(
             if cached:
                 atomic_write(seed_cache, json.dumps(rob, indent=1))
         per_seed[str(seed)] = rob["scores"]
-        platforms.add(rob["provenance"]["platform"])
+        platforms.update(rob.get("platforms") or [rob["provenance"]["platform"]])  # Ray: the workers' platforms
     if per_seed and (fresh or not (folder / "robustness.png").is_file()):
         plot_robustness(load_robustness_runs(folder, job.seeds), folder / "robustness.png",
                         title=f"{spec} on the {system}: robustness over {len(per_seed)} seed(s)")  # fmt: skip
@@ -418,8 +431,9 @@ def _entries(named: dict[str, ControllerSource], job: _Job, remote: Remote) -> t
     computed: list[str] = []
     reused: list[str] = []
     for spec, source in named.items():
-        torque = registry.plant_torque(source, job.plant_torque)
+        torque = job.plant_torque
         try:
+            torque = registry.plant_torque(source, job.plant_torque)
             record, fresh = _entry(spec, source, torque, job, remote)
         except KeyboardInterrupt:
             raise
@@ -480,7 +494,8 @@ def compare(
     with ray_session(ray) if ray is not None else nullcontext():
         remote = _submit_grids(named, job, ray) if ray is not None and robustness else {}
         records, computed, reused = _entries(named, job, remote)
-    official = published_records(system) if published else ()
+    # the published rows are ranked by their final score: beside a performance-only board they would lead it
+    official = published_records(system) if published and robustness else ()
     frame = leaderboard_frame(records, published=official)
     csv_path, md_path = base / "leaderboard.csv", base / "leaderboard.md"
     atomic_write(csv_path, frame.to_csv(index=False))

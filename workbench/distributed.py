@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 import socket
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache
@@ -24,7 +24,7 @@ from typing import Any
 
 from models.errors import ConfigError, WorkbenchError
 
-__all__ = ["RayBackend", "chunks", "ray_session", "run_robustness_ray", "submit_grid"]
+__all__ = ["ClusterError", "PendingGrid", "RayBackend", "chunks", "ray_session", "run_robustness_ray", "submit_grid"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -85,6 +85,8 @@ def ray_session(backend: RayBackend) -> Iterator[None]:
         ray.init(**kwargs)
     except (ConnectionError, TimeoutError, RuntimeError, ValueError) as exc:
         why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if backend.address is None:
+            raise ClusterError(f"cannot start a local Ray instance: {why}") from None
         hint = "start one with `ray start --head`, or leave --address out for a local one"
         raise ClusterError(f"cannot reach the Ray cluster at {backend.address!r}: {why} ({hint})") from None
     try:
@@ -124,12 +126,38 @@ def _worker_controller(spec: str, system: str) -> Any:
 
 
 def _run_chunk(spec: str, system: str, seed: int, plant_torque: float, profiles: Any, positions: list[int]
-               ) -> list[Any]:  # fmt: skip
-    """A task: the results of the grid runs at ``positions`` (in a worker process)."""
+               ) -> tuple[str, list[Any]]:  # fmt: skip
+    """A task: the worker's platform and the results of the grid runs at ``positions`` (in a worker process)."""
+    from workbench.comparison import platform_description
     from workbench.robustness_grid import evaluate_runs, grid_scenarios
 
     runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
-    return evaluate_runs(_worker_controller(spec, system), runs, positions, seed=seed)
+    return platform_description(), evaluate_runs(_worker_controller(spec, system), runs, positions, seed=seed)
+
+
+@dataclass
+class PendingGrid:
+    """A grid sent to Ray: call it to wait for its `workbench.robustness_grid.RobustnessResult`; then
+    ``platforms`` holds the platforms of the workers that ran it (`workbench.comparison.platform_description`)."""
+
+    futures: list[Any]
+    system: str
+    seed: int
+    profiles: list[Any]
+    platforms: tuple[str, ...] = ()
+
+    def __call__(self) -> Any:
+        import ray
+
+        from workbench.robustness_grid import assemble
+
+        try:
+            parts = ray.get(self.futures)
+        except ray.exceptions.RayTaskError as exc:  # the worker's own exception, as it would be raised locally
+            cause = getattr(exc, "cause", None)
+            raise (cause if isinstance(cause, Exception) else exc) from None
+        self.platforms = tuple(sorted({platform for platform, _ in parts}))
+        return assemble(self.system, self.seed, [r for _, runs in parts for r in runs], self.profiles)
 
 
 @cache
@@ -141,12 +169,12 @@ def _remote() -> Any:
 
 def submit_grid(spec: str, system: str, *, seed: int, plant_torque: float, backend: RayBackend,
                 tests: Sequence[str] | None = None, perturbations: Sequence[Any] | None = None
-                ) -> Callable[[], Any]:  # fmt: skip
-    """Send the grid of ``spec`` as tasks; returns a function that waits for them and gives the
-    `workbench.robustness_grid.RobustnessResult` (so that several grids can run at once). Needs a session."""
+                ) -> PendingGrid:  # fmt: skip
+    """Send the grid of ``spec`` as tasks; returns the `PendingGrid` that waits for them (so that several grids
+    can run at once). Needs a session (`ray_session`)."""
     import ray
 
-    from workbench.robustness_grid import TESTS, assemble, check_tests, grid_scenarios, perturbation_profiles
+    from workbench.robustness_grid import TESTS, check_tests, grid_scenarios, perturbation_profiles
 
     tests = tuple(tests) if tests is not None else TESTS
     check_tests(tests)
@@ -155,18 +183,10 @@ def submit_grid(spec: str, system: str, *, seed: int, plant_torque: float, backe
     positions = [i for i, r in enumerate(runs) if r.test in tests]
     task = _remote().options(max_retries=backend.max_retries, retry_exceptions=False)
     shared = ray.put(profiles)
-    size = backend.chunk_size or -(-len(positions) // (2 * max(1, int(ray.cluster_resources().get("CPU", 1)))))
+    workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
+    size = backend.chunk_size or max(1, -(-len(positions) // (2 * workers)))
     futures = [task.remote(spec, system, seed, plant_torque, shared, c) for c in chunks(positions, size)]
-
-    def result() -> Any:
-        try:
-            parts = ray.get(futures)
-        except ray.exceptions.RayTaskError as exc:  # the worker's own exception, as it would be raised locally
-            cause = getattr(exc, "cause", None)
-            raise (cause if isinstance(cause, Exception) else exc) from None
-        return assemble(system, seed, [r for part in parts for r in part], profiles)
-
-    return result
+    return PendingGrid(futures, system, seed, profiles)
 
 
 def run_robustness_ray(spec: str, system: str, *, seed: int = 0, plant_torque: float = 6.0,

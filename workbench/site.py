@@ -228,7 +228,7 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
 def browse(index: str | Path, screenshot: str | Path | None = None) -> dict[str, Any]:
     """Open ``index`` in headless Chromium (Debian's ``/usr/bin/chromium``, driven by Playwright) over a local
     HTTP server on 127.0.0.1, and report what a reader would meet: console errors, whether a click on the
-    first table's "Final Score" header reorders its rows, and every link and image that does not resolve.
+    first table's "RealAI Score" header sorts its rows by it, and every link and image that does not resolve.
 
     Returns
     -------
