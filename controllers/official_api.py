@@ -75,7 +75,6 @@ class AbstractController:
 
     def init(self) -> None:
         """Initialise the filter and the histories, then call ``init_()``."""
-        self._filter_state: np.ndarray | None = None
         self._clear_histories()
         self.init_()
 
@@ -94,6 +93,7 @@ class AbstractController:
         return u
 
     def _clear_histories(self) -> None:
+        self._filter_state: np.ndarray | None = None  # the lowpass filter's last output
         self.x_hist: list[Any] = []
         self.x_filt_hist: list[Any] = []
         self.u_hist: list[Any] = [np.zeros(2)]
@@ -132,7 +132,7 @@ class AbstractController:
             y[2:] = np.where(np.abs(y[2:]) < self.filt_velocity_cut, 0.0, y[2:])
         if self.filt == "lowpass":
             alpha = float(self.filt_kwargs["lowpass_alpha"])
-            previous = getattr(self, "_filter_state", None)
+            previous = self._filter_state
             y = y if previous is None else alpha * y + (1.0 - alpha) * previous
             self._filter_state = y.copy()
         return y

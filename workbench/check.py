@@ -24,6 +24,7 @@ import copy
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -299,11 +300,12 @@ def _determinism(ctrl: Any, xs: np.ndarray, first: np.ndarray, batch: bool, rows
 def _batch_matches_alone(ctrl: Any, xs: np.ndarray, together: np.ndarray, rows: int, scalar: bool) -> CheckItem:
     """Each rollout of a batch against the same rollout alone, and the scalar methods (if any) against row 0."""
     worst = 0.0
-    cases = [("the scalar methods", 0)] if scalar else []
-    cases += [(f"rollout {row} alone", row) for row in range(rows)]
-    for what, row in cases:
+    Case = tuple[str, int, Callable[[], np.ndarray]]
+    cases: list[Case] = [("the scalar methods", 0, lambda: _scalar_outputs(ctrl, xs)[0])] if scalar else []
+    cases += [(f"rollout {row} alone", row, partial(_alone, ctrl, xs, row)) for row in range(rows)]
+    for what, row, run_alone in cases:
         try:
-            alone = _scalar_outputs(ctrl, xs)[0] if what.startswith("the scalar") else _alone(ctrl, xs, row)
+            alone = run_alone()
         except _Stop as stop:
             return CheckItem("batch == scalar", False, f"{what}: {stop}")
         inside = together[:, row]

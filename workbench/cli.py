@@ -174,7 +174,6 @@ def robustness(
     from workbench.perturbations import load_profiles
     from workbench.registry import make
     from workbench.registry import plant_torque as entry_torque
-    from workbench.robustness_grid import TESTS, run_robustness
     from workbench.statistics import mean_interval, parse_seeds
 
     with _user_errors():
@@ -185,16 +184,10 @@ def robustness(
         ray = _ray_backend(backend, address, chunk_size)
         torque = entry_torque(controller, plant_torque)
         ctrl = make(controller, system)  # here too: a spec that cannot be built fails before any task is sent
-        results = _ray_grids(controller, system, seed_list, torque, profiles, ray) if ray is not None else {}
-        with _progress() as bar:
-            for s in seed_list if ray is None else ():
-                tasks = {t: bar.add_task(f"seed {s}: {t}", total=5000) for t in TESTS}
-
-                def step(test: str, done: int, total: int, tasks: dict[str, Any] = tasks) -> None:
-                    bar.update(tasks[test], completed=done, total=total)
-
-                results[s] = run_robustness(ctrl, system, seed=s, perturbations=profiles, plant_torque=torque,
-                                            progress=step)  # fmt: skip
+        if ray is not None:
+            results = _ray_grids(controller, system, seed_list, torque, profiles, ray)
+        else:
+            results = _local_grids(ctrl, system, seed_list, torque, profiles)
         if json_out is not None:
             json_out.parent.mkdir(parents=True, exist_ok=True)
             one = len(seed_list) == 1
@@ -218,6 +211,23 @@ def robustness(
     failures = [r for res in results.values() for r in res.runs if r.failure]
     if failures:
         err.print(f"{len(failures)} run(s) failed in the controller, e.g.: {failures[0].failure}", highlight=False)
+
+
+def _local_grids(ctrl: Any, system: str, seeds: tuple[int, ...], torque: float, profiles: Any) -> dict:
+    """Every seed's grid in this process, with a progress bar per test."""
+    from workbench.robustness_grid import TESTS, run_robustness
+
+    results = {}
+    with _progress() as bar:
+        for s in seeds:
+            tasks = {t: bar.add_task(f"seed {s}: {t}", total=5000) for t in TESTS}
+
+            def step(test: str, done: int, total: int, tasks: dict[str, Any] = tasks) -> None:
+                bar.update(tasks[test], completed=done, total=total)
+
+            results[s] = run_robustness(ctrl, system, seed=s, perturbations=profiles, plant_torque=torque,
+                                        progress=step)  # fmt: skip
+    return results
 
 
 def _ray_grids(

@@ -16,7 +16,17 @@ import pandas as pd
 from workbench.scores import final_score
 from workbench.statistics import mean_interval, paired_test
 
-__all__ = ["CI_SUFFIX", "COLUMNS", "leaderboard_frame", "seed_finals", "seed_scores", "to_markdown"]
+__all__ = [
+    "CI_SUFFIX",
+    "COLUMNS",
+    "INTERVAL_COLUMNS",
+    "interval_digits",
+    "leaderboard_frame",
+    "seed_finals",
+    "seed_scores",
+    "to_markdown",
+    "with_interval",
+]
 
 PERFORMANCE_COLUMNS = {
     "success": "Swingup Success",
@@ -136,14 +146,20 @@ def to_markdown(frame: pd.DataFrame) -> str:
     }
     shown = shown.round(rounding).astype(object)
     for name in INTERVAL_COLUMNS:
-        digits = 3 if name in ("Overall Robustness Score", "Final Score") else 1
-        shown[name] = [_with_interval(m, h, digits) for m, h in zip(frame[name], frame[name + CI_SUFFIX], strict=True)]
+        pairs = zip(frame[name], frame[name + CI_SUFFIX], strict=True)
+        shown[name] = [with_interval(m, h, interval_digits(name)) for m, h in pairs]
         shown = shown.drop(columns=name + CI_SUFFIX)
     shown = shown.map(lambda v: None if isinstance(v, float) and math.isnan(v) else v)  # missing: "-"
     return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n"
 
 
-def _with_interval(mean: float, half: float, digits: int) -> str | None:
-    if not math.isfinite(mean):
+def interval_digits(column: str) -> int:
+    """Decimals of a column of `INTERVAL_COLUMNS`: 3 for the scores, 1 for the percentages."""
+    return 3 if column in ("Overall Robustness Score", "Final Score") else 1
+
+
+def with_interval(mean: float, half: float, digits: int) -> str | None:
+    """``"mean ± half"`` at ``digits`` decimals (``"mean"`` without a finite half-width; None without a mean)."""
+    if mean is None or not math.isfinite(mean):
         return None
-    return f"{mean:.{digits}f}" + (f" ± {half:.{digits}f}" if math.isfinite(half) else "")
+    return f"{mean:.{digits}f}" + (f" ± {half:.{digits}f}" if half is not None and math.isfinite(half) else "")

@@ -22,7 +22,14 @@ from typing import Any
 import pandas as pd
 
 from models.tables import atomic_write
-from workbench.leaderboard import CI_SUFFIX, PERFORMANCE_COLUMNS, ROBUSTNESS_COLUMNS
+from workbench.leaderboard import (
+    CI_SUFFIX,
+    INTERVAL_COLUMNS,
+    PERFORMANCE_COLUMNS,
+    ROBUSTNESS_COLUMNS,
+    interval_digits,
+    with_interval,
+)
 
 __all__ = ["browse", "write_site"]
 
@@ -62,11 +69,9 @@ def _cell(column: str, row: pd.Series, system: str, pages: set[str]) -> str:
         slug = _slug(str(value))
         link = f'<a href="{system}/{slug}/index.html">{name}</a>' if slug in pages else name
         return f'<td class="name" data-value="{name}">{link}</td>'
-    if column in ROBUSTNESS_COLUMNS.values() or column == "Final Score":
-        digits = 1 if column.endswith("[%]") else 3
+    if column in INTERVAL_COLUMNS:
         half = row.get(column + CI_SUFFIX, math.nan)
-        text = _number(value, digits) + (f" ± {_number(half, digits)}" if isinstance(half, float) and
-                                          math.isfinite(half) else "")  # fmt: skip
+        text = with_interval(value, half, interval_digits(column)) or "-"
         whisker = _whisker(value, half) if column == "Final Score" else ""
         return f'<td data-value="{_esc(value)}">{text} {whisker}</td>'
     if isinstance(value, float):
