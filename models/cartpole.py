@@ -26,16 +26,16 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
-import yaml
 
-from models.errors import ConfigError, DataFormatError, did_you_mean
+from models.data_files import read_parameter_file
+from models.errors import ConfigError
+from models.expressions import rk4_expr, solve_2x2_expr
 
 __all__ = [
     "CARTPOLE_PARAMETER_NAMES",
@@ -136,27 +136,7 @@ def load_cartpole_parameters(name_or_path: str | Path = "barto1983_quarter") -> 
     DataFormatError
         No such file, not YAML, or missing / unknown keys.
     """
-    folder = resources.files("models").joinpath("data").joinpath("cartpole")
-    shipped = {Path(p.name).stem: p for p in folder.iterdir() if p.name.endswith(".yml")}
-    if str(name_or_path) in shipped:
-        text, source = shipped[str(name_or_path)].read_text(), f"cartpole/{name_or_path}"
-    else:
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise DataFormatError(
-                f"no cart-pole parameter file {str(name_or_path)!r}: give a path to a YAML file or one of "
-                f"{', '.join(sorted(shipped))}" + did_you_mean(str(name_or_path), shipped)
-            )
-        text, source = path.read_text(), str(path)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise DataFormatError(f"{source}: not valid YAML ({exc})") from exc
-    if not isinstance(data, dict):
-        raise DataFormatError(f"{source}: expected a mapping of parameter names to numbers")
-    missing, unknown = sorted(_YAML_KEYS - data.keys()), sorted(data.keys() - _YAML_KEYS)
-    if missing or unknown:
-        raise DataFormatError(f"{source}: missing keys {missing}, unknown keys {unknown}")
+    data = read_parameter_file("cartpole", name_or_path, _YAML_KEYS, "cart-pole parameter file")
     return CartPoleParameters(**data)
 
 
@@ -274,17 +254,11 @@ class CartPoleSymbolicDynamics:
         q, dq = x[:2], x[2:]
         M = self.mass_matrix_expr(q, p)
         rhs = ca.vertcat(u[0], 0) - self.bias_expr(q, dq, p) - self.friction_expr(dq, p)
-        det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
-        ddq = ca.vertcat(M[1, 1] * rhs[0] - M[0, 1] * rhs[1], M[0, 0] * rhs[1] - M[1, 0] * rhs[0]) / det
-        return ca.vertcat(dq, ddq)
+        return ca.vertcat(dq, solve_2x2_expr(M, rhs))
 
     def rk4_expr(self, x: Any, u: Any, p: Any, dt: Any) -> ca.SX:
         """One classic RK4 step of length ``dt`` [s] with the force held."""
-        k1 = self.rhs_expr(x, u, p)
-        k2 = self.rhs_expr(x + dt / 2 * k1, u, p)
-        k3 = self.rhs_expr(x + dt / 2 * k2, u, p)
-        k4 = self.rhs_expr(x + dt * k3, u, p)
-        return x + dt * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+        return rk4_expr(self.rhs_expr, x, u, p, dt)
 
     # -- functions -----------------------------------------------------------------------------------------
     @cached_property

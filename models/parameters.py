@@ -10,14 +10,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import yaml
 
-from models.errors import ConfigError, DataFormatError, UnsupportedProtocolError, did_you_mean
+from models.data_files import read_parameter_file
+from models.errors import ConfigError, UnsupportedProtocolError
 
 __all__ = [
     "PARAMETER_NAMES",
@@ -169,29 +168,7 @@ def load_parameters(name_or_path: str | Path = "model_1.0") -> DoublePendulumPar
         ``"model_1.0"`` or ``"model_1.1"`` (design C.1, shipped with the package), or the path of a YAML file
         with the keys m1, m2, l1, l2, r1, r2, I1, I2, Ir, gr, b1, b2, cf1, cf2, g, tl1, tl2.
     """
-    folder = resources.files("models").joinpath("data").joinpath("design_C.1")
-    shipped = {Path(p.name).stem: p for p in folder.iterdir() if p.name.endswith(".yml")}
-    if str(name_or_path) in shipped:
-        text = shipped[str(name_or_path)].read_text()
-        source = f"design_C.1/{name_or_path}"
-    else:
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise DataFormatError(
-                f"no parameter file {str(name_or_path)!r}: give a path to a YAML file or one of "
-                f"{', '.join(sorted(shipped))}" + did_you_mean(str(name_or_path), shipped)
-            )
-        text, source = path.read_text(), str(path)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise DataFormatError(f"{source}: not valid YAML ({exc})") from exc
-    if not isinstance(data, dict):
-        raise DataFormatError(f"{source}: expected a mapping of parameter names to numbers")
-    missing = sorted(_YAML_KEYS - data.keys())
-    unknown = sorted(data.keys() - _YAML_KEYS)
-    if missing or unknown:
-        raise DataFormatError(f"{source}: missing keys {missing}, unknown keys {unknown}")
+    data = read_parameter_file("design_C.1", name_or_path, _YAML_KEYS, "parameter file")
     values = {k: data[k] for k in PARAMETER_NAMES}
     return DoublePendulumParameters(**values, torque_limit=(data["tl1"], data["tl2"]))
 

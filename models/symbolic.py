@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from models.chain import link_chain, rotor_inertia_matrix
+from models.expressions import rk4_expr, solve_2x2_expr
 from models.parameters import PARAMETER_NAMES, DoublePendulumParameters, load_parameters
 from models.pinocchio_model import build_pinocchio_model
 
@@ -146,17 +147,11 @@ class SymbolicDynamics:
         q, dq = x[:2], x[2:]
         M = self.mass_matrix_expr(q, p)
         rhs = u - self.bias_expr(q, dq, p) - self.friction_expr(dq, p)
-        det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
-        ddq = ca.vertcat(M[1, 1] * rhs[0] - M[0, 1] * rhs[1], M[0, 0] * rhs[1] - M[1, 0] * rhs[0]) / det
-        return ca.vertcat(dq, ddq)
+        return ca.vertcat(dq, solve_2x2_expr(M, rhs))
 
     def rk4_expr(self, x: Any, u: Any, p: Any, dt: Any) -> ca.SX:
         """One classic RK4 step with the torque held (spec 2.1)."""
-        k1 = self.rhs_expr(x, u, p)
-        k2 = self.rhs_expr(x + dt / 2 * k1, u, p)
-        k3 = self.rhs_expr(x + dt / 2 * k2, u, p)
-        k4 = self.rhs_expr(x + dt * k3, u, p)
-        return x + dt * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+        return rk4_expr(self.rhs_expr, x, u, p, dt)
 
     def euler_expr(self, x: Any, u: Any, p: Any, dt: Any) -> ca.SX:
         """One explicit Euler step."""

@@ -212,13 +212,27 @@ def _spec_stamp(spec: str) -> str:
     return ""
 
 
+#: The kept workers found by this driver, per (Ray job, code version, retries): looked up once per job, not per grid.
+_POOLS: dict[tuple[str, str, int], list[Any]] = {}
+
+
 def worker_pool(max_retries: int = 3) -> list[Any]:
     """The kept workers of this code version: one per CPU of every alive node, made where missing; the kept
-    workers of any other version are killed. Needs a session (`ray_session`)."""
+    workers of any other version are killed. Looked up once per Ray job (a killed worker is restarted by Ray
+    under the same handle). Needs a session (`ray_session`)."""
+    import ray
+
+    fingerprint = code_fingerprint()
+    key = (ray.get_runtime_context().get_job_id(), fingerprint, max_retries)
+    if key not in _POOLS:
+        _POOLS[key] = _find_or_make_pool(fingerprint, max_retries)
+    return _POOLS[key]
+
+
+def _find_or_make_pool(fingerprint: str, max_retries: int) -> list[Any]:
     import ray
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
-    fingerprint = code_fingerprint()
     prefix = f"{POOL_PREFIX}{fingerprint}-"
     for entry in ray.util.list_named_actors(all_namespaces=True):
         name = entry["name"] if isinstance(entry, dict) else entry
