@@ -85,12 +85,14 @@ def is_scalar_controller(controller: object) -> bool:
     return callable(getattr(controller, "get_control_output", None)) and callable(getattr(controller, "reset", None))
 
 
-def wrap_angle_errors(e: np.ndarray) -> np.ndarray:
-    """Wrap the angle errors ``e[..., :2]`` into [-pi, pi) in place (velocities unchanged); returns ``e``.
+def wrap_angle_errors(e: np.ndarray, angles: slice = slice(0, 2)) -> np.ndarray:
+    """Wrap the angle errors ``e[..., angles]`` into [-pi, pi) in place (the rest unchanged); returns ``e``.
 
     ``e`` shape (..., 4), a difference of two states: the shortest angular distance for feedback on a reference.
+    ``angles``: the angle components, the double pendulum's ``[q1, q2]`` by default (the cart-pole's ``theta``:
+    ``slice(1, 2)``).
     """
-    e[..., :2] = np.mod(e[..., :2] + np.pi, 2 * np.pi) - np.pi
+    e[..., angles] = np.mod(e[..., angles] + np.pi, 2 * np.pi) - np.pi
     return e
 
 

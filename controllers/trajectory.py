@@ -35,14 +35,18 @@ class ReferenceTrajectory:
     ----------
     t : ndarray, shape (N,)
         Sample times [s], uniformly spaced.
-    x : ndarray, shape (N, 4)
-        Reference states [rad, rad, rad/s, rad/s].
-    u : ndarray, shape (N, 2)
-        Feed-forward torques [Nm].
-    K : ndarray, shape (N, 2, 4)
-        Feedback gains, row j for joint j (``u = u_ref - K (x_ref - x)``).
-    k : ndarray, shape (N, 2)
+    x : ndarray, shape (N, nx)
+        Reference states: the double pendulum's [rad, rad, rad/s, rad/s] (nx = 4; the cart-pole's [m, rad, m/s,
+        rad/s]).
+    u : ndarray, shape (N, nu)
+        Feed-forward torques [Nm] (nu = 2; the cart-pole's force [N], nu = 1).
+    K : ndarray, shape (N, nu, nx)
+        Feedback gains, row j for control j (``u = u_ref - K (x_ref - x)``).
+    k : ndarray, shape (N, nu)
         Feed-forward corrections of the iLQR (stored, not used by the tracking controller).
+
+    The widths nx and nu are those of ``x`` and ``u`` (4 and 2 when they are not 2-D); the CSV format
+    (`read_reference_csv`, `write_reference_csv`) is the double pendulum's.
     """
 
     t: np.ndarray
@@ -53,7 +57,9 @@ class ReferenceTrajectory:
 
     def __post_init__(self) -> None:
         n = np.asarray(self.t).shape[0]
-        shapes = {"t": (n,), "x": (n, 4), "u": (n, 2), "K": (n, 2, 4), "k": (n, 2)}
+        x, u = np.asarray(self.x), np.asarray(self.u)
+        nx, nu = (x.shape[1] if x.ndim == 2 else 4), (u.shape[1] if u.ndim == 2 else 2)
+        shapes = {"t": (n,), "x": (n, nx), "u": (n, nu), "K": (n, nu, nx), "k": (n, nu)}
         for name, shape in shapes.items():
             arr = np.array(getattr(self, name), dtype=float)
             if arr.shape != shape:
@@ -89,16 +95,21 @@ class StoredGainController(BatchControllerBase):
     Parameters
     ----------
     reference : ReferenceTrajectory
-    torque_limit : tuple of 2 float
-        The controller's own clip [Nm] (0 on the passive joint).
+    torque_limit : tuple of nu float
+        The controller's own clip [Nm] (0 on the passive joint; the cart-pole's force bound [N]).
     wrap_angles : bool
         Wrap the angle errors ``x_ref - x`` into [-pi, pi). The official entry does not (False); our baselines
         do, so that a state one turn away is tracked as the same state.
+    angles : slice
+        The angle components of the state (`wrap_angle_errors`): the double pendulum's two joints by default,
+        ``slice(1, 2)`` for the cart-pole's ``theta``.
     """
 
-    def __init__(self, reference: ReferenceTrajectory, torque_limit: tuple[float, float], *, wrap_angles: bool = False):
+    def __init__(self, reference: ReferenceTrajectory, torque_limit: tuple[float, ...], *, wrap_angles: bool = False,
+                 angles: slice = slice(0, 2)):  # fmt: skip
         self.reference = reference
         self.wrap_angles = wrap_angles
+        self._angles = angles
         self._limit = np.asarray(torque_limit, dtype=float)
         self._minus_limit = -self._limit
         self._dt = reference.dt
@@ -109,7 +120,7 @@ class StoredGainController(BatchControllerBase):
         ref = self.reference
         e = ref.x[n] - x
         if self.wrap_angles:
-            wrap_angle_errors(e)
+            wrap_angle_errors(e, self._angles)
         u = ref.u[n] - rowwise_gain(ref.K[n], e)
         np.maximum(u, self._minus_limit, out=u)
         return np.minimum(u, self._limit, out=u)
