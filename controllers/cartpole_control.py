@@ -15,8 +15,8 @@ at the system's control step (0.01 s), the step the simulator holds the force ov
 `energy_lqr`
     The classic energy-shaping swing-up: a cart acceleration pumping the pole's energy towards the upright
     energy, with a cart position and velocity term bringing the cart back over the origin, turned into a force
-    by the model's inverse dynamics and clipped; the discrete LQR of the top takes over inside its basin
-    (`EnergyLQRConfig.switch_cost`).
+    by the model's inverse dynamics and clipped; the discrete LQR of the top takes over near it (within
+    `EnergyLQRConfig.switch_angle` of the upright and below `EnergyLQRConfig.switch_cost`, a stateless rule).
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ __all__ = [
     "energy_lqr",
     "min_time_tvlqr",
     "pole_energy",
+    "tvlqr_reference",
     "upright_lqr",
 ]
 
@@ -195,8 +196,14 @@ class EnergyLQRConfig:
     ``a = k_E (E - E_top) sign(dtheta cos theta) - k_s s - k_v ds`` [m/s^2] (``sign(0) = +1``, so that the
     hanging pole at rest gets a first push), with ``E`` the pole's energy (`pole_energy`): as
     ``dE/dt = -mp lc cos(theta) dtheta a``, the first term raises the energy below the upright energy and lowers
-    it above; the cart terms bring the cart back over the origin. The force
-    realising ``a`` on the model (its inverse dynamics) is clipped to the plant's limit.
+    it above; the cart terms bring the cart back over the origin. The force realising ``a`` on the model (its
+    inverse dynamics) is clipped to the plant's limit.
+
+    Switching rule: the LQR acts where the pole is within ``switch_angle`` of the upright (``theta - pi``
+    wrapped) **and** the cost-to-go ``y' S y`` of the error ``y = x - UPRIGHT`` is below ``switch_cost``; the
+    energy law elsewhere. The cost alone is not enough: its velocity cross terms make it small at some fast states
+    near the bottom. The rule is stateless (no switch memory), so a rollout and a batch row depend only on the
+    measured state.
 
     Attributes
     ----------
@@ -209,12 +216,9 @@ class EnergyLQRConfig:
     lqr : UprightLQRConfig
         Weights of the discrete LQR of the top.
     switch_angle : float
-        [rad], > 0.
+        Largest ``|theta - pi|`` (wrapped) where the LQR acts [rad], > 0.
     switch_cost : float
-        > 0. The LQR acts where the pole is within ``switch_angle`` of the upright (``theta - pi`` wrapped) and the
-        cost-to-go ``y' S y`` of the error ``y = x - UPRIGHT`` is below ``switch_cost``, the energy law elsewhere
-        (the cost alone is not enough: its velocity cross terms make it small at some states far from the top).
-        A stateless rule (no switch memory): a rollout and a batch row depend only on the measured state.
+        Largest cost-to-go ``y' S y`` where the LQR acts (S of the LQR's weights, dimensionless), > 0.
     """
 
     # a random search on the nominal plant, kept for its spread over cart and pole masses +-5 % and an initial
