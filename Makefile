@@ -7,7 +7,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 # policies' large batches) would start one thread per core in each
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: setup test lint demo compare compare-acrobot compare-pendubot clean
+.PHONY: setup test lint demo compare compare-acrobot compare-pendubot compare-cartpole clean
 
 setup: $(STAMP)
 
@@ -32,12 +32,13 @@ demo: $(STAMP)
 	$(VENV)/bin/workbench simulate --system pendubot --controller ref-ilqr-riccati --csv out/demo.csv --plot out/demo.png
 	$(VENV)/bin/workbench score out/demo.csv --system pendubot
 
-# the main job: rank every registered controller on both v2 protocols (reports/<system>/)
+# the main job: rank every registered controller on both v2 protocols (reports/<system>/), and the
+# cart-pole's entries on its swing-up protocol and our robustness grid (reports/cartpole/)
 compare: $(STAMP)
-	$(MAKE) -j2 compare-acrobot compare-pendubot
+	$(MAKE) -j2 compare-acrobot compare-pendubot compare-cartpole
 	$(VENV)/bin/python -m workbench.site reports
 
-compare-acrobot compare-pendubot: $(STAMP)
+compare-acrobot compare-pendubot compare-cartpole: $(STAMP)
 	$(VENV)/bin/workbench compare --system $(@:compare-%=%)
 
 clean:

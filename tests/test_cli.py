@@ -170,5 +170,7 @@ def test_trajopt_failure_is_one_line(tmp_path):
 def test_the_cartpole_is_listed_with_its_protocols_and_the_v2_commands_refuse_it(published_csv):
     listing = run("list")
     assert listing.returncode == 0 and "cartpole (cartpole-swingup)" in listing.stdout, listing.stderr
-    assert_one_line_error(run("score", str(published_csv), "--system", "cartpole"), "needs a double pendulum")
-    assert_one_line_error(run("simulate", "-s", "cartpole", "-c", "tvlqr"), "not cartpole")
+    # the cart-pole's score and simulate run its swing-up protocol (tests/test_cartpole_protocol.py): a double
+    # pendulum's CSV or entry is refused with the reason
+    assert_one_line_error(run("score", str(published_csv), "--system", "cartpole"), "missing column(s) s, theta")
+    assert_one_line_error(run("simulate", "-s", "cartpole", "-c", "tvlqr"), "not the cartpole")

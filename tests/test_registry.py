@@ -56,15 +56,22 @@ def test_import_workbench_is_light():
     assert out.split() == ["False", "False"]
 
 
-@pytest.mark.parametrize("system", ["acrobot", "pendubot"])
+@pytest.mark.parametrize("system", ["acrobot", "pendubot", "cartpole"])
 def test_contract_of_every_registered_controller(system):
-    """Output shape, finite values, torque limits, reset determinism, batch == scalar: `check_controller`,
-    the same function as `workbench check`."""
+    """Output shape, finite values, torque (force) limits, reset determinism, batch == scalar:
+    `check_controller`, the same function as `workbench check`, on every system's entries. An entry whose
+    data files are not there yet (a learned policy still training) is left out and named in the skip reason."""
     from workbench.check import check_controller
 
+    assert registry.names(system), f"no controller registered for the {system}"
+    waiting = {name: registry.missing_files(name) for name in registry.names(system)}
+    waiting = {name: files for name, files in waiting.items() if files}
     for name in registry.names(system):
-        report = check_controller(name, system)
-        assert report.passed, str(report)
+        if name not in waiting:
+            report = check_controller(name, system)
+            assert report.passed, str(report)
+    if waiting:
+        pytest.skip("checked all but: " + "; ".join(f"{n} ({', '.join(f)} not there yet)" for n, f in waiting.items()))
 
 
 def test_entry_point_of_an_installed_package(tmp_path):

@@ -212,17 +212,20 @@ def test_the_double_pendulum_protocols_asked_of_the_cartpole_are_typed_errors():
     from models.parameters import check_system
     from workbench.combined_protocol import combined_runs
     from workbench.errors import UnknownControllerError
+    from workbench.protocols import run_performance
+    from workbench.robustness_grid import run_robustness
 
+    # (wb.score and wb.robustness run the cart-pole's own protocols: tests/test_cartpole_protocol.py)
     with pytest.raises(UnsupportedProtocolError, match="'v2-performance' protocol is not defined for the cartpole; "
                                                        "its protocols: cartpole-swingup"):  # fmt: skip
-        wb.score(SineForce(), "cartpole")
+        run_performance(SineForce(), "cartpole")
     with pytest.raises(UnsupportedProtocolError, match="'v2-robustness' protocol is not defined for the cartpole"):
-        wb.robustness(SineForce(), "cartpole")
+        run_robustness(SineForce(), "cartpole")
     with pytest.raises(UnsupportedProtocolError, match="'combined' protocol is not defined for the cartpole"):
         combined_runs("cartpole")
     with pytest.raises(UnsupportedProtocolError, match=r"needs a double pendulum \(acrobot, pendubot\), not the cart"):
         check_system("cartpole")
     with pytest.raises(UnknownSystemError, match="known systems: acrobot, pendubot, cartpole"):
         check_system("cartpol")
-    with pytest.raises(UnknownControllerError, match="'tvlqr' is defined for acrobot, pendubot, not cartpole"):
+    with pytest.raises(UnknownControllerError, match="'tvlqr' is defined for acrobot, pendubot, not the cartpole"):
         wb.make("tvlqr", "cartpole")

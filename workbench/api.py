@@ -12,12 +12,14 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from models.parameters import check_system
-from models.systems import V2_PERFORMANCE, V2_ROBUSTNESS, System, get_system
+from models.systems import CARTPOLE_SWINGUP, V2_PERFORMANCE, V2_ROBUSTNESS, System, get_system
 from workbench import registry
+from workbench.errors import ConfigError
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
+    from workbench.cartpole_protocol import CartPoleRobustnessResult, SwingupResult
     from workbench.comparison import CompareResult, Progress
     from workbench.distributed import RayBackend
     from workbench.perturbations import PerturbationProfile
@@ -72,13 +74,13 @@ def simulate(
     target = get_system(system)
     ctrl, _ = registry.build(controller, target.name)
     if scenarios is None:
-        scenarios = _default_scenario(target, controller, plant_torque)
+        scenarios = default_scenario(target, controller, plant_torque)
     if config is None:
         config = SimulationConfig(dt=target.dt, t_final=target.horizon)
     return simulate_batch(ctrl, scenarios, config=config, seed=seed, x0=x0)
 
 
-def _default_scenario(target: System, controller: ControllerSource, bound: float | None) -> Scenario:
+def default_scenario(target: System, controller: ControllerSource, bound: float | None) -> Scenario:
     """The v2 performance scenario where the system has it, else its nominal plant under ``bound``."""
     from workbench.protocols import performance_scenario
     from workbench.simulator import Scenario
@@ -90,27 +92,35 @@ def _default_scenario(target: System, controller: ControllerSource, bound: float
 
 def score(
     controller: ControllerSource | Trajectory, system: str, *, plant_torque: float | None = None
-) -> PerformanceResult:
-    """The v2 performance protocol: simulate ``controller`` (or take a `Trajectory`) and score it.
+) -> PerformanceResult | SwingupResult:
+    """The system's performance protocol: simulate ``controller`` (or take a `Trajectory`) and score it.
+
+    The v2 performance protocol of the acrobot and the pendubot; the ``cartpole-swingup`` protocol of the
+    cart-pole (`workbench.cartpole_protocol`).
 
     Parameters
     ----------
     controller : str, controller, factory or Trajectory
         A trajectory (e.g. `workbench.trajectory.read_trajectory_csv` of an official CSV) is scored as it is.
-    system : {"acrobot", "pendubot"}
+    system : {"acrobot", "pendubot", "cartpole"}
     plant_torque : float, optional
-        Plant torque limit on the actuated joint [Nm] (default: the controller's own).
+        Plant torque limit on the actuated joint [Nm] (default: the controller's own); for the cart-pole the
+        force bound [N] (default 2.5).
 
     Returns
     -------
-    PerformanceResult
-        ``.score`` (RealAI), ``.criteria``, ``.trajectory``; ``.to_frame()`` one row.
+    PerformanceResult or SwingupResult
+        ``.score`` (RealAI; the cart-pole's swing-up time [s], ``inf`` without one), ``.trajectory``;
+        ``.to_frame()`` one row.
     """
     from workbench.protocols import PerformanceResult, run_performance
     from workbench.scores import performance_criteria
     from workbench.trajectory import Trajectory
 
-    get_system(system).require_protocol(V2_PERFORMANCE)
+    target = get_system(system)
+    if CARTPOLE_SWINGUP in target.protocols:
+        return _score_swingup(controller, target, plant_torque)
+    target.require_protocol(V2_PERFORMANCE)
     system = check_system(system)
     if isinstance(controller, Trajectory):
         from models.parameters import v2_parameters
@@ -121,6 +131,16 @@ def score(
     return run_performance(ctrl, system, plant_torque=registry.plant_torque(controller, plant_torque))
 
 
+def _score_swingup(controller: ControllerSource | Trajectory, target: System, bound: float | None) -> SwingupResult:
+    from workbench.cartpole_protocol import run_swingup, score_swingup
+    from workbench.trajectory import Trajectory
+
+    if isinstance(controller, Trajectory):
+        return score_swingup(controller, target.nominal_parameters(bound), target)
+    ctrl, _ = registry.build(controller, target.name)
+    return run_swingup(ctrl, target, force_limit=bound)
+
+
 def robustness(
     controller: ControllerSource,
     system: str,
@@ -129,8 +149,9 @@ def robustness(
     plant_torque: float | None = None,
     perturbations: Sequence[PerturbationProfile] | None = None,
     progress: Callable[[str, int, int], None] | None = None,
-) -> RobustnessResult:
-    """The v2 robustness protocol: the 722-run grid (spec 3.2).
+) -> RobustnessResult | CartPoleRobustnessResult:
+    """The system's robustness protocol: the v2 722-run grid (spec 3.2); for the cart-pole our own grid
+    (`workbench.cartpole_protocol`, 84 runs, one factor at a time; not the paper's).
 
     Parameters
     ----------
@@ -147,12 +168,22 @@ def robustness(
 
     Returns
     -------
-    RobustnessResult
-        ``.scores`` (six sub-scores, ``.overall``), ``.runs``; ``.to_frame()`` one row per run.
+    RobustnessResult or CartPoleRobustnessResult
+        ``.scores`` (six sub-scores, ``.overall``; the cart-pole's: a success fraction per factor and
+        ``overall``), ``.runs``; ``.to_frame()`` one row per run.
     """
     from workbench.robustness_grid import run_robustness
 
-    get_system(system).require_protocol(V2_ROBUSTNESS)
+    target = get_system(system)
+    if CARTPOLE_SWINGUP in target.protocols:
+        from workbench.cartpole_protocol import run_cartpole_robustness
+
+        if perturbations is not None:
+            raise ConfigError("the cart-pole's robustness grid has no perturbation profiles to replay")
+        ctrl, _ = registry.build(controller, target.name)
+        report = (lambda done, total: progress("grid", done, total)) if progress else None
+        return run_cartpole_robustness(ctrl, target, seed=seed, force_limit=plant_torque, progress=report)
+    target.require_protocol(V2_ROBUSTNESS)
     ctrl, _ = registry.build(controller, system)
     return run_robustness(ctrl, system, seed=seed, plant_torque=registry.plant_torque(controller, plant_torque),
                           perturbations=perturbations, progress=progress)  # fmt: skip
@@ -172,7 +203,10 @@ def compare(
     published: bool = True,
     ray: RayBackend | None = None,
 ) -> CompareResult:
-    """Rank ``controllers`` on both v2 protocols and write the leaderboard under ``out/<system>/``.
+    """Rank ``controllers`` on the system's protocols and write the leaderboard under ``out/<system>/``: both v2
+    protocols; for the cart-pole its swing-up and our robustness grid, beside the time-optimal bound
+    (`workbench.cartpole_comparison`; ``plant_torque`` is then the force bound [N], ``published`` and ``ray``
+    do not apply).
 
     Specs are cached (an unchanged spec or seed is not recomputed); objects and factories are computed every
     time. ``seeds``: the robustness grid's seeds (the leaderboard shows means and 95 % intervals over them);

@@ -7,7 +7,8 @@ The checks, on states drawn across the whole state space (not only near the swin
 
 1. ``interface``: ``reset()`` and ``get_control_output(x, t)``, or ``reset_batch(n)`` and
    ``get_control_output_batch(x, t, index)``;
-2. ``shape``: torques of shape (2,) per state (a batch controller: (B, 2) per call);
+2. ``shape``: controls of the system's width per state, (2,) torques of the double pendulum, (1,) the
+   cart-pole's force (a batch controller: (B, 2) or (B, 1) per call);
 3. ``finite``: no NaN or infinity;
 4. ``torque limit``: ``|u| <= limit`` on the actuated joint and 0 on the passive one (the plant would clip
    it anyway, but a controller that relies on the clip is reasoning about another plant);
@@ -31,7 +32,7 @@ import numpy as np
 
 from controllers.base import is_batch_controller, is_scalar_controller
 from models.errors import ConfigError
-from models.parameters import check_system
+from models.systems import System, get_system
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -49,7 +50,10 @@ BATCH_ATOL = 5e-4
 #: The state box the checks draw from: every angle the arms can reach wrapped twice, fast velocities.
 STATE_LOW = np.array([-7.0, -7.0, -20.0, -20.0])
 STATE_HIGH = -STATE_LOW
-#: Time step between the calls [s] (the protocols' 2 ms).
+#: The box of each plant model (by `models.systems.PlantModel.name`), symmetric: ``-high .. high``. The
+#: cart-pole's: the cart within 1.5 m of the origin at 5 m/s, the pole wrapped twice at 20 rad/s.
+STATE_BOXES = {"double_pendulum": STATE_HIGH, "cartpole": np.array([1.5, 7.0, 5.0, 20.0])}
+#: Time step between the calls [s] of the double pendulum (the protocols' 2 ms); a system's own ``dt`` else.
 DT = 0.002
 
 
@@ -127,47 +131,57 @@ def _torques(call: Callable[..., Any], args: tuple[Any, ...], shape: tuple[int, 
     return arr
 
 
-def _scalar_outputs(ctrl: Any, xs: np.ndarray) -> tuple[np.ndarray, float]:
-    """Torques (n, 2) along the states after ``reset()``, and the mean time per call [s]."""
+@dataclass(frozen=True)
+class _Calls:
+    """What the calls of a check feed and expect: the control width and the time step between calls [s]."""
+
+    nu: int
+    dt: float
+
+
+def _scalar_outputs(ctrl: Any, xs: np.ndarray, calls: _Calls) -> tuple[np.ndarray, float]:
+    """Controls (n, nu) along the states after ``reset()``, and the mean time per call [s]."""
     ctrl.reset()
-    out = np.empty((len(xs), 2))
+    out = np.empty((len(xs), calls.nu))
     start = time.perf_counter()
     for k, x in enumerate(xs):
-        out[k] = _torques(ctrl.get_control_output, (x.copy(), k * DT), (2,), f"get_control_output(x, t={k * DT:g})")
+        t = k * calls.dt
+        out[k] = _torques(ctrl.get_control_output, (x.copy(), t), (calls.nu,), f"get_control_output(x, t={t:g})")
     return out, (time.perf_counter() - start) / len(xs)
 
 
-def _batch_outputs(ctrl: Any, xs: np.ndarray, rows: int) -> tuple[np.ndarray, float]:
-    """Torques (n, rows, 2): ``rows`` rollouts fed the same state sequence shifted by one per rollout."""
+def _batch_outputs(ctrl: Any, xs: np.ndarray, rows: int, calls: _Calls) -> tuple[np.ndarray, float]:
+    """Controls (n, rows, nu): ``rows`` rollouts fed the same state sequence shifted by one per rollout."""
     ctrl.reset_batch(rows)
     index = np.arange(rows)
-    out = np.empty((len(xs), rows, 2))
+    out = np.empty((len(xs), rows, calls.nu))
     start = time.perf_counter()
     for k in range(len(xs)):
         x = np.roll(xs, -k, axis=0)[:rows].copy()
-        out[k] = _torques(ctrl.get_control_output_batch, (x, k * DT, index), (rows, 2),
-                          f"get_control_output_batch(x (B={rows}), t={k * DT:g})")  # fmt: skip
+        out[k] = _torques(ctrl.get_control_output_batch, (x, k * calls.dt, index), (rows, calls.nu),
+                          f"get_control_output_batch(x (B={rows}), t={k * calls.dt:g})")  # fmt: skip
     return out, (time.perf_counter() - start) / (len(xs) * rows)
 
 
-def _alone(ctrl: Any, xs: np.ndarray, row: int) -> np.ndarray:
-    """Torques (n, 2) of rollout ``row`` of `_batch_outputs` when it is the only row of each call."""
+def _alone(ctrl: Any, xs: np.ndarray, row: int, calls: _Calls) -> np.ndarray:
+    """Controls (n, nu) of rollout ``row`` of `_batch_outputs` when it is the only row of each call."""
     ctrl.reset_batch(row + 1)
     index = np.array([row])
-    out = np.empty((len(xs), 2))
+    out = np.empty((len(xs), calls.nu))
     for k in range(len(xs)):
         x = np.roll(xs, -k, axis=0)[row : row + 1].copy()
-        out[k] = _torques(ctrl.get_control_output_batch, (x, k * DT, index), (1, 2), "a batch of one")[0]
+        out[k] = _torques(ctrl.get_control_output_batch, (x, k * calls.dt, index), (1, calls.nu),
+                          "a batch of one")[0]  # fmt: skip
     return out
 
 
-def _limit_detail(u: np.ndarray, limit: np.ndarray) -> str | None:
-    rows = u.reshape(-1, 2)
+def _limit_detail(u: np.ndarray, limit: np.ndarray, unit: str) -> str | None:
+    rows = u.reshape(-1, limit.size)
     over = np.abs(rows) > limit + 1e-12
     if not over.any():
         return None
     k, j = np.argwhere(over)[0]
-    return f"|u[{j}]| = {abs(rows[k, j]):.6g} Nm exceeds the limit {limit[j]:g} Nm ({over.sum()} outputs)"
+    return f"|u[{j}]| = {abs(rows[k, j]):.6g} {unit} exceeds the limit {limit[j]:g} {unit} ({over.sum()} outputs)"
 
 
 def check_controller(
@@ -188,12 +202,14 @@ def check_controller(
     controller : str, controller object or factory
         A spec (as `workbench.make` takes), a controller, or a callable returning one (called with the
         system name if it takes one argument, else with none).
-    system : {"acrobot", "pendubot"}
+    system : str
+        A registered system (``"acrobot"``, ``"pendubot"``, ``"cartpole"``).
     plant_torque : float, optional
-        Torque limit of the actuated joint [Nm]; default: a spec's own (`workbench.registry.plant_torque`),
-        6 for objects.
+        Control bound of the actuated component: the double pendulum's torque [Nm], default a spec's own
+        (`workbench.registry.plant_torque`), 6 for objects; the cart-pole's force [N], default 2.5.
     n_states : int
-        States drawn uniformly from ``STATE_LOW .. STATE_HIGH`` (``seed``), fed as a sequence at 2 ms.
+        States drawn uniformly from the model's box (`STATE_BOXES`; ``seed``), fed as a sequence at the
+        system's time step (2 ms for the double pendulum, 10 ms for the cart-pole).
     batch_rows : int
         Rollouts of the batch == scalar check.
     rollout_seconds : float
@@ -209,27 +225,28 @@ def check_controller(
         ``report.passed``; ``str(report)`` is the human-readable report. Nothing is raised for a failing
         controller: its errors are the findings (a spec that cannot be built raises as `workbench.make`).
     """
-    from workbench.protocols import performance_scenario
+    from workbench.api import default_scenario
     from workbench.registry import build
-    from workbench.registry import plant_torque as spec_torque
 
-    system = check_system(system)
+    target = get_system(system)
+    system = target.name
     if n_states < max(1, batch_rows) or batch_rows < 1:
         raise ConfigError(f"need batch_rows >= 1 and n_states >= batch_rows, got {n_states} states, {batch_rows} rows")
     if isinstance(controller, str) or callable(controller):
         ctrl, label = build(controller, system)
     else:  # an object that may not be a controller: the interface check says what it lacks
         ctrl, label = controller, type(controller).__name__
-    scenario = performance_scenario(system, spec_torque(controller, plant_torque))
-    xs = np.random.default_rng(seed).uniform(STATE_LOW, STATE_HIGH, size=(n_states, 4))
+    scenario = default_scenario(target, controller, plant_torque)
+    high = STATE_BOXES[target.model.name]
+    xs = np.random.default_rng(seed).uniform(-high, high, size=(n_states, target.nx))
+    calls = _Calls(nu=target.nu, dt=target.dt)
     items: list[CheckItem] = []
     seconds = float("nan")
     try:
         ctrl, batch, scalar = _interface(ctrl, items)
-        u, seconds = _batch_outputs(ctrl, xs, batch_rows) if batch else _scalar_outputs(ctrl, xs)
-        items.append(
-            CheckItem("shape", True, f"(B, 2) for B = {batch_rows}" if batch else f"(2,) on {n_states} states")
-        )
+        u, seconds = _batch_outputs(ctrl, xs, batch_rows, calls) if batch else _scalar_outputs(ctrl, xs, calls)
+        items.append(CheckItem("shape", True, f"(B, {calls.nu}) for B = {batch_rows}" if batch
+                               else f"({calls.nu},) on {n_states} states"))  # fmt: skip
     except _Stop as stop:
         items.append(CheckItem(stop.check, False, str(stop)))
         return CheckReport(label, system, tuple(items), seconds)
@@ -237,12 +254,13 @@ def check_controller(
     first_bad = f"{bad.sum()} non-finite torques, first at call {np.argwhere(bad)[0][0]}" if bad.any() else None
     items.append(CheckItem("finite", first_bad is None, first_bad or "all torques finite"))
     limit = np.array(scenario.control_limit())
-    over = _limit_detail(u, limit)
-    items.append(CheckItem("torque limit", over is None, over or f"|u| <= {limit.tolist()} Nm"))
-    items.append(_determinism(ctrl, xs, u, batch, batch_rows, scenario, rollout_seconds))
+    unit = target.model.control_units[0]
+    over = _limit_detail(u, limit, unit)
+    items.append(CheckItem("torque limit", over is None, over or f"|u| <= {limit.tolist()} {unit}"))
+    items.append(_determinism(ctrl, xs, u, batch, batch_rows, scenario, rollout_seconds, target, calls))
     if batch:
-        items.append(_batch_matches_alone(ctrl, xs, u, batch_rows, scalar))
-    items.append(_timing(seconds, batch, max_seconds_per_call))
+        items.append(_batch_matches_alone(ctrl, xs, u, batch_rows, scalar, calls))
+    items.append(_timing(seconds, batch, max_seconds_per_call, target))
     return CheckReport(label, system, tuple(items), seconds)
 
 
@@ -268,26 +286,27 @@ def _interface(ctrl: Any, items: list[CheckItem]) -> tuple[Any, bool, bool]:
     return ctrl, batch, scalar
 
 
-def _timing(seconds: float, batch: bool, limit: float | None) -> CheckItem:
+def _timing(seconds: float, batch: bool, limit: float | None, target: System) -> CheckItem:
     per = f"{seconds * 1e3:.3g} ms per {'row of a batch call' if batch else 'call'}"
     if limit is not None and seconds > limit:
         return CheckItem("time per call", False, f"{per}, above the limit of {limit * 1e3:.3g} ms")
-    return CheckItem("time per call", True, f"{per} (a 10 s rollout makes 5000 calls)")
+    n_calls = round(target.horizon / target.dt)
+    return CheckItem("time per call", True, f"{per} (a {target.horizon:g} s rollout makes {n_calls} calls)")
 
 
 def _determinism(ctrl: Any, xs: np.ndarray, first: np.ndarray, batch: bool, rows: int, scenario: Any,
-                 rollout_seconds: float) -> CheckItem:  # fmt: skip
+                 rollout_seconds: float, target: System, calls: _Calls) -> CheckItem:  # fmt: skip
     from workbench.simulator import SimulationConfig, simulate
 
     try:
-        again = _batch_outputs(ctrl, xs, rows)[0] if batch else _scalar_outputs(ctrl, xs)[0]
+        again = _batch_outputs(ctrl, xs, rows, calls)[0] if batch else _scalar_outputs(ctrl, xs, calls)[0]
     except _Stop as stop:
         return CheckItem("reset determinism", False, f"after reset(): {stop}")
     if not np.array_equal(first, again, equal_nan=True):
         k = int(np.argwhere((first != again).reshape(len(xs), -1).any(axis=1))[0][0])
         return CheckItem("reset determinism", False, f"after reset() the torques differ from call {k} on")
     if rollout_seconds > 0:
-        cfg = SimulationConfig(t_final=rollout_seconds)
+        cfg = SimulationConfig(dt=target.dt, t_final=rollout_seconds, x0=(0.0,) * target.nx)
         a = simulate(ctrl, scenario, config=cfg)
         b = simulate(ctrl, scenario, config=cfg)
         if a.failures[0] is not None:
@@ -297,12 +316,13 @@ def _determinism(ctrl: Any, xs: np.ndarray, first: np.ndarray, batch: bool, rows
     return CheckItem("reset determinism", True, "same torques and rollouts after reset()")
 
 
-def _batch_matches_alone(ctrl: Any, xs: np.ndarray, together: np.ndarray, rows: int, scalar: bool) -> CheckItem:
+def _batch_matches_alone(ctrl: Any, xs: np.ndarray, together: np.ndarray, rows: int, scalar: bool,
+                         calls: _Calls) -> CheckItem:  # fmt: skip
     """Each rollout of a batch against the same rollout alone, and the scalar methods (if any) against row 0."""
     worst = 0.0
     Case = tuple[str, int, Callable[[], np.ndarray]]
-    cases: list[Case] = [("the scalar methods", 0, lambda: _scalar_outputs(ctrl, xs)[0])] if scalar else []
-    cases += [(f"rollout {row} alone", row, partial(_alone, ctrl, xs, row)) for row in range(rows)]
+    cases: list[Case] = [("the scalar methods", 0, lambda: _scalar_outputs(ctrl, xs, calls)[0])] if scalar else []
+    cases += [(f"rollout {row} alone", row, partial(_alone, ctrl, xs, row, calls)) for row in range(rows)]
     for what, row, run_alone in cases:
         try:
             alone = run_alone()

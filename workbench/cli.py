@@ -15,7 +15,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from models.parameters import check_system, v2_parameters
-from models.systems import SYSTEMS
+from models.systems import CARTPOLE_SWINGUP, SYSTEMS, get_system
 from workbench.errors import WorkbenchError
 
 app = typer.Typer(
@@ -107,10 +107,14 @@ def score(
     system: SystemOpt,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON instead of a table")] = False,
 ) -> None:
-    """Criteria and RealAI score (v2) of a trajectory in the official CSV format."""
+    """Criteria and RealAI score (v2) of a trajectory in the official CSV format; the cart-pole's swing-up time
+    of a CSV with its columns (time, s, theta, ds, dtheta, force)."""
     from workbench.scores import performance_criteria
     from workbench.trajectory import read_trajectory_csv
 
+    if _is_cartpole(system):
+        _show_swingup(str(csv), system, as_json, csv=None, plot=None, trajectory_csv=csv)
+        return
     with _user_errors():
         params = v2_parameters(check_system(system))
         criteria = performance_criteria(read_trajectory_csv(csv), l1=params.l1, l2=params.l2)
@@ -131,12 +135,16 @@ def simulate(
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the criteria as JSON")] = False,
 ) -> None:
-    """Simulate a controller under the v2 performance protocol and score it."""
+    """Simulate a controller under the v2 performance protocol and score it (the cart-pole: its swing-up
+    protocol, the CSV with its columns, the plot of s, theta, force and the tip distance)."""
     from workbench.protocols import run_performance
     from workbench.registry import make
     from workbench.registry import plant_torque as entry_torque
     from workbench.trajectory import write_trajectory_csv
 
+    if _is_cartpole(system):
+        _show_swingup(controller, system, as_json, csv=csv, plot=plot, force_limit=plant_torque)
+        return
     with _user_errors():
         ctrl = make(controller, system)
         with _progress() as bar:
@@ -156,6 +164,71 @@ def simulate(
         print(json.dumps(result.criteria.as_dict()))
     else:
         out.print(_criteria_table(f"{controller} on the {system} (ai-olympics-v2)", result.criteria.as_dict()))
+
+
+def _is_cartpole(system: str) -> bool:
+    """Whether ``system`` runs the cart-pole's protocols (an unknown name: the v2 path says so)."""
+    return system in SYSTEMS and CARTPOLE_SWINGUP in get_system(system).protocols
+
+
+def _show_swingup(what: str, system: str, as_json: bool, *, csv: Path | None, plot: Path | None,
+                  force_limit: float | None = None, trajectory_csv: Path | None = None) -> None:  # fmt: skip
+    """The cart-pole's ``score`` (a CSV) and ``simulate`` (a controller): the swing-up protocol's figures."""
+    from workbench.cartpole_protocol import SWINGUP_VERSION, run_swingup, score_swingup
+    from workbench.registry import make
+    from workbench.trajectory import read_trajectory_csv, write_trajectory_csv
+
+    with _user_errors():
+        target = get_system(system)
+        if trajectory_csv is not None:
+            traj = read_trajectory_csv(trajectory_csv, n_rows=None, model=target.model)
+            result = score_swingup(traj, target.nominal_parameters(force_limit), target)
+        else:
+            result = run_swingup(make(what, system), target, force_limit=force_limit)
+        if csv is not None:
+            write_trajectory_csv(result.trajectory, csv, model=target.model)
+        if plot is not None:
+            from workbench.plotting import plot_cartpole_trajectory
+
+            plot_cartpole_trajectory(result.trajectory, plot, pole_length=result.pole_length,
+                                     swingup_time=result.swingup_time, title=f"{what} on the {system}")  # fmt: skip
+        if result.trajectory.failure is not None:
+            raise WorkbenchError(f"controller {what!r} failed: {result.trajectory.failure}")
+    if as_json:
+        print(json.dumps(result.as_dict()))
+    else:
+        out.print(_criteria_table(f"{what} on the {system} ({SWINGUP_VERSION})", result.as_dict()))
+
+
+def _cartpole_robustness(system: str, controller: str, seed_list: tuple[int, ...], force_limit: float | None,
+                         json_out: Path | None) -> None:  # fmt: skip
+    """``workbench robustness --system cartpole``: our grid's success fraction per factor, per seed."""
+    from workbench.cartpole_protocol import ROBUSTNESS_VERSION, run_cartpole_robustness
+    from workbench.registry import make
+    from workbench.statistics import mean_interval
+
+    with _user_errors():
+        ctrl = make(controller, system)
+        results = {s: run_cartpole_robustness(ctrl, system, seed=s, force_limit=force_limit) for s in seed_list}
+        if json_out is not None:
+            json_out.parent.mkdir(parents=True, exist_ok=True)
+            one = len(seed_list) == 1
+            data = results[seed_list[0]].to_json() if one else {str(s): r.to_json() for s, r in results.items()}
+            json_out.write_text(json.dumps(data, indent=1))
+    table = Table(title=f"{controller} on the {system}: {ROBUSTNESS_VERSION} (ours, not the paper's)")
+    table.add_column("factor")
+    for s in seed_list if len(seed_list) <= 10 else ():
+        table.add_column(f"seed {s}", justify="right")
+    if len(seed_list) > 1:
+        table.add_column("mean ± 95 %", justify="right")
+    for name in results[seed_list[0]].scores:
+        values = [results[s].scores[name] for s in seed_list]
+        cells = [f"{v:.4f}" for v in values] if len(seed_list) <= 10 else []
+        if len(seed_list) > 1:
+            interval = mean_interval(values)
+            cells.append(f"{interval.mean:.4f} ± {interval.half_width:.4f}")
+        table.add_row(name, *cells)
+    out.print(table)
 
 
 @app.command()
@@ -194,6 +267,14 @@ def robustness(
 
     if protocol == "combined":
         _combined(system, controller, seed, seeds, perturbations, plant_torque, json_out, backend)
+        return
+    if _is_cartpole(system):
+        with _user_errors():
+            if protocol != "v2" or perturbations is not None or backend != "local":
+                raise WorkbenchError("the cart-pole has one robustness grid of its own: drop --protocol, "
+                                     "--perturbations and --backend")  # fmt: skip
+            seed_list = parse_seeds(seeds) if seeds is not None else (seed,)
+        _cartpole_robustness(system, controller, seed_list, plant_torque, json_out)
         return
     with _user_errors():
         if protocol != "v2":
@@ -581,8 +662,10 @@ def compare_command(
     keep_workers: KeepOpt = False,
     out: Annotated[Path, typer.Option(help="report directory")] = Path("reports"),
     force: Annotated[bool, typer.Option(help="recompute cached results")] = False,
+    registered: Annotated[bool, typer.Option(help="rank the registered controllers (else only --controller)")] = True,
 ) -> None:
-    """Rank every registered controller (and plug-ins) on both v2 protocols; write leaderboard and reports."""
+    """Rank every registered controller (and plug-ins) on the system's protocols (v2; the cart-pole's swing-up
+    and our robustness grid); write leaderboard and reports."""
     from workbench.comparison import compare
     from workbench.registry import names
     from workbench.statistics import parse_seeds
@@ -590,7 +673,7 @@ def compare_command(
     with _user_errors():
         seed_list = parse_seeds(seeds)
         ray = _ray_backend(backend, address, chunk_size, keep_workers)
-        specs = names(check_system(system)) + list(controller or [])
+        specs = (names(get_system(system).name) if registered else []) + list(controller or [])
         with _progress() as bar:
             tasks: dict[str, Any] = {}
 
@@ -603,6 +686,8 @@ def compare_command(
                              progress=report, published=published, ray=ray)  # fmt: skip
     out_console = result.leaderboard_md.read_text()
     print(out_console)
+    for note in result.notes:
+        err.print(f"note: {note}", highlight=False)
     print(f"computed {len(result.computed)}, reused {len(result.reused)} cached result(s); "
           f"reports in {result.leaderboard_md.parent}")  # fmt: skip
 
@@ -639,7 +724,7 @@ def check_command(
 @app.command("list")
 def list_controllers() -> None:
     """Systems and registered controllers."""
-    from workbench.registry import registered
+    from workbench.registry import missing_files, registered
 
     out.print("systems: " + "; ".join(f"{s.name} ({', '.join(s.protocols)})" for s in SYSTEMS.values()))
     table = Table(title="registered controllers")
@@ -647,7 +732,9 @@ def list_controllers() -> None:
     table.add_column("systems")
     table.add_column("description")
     for e in registered():
-        table.add_row(e.name, ", ".join(e.systems), e.description)
+        missing = missing_files(e.name)
+        waiting = f" [yellow](waiting for {', '.join(missing)})[/yellow]" if missing else ""
+        table.add_row(e.name, ", ".join(e.systems), e.description + waiting)
     out.print(table)
 
 

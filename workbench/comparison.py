@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Any
 
 from models.errors import ConfigError, WorkbenchError
 from models.parameters import check_system
+from models.systems import CARTPOLE_SWINGUP, get_system
 from models.tables import atomic_write
 from workbench import registry
 from workbench.distributed import RayBackend, ray_session
@@ -105,10 +106,12 @@ class _Opened:
 #: Directories under the project whose files are outputs or environments, never dependencies.
 _NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
 #: Modules loaded on the way to a compare that cannot change a result: the command line, the public API's
-#: entrance, this module and the Ray backend (they hand the arguments on; what a result depends on is in its
-#: key, and Ray's results are the local ones, tested), and the leaderboard, its statistics, the published rows
+#: entrance, this module (and the cart-pole's, `workbench.cartpole_comparison`) and the Ray backend (they hand
+#: the arguments on; what a result depends on is in its key, and Ray's results are the local ones, tested), and
+#: the leaderboard, its statistics, the published rows
 #: and the site (built from the stored records every time). A record that lists one of them is not stale for it.
 _NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cli.py", "workbench/comparison.py",
+                       "workbench/cartpole_comparison.py",
                        "workbench/distributed.py", "workbench/leaderboard.py", "workbench/published.py",
                        "workbench/site.py", "workbench/statistics.py")  # fmt: skip
 
@@ -205,7 +208,11 @@ def provenance() -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class CompareResult:
-    """What a compare produced: the records (one per controller) and the report paths."""
+    """What a compare produced: the records (one per controller) and the report paths.
+
+    ``board``: the leaderboard's function of the records (the v2 one by default, the cart-pole's
+    `workbench.leaderboard.cartpole_leaderboard_frame`); ``notes``: one line per entry left out and why.
+    """
 
     records: tuple[dict[str, Any], ...]
     leaderboard_csv: Path
@@ -213,15 +220,21 @@ class CompareResult:
     computed: tuple[str, ...]
     reused: tuple[str, ...]
     published: tuple[dict[str, Any], ...] = ()
+    board: Callable[[list[dict[str, Any]]], pd.DataFrame] | None = None
+    notes: tuple[str, ...] = ()
 
     def to_frame(self) -> pd.DataFrame:
         """The leaderboard (the rows of ``leaderboard.csv``), sorted by final score, published rows included."""
+        if self.board is not None:
+            return self.board(list(self.records))
         return leaderboard_frame(list(self.records), published=self.published)
 
     def _repr_html_(self) -> str:
         columns = ["Rank", "Controller", "RealAI Score", "Overall Robustness Score", "Final Score", "Combined [%]",
                    "Status"]  # fmt: skip
-        return str(self.to_frame()[columns].to_html(index=False))
+        frame = self.to_frame()
+        return str(frame[[c for c in columns if c in frame.columns] if self.board is None else frame.columns[:8]]
+                   .to_html(index=False))  # fmt: skip
 
 
 Progress = Callable[[str, str, int, int], None]
@@ -526,6 +539,13 @@ def compare(
         Run the robustness grids on Ray: every uncached grid of every spec and seed is sent at once, in chunks
         (`workbench.distributed`); the performance runs, and objects' grids, run here meanwhile. Same results.
     """
+    if CARTPOLE_SWINGUP in get_system(system).protocols:
+        from workbench.cartpole_comparison import compare_cartpole
+
+        if ray is not None:
+            raise ConfigError("the cart-pole's grid is one local batch of 84 runs: compare it without Ray")
+        return compare_cartpole(system, specs, out=out, seeds=seeds, force_limit=plant_torque, robustness=robustness,
+                                force=force, progress=progress, animations=animations)  # fmt: skip
     system = check_system(system)
     if not specs:
         raise ConfigError("compare needs at least one controller")

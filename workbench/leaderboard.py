@@ -17,10 +17,13 @@ from workbench.scores import final_score
 from workbench.statistics import mean_interval, paired_test
 
 __all__ = [
+    "CARTPOLE_COLUMNS",
     "CI_SUFFIX",
     "COLUMNS",
     "COMBINED_COLUMN",
     "INTERVAL_COLUMNS",
+    "cartpole_leaderboard_frame",
+    "cartpole_markdown",
     "interval_digits",
     "leaderboard_frame",
     "seed_finals",
@@ -103,16 +106,25 @@ def _row(record: dict[str, Any]) -> dict[str, Any]:
             math.nan, math.nan)  # fmt: skip
     combined = (record.get("combined") or {}).get("success_fraction") if ok else None
     row[COMBINED_COLUMN] = 100.0 * combined if combined is not None else math.nan
+    return row | _provenance_cells(record, "Plant Torque [Nm]", record.get("plant_torque"), "published")
+
+
+def _provenance_cells(record: dict[str, Any], bound_column: str, bound: Any, source_seeds: str) -> dict[str, Any]:
+    """Status, protocol, seeds, the plant's control bound and what produced a record (`PROVENANCE_COLUMNS`
+    with ``bound_column`` for the bound; ``source_seeds``: the Seeds cell of a row with a ``source``)."""
+    ok = record.get("status") == "ok"
     provenance = record.get("provenance") or {}
-    row["Status"] = "ok" if ok else f"failed: {record.get('error', '')}"
-    row["Protocol"] = record.get("protocol", "")
-    row["Seeds"] = " ".join(str(s) for s in record.get("seeds", [])) or ("published" if "source" in record else "")
-    row["Plant Torque [Nm]"] = record.get("plant_torque")
-    row["Config Hash"] = record.get("key", "")[:12]
-    row["Versions"] = " ".join(f"{k}={v}" for k, v in sorted((provenance.get("versions") or {}).items()))
-    row["Platform"] = " | ".join(record.get("platforms") or [provenance.get("platform", "")])
-    row["Git Commit"] = provenance.get("git_commit", "")
-    return row
+    status = record.get("status", "")
+    return {
+        "Status": "ok" if ok else f"{status or 'failed'}: {record.get('error', '')}",
+        "Protocol": record.get("protocol", ""),
+        "Seeds": " ".join(str(s) for s in record.get("seeds", [])) or (source_seeds if "source" in record else ""),
+        bound_column: bound,
+        "Config Hash": record.get("key", "")[:12],
+        "Versions": " ".join(f"{k}={v}" for k, v in sorted((provenance.get("versions") or {}).items())),
+        "Platform": " | ".join(record.get("platforms") or [provenance.get("platform", "")]),
+        "Git Commit": provenance.get("git_commit", ""),
+    }
 
 
 def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dict[str, Any]] = ()) -> pd.DataFrame:
@@ -172,3 +184,73 @@ def with_interval(mean: float, half: float, digits: int) -> str | None:
     if mean is None or not math.isfinite(mean):
         return None
     return f"{mean:.{digits}f}" + (f" ± {half:.{digits}f}" if half is not None and math.isfinite(half) else "")
+
+
+# -- the cart-pole's board (`workbench.cartpole_protocol`): swing-up time first, then our robustness ---------
+#: Our cart-pole robustness factors' columns (`workbench.cartpole_protocol.FACTORS`) and the overall score.
+CARTPOLE_ROBUSTNESS_COLUMNS = {
+    "cart_mass": "Cart Mass [%]",
+    "pole_mass": "Pole Mass [%]",
+    "pole_length": "Pole Length [%]",
+    "cart_friction": "Cart Friction [%]",
+    "pole_friction": "Pole Friction [%]",
+    "velocity_noise": "Velocity Noise [%]",
+    "force_noise": "Force Noise [%]",
+    "delay": "Time Delay [%]",
+    "overall": "Overall Robustness",
+}
+CARTPOLE_SWINGUP_COLUMNS = {
+    "swingup_time": "Swing-up Time [s]",
+    "success": "Swing-up Success",
+    "final_tip_distance": "Final Tip Distance [m]",
+    "max_cart_excursion": "Max |s| [m]",
+}
+CARTPOLE_COLUMNS = ["Rank", "Controller", "Source", *CARTPOLE_SWINGUP_COLUMNS.values(),
+                    *[c for name in CARTPOLE_ROBUSTNESS_COLUMNS.values() for c in (name, name + CI_SUFFIX)],
+                    *[c if c != "Plant Torque [Nm]" else "Force Limit [N]" for c in PROVENANCE_COLUMNS]]  # fmt: skip
+
+
+def _cartpole_row(record: dict[str, Any]) -> dict[str, Any]:
+    ok = record.get("status") == "ok"
+    swingup = record.get("swingup") or {}
+    row: dict[str, Any] = {"Controller": record["controller"], "Source": record.get("source", "workbench")}
+    for key, name in CARTPOLE_SWINGUP_COLUMNS.items():
+        row[name] = swingup.get(key, math.nan) if ok else math.nan
+    if ok and "swingup_time" in swingup and swingup["swingup_time"] is None:
+        row["Swing-up Time [s]"] = math.inf  # no swing-up within the horizon (the score's inf)
+    per_seed = seed_scores(record)
+    for key, name in CARTPOLE_ROBUSTNESS_COLUMNS.items():
+        scale = 1.0 if key == "overall" else 100.0
+        interval = mean_interval([scale * rob[key] for rob in per_seed.values()])
+        row[name], row[name + CI_SUFFIX] = interval.mean, interval.half_width
+    return row | _provenance_cells(record, "Force Limit [N]", record.get("force_limit"), "-")
+
+
+def cartpole_leaderboard_frame(records: Sequence[dict[str, Any]]) -> pd.DataFrame:
+    """The cart-pole's board: rows by swing-up time (the paper's score, lower first; no swing-up, ``inf``, after
+    every swing-up), then by our overall robustness, then name; failed and skipped rows last with the reason.
+    A row with a ``source`` (the time-optimal bound, ``reference``) is ranked among them, before the entries
+    of the same time."""
+    frame = pd.DataFrame([_cartpole_row(r) for r in records])
+    if frame.empty:
+        return pd.DataFrame(columns=CARTPOLE_COLUMNS)
+    frame["_entry"] = frame["Source"] != "reference"  # the bound first among equal times
+    frame = frame.sort_values(["Swing-up Time [s]", "_entry", "Overall Robustness", "Controller"],
+                              ascending=[True, True, False, True], na_position="last",
+                              kind="mergesort").reset_index(drop=True)  # fmt: skip
+    frame.insert(0, "Rank", range(1, len(frame) + 1))
+    return frame[CARTPOLE_COLUMNS]
+
+
+def cartpole_markdown(frame: pd.DataFrame) -> str:
+    """Markdown of `cartpole_leaderboard_frame`: times 2 decimals, distances 3, robustness percentages 1 decimal
+    and the overall score 3, each as ``mean ± half-width`` of its 95 % interval over the seeds."""
+    shown = frame.drop(columns=["Protocol", "Config Hash", "Versions", "Platform", "Git Commit"])
+    shown = shown.round({"Swing-up Time [s]": 2, "Final Tip Distance [m]": 3, "Max |s| [m]": 2}).astype(object)
+    for name in CARTPOLE_ROBUSTNESS_COLUMNS.values():
+        digits = 3 if name == "Overall Robustness" else 1
+        pairs = zip(frame[name], frame[name + CI_SUFFIX], strict=True)
+        shown[name] = [with_interval(m, h, digits) for m, h in pairs]
+        shown = shown.drop(columns=name + CI_SUFFIX)
+    shown = shown.map(lambda v: "-" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
+    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n"

@@ -26,18 +26,20 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
 
-from models.parameters import SYSTEMS, check_system
+from models.parameters import SYSTEMS
 from models.systems import get_system
-from workbench.errors import ConfigError, UnknownControllerError, did_you_mean
+from workbench.errors import ConfigError, DataFormatError, UnknownControllerError, did_you_mean
 
 __all__ = [
     "ControllerEntry",
     "ControllerSource",
+    "UnsupportedSystemError",
     "build",
     "entry",
     "label",
     "load_attr",
     "make",
+    "missing_files",
     "names",
     "plant_torque",
     "register",
@@ -51,6 +53,13 @@ if TYPE_CHECKING:
 ControllerSource: TypeAlias = "str | Controller | BatchController | Callable[..., Controller | BatchController]"
 
 ENTRY_POINT_GROUP = "workbench.controllers"
+
+
+class UnsupportedSystemError(UnknownControllerError):
+    """A registered controller asked for a system it is not defined for (a double-pendulum entry for the
+    cart-pole, say); the message lists the registered controllers of that system."""
+
+
 DEFAULT_PLANT_TORQUE = 6.0
 
 
@@ -64,11 +73,15 @@ class ControllerEntry:
     entry_point : str
         ``"module:factory"``; the factory takes the system name.
     systems : tuple of str
-        Systems it is defined for.
+        Systems it is defined for (`models.systems.SYSTEMS` names; default the acrobot and the pendubot).
     description : str
     plant_torque : float
-        Plant torque limit on the actuated joint [Nm] under which the protocols run it: 6 for every v2 entry
-        except the 3 Nm learned policies (as the published EvolSAC runs, spec 1.5).
+        Plant torque limit on the actuated joint [Nm] under which the v2 protocols run it: 6 for every v2 entry
+        except the 3 Nm learned policies (as the published EvolSAC runs, spec 1.5). The cart-pole's protocols
+        run every entry under the system's nominal force bound and do not read it.
+    data_files : tuple of str
+        Files the factory loads (e.g. a learned policy), relative to the project root: while one is missing
+        the entry cannot be built, and `workbench compare` and the contract test skip it (`missing_files`).
     """
 
     name: str
@@ -76,6 +89,7 @@ class ControllerEntry:
     systems: tuple[str, ...] = SYSTEMS
     description: str = ""
     plant_torque: float = DEFAULT_PLANT_TORQUE
+    data_files: tuple[str, ...] = ()
 
 
 _REGISTRY: dict[str, ControllerEntry] = {}
@@ -88,18 +102,35 @@ def register(
     systems: tuple[str, ...] = SYSTEMS,
     description: str = "",
     plant_torque: float = DEFAULT_PLANT_TORQUE,
+    data_files: tuple[str, ...] = (),
 ) -> None:
-    """Register a built-in controller under ``name`` (an error if the name is taken)."""
+    """Register a built-in controller under ``name`` (an error if the name is taken).
+
+    ``systems``: the registered systems it is defined for (`models.systems.get_system` names: ``"acrobot"``,
+    ``"pendubot"``, ``"cartpole"``); its factory is called as ``factory(system)``. ``data_files``: the files
+    it loads, relative to the project root (see `ControllerEntry`).
+    """
     if name in _REGISTRY:
         raise ConfigError(f"controller {name!r} is already registered (by {_REGISTRY[name].entry_point})")
     if ":" not in entry_point:
         raise ConfigError(f"entry_point must be 'module:attr', got {entry_point!r}")
-    for s in systems:
-        check_system(s)
+    if not systems:
+        raise ConfigError(f"controller {name!r} must be defined for at least one system")
+    systems = tuple(get_system(s).name for s in systems)  # UnknownSystemError with the known names
     if not plant_torque > 0:
         raise ConfigError(f"plant_torque must be > 0 Nm, got {plant_torque!r}")
-    _REGISTRY[name] = ControllerEntry(name=name, entry_point=entry_point, systems=tuple(systems),
-                                      description=description, plant_torque=float(plant_torque))  # fmt: skip
+    _REGISTRY[name] = ControllerEntry(name=name, entry_point=entry_point, systems=systems, description=description,
+                                      plant_torque=float(plant_torque), data_files=tuple(data_files))  # fmt: skip
+
+
+_ROOT = Path(__file__).resolve().parents[1]
+
+
+def missing_files(spec: str) -> tuple[str, ...]:
+    """The `ControllerEntry.data_files` of a registered ``spec`` that do not exist yet (empty for other specs)."""
+    _ensure_builtins()
+    e = _REGISTRY.get(spec)
+    return tuple(f for f in e.data_files if not (_ROOT / f).is_file()) if e is not None else ()
 
 
 def registered(system: str | None = None) -> list[ControllerEntry]:
@@ -220,10 +251,13 @@ def make(spec: str, system: str) -> Any:
     if spec in _REGISTRY:
         e = _REGISTRY[spec]
         if system not in e.systems:
-            raise UnknownControllerError(
-                f"controller {spec!r} is defined for {', '.join(e.systems)}, not {system}; "
-                f"controllers for {system}: {', '.join(names(system))}"
+            raise UnsupportedSystemError(
+                f"controller {spec!r} is defined for {', '.join(e.systems)}, not the {system}; registered "
+                f"controllers for the {system}: {', '.join(names(system)) or 'none'}"
             )
+        missing = missing_files(spec)
+        if missing:
+            raise DataFormatError(f"controller {spec!r} needs {', '.join(missing)}, which is not there (yet)")
         return _call(load_attr(e.entry_point), spec, system)
     if ":" in spec:
         return _call(load_attr(spec), spec)
@@ -261,10 +295,13 @@ def build(controller: ControllerSource, system: str) -> tuple[Any, str]:
         A spec (see `make`); an object with the scalar or batch protocol (returned as it is); or a callable
         returning one, called as ``factory(system)`` when one positional argument binds to its signature, else
         ``factory()``.
-    system : {"acrobot", "pendubot"}
+    system : str
+        A registered system (`models.systems.SYSTEMS`).
 
     Raises
     ------
+    UnsupportedSystemError
+        A registered name that is not defined for ``system`` (the message lists those that are).
     ConfigError
         ``controller`` is none of these, or the factory returned something that is not a controller.
     """

@@ -20,6 +20,7 @@ from models.systems import V2_ROBUSTNESS, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.scores import RobustnessScores, final_state_success, free_cost
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
+from workbench.trajectory import Rollouts
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -28,12 +29,14 @@ __all__ = [
     "MODEL_TESTS",
     "N_VALUES",
     "TESTS",
+    "GridRun",
     "RobustnessResult",
     "RunResult",
     "grid_scenarios",
     "model_parameter_values",
     "perturbation_profiles",
     "run_robustness",
+    "simulate_runs",
     "sub_scores",
 ]
 
@@ -83,7 +86,9 @@ def perturbation_profiles(seed: int, n: int = N_PERTURBATIONS) -> list[Perturbat
 
 
 @dataclass(frozen=True)
-class _Run:
+class GridRun:
+    """One run of a one-factor-at-a-time grid: what is varied, its value, the repetition, the scenario."""
+
     test: str
     parameter: str
     value: float
@@ -93,16 +98,16 @@ class _Run:
 
 def grid_scenarios(
     system: str, *, perturbations: Sequence[PerturbationProfile], plant_torque: float = 6.0
-) -> list[_Run]:
+) -> list[GridRun]:
     """The 722 runs of the grid, in the protocol's order (model, noises, responsiveness, delay, perturbations)."""
     nominal = v2_parameters(system, plant_torque)
     active = actuated_joint(system)
-    runs: list[_Run] = []
+    runs: list[GridRun] = []
 
     def add(test: str, parameter: str, value: float, rep: int, plant: DoublePendulumParameters, **dist: Any) -> None:
         label = f"{test}:{parameter}={value:.6g}" + (f"#{rep}" if test.endswith("noise") else "")
         scen = Scenario(plant=plant, actuation="selection", disturbances=Disturbances(**dist), label=label)
-        runs.append(_Run(test, parameter, float(value), rep, scen))
+        runs.append(GridRun(test, parameter, float(value), rep, scen))
 
     for name in MODEL_TESTS:
         for v in model_parameter_values(name, nominal):
@@ -269,9 +274,29 @@ def assemble(system: str, seed: int, results: Sequence[RunResult], profiles: Seq
                             perturbations=tuple(profiles))  # fmt: skip
 
 
+def simulate_runs(
+    controller: Any,
+    runs: Sequence[GridRun],
+    positions: Sequence[int],
+    *,
+    seed: int,
+    config: SimulationConfig | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    backend: str = "auto",
+) -> Rollouts:
+    """Simulate the grid runs at ``positions`` as one batch (any plant model; default config: the v2 grid's).
+
+    Rollout ``i`` of the grid draws its noise from ``SeedSequence(seed, spawn_key=(i, stream))`` whatever the
+    batch around it (its position is its seed key), so any split of a grid into batches gives each run the
+    same noise.
+    """
+    return simulate(controller, [runs[i].scenario for i in positions], config=config or SimulationConfig(),
+                    seed=seed, progress=progress, backend=backend, seed_keys=list(positions))  # type: ignore[arg-type]  # fmt: skip
+
+
 def evaluate_runs(
     controller: Any,
-    runs: Sequence[_Run],
+    runs: Sequence[GridRun],
     positions: Sequence[int],
     *,
     seed: int,
@@ -285,8 +310,7 @@ def evaluate_runs(
     whose rows do not depend on the batch (every built-in but the float32 networks, `workbench.check`) gives
     the same numbers bit for bit.
     """
-    rollouts = simulate(controller, [runs[i].scenario for i in positions], config=SimulationConfig(), seed=seed,
-                        progress=progress, backend=backend, seed_keys=list(positions))  # type: ignore[arg-type]  # fmt: skip
+    rollouts = simulate_runs(controller, runs, positions, seed=seed, progress=progress, backend=backend)
     ok = final_state_success(rollouts.x_final) & np.array([f is None for f in rollouts.failures])
     results = []
     for k, i in enumerate(positions):

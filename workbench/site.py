@@ -23,6 +23,8 @@ import pandas as pd
 
 from models.tables import atomic_write
 from workbench.leaderboard import (
+    CARTPOLE_COLUMNS,
+    CARTPOLE_ROBUSTNESS_COLUMNS,
     CI_SUFFIX,
     COMBINED_COLUMN,
     INTERVAL_COLUMNS,
@@ -75,6 +77,9 @@ def _cell(column: str, row: pd.Series, system: str, pages: set[str]) -> str:
         text = with_interval(value, half, interval_digits(column)) or "-"
         whisker = _whisker(value, half) if column == "Final Score" else ""
         return f'<td data-value="{_esc(value)}">{text} {whisker}</td>'
+    if column in _CARTPOLE_INTERVALS:
+        text = with_interval(value, row.get(column + CI_SUFFIX, math.nan), _CARTPOLE_INTERVALS[column]) or "-"
+        return f'<td data-value="{_esc(value)}">{text}</td>'
     if isinstance(value, float):
         digits = 3 if column in ("RealAI Score", "Torque Smoothness [Nm]") else 1 if column == COMBINED_COLUMN else 2
         return f'<td data-value="{_esc(value)}">{_number(value, digits)}</td>'
@@ -88,19 +93,37 @@ def _slug(name: str) -> str:
     return slug(name)
 
 
-def _table(system: str, frame: pd.DataFrame, pages: set[str]) -> str:
+def _table(system: str, frame: pd.DataFrame, pages: set[str], columns: Sequence[str] = _TABLE_COLUMNS) -> str:
     head = "".join(f'<th class="{"name" if c in ("Controller", "Source", "Status", "Seeds") else ""}">{_esc(c)}</th>'
-                   for c in _TABLE_COLUMNS)  # fmt: skip
+                   for c in columns)  # fmt: skip
     rows = []
     for _, row in frame.iterrows():
         css = ' class="failed"' if str(row["Status"]).startswith("failed") else ""
-        cells = "".join(_cell(c, row, system, pages) for c in _TABLE_COLUMNS)
+        cells = "".join(_cell(c, row, system, pages) for c in columns)
         rows.append(f'<tr data-source="{_esc(row["Source"])}"{css}>{cells}</tr>')
     return (
         f'<div class="filters" id="filter-{system}"><label>filter <input type="search" placeholder="name, status">'
         '</label><label><input type="checkbox" checked> published rows</label></div>'
         f'<table class="leaderboard" id="table-{system}" data-filter="filter-{system}"><thead><tr>{head}</tr></thead>'
         f"<tbody>{''.join(rows)}</tbody></table>"
+    )
+
+
+#: The cart-pole board's interval columns (`workbench.leaderboard.cartpole_leaderboard_frame`) and decimals.
+_CARTPOLE_INTERVALS = {c: 3 if c == "Overall Robustness" else 1 for c in CARTPOLE_ROBUSTNESS_COLUMNS.values()}
+_CARTPOLE_TABLE = [c for c in CARTPOLE_COLUMNS if not c.endswith(CI_SUFFIX) and c not in
+                   ("Protocol", "Config Hash", "Versions", "Platform", "Git Commit")]  # fmt: skip
+
+
+def _cartpole_section(system: str, frame: pd.DataFrame, out: Path) -> str:
+    """The cart-pole's board (`workbench.cartpole_comparison`): its table and the best entry's swing-up GIF."""
+    gifs = sorted((out / system).glob("*/swingup.gif"))
+    gif = f'<img src="{system}/{gifs[0].parent.name}/swingup.gif" alt="the best swing-up">' if gifs else ""
+    return (
+        f'<h2 id="{system}">{_esc(system)}</h2><p class="note">Ranked by the EvolSAC paper\'s swing-up time (s, lower '
+        "is better; the reference row is the time-optimal bound); the robustness columns are our own grid, not the "
+        f'paper\'s. <a href="{system}/leaderboard.md">leaderboard.md</a> · <a href="{system}/leaderboard.csv">'
+        f"leaderboard.csv</a></p>{_table(system, frame, set(), _CARTPOLE_TABLE)}{gif}"
     )
 
 
@@ -208,6 +231,9 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
     sections = []
     for system in systems:
         frame = pd.read_csv(out / system / "leaderboard.csv", keep_default_na=True)
+        if set(CARTPOLE_COLUMNS) <= set(frame.columns):
+            sections.append(_cartpole_section(system, frame, out))
+            continue
         if COMBINED_COLUMN not in frame.columns:  # a board from before the combined test: its cells are empty
             frame[COMBINED_COLUMN] = math.nan
         if not {*_TABLE_COLUMNS, "Final Score" + CI_SUFFIX} <= set(frame.columns):  # written by an older version

@@ -22,9 +22,22 @@ from workbench.errors import DataFormatError
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["CSV_COLUMNS", "Rollouts", "Trajectory", "read_trajectory_csv", "write_trajectory_csv"]
+    from models.systems import PlantModel
+
+__all__ = ["CSV_COLUMNS", "Rollouts", "Trajectory", "csv_columns", "read_trajectory_csv", "write_trajectory_csv"]
 
 CSV_COLUMNS = ("time", "pos_meas1", "pos_meas2", "vel_meas1", "vel_meas2", "tau_con1", "tau_con2")
+#: Models whose trajectory CSV has a published format of its own (by `models.systems.PlantModel.name`).
+_OFFICIAL_COLUMNS = {"double_pendulum": CSV_COLUMNS}
+
+
+def csv_columns(model: PlantModel | None = None) -> tuple[str, ...]:
+    """Header of a trajectory CSV of ``model``: the official one of the double pendulum (`CSV_COLUMNS`, the
+    default), else ``time``, the model's state names and its control names (the cart-pole's ``time, s, theta,
+    ds, dtheta, force``)."""
+    if model is None:
+        return CSV_COLUMNS
+    return _OFFICIAL_COLUMNS.get(model.name, ("time", *model.state_names, *model.control_names))
 
 
 def _frozen_array(a: Any, shape: tuple[int | None, ...], name: str) -> np.ndarray:
@@ -82,11 +95,13 @@ class Trajectory:
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
-    def to_frame(self) -> pd.DataFrame:
-        """The trajectory as a DataFrame with the official CSV columns (`CSV_COLUMNS`)."""
+    def to_frame(self, model: PlantModel | None = None) -> pd.DataFrame:
+        """The trajectory as a DataFrame with the CSV columns of ``model`` (`csv_columns`; default the
+        double pendulum's official `CSV_COLUMNS`)."""
         import pandas as pd
 
-        return pd.DataFrame(np.column_stack([self.t, self.x, self.u]), columns=list(CSV_COLUMNS))
+        columns = _checked_columns(self, model)
+        return pd.DataFrame(np.column_stack([self.t, self.x, self.u]), columns=list(columns))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -131,23 +146,40 @@ class Rollouts:
         return (self[i] for i in range(len(self)))
 
 
-def write_trajectory_csv(traj: Trajectory, path: str | os.PathLike[str]) -> Path:
-    """Write ``traj`` in the official format (``%.18e``, header `CSV_COLUMNS`); ``.gz`` compresses.
+def _checked_columns(traj: Trajectory, model: PlantModel | None) -> tuple[str, ...]:
+    columns = csv_columns(model)
+    if len(columns) != 1 + traj.x.shape[1] + traj.u.shape[1]:
+        raise DataFormatError(
+            f"a trajectory with {traj.x.shape[1]} state and {traj.u.shape[1]} control components does not fit the "
+            f"columns {', '.join(columns)}: pass the plant model it was simulated on"
+        )
+    return columns
+
+
+def write_trajectory_csv(traj: Trajectory, path: str | os.PathLike[str], *, model: PlantModel | None = None) -> Path:
+    """Write ``traj`` with the header `csv_columns` of ``model`` (default: the double pendulum's official
+    format, `CSV_COLUMNS`) at ``%.18e``; ``.gz`` compresses.
 
     The file is written atomically (temporary file, then rename).
     """
-    return write_table(path, np.column_stack([traj.t, traj.x, traj.u]), CSV_COLUMNS, fmt="%.18e")
+    columns = _checked_columns(traj, model)
+    return write_table(path, np.column_stack([traj.t, traj.x, traj.u]), columns, fmt="%.18e")
 
 
-def read_trajectory_csv(path: str | os.PathLike[str], *, n_rows: int | None = 5000) -> Trajectory:
-    """Read a trajectory in the official format.
+def read_trajectory_csv(
+    path: str | os.PathLike[str], *, n_rows: int | None = 5000, model: PlantModel | None = None
+) -> Trajectory:
+    """Read a trajectory CSV (the official format by default).
 
     Parameters
     ----------
     path : path-like
-        CSV file (``.gz`` allowed) with the columns `CSV_COLUMNS` (extra columns are ignored).
+        CSV file (``.gz`` allowed) with the columns `csv_columns` of ``model`` (extra columns are ignored).
     n_rows : int or None
         Required number of rows (5000 for the v2 protocol at dt 0.002 over 10 s); None accepts any.
+    model : PlantModel, optional
+        The plant model of the file's columns (`models.systems.CARTPOLE` for a cart-pole CSV); default the
+        double pendulum's official format.
 
     Raises
     ------
@@ -155,5 +187,7 @@ def read_trajectory_csv(path: str | os.PathLike[str], *, n_rows: int | None = 50
         Missing file or columns, a wrong row count, or non-numeric / non-finite values; the message names the
         file and what was found.
     """
-    table = read_table(path, CSV_COLUMNS, n_rows=n_rows, what="trajectory")
-    return Trajectory(t=table[:, 0], x=table[:, 1:5], u=table[:, 5:7], metadata={"source": str(path)})
+    columns = csv_columns(model)
+    nx = len(columns) - 1 - (model.nu if model is not None else 2)
+    table = read_table(path, columns, n_rows=n_rows, what="trajectory")
+    return Trajectory(t=table[:, 0], x=table[:, 1 : 1 + nx], u=table[:, 1 + nx :], metadata={"source": str(path)})
