@@ -52,6 +52,7 @@ from workbench.comparison import (
     slug,
 )
 from workbench.leaderboard import cartpole_leaderboard_frame, cartpole_markdown
+from workbench.site import write_site
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -268,6 +269,7 @@ def compare_cartpole(
     shown = [{k: v for k, v in r.items() if k != "dependencies"} for r in records]
     atomic_write(base / "records.json", json.dumps(shown, indent=1))
     _write_index(Path(out))
+    write_site(Path(out))
     return CompareResult(tuple(records), csv_path, md_path, tuple(computed), tuple(reused),
                          board=cartpole_leaderboard_frame, notes=tuple(notes))  # fmt: skip
 
