@@ -114,7 +114,8 @@ class MLPActor:
         features = self.features
         if features not in FEATURES:
             raise DataFormatError(f"unknown input features {features!r}; known: {', '.join(FEATURES)}")
-        n_in = 4 if features == "raw" else 6
+        # raw: the observation itself, 4 wide for the double pendulum or ``metadata["inputs"]`` (the cart-pole's 5)
+        n_in = int(self.metadata.get("inputs", 4)) if features == "raw" else 6
         if self.weights[0].shape[1] != n_in or self.weights[-1].shape[0] != 1:
             raise DataFormatError(f"the actor must map {n_in} inputs ({features} features) to 1 action")
 

@@ -501,6 +501,78 @@ def train_sac_command(
     print(f"best policy: {best}")
 
 
+@train_app.command("rl")
+def train_rl_command(
+    algorithm: Annotated[str, typer.Option(help="sac | td3")] = "sac",
+    episodes: Annotated[int, typer.Option(help="episodes in all (300 transitions of 0.01 s each)")] = 1000,
+    seed: Annotated[int, typer.Option(help="seed of the algorithm and of the start noise")] = 0,
+    out: Annotated[Path, typer.Option(help="output directory (checkpoints, evaluations, saved policies)")] = Path(
+        "runs/cartpole-rl"
+    ),
+    resume: Annotated[bool, typer.Option(help="continue the run in --out (e.g. to more --episodes)")] = False,
+    save_at: Annotated[str, typer.Option(help="episodes at which to save the policy")] = "1000,2000",
+    n_envs: Annotated[int, typer.Option(help="environments stepped as one batch")] = 16,
+    gradient_steps: Annotated[int, typer.Option(help="gradient steps per vector step of n-envs transitions")] = 2,
+    learning_starts: Annotated[int, typer.Option(help="transitions before the first gradient step")] = 3000,
+    eval_every: Annotated[int, typer.Option(help="transitions between swing-up evaluations")] = 7500,
+    checkpoint_every: Annotated[int, typer.Option(help="transitions between checkpoints")] = 30_000,
+) -> None:
+    """Train SAC or TD3 on the cart-pole swing-up (the paper's tip reward); saves the policy at --save-at."""
+    with _user_errors():
+        from workbench.training.cartpole_paper import parse_ints
+        from workbench.training.cartpole_rl import EPISODE_STEPS, RLConfig, train_rl
+
+        config = RLConfig(
+            algorithm=algorithm, timesteps=episodes * EPISODE_STEPS, seed=seed, n_envs=n_envs,  # type: ignore[arg-type]
+            gradient_steps=gradient_steps, learning_starts=learning_starts, eval_every=eval_every,
+            checkpoint_every=checkpoint_every, save_at=tuple(e * EPISODE_STEPS for e in parse_ints(save_at)),
+        )  # fmt: skip
+        run = train_rl(config, out, resume=resume, progress_bar=err.is_terminal, command=_invocation())
+    print(f"run: {run}")
+
+
+@train_app.command("cartpole-paper")
+def train_cartpole_paper_command(
+    out: Annotated[Path, typer.Option(help="experiment directory")] = Path("runs/cartpole-paper"),
+    seeds: Annotated[str, typer.Option(help="seeds, e.g. 0-4 or 0,2,5")] = "0-4",
+    algorithms: Annotated[str, typer.Option(help="comma-separated: sac, td3")] = "sac,td3",
+    workers: Annotated[int, typer.Option(help="agents trained at once, one process each")] = 1,
+    resume: Annotated[bool, typer.Option(help="continue the experiment in --out where it stopped")] = False,
+    stages: Annotated[str, typer.Option(help="stages to run: rl, snes, continued (none: only the report)")] = (
+        "rl,snes,continued"
+    ),
+    generations: Annotated[int, typer.Option(help="SNES generations")] = 100,
+    popsize: Annotated[int, typer.Option(help="SNES population")] = 40,
+    sigma: Annotated[float, typer.Option(help="SNES initial standard deviation")] = 0.02,
+    snes_episode: Annotated[int, typer.Option(help="episode of the policy SNES starts from")] = 1000,
+    final_episode: Annotated[int, typer.Option(help="episode the continued RL ends at")] = 2000,
+    n_envs: Annotated[int, typer.Option(help="RL environments stepped as one batch")] = 16,
+    gradient_steps: Annotated[int, typer.Option(help="RL gradient steps per vector step")] = 2,
+    learning_starts: Annotated[int, typer.Option(help="RL transitions before the first gradient step")] = 3000,
+    eval_every: Annotated[int, typer.Option(help="RL transitions between swing-up evaluations")] = 7500,
+    report: Annotated[Path | None, typer.Option(help="write table.md, table.json, figure.png here afterwards")] = None,
+    ship: Annotated[
+        Path | None, typer.Option(help="afterwards copy the best SNES actors and their episode-1000 actors here")
+    ] = None,
+) -> None:
+    """The EvolSAC paper's cart-pole experiment: RL to episode 1000, SNES from it, RL continued to 2000; the table."""
+    with _user_errors():
+        from workbench.training.cartpole_paper import PaperConfig, parse_ints, run_experiment, ship_policies
+        from workbench.training.cartpole_paper import write_report as write_paper_report
+        from workbench.training.cartpole_rl import RLConfig
+
+        rl = RLConfig(n_envs=n_envs, gradient_steps=gradient_steps, learning_starts=learning_starts,
+                      eval_every=eval_every)  # fmt: skip
+        config = PaperConfig(seeds=tuple(parse_ints(seeds)), algorithms=tuple(a for a in algorithms.split(",") if a),
+                             rl=rl, snes_episode=snes_episode, final_episode=final_episode, generations=generations,
+                             popsize=popsize, sigma=sigma)  # fmt: skip
+        run_experiment(config, out, workers=workers, resume=resume, stages=[s for s in stages.split(",") if s])
+        if report is not None:
+            print(write_paper_report(out, report)["snes_reduction"])
+        if ship is not None:
+            print(ship_policies(out, ship))
+
+
 finetune_app = typer.Typer(no_args_is_help=True, help="Fine-tuning pipelines (use --resume after an interruption).")
 app.add_typer(finetune_app, name="finetune")
 

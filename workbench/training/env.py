@@ -34,7 +34,15 @@ from workbench.errors import ConfigError
 from workbench.plant import BatchPlantStep
 from workbench.scores import end_effector_height
 
-__all__ = ["DoublePendulumEnv", "DoublePendulumVecEnv", "EnvConfig", "Randomization", "RewardConfig", "register_envs"]
+__all__ = [
+    "BatchVecEnv",
+    "DoublePendulumEnv",
+    "DoublePendulumVecEnv",
+    "EnvConfig",
+    "Randomization",
+    "RewardConfig",
+    "register_envs",
+]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -353,20 +361,20 @@ class DoublePendulumEnv(gym.Env):
         return obs, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
 
-class DoublePendulumVecEnv(VecEnv):
-    """``n_envs`` environments stepped as one compiled batch (a stable-baselines3 VecEnv).
+class BatchVecEnv(VecEnv):
+    """``n_envs`` environments of one batched core stepped together (a stable-baselines3 VecEnv).
 
-    Ended episodes are reset automatically; their last observation is in ``infos[i]["terminal_observation"]``
-    and ``infos[i]["TimeLimit.truncated"]`` is True for a time-limit truncation (SAC bootstraps through it) and
-    False for a termination (`EnvConfig.terminate_on_fall`).
+    The core holds the state of all environments and gives ``reset_rows(rows)``, ``observe() -> (n, obs)``,
+    ``step(actions (n,)) -> (reward, terminated, truncated)``, ``steps`` (n,) and a generator ``rng``; this class
+    adds SB3's protocol. Ended episodes are reset automatically; their last observation is in
+    ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` is True for a time-limit
+    truncation (SAC bootstraps through it) and False for a termination.
     """
 
-    def __init__(self, config: EnvConfig, n_envs: int, seed: int = 0) -> None:
-        obs_space, act_space = _spaces()
+    def __init__(self, core: Any, n_envs: int, observation_space: gym.spaces.Box, action_space: gym.spaces.Box):
         self.render_mode = None
-        super().__init__(n_envs, obs_space, act_space)
-        self.config = config
-        self._core = _BatchCore(config, n_envs, seed)
+        super().__init__(n_envs, observation_space, action_space)
+        self._core = core
         self._actions = np.zeros(n_envs)
         self._returns = np.zeros(n_envs)
 
@@ -409,7 +417,7 @@ class DoublePendulumVecEnv(VecEnv):
         setattr(self, attr_name, value)
 
     def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
-        raise NotImplementedError("DoublePendulumVecEnv has no per-environment objects to call methods on")
+        raise NotImplementedError(f"{type(self).__name__} has no per-environment objects to call methods on")
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
         return [False] * len(self._indices(indices))
@@ -418,6 +426,18 @@ class DoublePendulumVecEnv(VecEnv):
         if indices is None:
             return list(range(self.num_envs))
         return [indices] if isinstance(indices, int) else list(indices)
+
+
+class DoublePendulumVecEnv(BatchVecEnv):
+    """``n_envs`` acrobot or pendubot environments stepped as one compiled batch (see `BatchVecEnv`).
+
+    A termination is `EnvConfig.terminate_on_fall`'s.
+    """
+
+    def __init__(self, config: EnvConfig, n_envs: int, seed: int = 0) -> None:
+        obs_space, act_space = _spaces()
+        super().__init__(_BatchCore(config, n_envs, seed), n_envs, obs_space, act_space)
+        self.config = config
 
 
 def register_envs() -> None:

@@ -33,6 +33,7 @@ import numpy as np
 from controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
 from controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
 from models.parameters import as_double_pendulum, check_system
+from models.systems import CARTPOLE_SWINGUP, get_system
 from workbench.errors import ConfigError, DataFormatError
 from workbench.protocols import performance_scenario
 from workbench.robustness_grid import TESTS, grid_scenarios, perturbation_profiles
@@ -46,7 +47,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CandidateFitness", "EvolSACConfig", "FitnessResult", "PopulationFitness", "SNESSearch", "finetune_evolsac",
-    "robust_conditions", "sac_action_std",
+    "population_fitness", "robust_conditions", "sac_action_std",
 ]  # fmt: skip
 
 #: Weight bytes of the candidates simulated together (about half this machine's 8 MB L3 cache).
@@ -62,7 +63,9 @@ class EvolSACConfig:
 
     Attributes
     ----------
-    system : {"acrobot", "pendubot"}
+    system : {"acrobot", "pendubot", "cartpole"}
+        The cart-pole's fitness is minus its swing-up time (`population_fitness`; ``action_noise`` must be 0,
+        its run is the protocol's deterministic one).
     generations : int
         SNES generations in all (a resumed run may raise it).
     popsize : int
@@ -110,7 +113,7 @@ class EvolSACConfig:
     plant_torque: float = DEFAULT_TORQUE
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "system", check_system(self.system))
+        object.__setattr__(self, "system", _fine_tunable(self.system))
         if self.objective not in ("performance", "robust"):
             raise ConfigError(f"objective must be 'performance' or 'robust', got {self.objective!r}")
         if self.parameters not in ("hidden", "all"):
@@ -131,6 +134,23 @@ class EvolSACConfig:
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> EvolSACConfig:
         return cls(**data)
+
+
+def _fine_tunable(system: str) -> str:
+    """``system`` if SNES can fine-tune on it: a double pendulum (`check_system`) or the cart-pole swing-up."""
+    if CARTPOLE_SWINGUP in get_system(system).protocols:
+        return system
+    return check_system(system)
+
+
+def population_fitness(layout: ActorLayout, config: EvolSACConfig, *, threads: int = 1) -> Any:
+    """The batched fitness of the system's protocol: `PopulationFitness` (the v2 performance score, double
+    pendulum) or `workbench.training.cartpole_fitness.CartPoleFitness` (minus the cart-pole swing-up time)."""
+    if CARTPOLE_SWINGUP in get_system(config.system).protocols:
+        from workbench.training.cartpole_fitness import CartPoleFitness
+
+        return CartPoleFitness(layout)
+    return PopulationFitness(layout, config, threads=threads)
 
 
 def robust_conditions(
@@ -338,7 +358,7 @@ class CandidateFitness:
 
     def __init__(self, base: MLPActor, config: EvolSACConfig) -> None:
         self.base, self.config = base, config
-        self._fitness: PopulationFitness | None = None
+        self._fitness: Any = None
 
     def __getstate__(self) -> dict[str, Any]:
         return {"base": self.base, "config": self.config}
@@ -348,7 +368,7 @@ class CandidateFitness:
 
     def __call__(self, candidates: np.ndarray, generation: int) -> np.ndarray:
         if self._fitness is None:
-            self._fitness = PopulationFitness(ActorLayout(self.base, self.config.parameters), self.config)
+            self._fitness = population_fitness(ActorLayout(self.base, self.config.parameters), self.config)
         return self._fitness.evaluate(candidates, generation=generation).fitness
 
 
@@ -625,7 +645,7 @@ def _open_run(config: EvolSACConfig, start: MLPActor | str | os.PathLike[str] | 
     return base
 
 
-def _make_search(config: EvolSACConfig, layout: ActorLayout, fitness: PopulationFitness, workers: int
+def _make_search(config: EvolSACConfig, layout: ActorLayout, fitness: Any, workers: int
                  ) -> tuple[SNESSearch, Callable[[], tuple[FitnessResult, np.ndarray]]]:  # fmt: skip
     """The search, and a call that gives the last generation's result with its noiseless centre last, and that
     centre. Locally the centre is simulated in the population's batch; on Ray (``workers`` > 0) here, alone."""
@@ -659,7 +679,7 @@ def _run_generations(config: EvolSACConfig, base: MLPActor, out: Path, resume: b
                      ) -> Path:  # fmt: skip
     ckpt_path, log_path, best_path = out / "checkpoint.npz", out / "generations.csv", out / "best" / "actor.npz"
     layout = ActorLayout(base, config.parameters)
-    fitness = PopulationFitness(layout, config, threads=threads)
+    fitness = population_fitness(layout, config, threads=threads)
     search, centre_result = _make_search(config, layout, fitness, workers)
     rows = read_rows(log_path)
     if resume and ckpt_path.is_file():

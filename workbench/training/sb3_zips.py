@@ -97,12 +97,17 @@ def read_sac_zip(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str
 
 
 def actor_from_sb3(model: Any, metadata: dict[str, Any]) -> MLPActor:
-    """The deterministic actor of a stable-baselines3 SAC model: its ``latent_pi`` layers and ``mu`` head."""
+    """The deterministic actor of a stable-baselines3 SAC model (its ``latent_pi`` layers and ``mu`` head) or TD3
+    model (the linear layers of its ``mu`` network, which ends in a tanh as the SAC actor's squashing)."""
     import torch
 
     from workbench.training.features import TrigFeatures
 
-    layers = [m for m in model.policy.actor.latent_pi if isinstance(m, torch.nn.Linear)] + [model.policy.actor.mu]
+    actor = model.policy.actor
+    if hasattr(actor, "latent_pi"):
+        layers = [m for m in actor.latent_pi if isinstance(m, torch.nn.Linear)] + [actor.mu]
+    else:
+        layers = [m for m in actor.mu if isinstance(m, torch.nn.Linear)]
     metadata = dict(metadata)
     extractor = model.policy.actor.features_extractor
     metadata["features"] = extractor.name if isinstance(extractor, TrigFeatures) else "raw"
