@@ -11,7 +11,6 @@ import os
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
-from models.parameters import check_system
 from models.systems import CARTPOLE_SWINGUP, V2_PERFORMANCE, V2_ROBUSTNESS, System, get_system
 from workbench import registry
 from workbench.errors import ConfigError
@@ -121,7 +120,7 @@ def score(
     if CARTPOLE_SWINGUP in target.protocols:
         return _score_swingup(controller, target, plant_torque)
     target.require_protocol(V2_PERFORMANCE)
-    system = check_system(system)
+    system = target.name
     if isinstance(controller, Trajectory):
         from models.parameters import v2_parameters
 

@@ -42,8 +42,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from models.errors import ConfigError, WorkbenchError
-from models.parameters import check_system
-from models.systems import CARTPOLE_SWINGUP, get_system
+from models.systems import CARTPOLE_SWINGUP, V2_PERFORMANCE, get_system
 from models.tables import atomic_write
 from workbench import registry
 from workbench.distributed import RayBackend, ray_session
@@ -546,7 +545,9 @@ def compare(
             raise ConfigError("the cart-pole's grid is one local batch of 84 runs: compare it without Ray")
         return compare_cartpole(system, specs, out=out, seeds=seeds, force_limit=plant_torque, robustness=robustness,
                                 force=force, progress=progress, animations=animations)  # fmt: skip
-    system = check_system(system)
+    target = get_system(system)
+    target.require_protocol(V2_PERFORMANCE)
+    system = target.name
     if not specs:
         raise ConfigError("compare needs at least one controller")
     seeds = tuple(dict.fromkeys(int(s) for s in seeds))

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from models.errors import ConfigError
-from models.parameters import DoublePendulumParameters, actuated_joint, check_system, v2_parameters
+from models.parameters import DoublePendulumParameters, v2_parameters
 from models.systems import V2_ROBUSTNESS, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.scores import RobustnessScores, final_state_success, free_cost
@@ -101,7 +101,7 @@ def grid_scenarios(
 ) -> list[GridRun]:
     """The 722 runs of the grid, in the protocol's order (model, noises, responsiveness, delay, perturbations)."""
     nominal = v2_parameters(system, plant_torque)
-    active = actuated_joint(system)
+    (active,) = get_system(system).actuated
     runs: list[GridRun] = []
 
     def add(test: str, parameter: str, value: float, rep: int, plant: DoublePendulumParameters, **dist: Any) -> None:
@@ -245,8 +245,8 @@ def run_robustness(
     progress : callable, optional
         ``progress(test, steps_done, n_steps)`` during each test's batch.
     """
+    system = get_system(system).name
     get_system(system).require_protocol(V2_ROBUSTNESS)
-    system = check_system(system)
     check_tests(tests)
     profiles = list(perturbations) if perturbations is not None else perturbation_profiles(seed)
     runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
