@@ -217,8 +217,8 @@ def shipped_cartpole_policy(
     if not path.is_file():
         raise MissingPolicyError(
             f"{path}: the shipped cart-pole policy does not exist yet; make it with 'workbench train cartpole-paper "
-            f"--out runs/cartpole-paper --ship controllers/data/cartpole' (README, 'Cart-pole: the paper's "
-            f"experiment')"
+            f"--out runs/cartpole-paper --workers 2', then ship with the same command and '--resume --stages \"\" "
+            f"--ship controllers/data/cartpole' (README, 'Cart-pole: the paper's experiment')"
         )
     return load_cartpole_policy(path)
 

@@ -7,9 +7,10 @@ Per agent (an algorithm, SAC or TD3, and a seed), three stages, each checkpointe
    swing-up time of the deterministic run from hanging) from the episode-1000 policy: population 40, σ 0.02;
 3. ``continued``: the same RL run continued from its episode-1000 checkpoint and replay buffer to episode 2000.
 
-Stages run stage by stage over all agents (all agents' stage 1 first), ``workers`` agents at a time in
-processes of their own, so an experiment cut short has every agent's earlier stages. A killed run resumes
-where it was (``resume``): finished stages are skipped, a stage in progress continues from its checkpoint.
+Agents run ``workers`` at a time in processes of their own: first stages 1 and 2 of every agent (an agent's SNES
+right after its RL), then stage 3 of every agent, so an experiment cut short has its agents' fine-tuning first.
+A killed run resumes where it was (``resume``): finished stages are skipped, a stage in progress continues from
+its checkpoint.
 
 Layout of an output directory::
 
@@ -208,19 +209,26 @@ def run_experiment(
     out = Path(out)
     _open_experiment(config, out, resume)
     agents = [(a, s) for s in config.seeds for a in config.algorithms]
-    for stage in (s for s in STAGES if s in stages):
-        jobs = [(stage, a, s, config, str(out)) for a, s in agents]
+    # an agent's SNES follows its RL at once (it needs that policy, and it is cheap); the continued RL comes last
+    phases = [tuple(s for s in ("rl", "snes") if s in stages), tuple(s for s in ("continued",) if s in stages)]
+    for phase in (p for p in phases if p):
+        jobs = [(phase, a, s, config, str(out)) for a, s in agents]
         if workers == 1:
             for job in jobs:
-                _report(lambda job=job: _run_stage(*job), job, log)  # type: ignore[misc]
+                _report(lambda job=job: _run_stages(*job), job, log)  # type: ignore[misc]
             continue
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {pool.submit(_run_stage, *job): job for job in jobs}
+            futures = {pool.submit(_run_stages, *job): job for job in jobs}
             for future in as_completed(futures):
                 _report(future.result, futures[future], log)
+
+
+def _run_stages(stages: tuple[str, ...], algorithm: str, seed: int, config: PaperConfig, out: str) -> str:
+    """Stages of one agent in order (in a worker process); returns a line for the log."""
+    return "; ".join(_run_stage(stage, algorithm, seed, config, out) for stage in stages)
 
 
 def _report(result: Callable[[], str], job: tuple[Any, ...], log: Callable[[str], None] | None) -> None:
@@ -229,7 +237,7 @@ def _report(result: Callable[[], str], job: tuple[Any, ...], log: Callable[[str]
     try:
         line = result()
     except Exception as exc:  # noqa: BLE001 -- logged with the agent; the experiment goes on
-        line = f"{job[1]} seed {job[2]}: stage {job[0]} FAILED ({type(exc).__name__}: {exc})"
+        line = f"{job[1]} seed {job[2]}: stages {', '.join(job[0])} FAILED ({type(exc).__name__}: {exc})"
     if log is not None:
         log(f"[{time.strftime('%H:%M:%S')}] {line}")
 
@@ -247,7 +255,7 @@ def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[st
     Each entry: ``algorithm``, ``seed``; ``rl`` (swing-up time [s] of the episode-``snes_episode`` policy),
     ``snes`` (of the best SNES centre), ``continued`` (of the episode-``final_episode`` policy), NaN when not
     there yet; ``curve`` (episodes, swing-up times of the RL evaluations) and ``snes_curve`` (generations,
-    swing-up times of the centres).
+    swing-up time of the best centre so far: the one `finetune_evolsac` keeps).
     """
     results: dict[str, dict[str, Any]] = {}
     for seed in config.seeds:
@@ -256,12 +264,13 @@ def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[st
             rows = read_rows(agent / "rl" / "evaluations.csv")
             gens = read_rows(agent / "snes" / "generations.csv")
             results[agent.name] = {
-                "algorithm": algorithm, "seed": seed,
+                "algorithm": algorithm, "seed": seed, "episodes": (config.snes_episode, config.final_episode),
                 "rl": _policy_time(policy_path(agent / "rl", config.snes_episode * EPISODE_STEPS)),
                 "snes": _policy_time(agent / "snes" / "best" / "actor.npz") if gens else float("nan"),
                 "continued": _policy_time(policy_path(agent / "rl", config.final_episode * EPISODE_STEPS)),
                 "curve": ([r["episodes"] for r in rows], [r["swingup_time"] for r in rows]),
-                "snes_curve": ([r["generation"] for r in gens], [-r["centre_fitness"] for r in gens]),
+                "snes_curve": ([r["generation"] for r in gens],
+                               list(np.minimum.accumulate([-r["centre_fitness"] for r in gens]))),
             }  # fmt: skip
     return results
 
@@ -345,6 +354,13 @@ def plot_paper_figure(results: dict[str, dict[str, Any]], bound: Bound, path: Pa
         agents = [r for r in results.values() if r["algorithm"] == algorithm]
         _band(ax_rl, [a["curve"] for a in agents], algorithm.upper(), color)
         _band(ax_es, [a["snes_curve"] for a in agents], f"{algorithm.upper()}+SNES", color)
+        name = algorithm.upper()
+        if agents:
+            ends = agents[0].get("episodes", (1000, 2000))
+            ax_rl.plot(ends, [PAPER_FIGURES[name], PAPER_FIGURES[f"{name} continued"]], "x", color=color, ms=8,
+                       label=f"paper, {name}")  # fmt: skip
+            last = max((a["snes_curve"][0][-1] for a in agents if a["snes_curve"][0]), default=0.0)
+            ax_es.plot([last], [PAPER_FIGURES[f"{name}+SNES"]], "x", color=color, ms=8, label=f"paper, {name}+SNES")
     for ax in (ax_rl, ax_es):
         ax.axhline(bound.score, color="k", ls="--", lw=1, label=f"time-optimal bound ({bound.score:.2f} s)")
         ax.grid(alpha=0.3)
@@ -375,11 +391,19 @@ def write_report(out: str | os.PathLike[str], report_dir: str | os.PathLike[str]
     table["agents"] = {k: {key: _finite_or_none(v[key]) for key in ("algorithm", "seed", "rl", "snes", "continued")}
                        for k, v in results.items()}  # fmt: skip
     table["experiment"] = config.to_json()
+    table["protocol"] = "cartpole-swingup"
+    table["provenance"] = _provenance()
     report.mkdir(parents=True, exist_ok=True)
     (report / "table.json").write_text(json.dumps(table, indent=1, allow_nan=False))
     (report / "table.md").write_text(table_markdown(table) + "\n")
     plot_paper_figure(results, bound, report / "figure.png")
     return table
+
+
+def _provenance() -> dict[str, Any]:
+    from workbench.comparison import provenance
+
+    return provenance()
 
 
 def _finite_or_none(value: Any) -> Any:
@@ -408,7 +432,8 @@ def ship_policies(out: str | os.PathLike[str], dest: str | os.PathLike[str]) -> 
         for file, (source, swingup) in sources.items():
             actor = load_actor(source)
             meta = {**actor.metadata, "experiment": str(out), "agent": name, "source": str(source),
-                    "swingup_time": swingup, "command": "workbench train cartpole-paper"}  # fmt: skip
+                    "swingup_time": swingup, "command": "workbench train cartpole-paper",
+                    "git_commit": _provenance()["git_commit"]}  # fmt: skip
             replace_meta = type(actor)(actor.weights, actor.biases, meta)
             replace_meta.save(dest / file)
             chosen[file] = name
