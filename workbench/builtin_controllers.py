@@ -80,6 +80,19 @@ register(
     systems=("cartpole",),
     description="energy-shaping swing-up, then LQR around the upright over the rail's origin",
 )
-# The learned cart-pole entries (SAC, TD3 and their SNES fine-tunings, workbench/training) are registered here
-# with their shipped policy files as data_files: while a file is missing, compare and the contract test skip
-# the entry with the reason.
+# The learned cart-pole entries (workbench/training/cartpole_paper.py): SAC and TD3 on the paper's tip reward at
+# episode 1000 and each fine-tuned by SNES on the swing-up time. Their shipped policy files are data_files: while
+# one is missing, compare and the contract test skip the entry with the reason.
+for _name, _factory, _file, _what in (
+    ("cartpole-sac", "cartpole_sac", "sac", "SAC (stable-baselines3) on the paper's tip reward, episode 1000"),
+    ("cartpole-td3", "cartpole_td3", "td3", "TD3 (stable-baselines3) on the paper's tip reward, episode 1000"),
+    ("cartpole-sac-snes", "cartpole_sac_snes", "sac-snes", "cartpole-sac fine-tuned by SNES on the swing-up time"),
+    ("cartpole-td3-snes", "cartpole_td3_snes", "td3-snes", "cartpole-td3 fine-tuned by SNES on the swing-up time"),
+):
+    register(
+        _name,
+        f"controllers.cartpole_policy:{_factory}",
+        systems=("cartpole",),
+        description=f"{_what} (controllers/data/cartpole/{_file}.npz)",
+        data_files=(f"controllers/data/cartpole/{_file}.npz",),
+    )
