@@ -759,7 +759,7 @@ def compare_command(
     out_console = result.leaderboard_md.read_text()
     print(out_console)
     for note in result.notes:
-        err.print(f"note: {note}", highlight=False)
+        err.print(f"note: {note}", highlight=False, soft_wrap=True)
     print(f"computed {len(result.computed)}, reused {len(result.reused)} cached result(s); "
           f"reports in {result.leaderboard_md.parent}")  # fmt: skip
 
