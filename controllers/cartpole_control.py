@@ -122,7 +122,7 @@ class MinTimeTVLQRConfig:
     force_fraction : float
         Force bound of the minimum-time reference as a fraction of the plant's limit, in (0, 1]: the rest is the
         feedback's margin (the reference is bang-bang at its bound). The default's measured cost and benefit are
-        in the README ("Cart-pole"); a fraction without a shipped solution is solved at construction (~2 s).
+        in the README ("Cart-pole"); a fraction without a shipped solution is solved at construction (2-3 s).
     tracking : UprightLQRConfig
         TVLQR weights along the reference; the same weights give the terminal cost and the LQR that holds the
         top after the reference ends.
@@ -144,6 +144,15 @@ class MinTimeTVLQRConfig:
 def tvlqr_reference(params: CartPoleParameters, dt: float, config: MinTimeTVLQRConfig) -> ReferenceTrajectory:
     """The minimum-time swing-up on the grid ``k dt`` with its TVLQR gains (the last sample's: the upright LQR).
 
+    Parameters
+    ----------
+    params : CartPoleParameters
+        The controller's model (reference, Jacobians, LQR); the reference's bound is ``force_fraction`` of its
+        ``force_limit``.
+    dt : float
+        Control step [s].
+    config : MinTimeTVLQRConfig
+
     Returns
     -------
     ReferenceTrajectory
@@ -153,9 +162,8 @@ def tvlqr_reference(params: CartPoleParameters, dt: float, config: MinTimeTVLQRC
     """
     solution = min_time_reference(params, config.force_fraction * params.force_limit)
     ref = sample_on_grid(solution, params, dt, config.hold_steps)
-    jacobians = cartpole_symbolic().rk4_jacobians.map(ref.u.shape[0] - 1)
-    Ad, Bd = jacobians(ref.x[:-1].T, ref.u[:-1].T, params.vector(), dt)
     m = ref.u.shape[0] - 1
+    Ad, Bd = cartpole_symbolic().rk4_jacobians.map(m)(ref.x[:-1].T, ref.u[:-1].T, params.vector(), dt)
     A = np.array(Ad).reshape(4, m, 4).transpose(1, 0, 2)  # CasADi's map stacks the outputs side by side
     B = np.array(Bd).reshape(4, m, 1).transpose(1, 0, 2)
     K_top, S_top = upright_lqr(params, dt, config.tracking)
