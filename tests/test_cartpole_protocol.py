@@ -208,6 +208,26 @@ def test_robustness_grid_scores_and_determinism(tvlqr):
     assert json.loads(result.dumps())["protocol"] == ROBUSTNESS_VERSION
 
 
+class FailsLate:
+    """Pushes, then raises after 1 s: every rollout fails (and no run scores)."""
+
+    def reset(self) -> None:
+        pass
+
+    def get_control_output(self, x, t):
+        if t > 1.0:
+            raise RuntimeError("lost the encoder")
+        return np.ones(1)
+
+
+def test_a_failing_controller_fails_every_run():
+    result = run_cartpole_robustness(FailsLate(), factors=("delay",))
+    assert len(result.runs) == 7 and not any(r.success for r in result.runs)
+    assert all("lost the encoder" in r.failure for r in result.runs) and result.scores["delay"] == 0.0
+    single = run_swingup(FailsLate())
+    assert single.swingup_time == math.inf and "lost the encoder" in single.as_dict()["failure"]
+
+
 # -- registry, contract, errors --------------------------------------------------------------------------------
 def test_check_controller_on_the_cartpole():
     from workbench.check import check_controller
