@@ -133,10 +133,11 @@ def _torques(call: Callable[..., Any], args: tuple[Any, ...], shape: tuple[int, 
 
 @dataclass(frozen=True)
 class _Calls:
-    """What the calls of a check feed and expect: the control width and the time step between calls [s]."""
+    """What the calls of a check feed and expect: the control width, its unit and the time step [s]."""
 
     nu: int
     dt: float
+    unit: str = "Nm"
 
 
 def _scalar_outputs(ctrl: Any, xs: np.ndarray, calls: _Calls) -> tuple[np.ndarray, float]:
@@ -239,7 +240,7 @@ def check_controller(
     scenario = default_scenario(target, controller, plant_torque)
     high = STATE_BOXES[target.model.name]
     xs = np.random.default_rng(seed).uniform(-high, high, size=(n_states, target.nx))
-    calls = _Calls(nu=target.nu, dt=target.dt)
+    calls = _Calls(nu=target.nu, dt=target.dt, unit=target.model.control_units[0])
     items: list[CheckItem] = []
     seconds = float("nan")
     try:
@@ -254,9 +255,8 @@ def check_controller(
     first_bad = f"{bad.sum()} non-finite torques, first at call {np.argwhere(bad)[0][0]}" if bad.any() else None
     items.append(CheckItem("finite", first_bad is None, first_bad or "all torques finite"))
     limit = np.array(scenario.control_limit())
-    unit = target.model.control_units[0]
-    over = _limit_detail(u, limit, unit)
-    items.append(CheckItem("torque limit", over is None, over or f"|u| <= {limit.tolist()} {unit}"))
+    over = _limit_detail(u, limit, calls.unit)
+    items.append(CheckItem("torque limit", over is None, over or f"|u| <= {limit.tolist()} {calls.unit}"))
     items.append(_determinism(ctrl, xs, u, batch, batch_rows, scenario, rollout_seconds, target, calls))
     if batch:
         items.append(_batch_matches_alone(ctrl, xs, u, batch_rows, scalar, calls))
@@ -332,7 +332,8 @@ def _batch_matches_alone(ctrl: Any, xs: np.ndarray, together: np.ndarray, rows: 
         close = np.isclose(alone, inside, rtol=BATCH_RTOL, atol=BATCH_ATOL)
         if not close.all():
             k = int(np.argwhere(~close)[0][0])
+            versus = f"({alone[k].tolist()} vs {inside[k].tolist()} {calls.unit})"
             return CheckItem("batch == scalar", False, f"{what} gives other torques than row {row} of a batch of "
-                             f"{rows} from call {k} on ({alone[k].tolist()} vs {inside[k].tolist()} Nm)")  # fmt: skip
+                             f"{rows} from call {k} on {versus}")  # fmt: skip
         worst = max(worst, float(np.abs(alone - inside).max()))
-    return CheckItem("batch == scalar", True, f"{len(cases)} comparisons; largest difference {worst:.1e} Nm")
+    return CheckItem("batch == scalar", True, f"{len(cases)} comparisons; largest difference {worst:.1e} {calls.unit}")
