@@ -287,4 +287,7 @@ def test_compare_cartpole(tvlqr, tmp_path, monkeypatch):
     frame = result.to_frame()
     skipped = frame[frame["Controller"] == entry.name].iloc[0]
     assert skipped["Status"].startswith("skipped: ") and skipped["Rank"] == 3
-    assert "Left out" in result.leaderboard_md.read_text()
+    markdown = result.leaderboard_md.read_text()
+    assert "Left out" in markdown
+    table = [line for line in markdown.splitlines() if line.startswith("|")]
+    assert len(table) == 2 + 3 and len({line.count("|") for line in table}) == 1  # one cell per column

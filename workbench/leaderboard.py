@@ -203,7 +203,7 @@ CARTPOLE_SWINGUP_COLUMNS = {
     "swingup_time": "Swing-up Time [s]",
     "success": "Swing-up Success",
     "final_tip_distance": "Final Tip Distance [m]",
-    "max_cart_excursion": "Max |s| [m]",
+    "max_cart_excursion": "Max Cart Excursion [m]",
 }
 CARTPOLE_COLUMNS = ["Rank", "Controller", "Source", *CARTPOLE_SWINGUP_COLUMNS.values(),
                     *[c for name in CARTPOLE_ROBUSTNESS_COLUMNS.values() for c in (name, name + CI_SUFFIX)],
@@ -246,7 +246,8 @@ def cartpole_markdown(frame: pd.DataFrame) -> str:
     """Markdown of `cartpole_leaderboard_frame`: times 2 decimals, distances 3, robustness percentages 1 decimal
     and the overall score 3, each as ``mean ± half-width`` of its 95 % interval over the seeds."""
     shown = frame.drop(columns=["Protocol", "Config Hash", "Versions", "Platform", "Git Commit"])
-    shown = shown.round({"Swing-up Time [s]": 2, "Final Tip Distance [m]": 3, "Max |s| [m]": 2}).astype(object)
+    rounding = {"Swing-up Time [s]": 2, "Final Tip Distance [m]": 3, "Max Cart Excursion [m]": 2}
+    shown = shown.round(rounding).astype(object)
     for name in CARTPOLE_ROBUSTNESS_COLUMNS.values():
         digits = 3 if name == "Overall Robustness" else 1
         pairs = zip(frame[name], frame[name + CI_SUFFIX], strict=True)
