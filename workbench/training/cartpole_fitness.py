@@ -91,6 +91,9 @@ class CartPoleFitness:
         Maps flat parameter vectors to actors (the start actor's architecture).
     """
 
+    #: A candidate's fitness is its own noiseless score (`workbench.training.evolsac` keeps the best candidate).
+    deterministic = True
+
     def __init__(self, layout: ActorLayout) -> None:
         self.layout = layout
         self.force = float(layout.base.metadata.get("force", DEFAULT_FORCE))

@@ -255,7 +255,7 @@ def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[st
     Each entry: ``algorithm``, ``seed``; ``rl`` (swing-up time [s] of the episode-``snes_episode`` policy),
     ``snes`` (of the best SNES centre), ``continued`` (of the episode-``final_episode`` policy), NaN when not
     there yet; ``curve`` (episodes, swing-up times of the RL evaluations) and ``snes_curve`` (generations,
-    swing-up time of the best centre so far: the one `finetune_evolsac` keeps).
+    swing-up time of the best actor so far, centre or candidate: the one `finetune_evolsac` keeps).
     """
     results: dict[str, dict[str, Any]] = {}
     for seed in config.seeds:
@@ -270,7 +270,7 @@ def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[st
                 "continued": _policy_time(policy_path(agent / "rl", config.final_episode * EPISODE_STEPS)),
                 "curve": ([r["episodes"] for r in rows], [r["swingup_time"] for r in rows]),
                 "snes_curve": ([r["generation"] for r in gens],
-                               list(np.minimum.accumulate([-r["centre_fitness"] for r in gens]))),
+                               list(np.minimum.accumulate([-max(r["centre_fitness"], r["best"]) for r in gens]))),
             }  # fmt: skip
     return results
 
@@ -367,7 +367,7 @@ def plot_paper_figure(results: dict[str, dict[str, Any]], bound: Bound, path: Pa
         ax.legend(fontsize=8)
     ax_rl.set_xlabel("RL episodes")
     ax_rl.set_ylabel("swing-up time [s] (3 s: never up)")
-    ax_es.set_xlabel("SNES generations (from the episode-1000 policy)")
+    ax_es.set_xlabel("SNES generations from the episode-1000 policy (best actor so far)")
     ax_rl.set_title("RL")
     ax_es.set_title("SNES fine-tuning")
     save_figure(fig, path, dpi=90)

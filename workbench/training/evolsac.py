@@ -496,6 +496,10 @@ class SNESSearch:
         searcher._update_distribution(gradients)
         searcher._first_iter = True
 
+    def population_values(self) -> np.ndarray:
+        """The last population (P, D), in the order of the fitness `step` returned."""
+        return self._searcher.population.access_values(keep_evals=True).detach().cpu().numpy().copy()
+
     @property
     def centre(self) -> np.ndarray:
         """Mean (D,) of the distribution the last population was drawn from (before any step: the next one)."""
@@ -689,7 +693,11 @@ def _run_generations(config: EvolSACConfig, base: MLPActor, out: Path, resume: b
         except (OSError, ValueError, KeyError) as exc:
             raise DataFormatError(f"{ckpt_path}: cannot read the checkpoint ({type(exc).__name__}: {exc})") from exc
         rows = [r for r in rows if r["generation"] < search.generation]
-    best = max((r["centre_fitness"] for r in rows), default=-np.inf)
+    # a deterministic fitness (the cart-pole's) scores a candidate by its own noiseless run: the best candidate is
+    # kept as well as the best centre (with noisy candidates, as the double pendulum's, only centres are)
+    deterministic = bool(getattr(fitness, "deterministic", False))
+    best = max((max(r["centre_fitness"], r["best"]) if deterministic else r["centre_fitness"] for r in rows),
+               default=-np.inf)  # fmt: skip
     wall0 = rows[-1]["wall_time_s"] if rows else 0.0
     started = time.monotonic()
 
@@ -717,6 +725,11 @@ def _run_generations(config: EvolSACConfig, base: MLPActor, out: Path, resume: b
                 centre.save(best_path)
             if kept:
                 centre.save(centre_path(out, g))  # save() creates centres/
+        if deterministic and row["best"] > best:
+            best = row["best"]
+            values = search.population_values()[int(np.argmax(evals))]
+            layout.actor(values, finetuned="evolsac", objective=config.objective, generation=g, candidate=True
+                         ).save(best_path)  # fmt: skip
         append_row(log_path, _LOG_FIELDS, row)
         rows.append(row)
         tmp = out / ".checkpoint.tmp.npz"
