@@ -239,6 +239,24 @@ def test_check_controller_on_the_cartpole():
     assert [i.name for i in over.failures] == ["torque limit"] and "2.5 N" in str(over)
 
 
+def test_a_policy_file_is_a_cartpole_spec(tmp_path):
+    """An exported actor (.npz) runs on the cart-pole as `controllers.cartpole_policy.CartPolePolicy`."""
+    from controllers.cartpole_policy import CartPolePolicy
+    from controllers.sac import MLPActor
+    from workbench.check import check_controller
+
+    rng = np.random.default_rng(0)
+    shapes = [(8, 5), (1, 8)]
+    weights = tuple(rng.normal(0, 0.5, s).astype(np.float32) for s in shapes)
+    biases = tuple(np.zeros(s[0], np.float32) for s in shapes)
+    actor = MLPActor(weights, biases, {"system": "cartpole", "force": 2.5, "inputs": 5})
+    path = str(actor.save(tmp_path / "actor.npz"))
+    assert isinstance(wb.make(path, "cartpole"), CartPolePolicy)
+    assert check_controller(path, "cartpole").passed
+    with pytest.raises(DataFormatError, match="gone.npz"):
+        wb.make(str(tmp_path / "gone.npz"), "cartpole")
+
+
 def test_an_entry_for_another_system_is_a_typed_error(monkeypatch):
     with pytest.raises(UnsupportedSystemError, match="'tvlqr' is defined for acrobot, pendubot, not the cartpole; "
                                                      "registered controllers for the cartpole: "):  # fmt: skip

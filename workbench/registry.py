@@ -11,7 +11,8 @@ A controller spec given to `make` is one of
   a factory) returning a controller,
 * the name of a ``workbench.controllers`` entry point of an installed package (also a zero-argument callable),
 * a learned policy file, ``path/to/actor.npz`` (an exported actor) or ``path/to/model.zip`` (a stable-baselines3
-  SAC zip), run as `controllers.sac.SACController` (e.g. a training checkpoint, without shipping it).
+  SAC zip), run as `controllers.sac.SACController` (e.g. a training checkpoint, without shipping it); on the
+  cart-pole an exported actor, run as `controllers.cartpole_policy.CartPolePolicy`.
 """
 
 from __future__ import annotations
@@ -239,15 +240,28 @@ def _policy_file(spec: str) -> Path | None:
     return Path(spec) if spec.lower().endswith(POLICY_SUFFIXES) and ":" not in spec else None
 
 
+#: The loader of a learned-policy file by plant model (`models.systems.PlantModel.name`), ``loader(path)``; the
+#: double pendulum's (an exported actor or an SB3 zip) is `controllers.sac.SACController`.
+_POLICY_LOADERS = {"cartpole": "controllers.cartpole_policy:load_cartpole_policy"}
+
+
+def _policy_controller(policy: Path, system: str) -> Any:
+    """The controller of a learned-policy file on ``system``."""
+    loader = _POLICY_LOADERS.get(get_system(system).model.name)
+    if loader is not None:
+        return load_attr(loader)(policy)
+    from controllers.sac import SACController, load_policy
+
+    return SACController(load_policy(policy, system), system)
+
+
 def make(spec: str, system: str) -> Any:
     """Build the controller named by ``spec`` for ``system`` (see the module docstring for the forms)."""
     system = get_system(system).name
     _ensure_builtins()
     policy = _policy_file(spec)
     if policy is not None and spec not in _REGISTRY:
-        from controllers.sac import SACController, load_policy
-
-        return SACController(load_policy(policy, system), system)
+        return _policy_controller(policy, system)
     if spec in _REGISTRY:
         e = _REGISTRY[spec]
         if system not in e.systems:
