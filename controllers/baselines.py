@@ -20,7 +20,8 @@ from controllers.mpc import ILQRMPC, MPCConfig
 from controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
 from controllers.tvlqr import multi_model_riccati_gains, riccati_gains
 from models.errors import ConfigError, DataFormatError
-from models.parameters import DoublePendulumParameters, actuated_joint, check_system, v2_parameters
+from models.parameters import DoublePendulumParameters, v2_parameters
+from models.systems import actuated_joint, check_system
 
 __all__ = [
     "SPREAD_PARAMETERS",

@@ -17,7 +17,7 @@ import numpy as np
 from controllers.base import BatchControllerBase
 from controllers.sac import MLPActor, normalize_observation, observation_features
 from models.errors import ConfigError
-from models.parameters import actuated_joint, check_system
+from models.systems import actuated_joint, check_system
 
 __all__ = ["ActorLayout", "ActorPopulation", "PopulationController"]
 

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from models.errors import ConfigError, SolverError
-from models.parameters import DoublePendulumParameters, actuated_joint
+from models.parameters import DoublePendulumParameters
+from models.systems import actuated_joint
 
 __all__ = ["ILQRProblem", "ILQRResult", "PendulumDynamics", "ilqr", "pendulum_dynamics"]
 

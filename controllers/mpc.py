@@ -28,8 +28,9 @@ from controllers.trajectory import ReferenceTrajectory
 from controllers.tvlqr import riccati_gains
 from models.compiled import BatchFunction
 from models.errors import ConfigError
-from models.parameters import actuated_joint, v2_parameters
+from models.parameters import v2_parameters
 from models.symbolic import NP, symbolic_dynamics
+from models.systems import actuated_joint
 
 __all__ = ["ILQRMPC", "MPCConfig"]
 

@@ -12,7 +12,8 @@ from controllers.combined import GoalBox, SwitchingController
 from controllers.lqr import LQRConfig, LQRController
 from controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
 from models.errors import ConfigError
-from models.parameters import check_system, v2_parameters
+from models.parameters import v2_parameters
+from models.systems import check_system
 
 __all__ = ["official_reference_trajectory", "ref_ilqr_riccati"]
 

@@ -17,7 +17,8 @@ from controllers.baselines import TUNED_TVLQR, ModelSpread, TVLQRConfig, tvlqr
 from controllers.estimation import DelayPredictor, EstimatedController, Estimator, KalmanConfig, ModelKalmanFilter
 from controllers.friction import FrictionCompensated, FrictionModel
 from models.errors import ConfigError
-from models.parameters import check_system, v2_parameters
+from models.parameters import v2_parameters
+from models.systems import check_system
 
 __all__ = [
     "TUNED_FRONT",

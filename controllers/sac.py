@@ -23,7 +23,7 @@ import numpy as np
 
 from controllers.base import BatchControllerBase
 from models.errors import DataFormatError
-from models.parameters import actuated_joint, check_system
+from models.systems import actuated_joint, check_system
 
 __all__ = [
     "MLPActor", "SACController", "load_actor", "load_policy", "normalize_observation",

@@ -16,8 +16,9 @@ import numpy as np
 
 from controllers.trajectory import ReferenceTrajectory
 from models.errors import ConfigError, SolverError
-from models.parameters import DoublePendulumParameters, actuated_joint, check_system, v2_parameters
+from models.parameters import DoublePendulumParameters, v2_parameters
 from models.symbolic import symbolic_dynamics
+from models.systems import actuated_joint, check_system
 
 __all__ = ["SwingUpConfig", "optimise_swingup"]
 

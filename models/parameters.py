@@ -16,22 +16,24 @@ from typing import Literal
 import numpy as np
 
 from models.data_files import read_parameter_file
-from models.errors import ConfigError, UnsupportedProtocolError
+from models.errors import ConfigError, UnknownSystemError, UnsupportedProtocolError, did_you_mean
 
 __all__ = [
+    "ACTUATED_JOINT",
     "PARAMETER_NAMES",
     "SYSTEMS",
     "DoublePendulumParameters",
     "SystemName",
-    "actuated_joint",
     "as_double_pendulum",
-    "check_system",
     "load_parameters",
     "v2_parameters",
 ]
 
 SystemName = Literal["acrobot", "pendubot"]
 SYSTEMS: tuple[SystemName, ...] = ("acrobot", "pendubot")
+#: The actuated joint of each double pendulum: the elbow (1) for the acrobot, the shoulder (0) for the pendubot
+#: (`models.systems.System.actuated` is made from it).
+ACTUATED_JOINT: dict[SystemName, int] = {"acrobot": 1, "pendubot": 0}
 
 #: Order of the parameter vector ``p`` used by the symbolic and compiled dynamics.
 PARAMETER_NAMES: tuple[str, ...] = (
@@ -39,32 +41,6 @@ PARAMETER_NAMES: tuple[str, ...] = (
 )  # fmt: skip
 
 _YAML_KEYS = frozenset(PARAMETER_NAMES) | {"tl1", "tl2"}
-
-
-def check_system(system: str) -> SystemName:
-    """Return ``system`` if it names a double pendulum (`SYSTEMS`).
-
-    Raises
-    ------
-    UnsupportedProtocolError
-        ``system`` is a registered system of another model (the cart-pole): what asked needs a double pendulum.
-    UnknownSystemError
-        No registered system has that name.
-    """
-    if system in SYSTEMS:
-        return system  # type: ignore[return-value]
-    from models.systems import get_system  # here: models.systems imports this module
-
-    other = get_system(system)  # UnknownSystemError with every registered name
-    raise UnsupportedProtocolError(
-        f"this needs a double pendulum ({', '.join(SYSTEMS)}), not the {other.name}; the {other.name}'s "
-        f"protocols: {', '.join(other.protocols)}"
-    )
-
-
-def actuated_joint(system: str) -> int:
-    """Index of the actuated joint: 1 (elbow) for the acrobot, 0 (shoulder) for the pendubot."""
-    return 1 if check_system(system) == "acrobot" else 0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -141,8 +117,12 @@ class DoublePendulumParameters:
 
     def for_system(self, system: str, torque: float) -> DoublePendulumParameters:
         """Copy with torque limit ``torque`` on the system's actuated joint and 0 on the passive one."""
+        if system not in ACTUATED_JOINT:
+            raise UnknownSystemError(  # models.systems.check_system names the other systems and their protocols
+                f"a double pendulum is one of {', '.join(SYSTEMS)}, got {system!r}" + did_you_mean(system, SYSTEMS)
+            )
         limit = [0.0, 0.0]
-        limit[actuated_joint(system)] = float(torque)
+        limit[ACTUATED_JOINT[system]] = float(torque)  # type: ignore[index]
         return self.replace(torque_limit=(limit[0], limit[1]))
 
 

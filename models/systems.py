@@ -38,7 +38,8 @@ from typing import Any, Literal, Protocol
 import numpy as np
 
 from models.errors import ConfigError, UnknownSystemError, UnsupportedProtocolError, did_you_mean
-from models.parameters import PARAMETER_NAMES, v2_parameters
+from models.parameters import ACTUATED_JOINT, PARAMETER_NAMES, SystemName, v2_parameters
+from models.parameters import SYSTEMS as DOUBLE_PENDULUM_SYSTEMS
 
 __all__ = [
     "CARTPOLE",
@@ -53,6 +54,8 @@ __all__ = [
     "SymbolicModel",
     "System",
     "UnsupportedProtocolError",
+    "actuated_joint",
+    "check_system",
     "get_system",
     "plant_model_of",
 ]
@@ -323,8 +326,7 @@ def _double_pendulum_system(name: str, actuated: int) -> System:
 #: Every registered system by name.
 SYSTEMS: Mapping[str, System] = MappingProxyType(
     {
-        "acrobot": _double_pendulum_system("acrobot", 1),
-        "pendubot": _double_pendulum_system("pendubot", 0),
+        **{name: _double_pendulum_system(name, joint) for name, joint in ACTUATED_JOINT.items()},
         # dt: the EvolSAC paper's training step (its protocol samples every 0.05 s, workbench.cartpole_scores)
         "cartpole": System(
             name="cartpole",
@@ -355,3 +357,28 @@ def get_system(name: str | System) -> System:
             f"unknown system {name!r}; known systems: {', '.join(SYSTEMS)}." + did_you_mean(str(name), SYSTEMS)
         )
     return system
+
+
+def check_system(system: str) -> SystemName:
+    """Return ``system`` if it names a double pendulum (``"acrobot"``, ``"pendubot"``).
+
+    Raises
+    ------
+    UnsupportedProtocolError
+        ``system`` is a registered system of another model (the cart-pole): what asked needs a double pendulum.
+    UnknownSystemError
+        No registered system has that name.
+    """
+    if system in DOUBLE_PENDULUM_SYSTEMS:
+        return system  # type: ignore[return-value]
+    other = get_system(system)  # UnknownSystemError with every registered name
+    raise UnsupportedProtocolError(
+        f"this needs a double pendulum ({', '.join(DOUBLE_PENDULUM_SYSTEMS)}), not the {other.name}; the "
+        f"{other.name}'s protocols: {', '.join(other.protocols)}"
+    )
+
+
+def actuated_joint(system: str) -> int:
+    """Index of the actuated joint of a double pendulum (`System.actuated`): 1 (elbow) for the acrobot, 0
+    (shoulder) for the pendubot; `check_system`'s errors for any other name."""
+    return get_system(check_system(system)).actuated[0]

@@ -6,10 +6,10 @@ from models.errors import ConfigError, DataFormatError, UnknownSystemError
 from models.parameters import (
     PARAMETER_NAMES,
     DoublePendulumParameters,
-    actuated_joint,
     load_parameters,
     v2_parameters,
 )
+from models.systems import actuated_joint
 
 
 def test_shipped_models_have_spec_values():

@@ -16,13 +16,14 @@ from models.cartpole import (
     load_cartpole_parameters,
 )
 from models.errors import ConfigError, UnknownSystemError
-from models.parameters import PARAMETER_NAMES, actuated_joint, v2_parameters
+from models.parameters import PARAMETER_NAMES, v2_parameters
 from models.systems import (
     CARTPOLE,
     DOUBLE_PENDULUM,
     SYSTEMS,
     V2_ROBUSTNESS,
     UnsupportedProtocolError,
+    actuated_joint,
     get_system,
     plant_model_of,
 )
@@ -209,7 +210,7 @@ def test_wb_simulate_runs_the_cartpole_on_its_nominal_plant_over_its_horizon():
 
 def test_the_double_pendulum_protocols_asked_of_the_cartpole_are_typed_errors():
     import workbench as wb
-    from models.parameters import check_system
+    from models.systems import check_system
     from workbench.combined_protocol import combined_runs
     from workbench.errors import UnknownControllerError
     from workbench.protocols import run_performance

@@ -14,8 +14,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from models.parameters import check_system, v2_parameters
-from models.systems import CARTPOLE_SWINGUP, SYSTEMS, get_system
+from models.parameters import v2_parameters
+from models.systems import CARTPOLE_SWINGUP, SYSTEMS, check_system, get_system
 from workbench.errors import WorkbenchError
 
 app = typer.Typer(

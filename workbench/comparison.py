@@ -30,14 +30,11 @@ import gzip
 import hashlib
 import json
 import os
-import re
-import subprocess
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass
-from functools import cache, partial
-from importlib.metadata import PackageNotFoundError, version
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -48,7 +45,9 @@ from workbench import registry
 from workbench.distributed import RayBackend, ray_session
 from workbench.leaderboard import leaderboard_frame, to_markdown
 from workbench.protocols import PROTOCOL_VERSION
+from workbench.provenance import provenance
 from workbench.published import published_records
+from workbench.registry import slug
 from workbench.site import write_site
 
 if TYPE_CHECKING:
@@ -59,14 +58,8 @@ if TYPE_CHECKING:
 __all__ = ["COMBINED_SEED", "CompareResult", "compare", "controller_key", "slug"]
 
 _ROOT = Path(__file__).resolve().parents[1]
-_VERSIONED = ("numpy", "casadi", "pin", "control", "torch", "stable-baselines3")
 #: Seed of the combined-disturbance test on the leaderboard (one seed: a cheap figure beside the v2 ones).
 COMBINED_SEED = 0
-
-
-def slug(spec: str) -> str:
-    """File-system name of a controller spec."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", spec).strip("_") or "controller"
 
 
 def _hash_paths(paths: Sequence[Path]) -> str:
@@ -111,7 +104,8 @@ _NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
 #: and the site (built from the stored records every time). A record that lists one of them is not stale for it.
 _NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cli.py", "workbench/comparison.py",
                        "workbench/cartpole_comparison.py",
-                       "workbench/distributed.py", "workbench/leaderboard.py", "workbench/published.py",
+                       "workbench/distributed.py", "workbench/leaderboard.py", "workbench/provenance.py",
+                       "workbench/published.py",
                        "workbench/site.py", "workbench/statistics.py")  # fmt: skip
 
 
@@ -151,58 +145,10 @@ def controller_key(spec: str, *, system: str, seed: int | None, plant_torque: fl
     ``protocol``: the v2 protocols' version, or `workbench.combined_protocol.PROTOCOL` for the combined part."""
     parts = {"spec": spec, "system": system, "seed": seed, "plant_torque": plant_torque, "robustness": robustness,
              "protocol": protocol}  # fmt: skip
-    target = spec.rpartition(":")[0]
-    if target.endswith(".py") and Path(target).is_file():
-        parts["plugin"] = _hash_paths([Path(target).resolve()])
+    plugin = registry.plugin_file(spec)
+    if plugin is not None and plugin.is_file():
+        parts["plugin"] = _hash_paths([plugin.resolve()])
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
-
-
-def _versions() -> dict[str, str]:
-    out = {}
-    for name in _VERSIONED:
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = "-"
-    return out
-
-
-def _git_commit() -> str:
-    try:
-        proc = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=_ROOT, capture_output=True, text=True,
-                              timeout=10)  # fmt: skip
-        return proc.stdout.strip() if proc.returncode == 0 else ""
-    except (OSError, subprocess.SubprocessError):
-        return ""
-
-
-@cache
-def platform_description() -> str:
-    """What may change the last bits of a result: CPU model and instruction sets, numpy's BLAS, torch's build."""
-    import platform
-
-    import numpy as np
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
-    except OSError:
-        pass
-    config = np.show_config(mode="dicts")
-    blas = config.get("Build Dependencies", {}).get("blas", {})
-    simd = config.get("SIMD Extensions", {}).get("found", [])
-    coretype = os.environ.get("OPENBLAS_CORETYPE")
-    parts = [f"{cpu} ({platform.machine()}{', ' + '/'.join(simd[:2]) if simd else ''})",
-             f"numpy {np.__version__} {blas.get('name', '?')} {blas.get('version', '?')}"
-             + (f" OPENBLAS_CORETYPE={coretype}" if coretype else ""),
-             f"torch {_versions()['torch']}"]  # fmt: skip
-    return "; ".join(parts)
-
-
-def provenance() -> dict[str, Any]:
-    """Package versions, git commit and platform of a result computed now."""
-    return {"versions": _versions(), "git_commit": _git_commit(), "platform": platform_description()}
 
 
 @dataclass(frozen=True)

@@ -150,7 +150,7 @@ def _chunk_results(controller: Any, system: str, seed: int, plant_torque: float,
                    positions: list[int]) -> tuple[str, list[Any]]:  # fmt: skip
     """This process's platform and ``controller``'s results of the grid runs at ``positions`` (a task's or a kept
     worker's chunk: the grid rebuilt from its seed's profiles, then `workbench.robustness_grid.evaluate_runs`)."""
-    from workbench.comparison import platform_description
+    from workbench.provenance import platform_description
     from workbench.robustness_grid import evaluate_runs, grid_scenarios
 
     runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
@@ -203,13 +203,11 @@ def code_fingerprint() -> str:
 def _spec_stamp(spec: str) -> str:
     """The hash of a plug-in file spec's file ("" for names and modules): a changed file is rebuilt."""
     import hashlib
-    from pathlib import Path
 
-    target = spec.rpartition(":")[0]
-    if target.endswith(".py") or "/" in target or "\\" in target:
-        path = Path(target)
-        return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
-    return ""
+    from workbench.registry import plugin_file
+
+    path = plugin_file(spec)
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path is not None and path.is_file() else ""
 
 
 #: The kept workers found by this driver, per (Ray job, code version, retries): looked up once per job, not per grid.
@@ -257,7 +255,7 @@ def _find_or_make_pool(fingerprint: str, max_retries: int) -> list[Any]:
 @dataclass
 class PendingGrid:
     """A grid sent to Ray: call it to wait for its `workbench.robustness_grid.RobustnessResult`; then
-    ``platforms`` holds the platforms of the workers that ran it (`workbench.comparison.platform_description`)."""
+    ``platforms`` holds the platforms of the workers that ran it (`workbench.provenance.platform_description`)."""
 
     futures: list[Any]
     system: str

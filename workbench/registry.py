@@ -20,6 +20,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import inspect
+import re
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -188,13 +189,25 @@ def _plugin_entry_points() -> dict[str, Any]:
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
+def slug(spec: str) -> str:
+    """File-system name of a controller spec (its folder under ``reports/<system>/``)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", spec).strip("_") or "controller"
+
+
+def plugin_file(spec: str) -> Path | None:
+    """The Python file a ``path/to/file.py:attr`` spec names (None for names and ``module:attr`` specs); the file
+    need not exist."""
+    target = spec.rpartition(":")[0]
+    return Path(target) if target.endswith(".py") or "/" in target or "\\" in target else None
+
+
 def load_attr(spec: str) -> Any:
     """Load ``attr`` from ``module:attr`` or ``path/to/file.py:attr``."""
     target, _, attr = spec.rpartition(":")
     if not target or not attr:
         raise UnknownControllerError(f"controller spec {spec!r} must look like 'module:attr' or 'file.py:attr'")
-    if target.endswith(".py") or "/" in target or "\\" in target:
-        path = Path(target)
+    path = plugin_file(spec)
+    if path is not None:
         if not path.is_file():
             raise UnknownControllerError(f"controller file {target!r} does not exist (from spec {spec!r})")
         module_name = f"workbench_plugin_{abs(hash(str(path.resolve())))}"

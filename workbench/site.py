@@ -88,7 +88,7 @@ def _cell(column: str, row: pd.Series, system: str, pages: set[str]) -> str:
 
 
 def _slug(name: str) -> str:
-    from workbench.comparison import slug
+    from workbench.registry import slug
 
     return slug(name)
 

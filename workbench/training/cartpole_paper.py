@@ -401,7 +401,7 @@ def write_report(out: str | os.PathLike[str], report_dir: str | os.PathLike[str]
 
 
 def _provenance() -> dict[str, Any]:
-    from workbench.comparison import provenance
+    from workbench.provenance import provenance
 
     return provenance()
 

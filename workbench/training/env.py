@@ -28,8 +28,9 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from controllers.sac import normalize_observation
 from models.compiled import BatchFunction
-from models.parameters import actuated_joint, check_system, load_parameters
+from models.parameters import load_parameters
 from models.symbolic import NP, symbolic_dynamics
+from models.systems import actuated_joint, check_system
 from workbench.errors import ConfigError
 from workbench.plant import BatchPlantStep
 from workbench.scores import end_effector_height

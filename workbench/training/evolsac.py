@@ -32,8 +32,8 @@ import numpy as np
 
 from controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
 from controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
-from models.parameters import as_double_pendulum, check_system
-from models.systems import CARTPOLE_SWINGUP, get_system
+from models.parameters import as_double_pendulum
+from models.systems import CARTPOLE_SWINGUP, check_system, get_system
 from workbench.errors import ConfigError, DataFormatError
 from workbench.protocols import performance_scenario
 from workbench.robustness_grid import TESTS, grid_scenarios, perturbation_profiles
