@@ -4,7 +4,8 @@
 controller: the measured state goes through a model-based Kalman filter (optionally behind a delay predictor)
 and the controller with its friction compensation acts on the estimate. `tvlqr_robust` puts that front on our
 TVLQR, `tvlqr_robust_gains` on a TVLQR with robust gains (`TUNED_ROBUST_GAINS`), `evolsac_robust_kf` on the
-shipped ``evolsac-robust`` policy. The settings (`TUNED_FRONT`) were chosen
+shipped ``evolsac-robust`` policy; `tvlqr_robust_catch` is ``tvlqr-robust-gains`` with the LQR catch backed by a
+long-horizon MPC (`controllers.robust_catch`). The settings (`TUNED_FRONT`) were chosen
 on robustness seeds 0-4 (`benchmarks/robust_entries.py`; the README gives the held-out seeds beside them).
 """
 
@@ -13,9 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from controllers.baselines import TUNED_TVLQR, ModelSpread, TVLQRConfig, tvlqr
+from controllers.baselines import TUNED_TVLQR, ModelSpread, TVLQRConfig, shipped_reference, tvlqr, tvlqr_reference
+from controllers.combined import GoalBox, SwitchingController
 from controllers.estimation import DelayPredictor, EstimatedController, Estimator, KalmanConfig, ModelKalmanFilter
 from controllers.friction import FrictionCompensated, FrictionModel
+from controllers.robust_catch import CatchConfig, robust_catch
+from controllers.trajectory import StoredGainController
 from models.errors import ConfigError
 from models.parameters import check_system, v2_parameters
 
@@ -27,6 +31,7 @@ __all__ = [
     "evolsac_robust_kf",
     "robust_front",
     "tvlqr_robust",
+    "tvlqr_robust_catch",
     "tvlqr_robust_gains",
 ]
 
@@ -118,6 +123,18 @@ TUNED_ROBUST_GAINS: dict[str, TVLQRConfig] = {
 def tvlqr_robust_gains(system: str, front: FrontConfig | None = None) -> Any:
     """``tvlqr-robust`` with the robust-gain TVLQR weights `TUNED_ROBUST_GAINS` behind the same front."""
     return tvlqr_robust(system, front, TUNED_ROBUST_GAINS[check_system(system)])
+
+
+def tvlqr_robust_catch(system: str, front: FrontConfig | None = None, catch: CatchConfig | None = None) -> Any:
+    """``tvlqr-robust-gains`` (same tracking, switch box and front) whose LQR hands the states it cannot hold to a
+    long-horizon iLQR-MPC (`controllers.robust_catch.CatchSupervisor`, default `CatchConfig`)."""
+    system = check_system(system)
+    tracking = TUNED_ROBUST_GAINS[system]
+    params = v2_parameters(system)
+    tracker = StoredGainController(tvlqr_reference(shipped_reference(system), system, tracking), params.torque_limit,
+                                   wrap_angles=True)  # fmt: skip
+    inner = SwitchingController(tracker, robust_catch(system, catch), GoalBox(eps=tracking.switch_eps))
+    return robust_front(inner, system, front if front is not None else TUNED_FRONT["tvlqr-robust"][system])
 
 
 def evolsac_robust_kf(system: str, front: FrontConfig | None = None) -> Any:

@@ -57,6 +57,11 @@ register(
     description="tvlqr-robust with TVLQR gains designed over a spread of models, heavier on positions (issue 17)",
 )
 register(
+    "tvlqr-robust-catch",
+    "controllers.robust:tvlqr_robust_catch",
+    description="tvlqr-robust-gains whose LQR hands the states it cannot hold to a 1 s iLQR-MPC (issue 17)",
+)
+register(
     "evolsac-robust-kf",
     "controllers.robust:evolsac_robust_kf",
     description="evolsac-robust behind a model Kalman filter and a delay predictor, 3 Nm (issue 17)",
