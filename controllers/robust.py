@@ -15,10 +15,10 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from controllers.baselines import TUNED_TVLQR, ModelSpread, TVLQRConfig, shipped_reference, tvlqr, tvlqr_reference
-from controllers.combined import GoalBox, SwitchingController
+from controllers.combined import GoalBox
 from controllers.estimation import DelayPredictor, EstimatedController, Estimator, KalmanConfig, ModelKalmanFilter
 from controllers.friction import FrictionCompensated, FrictionModel
-from controllers.robust_catch import CatchConfig, robust_catch
+from controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
 from controllers.trajectory import StoredGainController
 from models.errors import ConfigError
 from models.parameters import check_system, v2_parameters
@@ -127,13 +127,18 @@ def tvlqr_robust_gains(system: str, front: FrontConfig | None = None) -> Any:
 
 def tvlqr_robust_catch(system: str, front: FrontConfig | None = None, catch: CatchConfig | None = None) -> Any:
     """``tvlqr-robust-gains`` (same tracking, switch box and front) whose LQR hands the states it cannot hold to a
-    long-horizon iLQR-MPC (`controllers.robust_catch.CatchSupervisor`, default `CatchConfig`)."""
+    long-horizon iLQR-MPC (`controllers.robust_catch.CatchSupervisor`, default `CatchConfig`); the catch also
+    takes over when the reference ends, wherever the swing-up is (`DeadlineSwitchingController`)."""
     system = check_system(system)
     tracking = TUNED_ROBUST_GAINS[system]
     params = v2_parameters(system)
-    tracker = StoredGainController(tvlqr_reference(shipped_reference(system), system, tracking), params.torque_limit,
-                                   wrap_angles=True)  # fmt: skip
-    inner = SwitchingController(tracker, robust_catch(system, catch), GoalBox(eps=tracking.switch_eps))
+    reference = tvlqr_reference(shipped_reference(system), system, tracking)
+    tracker = StoredGainController(reference, params.torque_limit, wrap_angles=True)
+    # the catch also takes the swing-ups that have not reached the switch box when the reference ends
+    deadline = float(reference.t[-1]) + reference.dt
+    inner = DeadlineSwitchingController(
+        tracker, robust_catch(system, catch), GoalBox(eps=tracking.switch_eps), deadline
+    )
     return robust_front(inner, system, front if front is not None else TUNED_FRONT["tvlqr-robust"][system])
 
 

@@ -18,14 +18,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.base import BatchControllerBase
+from controllers.base import BatchController, BatchControllerBase
+from controllers.combined import GoalBox, SwitchingController
 from controllers.lqr import LQRController
 from controllers.mpc import ILQRMPC, MPCConfig
 from controllers.trajectory import ReferenceTrajectory
 from models.errors import ConfigError
 from models.parameters import check_system, v2_parameters
 
-__all__ = ["CatchConfig", "CatchSupervisor", "robust_catch", "upright_reference"]
+__all__ = ["CatchConfig", "CatchSupervisor", "DeadlineSwitchingController", "robust_catch", "upright_reference"]
 
 UPRIGHT = np.array([np.pi, 0.0, 0.0, 0.0])
 
@@ -107,3 +108,20 @@ def robust_catch(system: str, config: CatchConfig | None = None) -> CatchSupervi
     config = config if config is not None else CatchConfig()
     params = v2_parameters(check_system(system))
     return CatchSupervisor(LQRController(params), ILQRMPC(upright_reference(config.mpc.dt), system, config.mpc), config)
+
+
+class DeadlineSwitchingController(SwitchingController):
+    """`SwitchingController` that also switches every rollout still on ``first`` at ``t >= deadline`` [s].
+
+    A tracker past its reference's end holds the last sample, which does not hold the upright; a swing-up that
+    did not reach the switch box by then is better handed to the catch, which may still bring it up.
+    """
+
+    def __init__(self, first: BatchController, second: BatchController, switch: GoalBox, deadline: float) -> None:
+        super().__init__(first, second, switch)
+        self.deadline = float(deadline)
+
+    def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
+        if t >= self.deadline:
+            self._switched[index] = True
+        return super().get_control_output_batch(x, t, index)
