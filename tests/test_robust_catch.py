@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 import workbench as wb
+from controllers.base import BatchControllerBase
+from controllers.combined import GoalBox
 from controllers.lqr import LQRController
-from controllers.robust_catch import CatchConfig, robust_catch
+from controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
 from models.errors import ConfigError
 from models.parameters import v2_parameters
 from workbench.scores import final_state_success
@@ -36,6 +38,29 @@ def test_catch_changes_nothing_where_the_lqr_holds() -> None:
     ours = wb.simulate("tvlqr-robust-catch", "acrobot")
     theirs = wb.simulate("tvlqr-robust-gains", "acrobot")
     np.testing.assert_array_equal(ours.u, theirs.u)
+
+
+class _Constant(BatchControllerBase):
+    def __init__(self, value: float) -> None:
+        self.value = value
+
+    def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
+        return np.full((x.shape[0], 2), self.value)
+
+
+def test_deadline_switch_hands_over_at_the_deadline_or_in_the_box() -> None:
+    switch = DeadlineSwitchingController(_Constant(1.0), _Constant(2.0), GoalBox(eps=(0.1, 0.1, 0.5, 0.5)), 0.01)
+    switch.reset_batch(2)
+    hanging, upright = np.zeros(4), np.array([np.pi, 0.0, 0.0, 0.0])
+    index = np.arange(2)
+    np.testing.assert_array_equal(switch.get_control_output_batch(np.stack([hanging, upright]), 0.0, index)[:, 1],
+                                  [1.0, 2.0])  # fmt: skip
+    np.testing.assert_array_equal(switch.get_control_output_batch(np.stack([hanging, hanging]), 0.008, index)[:, 1],
+                                  [1.0, 2.0])  # fmt: skip
+    np.testing.assert_array_equal(switch.get_control_output_batch(np.stack([hanging, hanging]), 0.01, index)[:, 1],
+                                  [2.0, 2.0])  # fmt: skip
+    switch.reset_batch(2)
+    assert not switch.switched.any()
 
 
 def test_catch_config_needs_a_hysteresis() -> None:
