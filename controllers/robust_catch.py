@@ -24,7 +24,7 @@ from controllers.lqr import LQRController
 from controllers.mpc import ILQRMPC, MPCConfig
 from controllers.trajectory import ReferenceTrajectory
 from models.errors import ConfigError
-from models.parameters import check_system, v2_parameters
+from models.parameters import v2_parameters
 
 __all__ = ["CatchConfig", "CatchSupervisor", "DeadlineSwitchingController", "robust_catch", "upright_reference"]
 
@@ -106,7 +106,7 @@ class CatchSupervisor(BatchControllerBase):
 def robust_catch(system: str, config: CatchConfig | None = None) -> CatchSupervisor:
     """The catch of ``system``'s nominal model: its LQR (spec weights) and an upright-regulating iLQR-MPC."""
     config = config if config is not None else CatchConfig()
-    params = v2_parameters(check_system(system))
+    params = v2_parameters(system)  # an unknown system raises there
     return CatchSupervisor(LQRController(params), ILQRMPC(upright_reference(config.mpc.dt), system, config.mpc), config)
 
 
