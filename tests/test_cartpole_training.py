@@ -223,3 +223,24 @@ def test_parse_ints():
     assert parse_ints("0-1,7") == [0, 1, 7]
     with pytest.raises(ConfigError, match="0-4"):
         parse_ints("a")
+
+
+def test_snes_keeps_its_best_candidate_on_the_deterministic_cartpole_fitness(tmp_path):
+    """From the shipped episode-1000 TD3 policy (which never swings up), a few generations hold candidates that do:
+    the kept actor is the best one the log shows, centre or candidate, and scores what the log says."""
+    from controllers.cartpole_policy import shipped_cartpole_path
+    from workbench.training.cartpole_fitness import evaluate_cartpole_actor
+    from workbench.training.evolsac import EvolSACConfig, finetune_evolsac
+    from workbench.training.runlog import read_rows
+
+    start = shipped_cartpole_path("td3.npz")
+    config = EvolSACConfig(system="cartpole", generations=12, popsize=40, sigma=0.02, action_noise=0.0, seed=0)
+    best = load_actor(finetune_evolsac(config, start, tmp_path, progress_bar=False, log=None, keep_every=0))
+    rows = read_rows(tmp_path / "generations.csv")
+    logged = max(max(r["best"], r["centre_fitness"]) for r in rows)
+    assert evaluate_cartpole_actor(best) == pytest.approx(-logged, abs=1e-6)  # the population fitness is float32
+    if logged > max(r["centre_fitness"] for r in rows):
+        assert best.metadata["candidate"] is True
+    with pytest.raises(ConfigError, match="action_noise"):
+        finetune_evolsac(EvolSACConfig(system="cartpole", generations=1, popsize=4, action_noise=0.1), start,
+                         tmp_path / "noisy", progress_bar=False, log=None)  # fmt: skip
