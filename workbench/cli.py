@@ -77,6 +77,17 @@ def _user_errors() -> Iterator[None]:
         raise typer.Exit(2) from None
 
 
+def _write_results(path: Path, results: dict[int, Any]) -> None:
+    """``--json``: one seed's result as it is, several as ``{seed: result}``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = (
+        next(iter(results.values())).to_json()
+        if len(results) == 1
+        else {str(s): r.to_json() for s, r in results.items()}
+    )
+    path.write_text(json.dumps(data, indent=1))
+
+
 def _criteria_table(title: str, values: dict[str, Any]) -> Table:
     table = Table(title=title, show_header=True)
     table.add_column("criterion")
@@ -211,10 +222,7 @@ def _cartpole_robustness(system: str, controller: str, seed_list: tuple[int, ...
         ctrl = make(controller, system)
         results = {s: run_cartpole_robustness(ctrl, system, seed=s, force_limit=force_limit) for s in seed_list}
         if json_out is not None:
-            json_out.parent.mkdir(parents=True, exist_ok=True)
-            one = len(seed_list) == 1
-            data = results[seed_list[0]].to_json() if one else {str(s): r.to_json() for s, r in results.items()}
-            json_out.write_text(json.dumps(data, indent=1))
+            _write_results(json_out, results)
     table = Table(title=f"{controller} on the {system}: {ROBUSTNESS_VERSION} (ours, not the paper's)")
     table.add_column("factor")
     for s in seed_list if len(seed_list) <= 10 else ():
@@ -290,10 +298,7 @@ def robustness(
         else:
             results = _local_grids(make(controller, system), system, seed_list, torque, profiles)
         if json_out is not None:
-            json_out.parent.mkdir(parents=True, exist_ok=True)
-            one = len(seed_list) == 1
-            data = results[seed_list[0]].to_json() if one else {str(s): r.to_json() for s, r in results.items()}
-            json_out.write_text(json.dumps(data, indent=1))
+            _write_results(json_out, results)
     names = list(results[seed_list[0]].scores.as_dict())
     table = Table(title=f"{controller} on the {system}: robustness (ai-olympics-v2, seed(s) {seeds or seed})")
     table.add_column("test")
@@ -340,10 +345,7 @@ def _combined(system: str, controller: str, seed: int, seeds: str | None, pertur
 
                 results[s] = run_combined(ctrl, system, seed=s, plant_torque=torque, progress=report)
         if json_out is not None:
-            json_out.parent.mkdir(parents=True, exist_ok=True)
-            one = len(seed_list) == 1
-            data = results[seed_list[0]].to_json() if one else {str(s): r.to_json() for s, r in results.items()}
-            json_out.write_text(json.dumps(data, indent=1))
+            _write_results(json_out, results)
     table = Table(title=f"{controller} on the {system}: {PROTOCOL} (ours, not official; seed(s) {seeds or seed})")
     table.add_column("seed")
     table.add_column("success fraction", justify="right")
