@@ -10,7 +10,7 @@ disturbance), scored by `workbench.cartpole_scores.swingup_time_or_horizon` on t
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -21,10 +21,8 @@ from models.systems import get_system
 from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time_or_horizon
 from workbench.errors import ConfigError
 from workbench.simulator import Scenario, SimulationConfig, simulate
+from workbench.training.fitness import FitnessResult
 from workbench.trajectory import Rollouts
-
-if TYPE_CHECKING:
-    from workbench.training.evolsac import FitnessResult
 
 __all__ = ["CartPoleFitness", "evaluate_cartpole_actor", "on_protocol_grid", "swingup_times"]
 
@@ -116,8 +114,6 @@ class CartPoleFitness:
         ``fitness`` is minus the swing-up time, ``performance`` the swing-up time [s] itself,
         ``success_fraction`` NaN. ``action_noise`` must be 0 (or None): the fitness run has no noise.
         """
-        from workbench.training.evolsac import FitnessResult
-
         if action_noise is not None and np.any(np.asarray(action_noise, dtype=float) != 0.0):
             raise ConfigError("the cart-pole fitness is the deterministic swing-up run: action_noise must be 0")
         times = self.swingup_times(flat)

@@ -39,6 +39,7 @@ from workbench.protocols import performance_scenario
 from workbench.robustness_grid import TESTS, grid_scenarios, perturbation_profiles
 from workbench.scores import final_state_success, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate
+from workbench.training.fitness import FitnessResult
 from workbench.training.runlog import append_row, read_rows, save_figure
 from workbench.trajectory import Rollouts
 
@@ -179,25 +180,6 @@ def robust_conditions(
             if pools[t] and len(picked) < n:
                 picked.append(int(pools[t].pop()))
     return [(i, runs[i].scenario) for i in picked]
-
-
-@dataclass(frozen=True)
-class FitnessResult:
-    """Fitness of ``P`` candidates.
-
-    Attributes
-    ----------
-    fitness : ndarray (P,)
-        The objective (0 for failed or non-finite rollouts).
-    performance : ndarray (P,)
-        v2 performance score of the performance rollout.
-    success_fraction : ndarray (P,)
-        Successes over the robustness conditions (NaN for the performance objective).
-    """
-
-    fitness: np.ndarray
-    performance: np.ndarray
-    success_fraction: np.ndarray
 
 
 class PopulationFitness:
