@@ -23,9 +23,10 @@ from models.errors import ConfigError, DataFormatError
 from models.systems import get_system
 from workbench.cartpole_scores import tip_reward
 from workbench.simulator import Scenario, SimulationConfig, simulate
+from workbench.statistics import parse_seeds
 from workbench.training.cartpole_env import CartPoleEnvConfig, CartPoleVecEnv
 from workbench.training.cartpole_fitness import CartPoleFitness, swingup_times
-from workbench.training.cartpole_paper import Bound, build_table, parse_ints, table_markdown
+from workbench.training.cartpole_paper import Bound, build_table, table_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = get_system("cartpole").nominal_parameters()
@@ -218,11 +219,11 @@ def test_table_builder_on_a_hand_made_result_set():
     assert "| SAC+SNES | 2 | 1.500 ± 0.000 | 1.135 | 1.03 |" in md and "40.0 %" in md
 
 
-def test_parse_ints():
-    assert parse_ints("0-4") == [0, 1, 2, 3, 4]
-    assert parse_ints("0-1,7") == [0, 1, 7]
-    with pytest.raises(ConfigError, match="0-4"):
-        parse_ints("a")
+def test_the_cli_parses_episodes_and_seeds_with_the_seed_parser():
+    assert parse_seeds("0-4") == (0, 1, 2, 3, 4)
+    assert parse_seeds("0-1,7", "episodes") == (0, 1, 7)
+    with pytest.raises(ConfigError, match="episodes must look like .*0-4"):
+        parse_seeds("a", "episodes")
 
 
 def test_snes_keeps_its_best_candidate_on_the_deterministic_cartpole_fitness(tmp_path):

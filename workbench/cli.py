@@ -521,13 +521,14 @@ def train_rl_command(
 ) -> None:
     """Train SAC or TD3 on the cart-pole swing-up (the paper's tip reward); saves the policy at --save-at."""
     with _user_errors():
-        from workbench.training.cartpole_paper import parse_ints
+        from workbench.statistics import parse_seeds
         from workbench.training.cartpole_rl import EPISODE_STEPS, RLConfig, train_rl
 
         config = RLConfig(
             algorithm=algorithm, timesteps=episodes * EPISODE_STEPS, seed=seed, n_envs=n_envs,  # type: ignore[arg-type]
             gradient_steps=gradient_steps, learning_starts=learning_starts, eval_every=eval_every,
-            checkpoint_every=checkpoint_every, save_at=tuple(e * EPISODE_STEPS for e in parse_ints(save_at)),
+            checkpoint_every=checkpoint_every,
+            save_at=tuple(e * EPISODE_STEPS for e in parse_seeds(save_at, "episodes")),
         )  # fmt: skip
         run = train_rl(config, out, resume=resume, progress_bar=err.is_terminal, command=_invocation())
     print(f"run: {run}")
@@ -559,13 +560,14 @@ def train_cartpole_paper_command(
 ) -> None:
     """The EvolSAC paper's cart-pole experiment: RL to episode 1000, SNES from it, RL continued to 2000; the table."""
     with _user_errors():
-        from workbench.training.cartpole_paper import PaperConfig, parse_ints, run_experiment, ship_policies
+        from workbench.statistics import parse_seeds
+        from workbench.training.cartpole_paper import PaperConfig, run_experiment, ship_policies
         from workbench.training.cartpole_paper import write_report as write_paper_report
         from workbench.training.cartpole_rl import RLConfig
 
         rl = RLConfig(n_envs=n_envs, gradient_steps=gradient_steps, learning_starts=learning_starts,
                       eval_every=eval_every)  # fmt: skip
-        config = PaperConfig(seeds=tuple(parse_ints(seeds)), algorithms=tuple(a for a in algorithms.split(",") if a),
+        config = PaperConfig(seeds=parse_seeds(seeds), algorithms=tuple(a for a in algorithms.split(",") if a),
                              rl=rl, snes_episode=snes_episode, final_episode=final_episode, generations=generations,
                              popsize=popsize, sigma=sigma)  # fmt: skip
         run_experiment(config, out, workers=workers, resume=resume, stages=[s for s in stages.split(",") if s])

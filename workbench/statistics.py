@@ -89,8 +89,9 @@ def paired_test(a: Mapping[int, float], b: Mapping[int, float], confidence: floa
     return PairedTest(interval, p, bool(p < 1.0 - confidence), seeds)
 
 
-def parse_seeds(text: str) -> tuple[int, ...]:
-    """Seeds from ``"0-9"``, ``"0,3,5"``, ``"7"`` or a mix (``"0-4,100-109"``); sorted, without repeats."""
+def parse_seeds(text: str, what: str = "seeds") -> tuple[int, ...]:
+    """Seeds from ``"0-9"``, ``"0,3,5"``, ``"7"`` or a mix (``"0-4,100-109"``); sorted, without repeats.
+    ``what``: what the integers are, for the messages (e.g. ``"episodes"``)."""
     seeds: set[int] = set()
     for part in text.replace(" ", "").split(","):
         try:
@@ -98,12 +99,12 @@ def parse_seeds(text: str) -> tuple[int, ...]:
                 lo, hi = part.split("-", 1)
                 first, last = int(lo), int(hi)
                 if last < first:
-                    raise ConfigError(f"seed range {part!r} runs backwards")
+                    raise ConfigError(f"{what} range {part!r} runs backwards")
                 seeds.update(range(first, last + 1))
             else:
                 seeds.add(int(part))
         except ValueError:
-            raise ConfigError(f"seeds must look like '0-9', '0,3,5' or '0-4,100-109', got {text!r}") from None
+            raise ConfigError(f"{what} must look like '0-9', '0,3,5' or '0-4,100-109', got {text!r}") from None
     if not seeds or min(seeds) < 0:
-        raise ConfigError(f"seeds must be non-negative integers, got {text!r}")
+        raise ConfigError(f"{what} must be non-negative integers, got {text!r}")
     return tuple(sorted(seeds))

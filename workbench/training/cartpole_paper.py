@@ -42,7 +42,7 @@ from workbench.training.cartpole_rl import EPISODE_STEPS, RLConfig, policy_path,
 from workbench.training.runlog import read_rows, save_figure
 
 __all__ = [
-    "PAPER_FIGURES", "STAGES", "Bound", "PaperConfig", "agent_dir", "build_table", "collect_results", "parse_ints",
+    "PAPER_FIGURES", "STAGES", "Bound", "PaperConfig", "agent_dir", "build_table", "collect_results",
     "plot_paper_figure", "run_experiment", "ship_policies", "table_markdown", "time_optimal_bound", "write_report",
 ]  # fmt: skip
 
@@ -439,23 +439,3 @@ def ship_policies(out: str | os.PathLike[str], dest: str | os.PathLike[str]) -> 
             replace_meta.save(dest / file)
             chosen[file] = name
     return chosen
-
-
-def parse_ints(text: str) -> list[int]:
-    """``"0-4"`` -> [0, 1, 2, 3, 4], ``"0,2,5"`` -> [0, 2, 5] (ranges and lists may mix: ``"0-2,7"``).
-
-    Raises
-    ------
-    ConfigError
-        Not a list of integers and ranges.
-    """
-    values: list[int] = []
-    try:
-        for part in (p.strip() for p in text.split(",") if p.strip()):
-            first, sep, last = part.partition("-")
-            values += list(range(int(first), int(last) + 1)) if sep else [int(part)]
-    except ValueError:
-        raise ConfigError(f"expected integers and ranges such as 0-4 or 0,2,5, got {text!r}") from None
-    if not values:
-        raise ConfigError(f"expected at least one integer, got {text!r}")
-    return values
