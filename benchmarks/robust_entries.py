@@ -6,6 +6,11 @@ For each entry: the v2 performance score, each seed's robustness sub-scores, ove
 
     OPENBLAS_NUM_THREADS=1 nice -n 19 .venv/bin/python benchmarks/robust_entries.py --system acrobot \
         --entries tvlqr,tvlqr-robust --seeds 0-4,100-109
+
+``--reuse-unseeded`` runs the tests that draw nothing from the seed (model, responsiveness, delay: no noise, no
+perturbation profile) once, on the first seed, and only the seeded ones (the two noise tests, the perturbations)
+per seed: the same sub-scores (the reused runs are the same runs), a third of the grid's time for an MPC-type
+entry. The grid time printed is then that of the seeded tests (and, on the first seed, of all).
 """
 
 from __future__ import annotations
@@ -18,10 +23,12 @@ import numpy as np
 import workbench as wb
 from workbench.combined_protocol import run_combined
 from workbench.registry import plant_torque
-from workbench.robustness_grid import run_robustness
+from workbench.robustness_grid import TESTS, assemble, run_robustness
 from workbench.statistics import parse_seeds
 
 TUNING_SEEDS = frozenset(range(5))
+#: The grid's tests whose runs draw nothing from the seed.
+UNSEEDED = ("model", "responsiveness", "delay")
 
 
 def main() -> None:
@@ -29,6 +36,7 @@ def main() -> None:
     parser.add_argument("--system", default="acrobot")
     parser.add_argument("--entries", default="tvlqr-robust,tvlqr-robust-gains,evolsac-robust-kf")
     parser.add_argument("--seeds", default="0-4,100-109")
+    parser.add_argument("--reuse-unseeded", action="store_true", help="run model, responsiveness, delay once")
     args = parser.parse_args()
     seeds = parse_seeds(args.seeds)
     for name in args.entries.split(","):
@@ -38,9 +46,17 @@ def main() -> None:
         perf = wb.score(ctrl, args.system, plant_torque=torque).score
         print(f"{name} on the {args.system}: performance {perf:.4f} ({time.perf_counter() - start:.1f} s)", flush=True)
         rows = {}
+        unseeded: list = []
         for seed in seeds:
             start = time.perf_counter()
-            scores = run_robustness(ctrl, args.system, seed=seed, plant_torque=torque).scores.as_dict()
+            if args.reuse_unseeded and unseeded:
+                seeded = [t for t in TESTS if t not in UNSEEDED]
+                result = run_robustness(ctrl, args.system, seed=seed, plant_torque=torque, tests=seeded)
+                result = assemble(args.system, seed, [*unseeded, *result.runs], result.perturbations)
+            else:
+                result = run_robustness(ctrl, args.system, seed=seed, plant_torque=torque)
+                unseeded = [r for r in result.runs if r.test in UNSEEDED]
+            scores = result.scores.as_dict()
             grid_seconds = time.perf_counter() - start
             combined = run_combined(ctrl, args.system, seed=seed, plant_torque=torque).success_fraction
             rows[seed] = {**scores, "final": (perf + scores["overall"]) / 2, "combined": combined}

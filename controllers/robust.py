@@ -5,8 +5,9 @@ controller: the measured state goes through a model-based Kalman filter (optiona
 and the controller with its friction compensation acts on the estimate. `tvlqr_robust` puts that front on our
 TVLQR, `tvlqr_robust_gains` on a TVLQR with robust gains (`TUNED_ROBUST_GAINS`), `evolsac_robust_kf` on the
 shipped ``evolsac-robust`` policy; `tvlqr_robust_catch` is ``tvlqr-robust-gains`` with the LQR catch backed by a
-long-horizon MPC (`controllers.robust_catch`). The settings (`TUNED_FRONT`) were chosen
-on robustness seeds 0-4 (`benchmarks/robust_entries.py`; the README gives the held-out seeds beside them).
+long-horizon MPC (`controllers.robust_catch`), and `tvlqr_robust_adaptive` that entry with a predictor that
+identifies the measurement delay online (`controllers.delay_identification`). The settings (`TUNED_FRONT`) were
+chosen on robustness seeds 0-4 (`benchmarks/robust_entries.py`; the README gives the held-out seeds beside them).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 
 from controllers.baselines import TUNED_TVLQR, ModelSpread, TVLQRConfig, shipped_reference, tvlqr, tvlqr_reference
 from controllers.combined import GoalBox
+from controllers.delay_identification import DelayIdentifyingPredictor
 from controllers.estimation import DelayPredictor, EstimatedController, Estimator, KalmanConfig, ModelKalmanFilter
 from controllers.friction import FrictionCompensated, FrictionModel
 from controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
@@ -32,6 +34,7 @@ __all__ = [
     "evolsac_robust_kf",
     "robust_front",
     "tvlqr_robust",
+    "tvlqr_robust_adaptive",
     "tvlqr_robust_catch",
     "tvlqr_robust_gains",
 ]
@@ -47,18 +50,25 @@ class FrontConfig:
         The model Kalman filter's noise settings; None: no filter (the controller sees the measurement).
     delay_steps : int
         Delay assumed by the predictor [2 ms steps]; 0: no predictor. Needs ``kalman``.
+    identify_delay : int
+        Largest delay [2 ms steps] the predictor identifies online (`DelayIdentifyingPredictor`); it then
+        predicts ``delay_steps`` beyond the identified delay (at no delay, what the fixed predictor of
+        ``delay_steps`` does). 0: no identification, the delay assumed is ``delay_steps``. Needs ``kalman``.
     friction : FrictionModel or None
         Friction compensated on the actuated joint; None: none.
     """
 
     kalman: KalmanConfig | None = field(default_factory=KalmanConfig)
     delay_steps: int = 0
+    identify_delay: int = 0
     friction: FrictionModel | None = None
 
     def __post_init__(self) -> None:
         if int(self.delay_steps) != self.delay_steps or self.delay_steps < 0:
             raise ConfigError(f"delay_steps must be an integer >= 0, got {self.delay_steps!r}")
-        if self.delay_steps and self.kalman is None:
+        if int(self.identify_delay) != self.identify_delay or self.identify_delay < 0:
+            raise ConfigError(f"identify_delay must be an integer >= 0, got {self.identify_delay!r}")
+        if (self.delay_steps or self.identify_delay) and self.kalman is None:
             raise ConfigError("the delay predictor rolls a filtered estimate forward: it needs kalman settings")
 
 
@@ -80,7 +90,9 @@ def robust_front(controller: Any, system: str, config: FrontConfig, *, torque: f
     if config.kalman is None:
         return controller
     estimator: Estimator = ModelKalmanFilter(params, config.kalman)
-    if config.delay_steps:
+    if config.identify_delay:
+        estimator = DelayIdentifyingPredictor(estimator, params, config.identify_delay, lead=config.delay_steps)
+    elif config.delay_steps:
         estimator = DelayPredictor(estimator, params, config.delay_steps)
     return EstimatedController(controller, estimator)
 
@@ -98,6 +110,12 @@ TUNED_FRONT: dict[str, dict[str, FrontConfig]] = {
     "evolsac-robust-kf": {
         "acrobot": FrontConfig(kalman=KalmanConfig(), delay_steps=2),
         "pendubot": FrontConfig(kalman=KalmanConfig(), delay_steps=2),
+    },
+    # the delay identified among 0-20 steps (0-40 ms, the v2 grid's range) and tvlqr-robust's 2 steps predicted
+    # beyond it; the identifier's settings are its defaults, chosen before any grid run (not tuned)
+    "tvlqr-robust-adaptive": {
+        "acrobot": FrontConfig(kalman=KalmanConfig(), delay_steps=2, identify_delay=20),
+        "pendubot": FrontConfig(kalman=KalmanConfig(), delay_steps=2, identify_delay=20),
     },
 }
 #: TVLQR weights of ``tvlqr-robust`` (the tracking behind the front; `TUNED_TVLQR` unless stated).
@@ -141,6 +159,15 @@ def tvlqr_robust_catch(system: str, front: FrontConfig | None = None, catch: Cat
         tracker, robust_catch(system, catch), GoalBox(eps=tracking.switch_eps), deadline
     )
     return robust_front(inner, system, front if front is not None else TUNED_FRONT["tvlqr-robust"][system])
+
+
+def tvlqr_robust_adaptive(system: str, front: FrontConfig | None = None, catch: CatchConfig | None = None) -> Any:
+    """``tvlqr-robust-catch`` whose delay predictor identifies the measurement delay online
+    (`controllers.delay_identification.DelayIdentifyingPredictor`, 0-40 ms) instead of assuming none; both predict
+    2 steps (4 ms) beyond it."""
+    system = check_system(system)
+    config = front if front is not None else TUNED_FRONT["tvlqr-robust-adaptive"][system]
+    return tvlqr_robust_catch(system, config, catch)
 
 
 def evolsac_robust_kf(system: str, front: FrontConfig | None = None) -> Any:

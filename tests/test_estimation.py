@@ -8,6 +8,7 @@ import pytest
 import workbench as wb
 from controllers.base import BatchControllerBase
 from controllers.baselines import tvlqr
+from controllers.delay_identification import DelayIdentifyingPredictor
 from controllers.estimation import (
     DelayPredictor,
     EstimatedController,
@@ -124,6 +125,50 @@ def test_delay_predictor_recovers_the_current_state_under_a_known_delay(system: 
     assert np.abs(rollout.x[0, 6:] - rollout.x[0, :-6]).max() > 1e-2
 
 
+@pytest.mark.parametrize("system", ["acrobot", "pendubot"])
+@pytest.mark.parametrize("steps", [0, 7, 20])
+def test_delay_identifying_predictor_finds_the_delay_and_the_current_state(system: str, steps: int) -> None:
+    """On the nominal plant with a delay it is not told (started from an assumed 2 steps), the predictor names
+    the delay within a few steps of the first response and from then on gives the controller the true state."""
+    params = v2_parameters(system)
+    spy = _Spy(tvlqr(system))
+    predictor = DelayIdentifyingPredictor(_Measured(), params, 20, initial_steps=2)
+    ctrl = EstimatedController(spy, predictor)
+    scenario = Scenario(plant=params, disturbances=Disturbances(delay=0.002 * steps))
+    rollout = simulate(ctrl, scenario, config=SimulationConfig(t_final=2.5))
+    seen = np.concatenate(spy.seen)
+    assert rollout.failures[0] is None
+    assert predictor.delay[0] == steps
+    settled = steps + 10
+    np.testing.assert_allclose(seen[settled:], rollout.x[0, settled:], rtol=0, atol=1e-8)
+
+
+def test_delay_identifying_predictor_with_a_lead_is_the_fixed_predictor_at_no_delay() -> None:
+    """With no delay it identifies 0 at once, and a lead of 2 steps makes it the fixed 2-step predictor."""
+    system = "acrobot"
+    params = v2_parameters(system)
+    cfg = SimulationConfig(t_final=2.5)
+    fixed = simulate(EstimatedController(tvlqr(system), DelayPredictor(_Measured(), params, 2)), Scenario(plant=params),
+                     config=cfg)  # fmt: skip
+    predictor = DelayIdentifyingPredictor(_Measured(), params, 20, lead=2)
+    ident = simulate(EstimatedController(tvlqr(system), predictor), Scenario(plant=params), config=cfg)
+    assert predictor.delay[0] == 0
+    np.testing.assert_allclose(ident.u, fixed.u, rtol=0, atol=1e-9)
+
+
+def test_delay_identifying_predictor_keeps_its_delay_under_shared_measurement_noise() -> None:
+    """Velocity noise with no delay: every hypothesis sees the same noise, so the relative test does not wander
+    off to long delays (seeded; the rollouts still swing up)."""
+    system = "pendubot"
+    params = v2_parameters(system)
+    predictor = DelayIdentifyingPredictor(ModelKalmanFilter(params, KalmanConfig()), params, 20, initial_steps=2)
+    ctrl = EstimatedController(tvlqr(system), predictor)
+    noisy = Scenario(plant=params, disturbances=Disturbances(measurement_noise=(0.0, 0.0, 0.3, 0.3)))
+    rollout = simulate(ctrl, [noisy] * 4, config=SimulationConfig(t_final=3.0), seed=1)
+    assert all(f is None for f in rollout.failures)
+    assert np.all(predictor.delay <= 4)
+
+
 def test_model_kalman_filter_tracks_the_nominal_plant_through_velocity_noise() -> None:
     system = "pendubot"
     params = v2_parameters(system)
@@ -200,11 +245,14 @@ class _Replay:
 
 
 @pytest.mark.parametrize("system", ["acrobot", "pendubot"])
-def test_same_measurements_give_the_same_torques_whatever_the_hidden_state(system: str) -> None:
+@pytest.mark.parametrize("identify", [0, 20])
+def test_same_measurements_give_the_same_torques_whatever_the_hidden_state(system: str, identify: int) -> None:
     """The estimator knows nothing the measurements do not say: replayed on another plant (other parameters,
-    noise, delay, pulses), the same measurements give the same torques bit for bit."""
+    noise, delay, pulses), the same measurements give the same torques bit for bit (with the fixed predictor
+    and with the one that identifies the delay)."""
     nominal = v2_parameters(system)
-    front = FrontConfig(kalman=KalmanConfig(), delay_steps=3, friction=FrictionModel(damping=(0.01, 0.01)))
+    front = FrontConfig(kalman=KalmanConfig(), delay_steps=3, identify_delay=identify,
+                        friction=FrictionModel(damping=(0.01, 0.01)))  # fmt: skip
     cfg = SimulationConfig(t_final=2.0)
     first = _Spy(robust_front(tvlqr(system), system, front))
     recorded_plant = Scenario(plant=vary_parameter(nominal, "m2", 0.6), actuation="selection",
@@ -220,7 +268,7 @@ def test_same_measurements_give_the_same_torques_whatever_the_hidden_state(syste
 
 # -- the entries ------------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("system", ["acrobot", "pendubot"])
-@pytest.mark.parametrize("name", ["tvlqr-robust", "tvlqr-robust-gains", "evolsac-robust-kf"])
+@pytest.mark.parametrize("name", ["tvlqr-robust", "tvlqr-robust-gains", "tvlqr-robust-adaptive", "evolsac-robust-kf"])
 def test_robust_entries_swing_up_and_pass_the_contract(name: str, system: str) -> None:
     result = wb.score(name, system)
     assert result.criteria.success == 1

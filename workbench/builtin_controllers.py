@@ -66,6 +66,11 @@ register(
     description="tvlqr-robust-gains whose LQR hands the states it cannot hold to a 1 s iLQR-MPC (issue 17)",
 )
 register(
+    "tvlqr-robust-adaptive",
+    "controllers.robust:tvlqr_robust_adaptive",
+    description="tvlqr-robust-catch whose delay predictor identifies the measurement delay online (issue 17)",
+)
+register(
     "evolsac-robust-kf",
     "controllers.robust:evolsac_robust_kf",
     description="evolsac-robust behind a model Kalman filter and a delay predictor, 3 Nm (issue 17)",
