@@ -8,12 +8,15 @@ command sent ``d + 1`` steps ago, so its residual is
     r_d = z_t - f(z_(t-1), u_(t-1-d))  ~=  r_0 - B (u_(t-1-d) - u_(t-1)),   B = df/du at (z_(t-1), u_(t-1)),
 
 (one RK4 step ``f`` of the controller's nominal model, linear in the torque over a 2 ms step), computed for
-every hypothesis from a single model evaluation. Each hypothesis accumulates the squared velocity residuals,
-exponentially forgotten (``window``); the predictor moves from its current delay to the best-scoring one when
+every hypothesis from a single model evaluation. Each hypothesis accumulates the squared velocity residuals
+(optionally forgotten, ``window``) over the first ``identify_for`` seconds of a rollout, the swing-up's start,
+where the commands are the controller's own and large; the predictor moves from its current delay to the best-scoring one when
 the current score exceeds ``ratio`` times the best (and the best by more than ``floor``). A relative test:
 measurement noise and model errors that every hypothesis shares do not make it switch, a noise-free delayed
 measurement, whose true hypothesis explains it to rounding, makes it switch within a few steps of the first
-torque. The inner estimator then estimates the state ``d + lead`` steps back and the model rolls it forward over
+torque. After ``identify_for`` the delay is held: a delay is a property of the set-up, and later on a torque
+pulse on the plant, which the model does not know of, can look like a shifted command (measured: holding on
+over a whole run, 7 of 50 perturbed pendubot runs switched to delays of 9-20 steps). The inner estimator then estimates the state ``d + lead`` steps back and the model rolls it forward over
 the last ``d + lead`` commands, as a `DelayPredictor` of ``d + lead`` steps does (``lead``: a fixed lead beyond
 the identified delay).
 
@@ -93,8 +96,10 @@ class DelayIdentifyingPredictor:
         for those not sent yet): the predictor rolls its estimate ``delay + lead`` steps, as a `DelayPredictor`
         of ``delay + lead`` steps would. A fixed predictor of 2 steps, which is what ``tvlqr-robust`` chose at
         no delay, is ``lead=2`` with the delay identified as 0.
+    identify_for : float
+        Time from the rollout's start [s] during which the delay is identified, > 0 (``inf``: always).
     window : float
-        Per-step forgetting factor of the hypotheses' scores, in (0, 1].
+        Per-step forgetting factor of the hypotheses' scores, in (0, 1] (1: none, the delay being constant).
     ratio : float
         The current hypothesis is replaced when its score exceeds ``ratio`` times the best one's, > 1.
     floor : float
@@ -111,7 +116,8 @@ class DelayIdentifyingPredictor:
         *,
         initial_steps: int = 0,
         lead: int = 0,
-        window: float = 0.99,
+        identify_for: float = 0.3,
+        window: float = 1.0,
         ratio: float = 3.0,
         floor: float = 1e-9,
         dt: float = 0.002,
@@ -122,10 +128,11 @@ class DelayIdentifyingPredictor:
             raise ConfigError(f"initial_steps must be an integer in [0, {max_steps}], got {initial_steps!r}")
         if int(lead) != lead or lead < 0:
             raise ConfigError(f"lead must be an integer >= 0, got {lead!r}")
-        if not (0.0 < window <= 1.0 and ratio > 1.0 and floor >= 0.0):
-            raise ConfigError(f"need 0 < window <= 1, ratio > 1, floor >= 0; got {window}, {ratio}, {floor}")
+        if not (identify_for > 0 and 0.0 < window <= 1.0 and ratio > 1.0 and floor >= 0.0):
+            raise ConfigError(f"need identify_for > 0, 0 < window <= 1, ratio > 1, floor >= 0; got {identify_for}, "
+                              f"{window}, {ratio}, {floor}")  # fmt: skip
         self.inner, self.max_steps, self.initial_steps = inner, int(max_steps), int(initial_steps)
-        self.lead = int(lead)
+        self.lead, self.identify_for = int(lead), float(identify_for)
         self.window, self.ratio, self.floor = float(window), float(ratio), float(floor)
         self._step = _Step(params, dt)
         self.reset_batch(1)
@@ -168,7 +175,7 @@ class DelayIdentifyingPredictor:
         z = np.asarray(z, dtype=float)
         index = np.asarray(index)
         go = self._started[index]
-        if go.any():
+        if go.any() and t < self.identify_for:
             self._identify(z[go], index[go])
         self._z_prev[index] = z
         self._started[index] = True

@@ -156,6 +156,19 @@ def test_delay_identifying_predictor_with_a_lead_is_the_fixed_predictor_at_no_de
     np.testing.assert_allclose(ident.u, fixed.u, rtol=0, atol=1e-9)
 
 
+def test_delay_identifying_predictor_holds_its_delay_after_identify_for() -> None:
+    """The delay is identified during the first identify_for seconds only: 7 steps found by 0.1 s, then held."""
+    system = "pendubot"
+    params = v2_parameters(system)
+    scenario = Scenario(plant=params, disturbances=Disturbances(delay=0.014))
+    found = []
+    for window in (0.004, 0.1):
+        predictor = DelayIdentifyingPredictor(_Measured(), params, 20, identify_for=window)
+        simulate(EstimatedController(tvlqr(system), predictor), scenario, config=SimulationConfig(t_final=1.0))
+        found.append(int(predictor.delay[0]))
+    assert found == [0, 7]  # by 4 ms (one step scored) nothing has come through the delay yet
+
+
 def test_delay_identifying_predictor_keeps_its_delay_under_shared_measurement_noise() -> None:
     """Velocity noise with no delay: every hypothesis sees the same noise, so the relative test does not wander
     off to long delays (seeded; the rollouts still swing up)."""
