@@ -8,17 +8,19 @@ command sent ``d + 1`` steps ago, so its residual is
     r_d = z_t - f(z_(t-1), u_(t-1-d))  ~=  r_0 - B (u_(t-1-d) - u_(t-1)),   B = df/du at (z_(t-1), u_(t-1)),
 
 (one RK4 step ``f`` of the controller's nominal model, linear in the torque over a 2 ms step), computed for
-every hypothesis from a single model evaluation. Each hypothesis accumulates the squared velocity residuals
+every hypothesis from a single model evaluation. Each hypothesis accumulates its squared velocity residuals
 (optionally forgotten, ``window``) over the first ``identify_for`` seconds of a rollout, the swing-up's start,
-where the commands are the controller's own and large; the predictor moves from its current delay to the best-scoring one when
-the current score exceeds ``ratio`` times the best (and the best by more than ``floor``). A relative test:
-measurement noise and model errors that every hypothesis shares do not make it switch, a noise-free delayed
-measurement, whose true hypothesis explains it to rounding, makes it switch within a few steps of the first
-torque. After ``identify_for`` the delay is held: a delay is a property of the set-up, and later on a torque
-pulse on the plant, which the model does not know of, can look like a shifted command (measured: holding on
-over a whole run, 7 of 50 perturbed pendubot runs switched to delays of 9-20 steps). The inner estimator then estimates the state ``d + lead`` steps back and the model rolls it forward over
-the last ``d + lead`` commands, as a `DelayPredictor` of ``d + lead`` steps does (``lead``: a fixed lead beyond
-the identified delay).
+where the commands are the controller's own and large. The predictor moves from its current delay to the
+best-scoring one when the current score exceeds ``ratio`` times the best (and the best by more than ``floor``).
+A relative test: measurement noise and model errors that every hypothesis shares do not make it switch; a
+noise-free delayed measurement, which the true hypothesis explains to rounding, makes it switch within a few
+steps of the first torque.
+
+After ``identify_for`` the delay is held: a delay is a property of the set-up, and later a torque pulse on the
+plant, which the model does not know of, can look like a shifted command (measured: identifying over the whole
+run, 7 of 50 perturbed pendubot runs switched to delays of 9-20 steps). The inner estimator estimates the state
+``d + lead`` steps back and the model rolls it forward over the last ``d + lead`` commands, as a
+`DelayPredictor` of ``d + lead`` steps does (``lead``: a fixed lead beyond the identified delay).
 
 It is told nothing about the plant: only the measurements and its own commands, like every estimator of
 `controllers.estimation`.
