@@ -21,12 +21,13 @@ from controllers.evolsac import ActorLayout, ActorPopulation
 from controllers.sac import MLPActor, load_actor
 from models.errors import ConfigError, DataFormatError
 from models.systems import get_system
-from workbench.cartpole_scores import tip_reward
+from workbench.cartpole_scores import tip_distance, tip_reward
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.statistics import parse_seeds
 from workbench.training.cartpole_env import CartPoleEnvConfig, CartPoleVecEnv
-from workbench.training.cartpole_fitness import CartPoleFitness, swingup_times
+from workbench.training.cartpole_fitness import TIE_CLIP, TIE_WEIGHT, CartPoleFitness, swingup_times
 from workbench.training.cartpole_paper import Bound, build_table, table_markdown
+from workbench.training.evolsac import EvolSACConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = get_system("cartpole").nominal_parameters()
@@ -144,6 +145,24 @@ def test_population_fitness_equals_each_actor_alone():
         np.testing.assert_allclose(u[c], 2.5 * layout.actor(flat[c])(cartpole_observation(x[:1])), rtol=1e-6)
     with pytest.raises(ConfigError, match="action_noise"):
         fitness.evaluate(flat, generation=0, action_noise=0.1)
+
+
+def test_tie_broken_fitness_orders_equal_times_by_distance_and_never_reorders_times():
+    """The tie-break moves a fitness by less than one 0.05 s step of the grid, and orders equal times by the
+    run's mean tip distance (hand-checked on the candidates' own rollouts)."""
+    base = tiny_actor(seed=2)
+    layout = ActorLayout(base, "all")
+    flat = layout.flatten()[None, :] + np.random.default_rng(0).normal(0, 0.3, (4, layout.size)).astype(np.float32)
+    plain, tied = CartPoleFitness(layout), CartPoleFitness(layout, tie_break=True)
+    times = plain.swingup_times(flat)
+    shift = -tied(flat) - times
+    assert np.all(shift >= 0) and np.all(shift <= TIE_WEIGHT * TIE_CLIP + 1e-12) and TIE_WEIGHT * TIE_CLIP < 0.05
+    distance = np.array([tip_distance(tied._rollouts(f[None, :]).x[0], NOMINAL.L).mean() for f in flat])
+    np.testing.assert_allclose(shift, TIE_WEIGHT * np.minimum(distance, TIE_CLIP), rtol=1e-12)
+    result = tied.evaluate(flat, generation=0)
+    np.testing.assert_array_equal(result.performance, times)
+    with pytest.raises(ConfigError, match="cart-pole"):
+        EvolSACConfig(system="acrobot", objective="tiebreak")
 
 
 def test_swingup_times_of_a_run_that_never_swings_up_is_the_horizon():

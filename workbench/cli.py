@@ -547,6 +547,9 @@ def train_cartpole_paper_command(
     generations: Annotated[int, typer.Option(help="SNES generations")] = 100,
     popsize: Annotated[int, typer.Option(help="SNES population")] = 40,
     sigma: Annotated[float, typer.Option(help="SNES initial standard deviation")] = 0.02,
+    objective: Annotated[
+        str, typer.Option(help="SNES fitness: performance (minus the swing-up time) | tiebreak (ties by distance)")
+    ] = "performance",
     snes_episode: Annotated[int, typer.Option(help="episode of the policy SNES starts from")] = 1000,
     final_episode: Annotated[int, typer.Option(help="episode the continued RL ends at")] = 2000,
     n_envs: Annotated[int, typer.Option(help="RL environments stepped as one batch")] = 16,
@@ -569,7 +572,7 @@ def train_cartpole_paper_command(
                       eval_every=eval_every)  # fmt: skip
         config = PaperConfig(seeds=parse_seeds(seeds), algorithms=tuple(a for a in algorithms.split(",") if a),
                              rl=rl, snes_episode=snes_episode, final_episode=final_episode, generations=generations,
-                             popsize=popsize, sigma=sigma)  # fmt: skip
+                             popsize=popsize, sigma=sigma, objective=objective)  # fmt: skip
         run_experiment(config, out, workers=workers, resume=resume, stages=[s for s in stages.split(",") if s])
         if report is not None:
             print(write_paper_report(out, report)["snes_reduction"])

@@ -18,13 +18,13 @@ from controllers.cartpole_policy import DEFAULT_FORCE, CartPolePolicy, CartPoleP
 from controllers.evolsac import ActorLayout, ActorPopulation
 from controllers.sac import MLPActor
 from models.systems import get_system
-from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time_or_horizon
+from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time_or_horizon, tip_distance
 from workbench.errors import ConfigError
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.training.fitness import FitnessResult
 from workbench.trajectory import Rollouts
 
-__all__ = ["CartPoleFitness", "evaluate_cartpole_actor", "on_protocol_grid", "swingup_times"]
+__all__ = ["TIE_CLIP", "TIE_WEIGHT", "CartPoleFitness", "evaluate_cartpole_actor", "on_protocol_grid", "swingup_times"]
 
 SYSTEM = "cartpole"
 
@@ -76,8 +76,17 @@ def evaluate_cartpole_actor(actor: MLPActor) -> float:
     return float(swingup_times(_run(CartPolePolicy(actor), 1))[0])
 
 
+#: Weight [s/m] of the mean tip distance in the tie-broken fitness, and the distance it is clipped at [m]: at
+#: most 0.004 * 10 = 0.04 s, less than one step of the protocol's 0.05 s grid, so it orders only equal times.
+TIE_WEIGHT, TIE_CLIP = 0.004, 10.0
+
+
 class CartPoleFitness:
     """The SNES fitness of a population of cart-pole actors: minus each candidate's swing-up time [s].
+
+    With ``tie_break``, candidates of equal swing-up time (most of all the many that never swing up and score
+    the horizon) are ordered by their run's mean tip distance to the upright tip (the paper's surrogate reward):
+    fitness ``-(time + TIE_WEIGHT * min(mean distance, TIE_CLIP))``, which never reorders different times.
 
     All candidates run together, one row each, as one batch of the common simulator (`swingup_times`); the run
     is deterministic (no action noise: the fitness is the protocol's own score), so a candidate's fitness does
@@ -87,34 +96,49 @@ class CartPoleFitness:
     ----------
     layout : ActorLayout
         Maps flat parameter vectors to actors (the start actor's architecture).
+    tie_break : bool
+        Break ties of the swing-up time by the mean tip distance.
     """
 
     #: A candidate's fitness is its own noiseless score (`workbench.training.evolsac` keeps the best candidate).
     deterministic = True
 
-    def __init__(self, layout: ActorLayout) -> None:
+    def __init__(self, layout: ActorLayout, *, tie_break: bool = False) -> None:
         self.layout = layout
+        self.tie_break = bool(tie_break)
         self.force = float(layout.base.metadata.get("force", DEFAULT_FORCE))
+
+    def _rollouts(self, flat: np.ndarray) -> Rollouts:
+        flat = np.atleast_2d(np.asarray(flat, dtype=np.float32))
+        population = ActorPopulation(self.layout, flat)
+        return _run(CartPolePopulationController(population, force=self.force), flat.shape[0])
 
     def swingup_times(self, flat: np.ndarray) -> np.ndarray:
         """Swing-up times [s] (P,) of the candidates ``flat`` (P, layout.size)."""
-        flat = np.atleast_2d(np.asarray(flat, dtype=np.float32))
-        population = ActorPopulation(self.layout, flat)
-        return swingup_times(_run(CartPolePopulationController(population, force=self.force), flat.shape[0]))
+        return swingup_times(self._rollouts(flat))
+
+    def _times_and_fitness(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rollouts = self._rollouts(flat)
+        times = swingup_times(rollouts)
+        if not self.tie_break:
+            return times, -times
+        length = get_system(SYSTEM).nominal_parameters().L
+        distance = np.nan_to_num(tip_distance(rollouts.x, length).mean(axis=1), nan=TIE_CLIP)
+        return times, -(times + TIE_WEIGHT * np.minimum(distance, TIE_CLIP))
 
     def __call__(self, flat: np.ndarray, generation: int = 0) -> np.ndarray:
-        """Fitness (P,) = minus the swing-up times; ``generation`` is unused (the run has no noise)."""
-        return -self.swingup_times(flat)
+        """Fitness (P,) = minus the swing-up times (tie-broken, see the class); ``generation`` is unused."""
+        return self._times_and_fitness(flat)[1]
 
     def evaluate(
         self, flat: np.ndarray, *, generation: int, action_noise: float | Sequence[float] | None = None
     ) -> FitnessResult:
         """The fine-tuning's result of the candidates ``flat`` (P, layout.size) (`workbench.training.evolsac`).
 
-        ``fitness`` is minus the swing-up time, ``performance`` the swing-up time [s] itself,
-        ``success_fraction`` NaN. ``action_noise`` must be 0 (or None): the fitness run has no noise.
+        ``fitness`` is minus the swing-up time (tie-broken, see the class), ``performance`` the swing-up time [s]
+        itself, ``success_fraction`` NaN. ``action_noise`` must be 0 (or None): the fitness run has no noise.
         """
         if action_noise is not None and np.any(np.asarray(action_noise, dtype=float) != 0.0):
             raise ConfigError("the cart-pole fitness is the deterministic swing-up run: action_noise must be 0")
-        times = self.swingup_times(flat)
-        return FitnessResult(-times, times, np.full(times.size, np.nan))
+        times, fitness = self._times_and_fitness(flat)
+        return FitnessResult(fitness, times, np.full(times.size, np.nan))

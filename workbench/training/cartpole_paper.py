@@ -76,6 +76,9 @@ class PaperConfig:
         SNES initial standard deviation (the paper's 0.02).
     parameters : {"hidden", "all"}
         Actor parameters SNES moves (`controllers.evolsac.ActorLayout`).
+    objective : {"performance", "tiebreak"}
+        SNES fitness: minus the swing-up time (the paper's), or that with ties broken by the mean tip distance
+        (`workbench.training.cartpole_fitness.CartPoleFitness`).
     """
 
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
@@ -87,6 +90,7 @@ class PaperConfig:
     popsize: int = 40
     sigma: float = 0.02
     parameters: str = "hidden"
+    objective: str = "performance"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
@@ -97,6 +101,8 @@ class PaperConfig:
             replace(self.rl, algorithm=algorithm)  # type: ignore[arg-type]  # validates the name
         if not 0 < self.snes_episode < self.final_episode:
             raise ConfigError(f"need 0 < snes_episode < final_episode, got {self.snes_episode}, {self.final_episode}")
+        if self.objective not in ("performance", "tiebreak"):
+            raise ConfigError(f"objective must be 'performance' or 'tiebreak', got {self.objective!r}")
         if self.generations < 1 or self.popsize < 2 or not self.sigma > 0:
             raise ConfigError(f"SNES needs generations >= 1, popsize >= 2, sigma > 0; got {self.generations}, "
                               f"{self.popsize}, {self.sigma}")  # fmt: skip
@@ -109,8 +115,9 @@ class PaperConfig:
     def snes_config(self, seed: int) -> Any:
         from workbench.training.evolsac import EvolSACConfig
 
+        settings: dict[str, Any] = {"parameters": self.parameters, "objective": self.objective}
         return EvolSACConfig(system="cartpole", generations=self.generations, popsize=self.popsize,
-                             sigma=self.sigma, parameters=self.parameters, action_noise=0.0, seed=seed)  # type: ignore[arg-type]  # fmt: skip
+                             sigma=self.sigma, action_noise=0.0, seed=seed, **settings)  # fmt: skip
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

@@ -73,9 +73,11 @@ class EvolSACConfig:
         Candidates per generation.
     sigma : float
         Initial standard deviation of the search distribution (every parameter).
-    objective : {"performance", "robust"}
-        ``performance``: the v2 performance score. ``robust``: mean of that score and the success fraction over
-        ``robust_conditions`` runs sampled (seeded by ``seed``) from the robustness grid.
+    objective : {"performance", "robust", "tiebreak"}
+        ``performance``: the v2 performance score (the cart-pole: minus its swing-up time). ``robust``: mean of
+        that score and the success fraction over ``robust_conditions`` runs sampled (seeded by ``seed``) from the
+        robustness grid. ``tiebreak`` (the cart-pole only): minus the swing-up time, ties broken by the run's
+        mean tip distance (`CartPoleFitness`).
     parameters : {"hidden", "all"}
         Which actor parameters move (see `controllers.evolsac.ActorLayout`).
     action_noise : float
@@ -103,7 +105,7 @@ class EvolSACConfig:
     generations: int = 100
     popsize: int = 40
     sigma: float = 0.0075
-    objective: Literal["performance", "robust"] = "performance"
+    objective: Literal["performance", "robust", "tiebreak"] = "performance"
     parameters: Literal["hidden", "all"] = "hidden"
     action_noise: float = 0.1
     robust_conditions: int = 12
@@ -115,8 +117,11 @@ class EvolSACConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "system", _fine_tunable(self.system))
-        if self.objective not in ("performance", "robust"):
-            raise ConfigError(f"objective must be 'performance' or 'robust', got {self.objective!r}")
+        if self.objective not in ("performance", "robust", "tiebreak"):
+            raise ConfigError(f"objective must be 'performance', 'robust' or 'tiebreak', got {self.objective!r}")
+        cartpole = CARTPOLE_SWINGUP in get_system(self.system).protocols
+        if self.objective == "tiebreak" and not cartpole:
+            raise ConfigError("objective 'tiebreak' is the cart-pole's (swing-up time, ties broken by distance)")
         if self.parameters not in ("hidden", "all"):
             raise ConfigError(f"parameters must be 'hidden' or 'all', got {self.parameters!r}")
         for name in ("generations", "popsize", "robust_conditions"):
@@ -150,7 +155,7 @@ def population_fitness(layout: ActorLayout, config: EvolSACConfig, *, threads: i
     if CARTPOLE_SWINGUP in get_system(config.system).protocols:
         from workbench.training.cartpole_fitness import CartPoleFitness
 
-        return CartPoleFitness(layout)
+        return CartPoleFitness(layout, tie_break=config.objective == "tiebreak")
     return PopulationFitness(layout, config, threads=threads)
 
 
