@@ -25,6 +25,7 @@ from workbench.cartpole_protocol import (
     grid_runs,
     run_cartpole_robustness,
     run_swingup,
+    score_limit_reference,
     score_swingup,
     swingup_config,
     time_optimal_reference,
@@ -282,7 +283,7 @@ def test_compare_cartpole(tvlqr, tmp_path, monkeypatch):
     assert proc.returncode == 0, proc.stderr
     base = tmp_path / "cartpole"
     board = __import__("pandas").read_csv(base / "leaderboard.csv")
-    assert list(board["Controller"]) == ["time-optimal bound", spec]  # the bound ranks first
+    assert list(board["Controller"]) == ["time-optimal limit", spec]  # the limit ranks first
     row = board.iloc[1]
     expected = run_swingup(tvlqr).swingup_time
     assert row["Swing-up Time [s]"] == expected and row["Status"] == "ok" and row["Seeds"] == "0 1"
@@ -300,7 +301,7 @@ def test_compare_cartpole(tvlqr, tmp_path, monkeypatch):
                             data_files=("controllers/data/cartpole/no-such-policy.npz",))  # fmt: skip
     monkeypatch.setitem(registry._REGISTRY, entry.name, entry)
     result = wb.compare([spec, entry.name], "cartpole", out=tmp_path, seeds=(0, 1))
-    assert spec in result.reused and "time-optimal bound" in result.reused and not result.computed
+    assert spec in result.reused and "time-optimal limit" in result.reused and not result.computed
     assert result.notes == ("x-cartpole-missing: skipped (controllers/data/cartpole/no-such-policy.npz not there yet)",)
     frame = result.to_frame()
     skipped = frame[frame["Controller"] == entry.name].iloc[0]
@@ -309,3 +310,17 @@ def test_compare_cartpole(tvlqr, tmp_path, monkeypatch):
     assert "Left out" in markdown
     table = [line for line in markdown.splitlines() if line.startswith("|")]
     assert len(table) == 2 + 3 and len({line.count("|") for line in table}) == 1  # one cell per column
+
+
+def test_score_limit_is_a_run_of_the_protocol_and_beats_the_time_optimal_swingups_score():
+    """The limit of the score: its forces replayed open loop through the simulator score what the search
+    found (1.40 s on the default plant; one 0.05 s step of tolerance across machines), below the score of the
+    time-optimal swing-up to the upright at rest (1.45 s), with the ball's margin kept."""
+    result, limit = score_limit_reference()
+    assert result.success and result.swingup_time == pytest.approx(limit.score, abs=1e-9)
+    assert limit.score < limit.t_star_score and limit.t_star == pytest.approx(1.615, abs=0.005)
+    assert limit.score == pytest.approx(1.40, abs=0.051)
+    k = int(np.flatnonzero(np.isclose(result.times, result.swingup_time))[0])
+    assert (result.tip_distance[k:] < 0.1 - 5e-4).all()
+    assert np.abs(limit.u).max() <= 2.5 + 1e-6
+    assert "feasible" in limit.attempts.values() and any(v != "feasible" for v in limit.attempts.values())

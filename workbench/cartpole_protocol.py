@@ -58,6 +58,7 @@ __all__ = [
     "grid_runs",
     "run_cartpole_robustness",
     "run_swingup",
+    "score_limit_reference",
     "score_swingup",
     "swingup_config",
     "swingup_scenario",
@@ -278,6 +279,44 @@ def time_optimal_reference(
     traj = Trajectory(t=times, x=sample_solution(solution, cartpole_rhs(params), times), u=force[:, None],
                       metadata={"source": "controllers.min_time.cartpole_min_time"})  # fmt: skip
     return score_swingup(traj, params, target), float(solution.T)
+
+
+class _OpenLoop:
+    """The forces ``u[k]`` [N] at the times ``k dt`` (zero after them): a batch controller, one force for all."""
+
+    def __init__(self, forces: np.ndarray, dt: float) -> None:
+        self.forces, self.dt = np.asarray(forces, dtype=float), float(dt)
+
+    def reset_batch(self, n: int) -> None:
+        """Nothing to reset: the force depends on the time only."""
+
+    def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
+        k = round(t / self.dt)
+        return np.full((len(index), 1), self.forces[k] if k < self.forces.size else 0.0)
+
+
+def score_limit_reference(
+    system: str | System = "cartpole", force_limit: float | None = None
+) -> tuple[SwingupResult, Any]:
+    """The physical limit of the score: the earliest grid time from which the tip can stay in the ball
+    (`controllers.cartpole_score_limit.cartpole_score_limit`), its forces replayed open loop through the common
+    simulator and scored like an entry (so the row is a run of the protocol, not a claim about one).
+
+    Returns
+    -------
+    result : SwingupResult
+        The protocol's score of the replayed run (1.40 s on the default plant).
+    limit : ScoreLimit
+        The search's result (``t_star``: the time-optimal swing-up to the upright at rest, 1.615 s, whose own
+        score is 1.45 s).
+    """
+    from controllers.cartpole_score_limit import ScoreLimitConfig, cartpole_score_limit
+
+    target = _system(system)
+    params = target.nominal_parameters(force_limit)
+    config = ScoreLimitConfig(dt=target.dt, horizon=target.horizon)
+    limit = cartpole_score_limit(params, config)
+    return run_swingup(_OpenLoop(limit.u, config.dt), target, force_limit=force_limit), limit
 
 
 # -- our robustness grid ---------------------------------------------------------------------------------------

@@ -15,7 +15,7 @@ its checkpoint.
 Layout of an output directory::
 
     experiment.json         the PaperConfig
-    bound.json              the time-optimal bound of the model (T*, its score on the protocol's grid)
+    bound.json              the limit of the score on the model (`Bound`: the limit, and T* to the upright)
     <algorithm>-s<seed>/rl/     the RL run (layout of `workbench.training.cartpole_rl`)
     <algorithm>-s<seed>/snes/   the SNES run (layout of `workbench.training.evolsac`)
 
@@ -130,23 +130,21 @@ class PaperConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class Bound:
-    """The time-optimal swing-up of the model: ``t_star`` [s] and its swing-up-time score [s] on the 0.05 s grid."""
+    """The limit of the swing-up time on the model: ``score`` [s], the earliest time on the 0.05 s grid from which
+    the tip can stay in the ball (`controllers.cartpole_score_limit`), and ``t_star`` [s], the time-optimal
+    swing-up to the upright at rest (whose own score is 1.45 s)."""
 
     t_star: float
     score: float
 
 
 def time_optimal_bound() -> Bound:
-    """Solve the time-optimal swing-up of the nominal plant (`controllers.min_time.cartpole_min_time`, a few s)."""
-    from controllers.min_time import cartpole_min_time, cartpole_rhs, sample_solution
-    from models.systems import get_system
-    from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time
+    """The limit of the score on the nominal plant (`workbench.cartpole_protocol.score_limit_reference`, about 20
+    s) and the time-optimal swing-up's ``T*`` to the upright at rest."""
+    from workbench.cartpole_protocol import score_limit_reference
 
-    params = get_system("cartpole").nominal_parameters()
-    solution = cartpole_min_time(params)
-    grid = CartPoleSwingupProtocol().times()
-    score = swingup_time(grid, sample_solution(solution, cartpole_rhs(params), grid), params.L)
-    return Bound(t_star=float(solution.T), score=float(score))
+    result, limit = score_limit_reference()
+    return Bound(t_star=float(limit.t_star), score=float(result.swingup_time))
 
 
 def agent_dir(out: str | os.PathLike[str], algorithm: str, seed: int) -> Path:
@@ -327,8 +325,8 @@ def table_markdown(table: dict[str, Any]) -> str:
     for row in table["rows"]:
         cell = "-" if row["mean"] is None else f"{row['mean']:.3f} ± {row['std']:.3f}"
         lines.append(f"| {row['method']} | {row['n']} | {cell} | {row['paper']:.3f} | {_fmt(row['over_bound'], 2)} |")
-    lines.append(f"| time-optimal bound (score of T* = {bound['t_star']:.3f} s) | - | {bound['score']:.3f} | "
-                 f"asymptote {table['paper_asymptote']:.2f} | 1.00 |")  # fmt: skip
+    lines.append(f"| limit of the score (time-optimal; T* = {bound['t_star']:.3f} s to the upright) | - | "
+                 f"{bound['score']:.3f} | asymptote {table['paper_asymptote']:.2f} | 1.00 |")  # fmt: skip
     lines.append("")
     for name, red in table["snes_reduction"].items():
         lines.append(f"SNES reduction of the mean swing-up time, {name}: {red['percent']:.1f} % over {red['seeds']} "
@@ -369,7 +367,7 @@ def plot_paper_figure(results: dict[str, dict[str, Any]], bound: Bound, path: Pa
             last = max((a["snes_curve"][0][-1] for a in agents if a["snes_curve"][0]), default=0.0)
             ax_es.plot([last], [PAPER_FIGURES[f"{name}+SNES"]], "x", color=color, ms=8, label=f"paper, {name}+SNES")
     for ax in (ax_rl, ax_es):
-        ax.axhline(bound.score, color="k", ls="--", lw=1, label=f"time-optimal bound ({bound.score:.2f} s)")
+        ax.axhline(bound.score, color="k", ls="--", lw=1, label=f"limit of the score ({bound.score:.2f} s)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     ax_rl.set_xlabel("RL episodes")
