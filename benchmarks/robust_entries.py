@@ -37,8 +37,10 @@ def main() -> None:
     parser.add_argument("--entries", default="tvlqr-robust,tvlqr-robust-gains,evolsac-robust-kf")
     parser.add_argument("--seeds", default="0-4,100-109")
     parser.add_argument("--reuse-unseeded", action="store_true", help="run model, responsiveness, delay once")
+    parser.add_argument("--combined-seeds", default=None, help="seeds of the combined test (default: every seed)")
     args = parser.parse_args()
     seeds = parse_seeds(args.seeds)
+    combined_seeds = set(parse_seeds(args.combined_seeds) if args.combined_seeds else seeds)
     for name in args.entries.split(","):
         torque = plant_torque(name)
         ctrl = wb.make(name, args.system)
@@ -58,14 +60,15 @@ def main() -> None:
                 unseeded = [r for r in result.runs if r.test in UNSEEDED]
             scores = result.scores.as_dict()
             grid_seconds = time.perf_counter() - start
-            combined = run_combined(ctrl, args.system, seed=seed, plant_torque=torque).success_fraction
+            combined = (run_combined(ctrl, args.system, seed=seed, plant_torque=torque).success_fraction
+                        if seed in combined_seeds else float("nan"))  # fmt: skip
             rows[seed] = {**scores, "final": (perf + scores["overall"]) / 2, "combined": combined}
             cells = " ".join(f"{k} {v:.3f}" for k, v in rows[seed].items())
             print(f"  seed {seed:3d}: {cells} (grid {grid_seconds:.1f} s)", flush=True)
         for label, group in (("tuning seeds 0-4", TUNING_SEEDS), ("held-out seeds", None)):
             chosen = [s for s in seeds if (s in TUNING_SEEDS) == (group is not None)]
             if chosen:
-                mean = {k: float(np.mean([rows[s][k] for s in chosen])) for k in rows[chosen[0]]}
+                mean = {k: float(np.nanmean([rows[s][k] for s in chosen])) for k in rows[chosen[0]]}
                 cells = " ".join(f"{k} {v:.3f}" for k, v in mean.items())
                 print(f"  mean, {label} ({len(chosen)}): {cells}", flush=True)
 

@@ -140,8 +140,12 @@ def plot_robustness(
     return _save(fig, path, dpi=90)
 
 
+#: Resolution of the GIFs [dots per inch] (4 x 4 inch figures).
+GIF_DPI = 80
+
+
 def animate_trajectory(
-    traj: Trajectory, path: str | os.PathLike[str], *, l1: float = 0.2, l2: float = 0.3, fps: int = 25,
+    traj: Trajectory, path: str | os.PathLike[str], *, l1: float = 0.2, l2: float = 0.3, fps: int = 20,
     duration: float = 5.0, title: str = "",
 ) -> Path:  # fmt: skip
     """GIF of the double pendulum over the first ``duration`` seconds (matplotlib + Pillow)."""
@@ -156,7 +160,7 @@ def animate_trajectory(
 
 
 def animate_cartpole(
-    traj: Trajectory, path: str | os.PathLike[str], *, pole_length: float, fps: int = 25, duration: float = 3.0,
+    traj: Trajectory, path: str | os.PathLike[str], *, pole_length: float, fps: int = 20, duration: float = 3.0,
     title: str = "", threshold: float = 0.1,
 ) -> Path:  # fmt: skip
     """GIF of the cart-pole (cart, pole and the upright tip's 0.1 m ball) over the first ``duration`` seconds.
@@ -217,7 +221,8 @@ def _animate(
     anim = FuncAnimation(fig, draw, frames=frames, blit=True)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(str(path), writer=PillowWriter(fps=fps))
+    # 80 dpi: 320 x 320 px, about half the bytes of the 100 dpi default (issue 21's reports/ budget)
+    anim.save(str(path), writer=PillowWriter(fps=fps), dpi=GIF_DPI)
     plt.close(fig)
     return path
 

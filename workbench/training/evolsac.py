@@ -155,7 +155,9 @@ def population_fitness(layout: ActorLayout, config: EvolSACConfig, *, threads: i
     if CARTPOLE_SWINGUP in get_system(config.system).protocols:
         from workbench.training.cartpole_fitness import CartPoleFitness
 
-        return CartPoleFitness(layout, tie_break=config.objective == "tiebreak")
+        if config.objective == "tiebreak":
+            return CartPoleFitness(layout, tie_break=True)
+        return CartPoleFitness(layout)
     return PopulationFitness(layout, config, threads=threads)
 
 
