@@ -7,6 +7,8 @@ from pathlib import Path
 # Ray clusters the tests start listen on 127.0.0.1 only; without this Ray swaps a 127.0.0.1 address for the
 # machine's network address (it reads it when ray is first imported, by EvoTorch or by workbench.distributed)
 os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+# and without a token: Ray 2.61 may turn token authentication on, and reads the mode once per process
+os.environ.setdefault("RAY_AUTH_MODE", "disabled")
 
 import pytest
 
