@@ -28,56 +28,13 @@ It is told nothing about the plant: only the measurements and its own commands, 
 
 from __future__ import annotations
 
-from functools import cache
-from typing import Any
-
-import casadi as ca
 import numpy as np
 
-from controllers.estimation import Estimator, _wrap_angles
-from controllers.lqr import actuation_selection
-from models.compiled import BatchFunction
+from controllers.estimation import Estimator, ModelStep, _wrap_angles
 from models.errors import ConfigError
 from models.parameters import DoublePendulumParameters
-from models.symbolic import symbolic_dynamics
 
 __all__ = ["DelayIdentifyingPredictor"]
-
-
-@cache
-def _step_with_input_jacobian() -> ca.Function:
-    """``(x, u, p, dt) -> (xn, B)``: one RK4 step of the model and its Jacobian in the torque (column-major)."""
-    dyn = symbolic_dynamics()
-    x, u, p, dt = ca.SX.sym("x", 4), ca.SX.sym("u", 2), ca.SX.sym("p", 15), ca.SX.sym("dt")
-    xn = dyn.rk4_expr(x, u, p, dt)
-    return ca.Function("delay_id_step", [x, u, p, dt], [xn, ca.jacobian(xn, u)], ["x", "u", "p", "dt"],
-                       ["xn", "B"])  # fmt: skip
-
-
-class _Step:
-    """The model's RK4 step and its torque Jacobian for up to ``rows`` rows at once (compiled, grown as needed)."""
-
-    def __init__(self, params: DoublePendulumParameters, dt: float) -> None:
-        self.params, self.dt = params, dt
-        self.selection = actuation_selection(params.torque_limit)
-        self._fn: BatchFunction | None = None
-
-    def __call__(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Next states (B, 4) and ``d x_next / d u`` (B, 4, 2) for states (B, 4) and torques (B, 2) [Nm]."""
-        rows = x.shape[0]
-        if self._fn is None or self._fn.n < rows:
-            self._fn = BatchFunction(_step_with_input_jacobian(), max(rows, 1))
-            self._fn.set_static("p", np.tile(self.params.vector(), (self._fn.n, 1)))
-            self._fn.set_static("dt", np.full(self._fn.n, self.dt))
-        fn = self._fn
-        fn.inputs["x"][:rows] = x
-        fn.inputs["u"][:rows] = u * self.selection
-        fn.evaluate(rows)
-        jac = fn.outputs["B"][:rows].reshape(rows, 2, 4).transpose(0, 2, 1) * self.selection
-        return fn.outputs["xn"][:rows].copy(), jac.copy()
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> _Step:
-        return _Step(self.params, self.dt)
 
 
 class DelayIdentifyingPredictor:
@@ -136,7 +93,7 @@ class DelayIdentifyingPredictor:
         self.inner, self.max_steps, self.initial_steps = inner, int(max_steps), int(initial_steps)
         self.lead, self.identify_for = int(lead), float(identify_for)
         self.window, self.ratio, self.floor = float(window), float(ratio), float(floor)
-        self._step = _Step(params, dt)
+        self._step = ModelStep(params, dt, wrt="u")
         self.reset_batch(1)
 
     def reset_batch(self, n: int) -> None:

@@ -45,6 +45,7 @@ __all__ = [
     "KalmanConfig",
     "LinearKalmanFilter",
     "ModelKalmanFilter",
+    "ModelStep",
     "PositionDifferenceVelocity",
     "as_batch",
 ]
@@ -143,39 +144,57 @@ def _update(x: np.ndarray, P: np.ndarray, z: np.ndarray, C: np.ndarray, V: np.nd
 
 # -- the double pendulum model ---------------------------------------------------------------------------------
 @cache
-def _model_step() -> ca.Function:
-    """``(x, u, p, dt) -> (x_next, A)``: one RK4 step of the model and its Jacobian in x (column-major)."""
+def _model_step(wrt: str) -> ca.Function:
+    """``(x, u, p, dt) -> (x_next, J)``: one RK4 step of the model and its Jacobian in ``wrt`` (``"x"``: 4 x 4,
+    ``"u"``: 4 x 2; column-major)."""
     dyn = symbolic_dynamics()
     x, u, p, dt = ca.SX.sym("x", 4), ca.SX.sym("u", 2), ca.SX.sym("p", 15), ca.SX.sym("dt")
     xn = dyn.rk4_expr(x, u, p, dt)
-    return ca.Function("estimator_step", [x, u, p, dt], [xn, ca.jacobian(xn, x)], ["x", "u", "p", "dt"],
-                       ["xn", "A"])  # fmt: skip
+    return ca.Function(f"model_step_d{wrt}", [x, u, p, dt], [xn, ca.jacobian(xn, x if wrt == "x" else u)],
+                       ["x", "u", "p", "dt"], ["xn", "J"])  # fmt: skip
 
 
-class _ModelStep:
-    """The model's RK4 step for up to ``rows`` rows at once (compiled; grown to the largest batch seen)."""
+class ModelStep:
+    """The model's RK4 step and its Jacobian for up to ``rows`` rows at once (compiled; grown to the largest
+    batch seen).
 
-    def __init__(self, params: DoublePendulumParameters, dt: float) -> None:
-        self.params, self.dt = params, dt
-        self._selection = actuation_selection(params.torque_limit)
+    Parameters
+    ----------
+    params : DoublePendulumParameters
+        The model (its torque limits say which joints are actuated).
+    dt : float
+        Step [s].
+    wrt : {"x", "u"}
+        The Jacobian returned: ``d x_next / d x`` (B, 4, 4), or ``d x_next / d u`` (B, 4, 2), zero on a
+        passive joint's column.
+    """
+
+    def __init__(self, params: DoublePendulumParameters, dt: float, *, wrt: str = "x") -> None:
+        if wrt not in ("x", "u"):
+            raise ConfigError(f"wrt must be 'x' or 'u', got {wrt!r}")
+        self.params, self.dt, self.wrt = params, dt, wrt
+        self.selection = actuation_selection(params.torque_limit)
         self._fn: BatchFunction | None = None
 
     def __call__(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Next states (B, 4) and the Jacobians d x_next / d x (B, 4, 4) for states (B, 4), torques (B, 2)."""
+        """Next states (B, 4) and the Jacobians (B, 4, 4 or 2) for states (B, 4) and torques (B, 2) [Nm]."""
         rows = x.shape[0]
         if self._fn is None or self._fn.n < rows:
-            self._fn = BatchFunction(_model_step(), max(rows, 1))
+            self._fn = BatchFunction(_model_step(self.wrt), max(rows, 1))
             self._fn.set_static("p", np.tile(self.params.vector(), (self._fn.n, 1)))
             self._fn.set_static("dt", np.full(self._fn.n, self.dt))
         fn = self._fn
         fn.inputs["x"][:rows] = x
-        fn.inputs["u"][:rows] = u * self._selection
+        fn.inputs["u"][:rows] = u * self.selection
         fn.evaluate(rows)
-        jac = fn.outputs["A"][:rows].reshape(rows, 4, 4).transpose(0, 2, 1)  # CasADi stores column-major
+        width = 4 if self.wrt == "x" else 2
+        jac = fn.outputs["J"][:rows].reshape(rows, width, 4).transpose(0, 2, 1)  # CasADi stores column-major
+        if self.wrt == "u":
+            jac = jac * self.selection  # the command reaches the plant through the selection
         return fn.outputs["xn"][:rows].copy(), jac.copy()
 
-    def __deepcopy__(self, memo: dict[int, Any]) -> _ModelStep:
-        return _ModelStep(self.params, self.dt)  # compiled buffers are rebuilt, not copied
+    def __deepcopy__(self, memo: dict[int, Any]) -> ModelStep:
+        return ModelStep(self.params, self.dt, wrt=self.wrt)  # compiled buffers are rebuilt, not copied
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -237,7 +256,7 @@ class ModelKalmanFilter:
         self.config = config if config is not None else KalmanConfig()
         self._W = self.config.process_covariance()
         self._V = self.config.measurement_covariance()
-        self._step = _ModelStep(params, dt)
+        self._step = ModelStep(params, dt)
         self.reset_batch(1)
 
     def reset_batch(self, n: int) -> None:
@@ -327,7 +346,7 @@ class DelayPredictor:
         if int(steps) != steps or steps < 0:
             raise ConfigError(f"steps must be an integer >= 0, got {steps!r}")
         self.inner, self.steps = inner, int(steps)
-        self._step = _ModelStep(params, dt)
+        self._step = ModelStep(params, dt)
         self.reset_batch(1)
 
     def reset_batch(self, n: int) -> None:

@@ -10,11 +10,12 @@ from pathlib import Path
 import numpy as np
 
 from controllers.base import BatchControllerBase, rowwise_gain, wrap_angle_errors
-from models.errors import DataFormatError
+from models.errors import ConfigError, DataFormatError
 from models.tables import read_table, write_table
 
 __all__ = [
     "REFERENCE_COLUMNS",
+    "OpenLoop",
     "ReferenceTrajectory",
     "StoredGainController",
     "read_reference_csv",
@@ -130,3 +131,32 @@ def write_reference_csv(reference: ReferenceTrajectory, path: str | os.PathLike[
     """Write ``reference`` in the official trajectory format (full precision; ``.gz`` compresses)."""
     table = np.column_stack([reference.t, reference.x, reference.u, reference.K.reshape(-1, 8), reference.k])
     return write_table(path, table, REFERENCE_COLUMNS, fmt="%.17g")
+
+
+class OpenLoop:
+    """Open loop: the commands ``u[k]`` at the times ``k dt``, the same for every row, zero after the last.
+
+    Parameters
+    ----------
+    commands : array_like, shape (T,) or (T, m)
+        The commands [N or Nm] (one column: a system with one actuator, e.g. the cart-pole's force).
+    dt : float
+        Time between two commands [s], > 0: the simulator's step for a run that replays them one per step.
+    """
+
+    def __init__(self, commands: np.ndarray, dt: float) -> None:
+        u = np.asarray(commands, dtype=float)
+        self.commands = u.reshape(-1, 1) if u.ndim == 1 else u
+        if self.commands.ndim != 2 or not dt > 0:
+            raise ConfigError(f"OpenLoop needs commands of shape (T,) or (T, m) and dt > 0, got shape {u.shape} and "
+                              f"dt {dt!r}")  # fmt: skip
+        self.dt = float(dt)
+
+    def reset_batch(self, n: int) -> None:
+        """Nothing to reset: the command depends on the time only."""
+
+    def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
+        """The command of the step at time ``t``, shape (len(index), m)."""
+        k = round(t / self.dt)
+        row = self.commands[k] if k < len(self.commands) else np.zeros(self.commands.shape[1])
+        return np.tile(row, (len(index), 1))

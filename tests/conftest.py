@@ -8,7 +8,7 @@ from pathlib import Path
 # machine's network address (it reads it when ray is first imported, by EvoTorch or by workbench.distributed)
 os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 # and without a token: Ray 2.61 may turn token authentication on, and reads the mode once per process
-os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+os.environ["RAY_AUTH_MODE"] = "disabled"  # the tests start and stop their own loopback cluster
 
 import pytest
 

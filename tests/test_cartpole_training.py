@@ -19,6 +19,7 @@ from controllers.cartpole_policy import (
 )
 from controllers.evolsac import ActorLayout, ActorPopulation
 from controllers.sac import MLPActor, load_actor
+from controllers.trajectory import OpenLoop
 from models.errors import ConfigError, DataFormatError
 from models.systems import get_system
 from workbench.cartpole_scores import tip_distance, tip_reward
@@ -39,21 +40,6 @@ def tiny_actor(seed=0, hidden=8, **meta):
     weights = tuple(rng.normal(0, 0.5, s).astype(np.float32) for s in shapes)
     biases = tuple(rng.normal(0, 0.1, s[0]).astype(np.float32) for s in shapes)
     return MLPActor(weights, biases, {"system": "cartpole", "force": 2.5, "inputs": 5, **meta})
-
-
-class Replay:
-    """Open loop: the force ``forces[k]`` [N] at step ``k`` of 0.01 s (a batch controller of one row)."""
-
-    def __init__(self, forces):
-        self.forces = np.asarray(forces, dtype=float)
-
-    def reset_batch(self, n):
-        self.k = 0
-
-    def get_control_output_batch(self, x, t, index):
-        u = np.full((x.shape[0], 1), self.forces[min(self.k, self.forces.size - 1)])
-        self.k += 1
-        return u
 
 
 def test_observation_of_known_states():
@@ -89,7 +75,7 @@ def test_env_steps_the_simulators_plant_and_truncates_at_three_seconds():
         if k < 299:
             assert not done[0]
     assert done[0] and infos[0]["TimeLimit.truncated"]
-    run = simulate(Replay(np.clip(forces, -2.5, 2.5)), Scenario(plant=NOMINAL),
+    run = simulate(OpenLoop(np.clip(forces, -2.5, 2.5), 0.01), Scenario(plant=NOMINAL),
                    config=SimulationConfig(dt=0.01, t_final=3.0))  # fmt: skip
     np.testing.assert_allclose(np.array(states[:299]), run.x[0, 1:300], rtol=0, atol=1e-12)
 
@@ -166,7 +152,8 @@ def test_tie_broken_fitness_orders_equal_times_by_distance_and_never_reorders_ti
 
 
 def test_swingup_times_of_a_run_that_never_swings_up_is_the_horizon():
-    run = simulate(Replay(np.zeros(300)), Scenario(plant=NOMINAL), config=SimulationConfig(dt=0.01, t_final=3.0))
+    config = SimulationConfig(dt=0.01, t_final=3.0)
+    run = simulate(OpenLoop(np.zeros(300), 0.01), Scenario(plant=NOMINAL), config=config)
     assert swingup_times(run).tolist() == [3.0]
 
 

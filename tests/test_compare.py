@@ -1,5 +1,6 @@
 """The leaderboard table and `workbench compare`: columns, sorting, cache, resume, failing plug-ins."""
 
+import json
 import math
 
 import numpy as np
@@ -130,7 +131,7 @@ def test_robustness_columns_are_filled(tmp_path, plugins):
 
 
 def test_records_list_their_dependencies_and_only_those_invalidate_them(tmp_path, monkeypatch):
-    from workbench import comparison as cmp
+    from workbench import record_cache as cmp
 
     out = tmp_path / "reports"
     first = compare("pendubot", ["ref-ilqr-riccati"], out=out, robustness=False, animations=False)
@@ -144,12 +145,37 @@ def test_records_list_their_dependencies_and_only_those_invalidate_them(tmp_path
     fake = tmp_path / "root"
     for rel in deps:
         (fake / rel).parent.mkdir(parents=True, exist_ok=True)
-        (fake / rel).write_bytes((cmp._ROOT / rel).read_bytes())
-    monkeypatch.setattr(cmp, "_ROOT", fake)
-    assert cmp._unchanged(deps)
+        (fake / rel).write_bytes((cmp.ROOT / rel).read_bytes())
+    assert cmp.unchanged(deps, fake)
     (fake / "controllers" / "official.py").write_text("# edited\n")
-    assert not cmp._unchanged(deps)
-    assert not cmp._unchanged({})  # a record without its list is stale
+    assert not cmp.unchanged(deps, fake)
+    assert not cmp.unchanged({})  # a record without its list is stale
+
+
+def test_a_record_depends_on_its_own_entry_s_import_closure_only(tmp_path):
+    """An edit to one controller module makes stale only the entries that import it: the closure follows
+    imports at any depth (lazy ones in functions too), ``"module:attr"`` references and a package's lazy
+    re-exports, and never enters the modules that only hand arguments on (the registrations among them: an
+    entry's own registration is in its key)."""
+    from workbench.record_cache import ROOT, controller_key, import_closure
+    from workbench.registry import source_modules
+
+    def closure(*roots):
+        return {p.relative_to(ROOT).as_posix() for p in import_closure(roots) if p.is_relative_to(ROOT)}
+
+    lqr = closure(*source_modules("lqr", "pendubot"))
+    assert {"controllers/factories.py", "controllers/lqr.py", "models/parameters.py"} <= lqr
+    assert "controllers/robust.py" not in lqr and "controllers/delay_identification.py" not in lqr
+    assert "controllers/delay_identification.py" in closure(*source_modules("tvlqr-robust-adaptive", "acrobot"))
+    grid = closure("workbench.robustness_grid", "workbench.registry")
+    assert {"workbench/simulator.py", "controllers/sac.py", "controllers/cartpole_policy.py"} <= grid  # lazy, str
+    assert not grid & {"workbench/comparison.py", "workbench/builtin_controllers.py", "workbench/cli.py"}
+    plugin = tmp_path / "mine.py"
+    plugin.write_text("from workbench import BatchControllerBase\n\ndef f():\n    import controllers.tvlqr\n")
+    assert {"controllers/base.py", "controllers/tvlqr.py"} <= closure(plugin)
+    keys = {controller_key(n, system="acrobot", seed=None, plant_torque=6.0, robustness=False, protocol="v")
+            for n in ("tvlqr", "ilqr-riccati")}  # fmt: skip
+    assert len(keys) == 2
 
 
 def test_seeds_are_cached_one_by_one_and_ranked_with_intervals(tmp_path):
@@ -191,7 +217,10 @@ def test_seeds_are_cached_one_by_one_and_ranked_with_intervals(tmp_path):
     published = frame[frame["Source"] == "published"]
     assert len(published) == 7 and published["Controller"].str.endswith("(published)").all()
     assert (tmp_path / "pendubot" / "leaderboard.md").read_text().count("(published)") == 7
-    assert wb.robustness("tvlqr", "pendubot", seed=2).scores.overall == per_seed[2]
+    # the unseeded tests ran once (seed 0's compare) and were merged into seed 2's grid: the same runs as a grid
+    full = wb.robustness("tvlqr", "pendubot", seed=2)
+    assert full.scores.overall == per_seed[2]
+    assert load_robustness_runs(folder, (2,))[2] == json.loads(json.dumps(full.to_json()))["runs"]
 
 
 def test_paired_difference_on_controllers_that_differ_and_on_a_copy(tmp_path, plugins):

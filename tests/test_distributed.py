@@ -67,10 +67,9 @@ def cluster(tmp_path_factory):
     port = _free_port()
     temp = Path(f"/tmp/wbray-{os.getpid()}")  # Ray's socket paths must stay short
     pid_file = tmp_path_factory.mktemp("ray") / "worker.pid"
-    # RAY_AUTH_MODE: Ray 2.61 may turn token authentication on by default (measured on 2026-12-20: `ray start`
-    # aborts without a token on this machine); a head on 127.0.0.1 that this test starts and stops needs none
-    env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "WB_TEST_PID_FILE": str(pid_file),
-           "RAY_AUTH_MODE": "disabled"}  # fmt: skip
+    # the head, its workers and the drivers run without a token: RAY_AUTH_MODE=disabled for the whole test process
+    # (tests/conftest.py; Ray reads it once per process, and `ray start` aborts without a token otherwise)
+    env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "WB_TEST_PID_FILE": str(pid_file)}
     ray_cli = str(Path(sys.executable).with_name("ray"))
     head = subprocess.Popen(
         [ray_cli, "start", "--head", "--block", "--node-ip-address=127.0.0.1", f"--port={port}",
@@ -89,16 +88,10 @@ def cluster(tmp_path_factory):
                 pytest.fail("the Ray head did not start")
             time.sleep(0.5)
     os.environ["WB_TEST_PID_FILE"] = str(pid_file)
-    auth_before = os.environ.get("RAY_AUTH_MODE")
-    os.environ["RAY_AUTH_MODE"] = "disabled"  # the drivers of this module (and the CLIs they run) connect without
     try:
         with ray_session(RayBackend(address=address)):
             yield address, pid_file
     finally:
-        if auth_before is None:
-            os.environ.pop("RAY_AUTH_MODE", None)
-        else:
-            os.environ["RAY_AUTH_MODE"] = auth_before
         head.send_signal(signal.SIGTERM)  # `ray start --block` stops the processes it started
         try:
             head.wait(timeout=60)

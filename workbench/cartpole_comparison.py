@@ -34,25 +34,20 @@ from models.systems import CARTPOLE, System, get_system
 from models.tables import atomic_write
 from workbench import registry
 from workbench.cartpole_protocol import FACTORS, ROBUSTNESS_VERSION, SWINGUP_VERSION
-from workbench.comparison import (
+from workbench.compare_base import (
+    CompareJob,
     CompareResult,
     Progress,
-    _Built,
-    _computed,
-    _Job,
-    _load_cached,
-    _named,
-    _reused_or_computed,
-    _seed_cache,
-    _seed_text,
-    _write_index,
-    controller_key,
     load_robustness_runs,
-    provenance,
+    named_sources,
     robustness_runs_path,
-    slug,
+    seed_text,
+    write_index,
 )
 from workbench.leaderboard import cartpole_leaderboard_frame, cartpole_markdown
+from workbench.provenance import provenance
+from workbench.record_cache import Built, computed_part, controller_key, load_cached, seed_cache
+from workbench.registry import slug
 from workbench.site import write_site
 
 if TYPE_CHECKING:
@@ -62,6 +57,11 @@ if TYPE_CHECKING:
     from workbench.registry import ControllerSource
 
 __all__ = ["REFERENCE", "compare_cartpole"]
+
+#: The modules that run the swing-up part and a seed's grid (`workbench.record_cache`: the roots of their import
+#: closure beside the entry's own module).
+_SWINGUP_CODE = ("workbench.cartpole_protocol", "workbench.trajectory", "workbench.plotting")
+_GRID_CODE = ("workbench.cartpole_protocol",)
 
 #: Name of the reference row (the limit of the swing-up time, not an entry).
 REFERENCE = "time-optimal limit"
@@ -80,7 +80,7 @@ def _write_swingup(result: SwingupResult, folder: Path, title: str) -> None:
                              swingup_time=result.swingup_time, title=title)  # fmt: skip
 
 
-def _swingup_part(built: _Built, spec: str, target: System, bound: float, folder: Path, report: Any
+def _swingup_part(built: Built, spec: str, target: System, bound: float, folder: Path, report: Any
                   ) -> dict[str, Any]:  # fmt: skip
     from workbench.cartpole_protocol import run_swingup
 
@@ -93,7 +93,7 @@ def _swingup_part(built: _Built, spec: str, target: System, bound: float, folder
     return part
 
 
-def _grid_part(built: _Built, target: System, seed: int, bound: float, folder: Path, report: Any) -> dict[str, Any]:
+def _grid_part(built: Built, target: System, seed: int, bound: float, folder: Path, report: Any) -> dict[str, Any]:
     from workbench.cartpole_protocol import run_cartpole_robustness
 
     result = run_cartpole_robustness(built.get(), target, seed=seed, force_limit=bound,
@@ -104,12 +104,14 @@ def _grid_part(built: _Built, target: System, seed: int, bound: float, folder: P
     return {"seed": seed, "scores": result.scores}
 
 
-def _entry(spec: str, source: ControllerSource, target: System, bound: float, job: _Job) -> tuple[dict[str, Any], bool]:
+def _entry(
+    spec: str, source: ControllerSource, target: System, bound: float, job: CompareJob
+) -> tuple[dict[str, Any], bool]:
     """One entry's record (the swing-up, then each seed's grid, each reused when cached) and whether anything
     was computed; only successes of specs are cached."""
     from workbench.plotting import plot_cartpole_robustness
 
-    cached, folder, built = isinstance(source, str), job.base / slug(spec), _Built(source, target.name)
+    cached, folder, built = isinstance(source, str), job.base / slug(spec), Built(source, target.name)
     progress = job.progress
     report = (lambda stage, done, total: progress(spec, stage, done, total)) if progress else None
     key = controller_key(spec, system=target.name, seed=None, plant_torque=bound, robustness=False,
@@ -117,10 +119,11 @@ def _entry(spec: str, source: ControllerSource, target: System, bound: float, jo
     record: dict[str, Any] = {"controller": spec, "system": target.name, "protocol": SWINGUP_VERSION,
                               "robustness_protocol": ROBUSTNESS_VERSION, "force_limit": bound, "key": key}  # fmt: skip
     path = job.base / "cache" / f"{slug(spec)}.json"
-    part = None if job.force or not cached else _load_cached(path, key)
+    part = None if job.force or not cached else load_cached(path, key)
     fresh = part is None
     if part is None:
-        part = _computed(partial(_swingup_part, built, spec, target, bound, folder, report), built, job.out)
+        part = computed_part(partial(_swingup_part, built, spec, target, bound, folder, report), built, job.out,
+                             _SWINGUP_CODE)  # fmt: skip
         part |= {"key": key, "provenance": provenance()}
         if cached and "swingup_failure" not in part:
             atomic_write(path, json.dumps(part, indent=1))
@@ -133,7 +136,7 @@ def _entry(spec: str, source: ControllerSource, target: System, bound: float, jo
         seed_key = controller_key(spec, system=target.name, seed=seed, plant_torque=bound, robustness=True,
                                   protocol=ROBUSTNESS_VERSION)  # fmt: skip
         work = partial(_grid_part, built, target, seed, bound, folder, report)
-        rob, computed = _reused_or_computed(_seed_cache(job.base, spec, seed), seed_key, work, built, job, cached)
+        rob, computed = job.reuse(seed_cache(job.base, spec, seed), seed_key, work, built, _GRID_CODE, cached)
         fresh |= computed
         per_seed[str(seed)] = rob["scores"]
         platforms.add(rob["provenance"]["platform"])
@@ -156,13 +159,13 @@ def _reference_part(target: System, bound: float, folder: Path) -> dict[str, Any
     return {"swingup": result.as_dict(), "t_star": limit.t_star, "t_star_score": limit.t_star_score}
 
 
-def _reference(target: System, bound: float, job: _Job) -> tuple[dict[str, Any], bool]:
+def _reference(target: System, bound: float, job: CompareJob) -> tuple[dict[str, Any], bool]:
     """The score limit's row (`workbench.cartpole_protocol.score_limit_reference`), cached."""
     key = controller_key(REFERENCE, system=target.name, seed=None, plant_torque=bound, robustness=False,
                          protocol=SWINGUP_VERSION)  # fmt: skip
-    built = _Built(REFERENCE, target.name)  # nothing to build: it only carries no opened files
+    built = Built(REFERENCE, target.name)  # nothing to build: it only carries no opened files
     work = partial(_reference_part, target, bound, job.base / slug(REFERENCE))
-    part, fresh = _reused_or_computed(job.base / "cache" / f"{slug(REFERENCE)}.json", key, work, built, job, True)
+    part, fresh = job.reuse(job.base / "cache" / f"{slug(REFERENCE)}.json", key, work, built, _GRID_CODE, True)
     record = {"controller": REFERENCE, "source": "reference", "system": target.name, "protocol": SWINGUP_VERSION,
               "force_limit": bound, "key": key, "status": "ok", "seeds": [], "t_star": part["t_star"],
               "t_star_score": part["t_star_score"],
@@ -175,7 +178,7 @@ def _failed(spec: str, target: System, bound: float, status: str, error: str) ->
             "status": status, "error": error, "seeds": []}  # fmt: skip
 
 
-def _records(named: dict[str, ControllerSource], target: System, bound: float, job: _Job
+def _records(named: dict[str, ControllerSource], target: System, bound: float, job: CompareJob
              ) -> tuple[list[dict[str, Any]], list[str], list[str], list[str]]:  # fmt: skip
     """Every entry's record (a failure or a skip becomes its row), which were computed, reused, and the notes."""
     records: list[dict[str, Any]] = []
@@ -259,8 +262,8 @@ def compare_cartpole(
         raise ConfigError("compare with robustness needs at least one seed")
     bound = float(target.nominal_parameters(force_limit).force_limit)
     base = Path(out) / target.name
-    job = _Job(target.name, seeds, force_limit, robustness, base, Path(out), force, progress, animations)
-    records, computed, reused, notes = _records(_named(specs), target, bound, job)
+    job = CompareJob(target.name, seeds, force_limit, robustness, base, Path(out), force, progress, animations)
+    records, computed, reused, notes = _records(named_sources(specs), target, bound, job)
     reference, fresh = _reference(target, bound, job)
     records.append(reference)
     (computed if fresh else reused).append(REFERENCE)
@@ -271,17 +274,17 @@ def compare_cartpole(
     atomic_write(md_path, _markdown_header(target, seeds if robustness else (), notes) + cartpole_markdown(frame))
     shown = [{k: v for k, v in r.items() if k != "dependencies"} for r in records]
     atomic_write(base / "records.json", json.dumps(shown, indent=1))
-    _write_index(Path(out))
+    write_index(Path(out))
     write_site(Path(out))
     return CompareResult(tuple(records), csv_path, md_path, tuple(computed), tuple(reused),
                          board=cartpole_leaderboard_frame, notes=tuple(notes))  # fmt: skip
 
 
 def _markdown_header(target: System, seeds: Sequence[int], notes: Sequence[str]) -> str:
-    seed_text = f"our robustness grid over {len(seeds)} seed(s) ({_seed_text(seeds)})" if seeds else "no robustness run"
+    shown = f"our robustness grid over {len(seeds)} seed(s) ({seed_text(seeds)})" if seeds else "no robustness run"
     lines = "".join(f"- {note}\n" for note in notes)
     return (
-        f"# {target.name} leaderboard ({SWINGUP_VERSION}, {seed_text})\n\nRanked by the swing-up time of the EvolSAC "
+        f"# {target.name} leaderboard ({SWINGUP_VERSION}, {shown})\n\nRanked by the swing-up time of the EvolSAC "
         "paper (section 4.1): the first time on the 0.05 s grid from which the pole tip stays within 0.1 m of the "
         "upright tip until T = 3 s, from hanging at rest under |u| <= 2.5 N (`inf`: no swing-up). The robustness "
         f"columns are ours ({ROBUSTNESS_VERSION}, not the paper's): the share of successful swing-ups when one "

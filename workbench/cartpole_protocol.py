@@ -281,20 +281,6 @@ def time_optimal_reference(
     return score_swingup(traj, params, target), float(solution.T)
 
 
-class _OpenLoop:
-    """The forces ``u[k]`` [N] at the times ``k dt`` (zero after them): a batch controller, one force for all."""
-
-    def __init__(self, forces: np.ndarray, dt: float) -> None:
-        self.forces, self.dt = np.asarray(forces, dtype=float), float(dt)
-
-    def reset_batch(self, n: int) -> None:
-        """Nothing to reset: the force depends on the time only."""
-
-    def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
-        k = round(t / self.dt)
-        return np.full((len(index), 1), self.forces[k] if k < self.forces.size else 0.0)
-
-
 def score_limit_reference(
     system: str | System = "cartpole", force_limit: float | None = None
 ) -> tuple[SwingupResult, Any]:
@@ -311,12 +297,13 @@ def score_limit_reference(
         score is 1.45 s).
     """
     from controllers.cartpole_score_limit import ScoreLimitConfig, cartpole_score_limit
+    from controllers.trajectory import OpenLoop
 
     target = _system(system)
     params = target.nominal_parameters(force_limit)
     config = ScoreLimitConfig(dt=target.dt, horizon=target.horizon)
     limit = cartpole_score_limit(params, config)
-    return run_swingup(_OpenLoop(limit.u, config.dt), target, force_limit=force_limit), limit
+    return run_swingup(OpenLoop(limit.u, config.dt), target, force_limit=force_limit), limit
 
 
 # -- our robustness grid ---------------------------------------------------------------------------------------

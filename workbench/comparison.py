@@ -8,20 +8,22 @@ Layout under ``out/<system>/``::
     <controller>/timeseries.png, robustness.png, swingup.gif, index.html
     <controller>/robustness/seed-K.json.gz the per-run results of each robustness seed
     cache/<controller>.json                the performance part and the key it was computed for
-    cache/<controller>/seed-K.json         each seed's robustness part and its key
+    cache/<controller>/unseeded-tests.json the runs of the grid's tests that draw nothing from the seed (model,
+                                           responsiveness, delay): run once, merged into every seed's grid
+    cache/<controller>/seed-K.json         each seed's robustness part (its seeded tests) and its key
     cache/<controller>/combined-seed-0.json the success fraction of our combined-disturbance test and its key
 
 With robustness, each controller also goes through our own combined-disturbance test
 (`workbench.combined_protocol`, not official: 200 runs, seed `COMBINED_SEED`, one batch); its success fraction
 is the leaderboard's ``Combined [%]`` column, beside the v2 figures and not part of the final score.
 
-and ``out/index.html`` (`workbench.site`). Each part is reused when its key (controller spec, protocol version,
-seed for a robustness or combined part, plant torque, the plug-in file's hash) is unchanged and so is every file it
-depended on: the record
-lists, with their hashes, the project's modules loaded when it was computed and the files opened while it was
-computed (its data: trajectories, policies, ...). An edit elsewhere does not invalidate it. Records are written
-atomically after each controller, so an interrupted compare resumes where it stopped; a controller that fails
-gets a row with the reason and the others are still ranked.
+The site is ``out/index.html`` (`workbench.site`). Each part is reused when its key (controller spec and registration,
+protocol version, seed for a robustness or combined part, plant torque, the plug-in file's hash) is unchanged and
+so is every file it depended on: the import closure of the entry's module and of the protocol's, and the files
+opened while it was computed (its data: trajectories, policies, ...); see `workbench.record_cache`. An edit
+elsewhere does not invalidate it. Records are written atomically after each controller, so an interrupted
+compare resumes where it stopped; a controller that fails gets a row with the reason and the others are still
+ranked.
 """
 
 from __future__ import annotations
@@ -30,10 +32,9 @@ import gzip
 import hashlib
 import json
 import os
-import sys
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import nullcontext
-from dataclasses import dataclass
+from dataclasses import asdict
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -42,195 +43,50 @@ from models.errors import ConfigError, WorkbenchError
 from models.systems import CARTPOLE_SWINGUP, V2_PERFORMANCE, get_system
 from models.tables import atomic_write
 from workbench import registry
+from workbench.compare_base import (
+    CompareJob,
+    CompareResult,
+    Progress,
+    load_robustness_runs,
+    named_sources,
+    robustness_runs_path,
+    seed_text,
+    write_index,
+)
 from workbench.distributed import RayBackend, ray_session
 from workbench.leaderboard import leaderboard_frame, to_markdown
 from workbench.protocols import PROTOCOL_VERSION
 from workbench.provenance import provenance
 from workbench.published import published_records
+from workbench.record_cache import (
+    Built,
+    computed_part,
+    controller_key,
+    load_cached,
+    seed_cache,
+)
 from workbench.registry import slug
 from workbench.site import write_site
 
 if TYPE_CHECKING:
-    import pandas as pd
-
     from workbench.registry import ControllerSource
 
-__all__ = ["COMBINED_SEED", "CompareResult", "compare", "controller_key", "slug"]
+__all__ = ["COMBINED_SEED", "CompareResult", "compare", "controller_key", "load_robustness_runs", "slug"]
 
-_ROOT = Path(__file__).resolve().parents[1]
 #: Seed of the combined-disturbance test on the leaderboard (one seed: a cheap figure beside the v2 ones).
 COMBINED_SEED = 0
 
 
-def _hash_paths(paths: Sequence[Path]) -> str:
-    h = hashlib.sha256()
-    for path in sorted(paths):
-        if path.is_file():
-            h.update(str(path.relative_to(_ROOT) if path.is_relative_to(_ROOT) else path).encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()
+#: The modules that run each part: the roots of its import closure beside the controller's (`record_cache`).
+_PERFORMANCE_CODE = ("workbench.protocols", "workbench.trajectory", "workbench.plotting")
+_GRID_CODE = ("workbench.robustness_grid",)
+_COMBINED_CODE = ("workbench.combined_protocol",)
+#: Protocol names in the keys of the unseeded tests' part and of one seed's part (its seeded tests).
+_UNSEEDED_PART = f"{PROTOCOL_VERSION}/unseeded-tests"
+_SEED_PART = f"{PROTOCOL_VERSION}/seeded-tests"
 
 
-class _Opened:
-    """Paths opened while `paths` is a set (a ``sys`` audit hook, installed once and then only gated)."""
-
-    paths: set[str] | None = None
-    installed = False
-
-    @classmethod
-    def start(cls) -> None:
-        if not cls.installed:
-
-            def hook(event: str, args: tuple[Any, ...]) -> None:
-                if event == "open" and cls.paths is not None and args and isinstance(args[0], (str, os.PathLike)):
-                    cls.paths.add(os.path.abspath(os.fspath(args[0])))
-
-            sys.addaudithook(hook)
-            cls.installed = True
-        cls.paths = set()
-
-    @classmethod
-    def stop(cls) -> set[str]:
-        paths, cls.paths = cls.paths or set(), None
-        return paths
-
-
-#: Directories under the project whose files are outputs or environments, never dependencies.
-_NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
-#: Modules loaded on the way to a compare that cannot change a result: the command line, the public API's
-#: entrance, this module (and the cart-pole's, `workbench.cartpole_comparison`) and the Ray backend (they hand
-#: the arguments on; what a result depends on is in its key, and Ray's results are the local ones, tested), and
-#: the leaderboard, its statistics, the published rows
-#: and the site (built from the stored records every time). A record that lists one of them is not stale for it.
-_NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cli.py", "workbench/comparison.py",
-                       "workbench/cartpole_comparison.py",
-                       "workbench/distributed.py", "workbench/leaderboard.py", "workbench/provenance.py",
-                       "workbench/published.py",
-                       "workbench/site.py", "workbench/statistics.py")  # fmt: skip
-
-
-def _dependencies(opened: set[str], outputs: Path) -> dict[str, str]:
-    """Hashes of the project files a computed record depended on: loaded modules and opened files."""
-    files = {Path(f) for f in opened}
-    files |= {Path(f) for m in list(sys.modules.values()) if (f := getattr(m, "__file__", None))}
-    out = outputs.resolve()
-    deps = {}
-    for path in files:
-        path = path.resolve()
-        if not path.is_file() or not path.is_relative_to(_ROOT) or path.is_relative_to(out) or path.suffix == ".pyc":
-            continue
-        rel = path.relative_to(_ROOT)
-        if rel.parts[0] in _NOT_DEPENDENCIES or rel.as_posix() in _NOT_RESULT_MODULES:
-            continue
-        deps[rel.as_posix()] = hashlib.sha256(path.read_bytes()).hexdigest()
-    return dict(sorted(deps.items()))
-
-
-def _unchanged(deps: Any) -> bool:
-    """True when every recorded dependency still has its hash (a record without the list is stale)."""
-    if not isinstance(deps, dict) or not deps:
-        return False
-    for rel, digest in deps.items():
-        if rel in _NOT_RESULT_MODULES:
-            continue
-        path = _ROOT / rel
-        if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != digest:
-            return False
-    return True
-
-
-def controller_key(spec: str, *, system: str, seed: int | None, plant_torque: float, robustness: bool,
-                   protocol: str = PROTOCOL_VERSION) -> str:  # fmt: skip
-    """Cache key of a controller's result (see the module docstring; the dependencies are checked apart);
-    ``protocol``: the v2 protocols' version, or `workbench.combined_protocol.PROTOCOL` for the combined part."""
-    parts = {"spec": spec, "system": system, "seed": seed, "plant_torque": plant_torque, "robustness": robustness,
-             "protocol": protocol}  # fmt: skip
-    plugin = registry.plugin_file(spec)
-    if plugin is not None and plugin.is_file():
-        parts["plugin"] = _hash_paths([plugin.resolve()])
-    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
-
-
-@dataclass(frozen=True)
-class CompareResult:
-    """What a compare produced: the records (one per controller) and the report paths.
-
-    ``board``: the leaderboard's function of the records (the v2 one by default, the cart-pole's
-    `workbench.leaderboard.cartpole_leaderboard_frame`); ``notes``: one line per entry left out and why.
-    """
-
-    records: tuple[dict[str, Any], ...]
-    leaderboard_csv: Path
-    leaderboard_md: Path
-    computed: tuple[str, ...]
-    reused: tuple[str, ...]
-    published: tuple[dict[str, Any], ...] = ()
-    board: Callable[[list[dict[str, Any]]], pd.DataFrame] | None = None
-    notes: tuple[str, ...] = ()
-
-    def to_frame(self) -> pd.DataFrame:
-        """The leaderboard (the rows of ``leaderboard.csv``), sorted by final score, published rows included."""
-        if self.board is not None:
-            return self.board(list(self.records))
-        return leaderboard_frame(list(self.records), published=self.published)
-
-    def _repr_html_(self) -> str:
-        columns = ["Rank", "Controller", "RealAI Score", "Overall Robustness Score", "Final Score", "Combined [%]",
-                   "Status"]  # fmt: skip
-        frame = self.to_frame()
-        return str(frame[[c for c in columns if c in frame.columns] if self.board is None else frame.columns[:8]]
-                   .to_html(index=False))  # fmt: skip
-
-
-Progress = Callable[[str, str, int, int], None]
-
-
-class _Built:
-    """A controller built on first use, with the files its construction opened (policies, trajectories):
-    every cached part that ran it depends on them."""
-
-    def __init__(self, source: ControllerSource, system: str) -> None:
-        self.source, self.system = source, system
-        self.controller: Any = None
-        self.opened: set[str] = set()
-
-    def get(self) -> Any:
-        if self.controller is None:
-            outer = _Opened.paths
-            _Opened.start()
-            try:
-                self.controller, _ = registry.build(self.source, self.system)
-            finally:
-                self.opened = _Opened.stop()
-                if outer is not None:
-                    _Opened.paths = outer | self.opened
-        return self.controller
-
-
-def _load_cached(path: Path, key: str) -> dict[str, Any] | None:
-    """The stored record at ``path`` if it was made for ``key`` and none of its dependencies changed."""
-    if not path.is_file():
-        return None
-    try:
-        stored = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        return None
-    return stored if stored.get("key") == key and _unchanged(stored.get("dependencies")) else None
-
-
-def _computed(work: Callable[[], dict[str, Any]], built: _Built, out: Path) -> dict[str, Any]:
-    """Run ``work`` and add the dependencies it had: modules loaded, files it and the controller opened."""
-    _Opened.start()
-    try:
-        part = work()
-    except BaseException:
-        _Opened.stop()
-        raise
-    part["dependencies"] = _dependencies(_Opened.stop() | built.opened, out)
-    return part
-
-
-def _performance_part(built: _Built, spec: str, system: str, torque: float, folder: Path,
+def _performance_part(built: Built, spec: str, system: str, torque: float, folder: Path,
                       report: Callable[[str, int, int], None] | None, animations: bool) -> dict[str, Any]:  # fmt: skip
     from workbench.plotting import animate_trajectory, plot_trajectory
     from workbench.protocols import run_performance
@@ -249,26 +105,43 @@ def _performance_part(built: _Built, spec: str, system: str, torque: float, fold
     return part
 
 
-def _robustness_part(built: _Built, system: str, seed: int, torque: float, folder: Path,
-                     report: Callable[[str, int, int], None] | None, remote: Callable[[], Any] | None
-                     ) -> dict[str, Any]:  # fmt: skip
-    """One seed's grid: run here, or collected from Ray (``remote``, from `workbench.distributed.submit_grid`)."""
+def _grid(built: Built, system: str, seed: int, torque: float, tests: Sequence[str], stage: str,
+          report: Callable[[str, int, int], None] | None, remote: Callable[[], Any] | None
+          ) -> tuple[Any, list[str]]:  # fmt: skip
+    """The ``tests`` of one seed's grid, run here or collected from Ray (``remote``, from
+    `workbench.distributed.submit_grid`), and the platforms that ran them."""
     from workbench.robustness_grid import run_robustness
 
-    platforms: tuple[str, ...] = ()
     if remote is not None:
-        built.get()  # the controller's modules and files are this record's dependencies, as for a local grid
-        rob = remote()
-        platforms = tuple(getattr(remote, "platforms", ()))
-    else:
-        rob = run_robustness(built.get(), system, seed=seed, plant_torque=torque,
-                             progress=(lambda test, d, t: report(f"robustness seed {seed}: {test}", d, t)) if report
-                             else None)  # fmt: skip
+        built.get()  # the controller's modules and files are this part's dependencies, as for a local grid
+        return remote(), list(getattr(remote, "platforms", ()))
+    shown = (lambda test, d, t: report(f"{stage}: {test}", d, t)) if report else None
+    return run_robustness(built.get(), system, seed=seed, plant_torque=torque, tests=tests, progress=shown), []
+
+
+def _unseeded_part(built: Built, system: str, torque: float, report: Callable[[str, int, int], None] | None,
+                   remote: Callable[[], Any] | None) -> dict[str, Any]:  # fmt: skip
+    """The grid's tests that draw nothing from the seed (`workbench.robustness_grid.UNSEEDED_TESTS`), run once
+    for every seed: their runs."""
+    from workbench.robustness_grid import UNSEEDED_TESTS
+
+    rob, platforms = _grid(built, system, 0, torque, UNSEEDED_TESTS, "robustness, unseeded tests", report, remote)
+    return {"runs": [asdict(r) for r in rob.runs], "platforms": platforms}
+
+
+def _robustness_part(built: Built, system: str, seed: int, torque: float, folder: Path, unseeded: Sequence[Any],
+                     report: Callable[[str, int, int], None] | None, remote: Callable[[], Any] | None
+                     ) -> dict[str, Any]:  # fmt: skip
+    """One seed's grid: its seeded tests, merged with the ``unseeded`` runs (the same under every seed)."""
+    from workbench.robustness_grid import SEEDED_TESTS, merge
+
+    seeded, platforms = _grid(built, system, seed, torque, SEEDED_TESTS, f"robustness seed {seed}", report, remote)
+    rob = merge(seeded, unseeded)
     atomic_write(robustness_runs_path(folder, seed), gzip.compress(json.dumps(rob.to_json()).encode(), mtime=0))
-    return {"seed": seed, "scores": rob.scores.as_dict(), "platforms": list(platforms)}
+    return {"seed": seed, "scores": rob.scores.as_dict(), "platforms": platforms}
 
 
-def _combined_part(built: _Built, system: str, torque: float, report: Callable[[str, int, int], None] | None
+def _combined_part(built: Built, system: str, torque: float, report: Callable[[str, int, int], None] | None
                    ) -> dict[str, Any]:  # fmt: skip
     """Our combined-disturbance test (`workbench.combined_protocol`) at `COMBINED_SEED`: its success fraction."""
     from workbench.combined_protocol import run_combined
@@ -278,69 +151,37 @@ def _combined_part(built: _Built, system: str, torque: float, report: Callable[[
     return {"seed": COMBINED_SEED, "runs": len(result.runs), "success_fraction": result.success_fraction}
 
 
-def robustness_runs_path(folder: Path, seed: int) -> Path:
-    """Where a controller's per-run robustness results of ``seed`` are (gzip-compressed JSON)."""
-    return folder / "robustness" / f"seed-{seed}.json.gz"
-
-
-def load_robustness_runs(folder: Path, seeds: Sequence[int]) -> dict[int, list[dict[str, Any]]]:
-    """Per-run results of each seed that has them (`workbench.robustness_grid.RobustnessResult.to_json`)."""
-    runs = {}
-    for seed in seeds:
-        path = robustness_runs_path(folder, seed)
-        if path.is_file():
-            runs[seed] = json.loads(gzip.decompress(path.read_bytes()))["runs"]
-    return runs
-
-
-def _named(specs: Sequence[ControllerSource]) -> dict[str, ControllerSource]:
-    """Each entry under its name: a spec is its own name (given twice, run once); an object or factory goes by
-    its class's or function's name, numbered when two share one."""
-    named: dict[str, ControllerSource] = {}
-    for source in specs:
-        name = registry.label(source)
-        if not isinstance(source, str):
-            base, n = name, 2
-            while name in named:
-                name, n = f"{base}-{n}", n + 1
-        named[name] = source
-    return named
-
-
-def _seed_cache(base: Path, spec: str, seed: int) -> Path:
-    return base / "cache" / slug(spec) / f"seed-{seed}.json"
-
-
 def _combined_cache(base: Path, spec: str) -> Path:
     return base / "cache" / slug(spec) / f"combined-seed-{COMBINED_SEED}.json"
 
 
-@dataclass(frozen=True)
-class _Job:
-    """What one `compare` call asks of every controller."""
-
-    system: str
-    seeds: tuple[int, ...]
-    plant_torque: float | None
-    robustness: bool
-    base: Path
-    out: Path
-    force: bool
-    progress: Progress | None
-    animations: bool
+def _unseeded_cache(base: Path, spec: str) -> Path:
+    return base / "cache" / slug(spec) / "unseeded-tests.json"
 
 
-Remote = Mapping[tuple[str, int], Callable[[], Any]]
+def _unseeded_key(job: CompareJob, spec: str, torque: float) -> str:
+    return job.key(spec, torque, seed=None, robustness=True, protocol=_UNSEEDED_PART)
+
+
+def _seed_key(job: CompareJob, spec: str, torque: float, seed: int, unseeded: dict[str, Any]) -> str:
+    """A seed's key names the unseeded runs it was merged with (their digest)."""
+    digest = hashlib.sha256(json.dumps(unseeded["runs"], sort_keys=True).encode()).hexdigest()
+    return job.key(spec, torque, seed=seed, robustness=True, protocol=f"{_SEED_PART}/{digest}")
+
+
+#: Ray's pending grids by (spec, seed); seed None: the spec's unseeded tests.
+Remote = Mapping[tuple[str, int | None], Callable[[], Any]]
 Record = dict[str, Any]
 Names = list[str]
 
 
-def _submit_grids(named: dict[str, ControllerSource], job: _Job, backend: RayBackend) -> Remote:
-    """Send every grid that is not cached (specs x seeds, each in chunks) to Ray at once; objects and factories
-    cannot travel as specs and run here."""
+def _submit_grids(named: dict[str, ControllerSource], job: CompareJob, backend: RayBackend) -> Remote:
+    """Send every grid part that is not cached (each spec's unseeded tests, and its seeded tests per seed, in
+    chunks) to Ray at once; objects and factories cannot travel as specs and run here."""
     from workbench.distributed import submit_grid
+    from workbench.robustness_grid import SEEDED_TESTS, UNSEEDED_TESTS
 
-    pending = {}
+    pending: dict[tuple[str, int | None], Callable[[], Any]] = {}
     for spec, source in named.items():
         if not isinstance(source, str):
             continue
@@ -348,83 +189,99 @@ def _submit_grids(named: dict[str, ControllerSource], job: _Job, backend: RayBac
             torque = registry.plant_torque(source, job.plant_torque)
         except WorkbenchError:  # a spec that cannot be read: its row says why (`_entries`)
             continue
+        unseeded = None if job.force else load_cached(_unseeded_cache(job.base, spec), _unseeded_key(job, spec, torque))
+        if unseeded is None:  # new unseeded runs: every seed's key changes with them
+            pending[(spec, None)] = submit_grid(spec, job.system, seed=0, plant_torque=torque, backend=backend,
+                                                tests=UNSEEDED_TESTS)  # fmt: skip
         for seed in job.seeds:
-            key = controller_key(spec, system=job.system, seed=seed, plant_torque=torque, robustness=True)
-            if job.force or _load_cached(_seed_cache(job.base, spec, seed), key) is None:
-                grid = submit_grid(spec, job.system, seed=seed, plant_torque=torque, backend=backend)
-                pending[(spec, seed)] = grid
+            stale = unseeded is None or load_cached(seed_cache(job.base, spec, seed),
+                                                    _seed_key(job, spec, torque, seed, unseeded)) is None  # fmt: skip
+            if job.force or stale:
+                pending[(spec, seed)] = submit_grid(spec, job.system, seed=seed, plant_torque=torque, backend=backend,
+                                                    tests=SEEDED_TESTS)  # fmt: skip
     return pending
 
 
-def _reused_or_computed(path: Path, key: str, work: Callable[[], dict[str, Any]], built: _Built, job: _Job,
-                        cached: bool) -> tuple[dict[str, Any], bool]:  # fmt: skip
-    """A cached part at ``path`` made for ``key``, or ``work``'s (stored there when ``cached``); and whether it
-    was computed."""
-    part = None if job.force or not cached else _load_cached(path, key)
+def _performance(spec: str, built: Built, torque: float, job: CompareJob, cached: bool,
+                 report: Callable[[str, int, int], None] | None) -> tuple[dict[str, Any], bool]:  # fmt: skip
+    """The performance part, reused or computed (a failed run is not stored: it is retried next time)."""
+    key = job.key(spec, torque, seed=None, robustness=False, protocol=PROTOCOL_VERSION)
+    path = job.base / "cache" / f"{slug(spec)}.json"
+    part = None if job.force or not cached else load_cached(path, key)
     if part is not None:
         return part, False
-    part = _computed(work, built, job.out) | {"key": key, "provenance": provenance()}
-    if cached:
+    work = partial(_performance_part, built, spec, job.system, torque, job.base / slug(spec), report, job.animations)
+    part = computed_part(work, built, job.out, _PERFORMANCE_CODE) | {"key": key, "provenance": provenance()}
+    if cached and "performance_failure" not in part:
         atomic_write(path, json.dumps(part, indent=1))
     return part, True
 
 
+def _robustness(spec: str, built: Built, torque: float, job: CompareJob, remote: Remote, cached: bool,
+                report: Callable[[str, int, int], None] | None
+                ) -> tuple[dict[str, dict[str, float]], set[str], bool]:  # fmt: skip
+    """Each seed's robustness sub-scores (the unseeded tests run once for all), the platforms that ran them and
+    whether any part was computed."""
+    from workbench.robustness_grid import run_from_json
+
+    work = partial(_unseeded_part, built, job.system, torque, report, remote.get((spec, None)))
+    unseeded, fresh = job.reuse(_unseeded_cache(job.base, spec), _unseeded_key(job, spec, torque), work, built,
+                                _GRID_CODE, cached)  # fmt: skip
+    platforms = set(unseeded.get("platforms") or [unseeded["provenance"]["platform"]])
+    runs = [run_from_json(r) for r in unseeded["runs"]]
+    per_seed: dict[str, dict[str, float]] = {}
+    for seed in job.seeds:
+        work = partial(_robustness_part, built, job.system, seed, torque, job.base / slug(spec), runs, report,
+                       remote.get((spec, seed)))  # fmt: skip
+        rob, computed = job.reuse(seed_cache(job.base, spec, seed), _seed_key(job, spec, torque, seed, unseeded),
+                                  work, built, _GRID_CODE, cached)  # fmt: skip
+        fresh |= computed
+        per_seed[str(seed)] = rob["scores"]
+        platforms.update(rob.get("platforms") or [rob["provenance"]["platform"]])  # Ray: the workers' platforms
+    return per_seed, platforms, fresh
+
+
 def _entry(
-    spec: str, source: ControllerSource, torque: float, job: _Job, remote: Remote
+    spec: str, source: ControllerSource, torque: float, job: CompareJob, remote: Remote
 ) -> tuple[dict[str, Any], bool]:
-    """One controller's record (performance, then each seed's robustness, each reused when cached), and
-    whether anything was computed. Only successes of specs are cached: a failure is retried next time."""
+    """One controller's record (performance, then robustness, each part reused when cached), and whether
+    anything was computed. Only successes of specs are cached: a failure is retried next time."""
     from workbench.plotting import plot_robustness
 
-    system, base, out, force, progress = job.system, job.base, job.out, job.force, job.progress
-
     cached = isinstance(source, str)
-    folder = base / slug(spec)
-    built = _Built(source, system)
+    folder = job.base / slug(spec)
+    built = Built(source, job.system)
+    progress = job.progress
     report = (lambda stage, done, total: progress(spec, stage, done, total)) if progress else None
-    key = controller_key(spec, system=system, seed=None, plant_torque=torque, robustness=False)
-    record: dict[str, Any] = {"controller": spec, "system": system, "protocol": PROTOCOL_VERSION,
-                              "plant_torque": torque, "key": key}  # fmt: skip
-    perf_cache = base / "cache" / f"{slug(spec)}.json"
-    part = None if force or not cached else _load_cached(perf_cache, key)
-    fresh = part is None
-    if part is None:
-        part = _computed(partial(_performance_part, built, spec, system, torque, folder, report, job.animations),
-                         built, out)  # fmt: skip
-        part |= {"key": key, "provenance": provenance()}
-        if cached and "performance_failure" not in part:
-            atomic_write(perf_cache, json.dumps(part, indent=1))
+    part, fresh = _performance(spec, built, torque, job, cached, report)
+    record: dict[str, Any] = {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION,
+                              "plant_torque": torque, "key": part["key"]}  # fmt: skip
     record |= {k: part[k] for k in ("performance", "provenance", "dependencies") if k in part}
     if "performance_failure" in part:
         return record | {"status": "failed", "error": part["performance_failure"], "seeds": []}, True
     per_seed: dict[str, dict[str, float]] = {}
     platforms = {part["provenance"]["platform"]}
-    for seed in job.seeds if job.robustness else ():
-        seed_key = controller_key(spec, system=system, seed=seed, plant_torque=torque, robustness=True)
-        work = partial(_robustness_part, built, system, seed, torque, folder, report, remote.get((spec, seed)))
-        rob, computed = _reused_or_computed(_seed_cache(base, spec, seed), seed_key, work, built, job, cached)
-        fresh |= computed
-        per_seed[str(seed)] = rob["scores"]
-        platforms.update(rob.get("platforms") or [rob["provenance"]["platform"]])  # Ray: the workers' platforms
     if job.robustness:
         from workbench.combined_protocol import PROTOCOL as COMBINED_PROTOCOL
 
-        combined_key = controller_key(spec, system=system, seed=COMBINED_SEED, plant_torque=torque, robustness=True,
-                                      protocol=COMBINED_PROTOCOL)  # fmt: skip
-        work = partial(_combined_part, built, system, torque, report)
-        combined, computed = _reused_or_computed(_combined_cache(base, spec), combined_key, work, built, job, cached)
-        fresh |= computed
+        per_seed, grid_platforms, computed = _robustness(spec, built, torque, job, remote, cached, report)
+        platforms |= grid_platforms
+        combined_key = job.key(spec, torque, seed=COMBINED_SEED, robustness=True, protocol=COMBINED_PROTOCOL)
+        work = partial(_combined_part, built, job.system, torque, report)
+        combined, computed_c = job.reuse(_combined_cache(job.base, spec), combined_key, work, built, _COMBINED_CODE,
+                                         cached)  # fmt: skip
+        fresh |= computed or computed_c
         platforms.add(combined["provenance"]["platform"])
         record["combined"] = {k: combined[k] for k in ("seed", "runs", "success_fraction")}
     if per_seed and (fresh or not (folder / "robustness.png").is_file()):
         plot_robustness(load_robustness_runs(folder, job.seeds), folder / "robustness.png",
-                        title=f"{spec} on the {system}: robustness over {len(per_seed)} seed(s)")  # fmt: skip
+                        title=f"{spec} on the {job.system}: robustness over {len(per_seed)} seed(s)")  # fmt: skip
     record |= {"status": "ok", "seeds": [int(s) for s in per_seed], "robustness_seeds": per_seed,
                "platforms": sorted(platforms)}  # fmt: skip
     return record, fresh
 
 
-def _entries(named: dict[str, ControllerSource], job: _Job, remote: Remote) -> tuple[list[Record], Names, Names]:
+def _entries(named: dict[str, ControllerSource], job: CompareJob, remote: Remote) -> tuple[list[Record], Names, Names]:
     """Every controller's record, and which were computed and which reused; a failure becomes its row."""
     records: list[dict[str, Any]] = []
     computed: list[str] = []
@@ -500,8 +357,8 @@ def compare(
     if robustness and not seeds:
         raise ConfigError("compare with robustness needs at least one seed")
     base = Path(out) / system
-    named = _named(specs)
-    job = _Job(system, seeds, plant_torque, robustness, base, Path(out), force, progress, animations)
+    named = named_sources(specs)
+    job = CompareJob(system, seeds, plant_torque, robustness, base, Path(out), force, progress, animations)
     with ray_session(ray) if ray is not None else nullcontext():
         remote = _submit_grids(named, job, ray) if ray is not None and robustness else {}
         records, computed, reused = _entries(named, job, remote)
@@ -513,15 +370,15 @@ def compare(
     atomic_write(md_path, _markdown_header(system, seeds if robustness else ()) + to_markdown(frame))
     shown = [{k: v for k, v in r.items() if k != "dependencies"} for r in records]
     atomic_write(base / "records.json", json.dumps(shown, indent=1))
-    _write_index(Path(out))
+    write_index(Path(out))
     write_site(Path(out))
     return CompareResult(tuple(records), csv_path, md_path, tuple(computed), tuple(reused), official)
 
 
 def _markdown_header(system: str, seeds: Sequence[int]) -> str:
-    seed_text = f"robustness over {len(seeds)} seed(s) ({_seed_text(seeds)})" if seeds else "no robustness run"
+    shown = f"robustness over {len(seeds)} seed(s) ({seed_text(seeds)})" if seeds else "no robustness run"
     return (
-        f"# {system} leaderboard ({PROTOCOL_VERSION}, {seed_text})\n\nFinal score = mean of the RealAI performance "
+        f"# {system} leaderboard ({PROTOCOL_VERSION}, {shown})\n\nFinal score = mean of the RealAI performance "
         "score and the overall robustness score; robustness figures are means over the seeds with their 95 % "
         "confidence interval (Student t), ranked by the mean. `≈` marks a row whose final score is not "
         "significantly different from the next computed row's (paired t test on the shared seeds, 5 %). Rows marked "
@@ -531,24 +388,3 @@ def _markdown_header(system: str, seeds: Sequence[int]) -> str:
         "once with small noises, delay, responsiveness and one perturbation profile (`workbench robustness "
         "--protocol combined`). Generated by `workbench compare`; do not edit.\n\n"
     )
-
-
-def _seed_text(seeds: Sequence[int]) -> str:
-    if len(seeds) > 2 and list(seeds) == list(range(seeds[0], seeds[-1] + 1)):
-        return f"{seeds[0]}-{seeds[-1]}"
-    return ", ".join(str(s) for s in seeds)
-
-
-def _write_index(out: Path) -> None:
-    lines = ["# Reports", "", "Generated by `workbench compare` (`make compare`); do not edit by hand.", ""]
-    for system_dir in sorted(p for p in out.iterdir() if (p / "leaderboard.md").is_file()):
-        lines.append(f"## {system_dir.name}")
-        lines.append("")
-        lines.append(f"- [leaderboard]({system_dir.name}/leaderboard.md) ([csv]({system_dir.name}/leaderboard.csv))")
-        for folder in sorted(p for p in system_dir.iterdir() if p.is_dir() and p.name != "cache"):
-            files = [f for f in ("timeseries.png", "robustness.png", "swingup.gif", "trajectory.csv.gz")
-                     if (folder / f).is_file()]  # fmt: skip
-            links = ", ".join(f"[{f}]({system_dir.name}/{folder.name}/{f})" for f in files)
-            lines.append(f"- {folder.name}: {links}")
-        lines.append("")
-    atomic_write(out / "README.md", "\n".join(lines))

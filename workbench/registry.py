@@ -46,6 +46,8 @@ __all__ = [
     "plant_torque",
     "register",
     "registered",
+    "registration",
+    "source_modules",
 ]
 
 if TYPE_CHECKING:
@@ -175,6 +177,39 @@ def plant_torque(spec: ControllerSource, given: float | None = None) -> float:
             return float(load_actor(policy).metadata.get("torque", DEFAULT_TORQUE))
         return DEFAULT_TORQUE
     return DEFAULT_PLANT_TORQUE
+
+
+def registration(spec: str) -> dict[str, Any] | None:
+    """What a registered ``spec`` is registered as (entry point, systems, plant torque, data files), as a
+    JSON-ready dict for cache keys; None for the other forms of spec."""
+    _ensure_builtins()
+    e = _REGISTRY.get(spec)
+    if e is None:
+        return None
+    return {"entry_point": e.entry_point, "systems": list(e.systems), "plant_torque": e.plant_torque,
+            "data_files": list(e.data_files)}  # fmt: skip
+
+
+def source_modules(spec: str, system: str) -> tuple[str | Path, ...]:
+    """Where the code of ``spec`` starts: the module (name) or Python file (path) that defines it.
+
+    A registered name: its entry point's module; ``module:attr``: the module; ``file.py:attr``: the file; an
+    installed plug-in: its entry point's module; a policy file: the system's policy loader's module. Empty for
+    a spec that names none of these (building it fails).
+    """
+    _ensure_builtins()
+    if spec in _REGISTRY:
+        return (_REGISTRY[spec].entry_point.partition(":")[0],)
+    if _policy_file(spec) is not None:
+        loader = _POLICY_LOADERS.get(get_system(system).model.name, "controllers.sac:SACController")
+        return (loader.partition(":")[0],)
+    path = plugin_file(spec)
+    if path is not None:
+        return (path.resolve(),)
+    if ":" in spec:
+        return (spec.rpartition(":")[0],)
+    plugins = _plugin_entry_points()
+    return (plugins[spec].module,) if spec in plugins else ()
 
 
 def _unknown_message(spec: str) -> str:

@@ -28,13 +28,17 @@ if TYPE_CHECKING:
 __all__ = [
     "MODEL_TESTS",
     "N_VALUES",
+    "SEEDED_TESTS",
     "TESTS",
+    "UNSEEDED_TESTS",
     "GridRun",
     "RobustnessResult",
     "RunResult",
     "grid_scenarios",
+    "merge",
     "model_parameter_values",
     "perturbation_profiles",
+    "run_from_json",
     "run_robustness",
     "simulate_runs",
     "sub_scores",
@@ -46,6 +50,11 @@ N_PERTURBATIONS = 50
 #: Model-parameter tests, in the protocol's order.
 MODEL_TESTS = ("Ir", "m1r1", "I1", "b1", "cf1", "m2r2", "m2", "I2", "b2", "cf2")
 TESTS = ("model", "measurement_noise", "torque_noise", "responsiveness", "delay", "perturbation")
+#: The tests whose runs draw nothing from the seed (no noise, no perturbation profile): the same runs under every
+#: seed, so an evaluation over several seeds may run them once and `merge` them into each seed's result.
+UNSEEDED_TESTS = ("model", "responsiveness", "delay")
+#: The tests whose runs the seed draws (the two noise tests and the perturbation profiles).
+SEEDED_TESTS = tuple(t for t in TESTS if t not in UNSEEDED_TESTS)
 #: spawn key of the generator the perturbation profiles are drawn from (rollouts use (i, stream)).
 PERTURBATION_SPAWN_KEY = (1_000_000,)
 
@@ -272,6 +281,25 @@ def assemble(system: str, seed: int, results: Sequence[RunResult], profiles: Seq
     """The result of a grid from its runs' results (in the protocol's order)."""
     return RobustnessResult(system=system, seed=seed, scores=sub_scores(results), runs=tuple(results),
                             perturbations=tuple(profiles))  # fmt: skip
+
+
+def run_from_json(data: dict[str, Any]) -> RunResult:
+    """A `RunResult` from a dict of its fields (`dataclasses.asdict`, or a `RobustnessResult.to_json` entry,
+    where a free cost that is not finite is None: NaN here)."""
+    cost = data["free_cost"]
+    return RunResult(str(data["test"]), str(data["parameter"]), float(data["value"]), int(data["repetition"]),
+                     bool(data["success"]), float("nan") if cost is None else float(cost), data["failure"])  # fmt: skip
+
+
+def merge(seeded: RobustnessResult, unseeded: Sequence[RunResult]) -> RobustnessResult:
+    """The grid's result under ``seeded.seed`` from a result of the seeded tests (`SEEDED_TESTS`) and the runs of
+    the unseeded ones (`UNSEEDED_TESTS`, from any seed: they are the same runs), in the protocol's order."""
+    tests = {r.test for r in seeded.runs}
+    if tests - set(SEEDED_TESTS) or {r.test for r in unseeded} - set(UNSEEDED_TESTS):
+        raise ConfigError(f"merge takes the seeded tests' result and the unseeded tests' runs, got {sorted(tests)} "
+                          f"and {sorted({r.test for r in unseeded})}")  # fmt: skip
+    runs = sorted([*unseeded, *seeded.runs], key=lambda r: TESTS.index(r.test))  # stable: each test's own order
+    return assemble(seeded.system, seeded.seed, runs, seeded.perturbations)
 
 
 def simulate_runs(
