@@ -126,7 +126,17 @@ def _unseeded_part(built: Built, system: str, torque: float, report: Callable[[s
     from workbench.robustness_grid import UNSEEDED_TESTS
 
     rob, platforms = _grid(built, system, 0, torque, UNSEEDED_TESTS, "robustness, unseeded tests", report, remote)
-    return {"runs": [asdict(r) for r in rob.runs], "platforms": platforms}
+    return {"runs": _columns([asdict(r) for r in rob.runs]), "platforms": platforms}
+
+
+def _columns(rows: Sequence[dict[str, Any]]) -> dict[str, list[Any]]:
+    """Runs stored by column (a third of the bytes of one dict per run in the committed cache)."""
+    return {k: [r[k] for r in rows] for k in rows[0]} if rows else {}
+
+
+def _rows(columns: dict[str, list[Any]]) -> list[dict[str, Any]]:
+    names = list(columns)
+    return [dict(zip(names, values, strict=True)) for values in zip(*columns.values(), strict=True)]
 
 
 def _robustness_part(built: Built, system: str, seed: int, torque: float, folder: Path, unseeded: Sequence[Any],
@@ -165,7 +175,7 @@ def _unseeded_key(job: CompareJob, spec: str, torque: float) -> str:
 
 def _seed_key(job: CompareJob, spec: str, torque: float, seed: int, unseeded: dict[str, Any]) -> str:
     """A seed's key names the unseeded runs it was merged with (their digest)."""
-    digest = hashlib.sha256(json.dumps(unseeded["runs"], sort_keys=True).encode()).hexdigest()
+    digest = hashlib.sha256(json.dumps(_rows(unseeded["runs"]), sort_keys=True).encode()).hexdigest()
     return job.key(spec, torque, seed=seed, robustness=True, protocol=f"{_SEED_PART}/{digest}")
 
 
@@ -228,7 +238,7 @@ def _robustness(spec: str, built: Built, torque: float, job: CompareJob, remote:
     unseeded, fresh = job.reuse(_unseeded_cache(job.base, spec), _unseeded_key(job, spec, torque), work, built,
                                 _GRID_CODE, cached)  # fmt: skip
     platforms = set(unseeded.get("platforms") or [unseeded["provenance"]["platform"]])
-    runs = [run_from_json(r) for r in unseeded["runs"]]
+    runs = [run_from_json(r) for r in _rows(unseeded["runs"])]
     per_seed: dict[str, dict[str, float]] = {}
     for seed in job.seeds:
         work = partial(_robustness_part, built, job.system, seed, torque, job.base / slug(spec), runs, report,
