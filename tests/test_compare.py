@@ -168,11 +168,16 @@ def test_a_record_depends_on_its_own_entry_s_import_closure_only(tmp_path):
     assert "controllers/robust.py" not in lqr and "controllers/delay_identification.py" not in lqr
     assert "controllers/delay_identification.py" in closure(*source_modules("tvlqr-robust-adaptive", "acrobot"))
     grid = closure("workbench.robustness_grid", "workbench.registry")
-    assert {"workbench/simulator.py", "controllers/sac.py", "controllers/cartpole_policy.py"} <= grid  # lazy, str
+    assert "workbench/simulator.py" in grid
     assert not grid & {"workbench/comparison.py", "workbench/builtin_controllers.py", "workbench/cli.py"}
+    # the registry's policy loaders are not every record's dependency: a policy file's own start names its loader
+    assert not grid & {"controllers/sac.py", "controllers/cartpole_policy.py"}
+    assert "controllers/sac.py" in closure(*source_modules("policy.zip", "acrobot"))
+    assert "controllers/cartpole_policy.py" in closure(*source_modules("policy.npz", "cartpole"))
     plugin = tmp_path / "mine.py"
-    plugin.write_text("from workbench import BatchControllerBase\n\ndef f():\n    import controllers.tvlqr\n")
-    assert {"controllers/base.py", "controllers/tvlqr.py"} <= closure(plugin)
+    plugin.write_text("from workbench import BatchControllerBase\n\ndef f():\n    import controllers.tvlqr\n\n"
+                      "LATER = 'controllers.mpc:ILQRMPC'\n")  # fmt: skip
+    assert {"controllers/base.py", "controllers/tvlqr.py", "controllers/mpc.py"} <= closure(plugin)  # lazy, str
     keys = {controller_key(n, system="acrobot", seed=None, plant_torque=6.0, robustness=False, protocol="v")
             for n in ("tvlqr", "ilqr-riccati")}  # fmt: skip
     assert len(keys) == 2

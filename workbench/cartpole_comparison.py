@@ -45,8 +45,7 @@ from workbench.compare_base import (
     write_index,
 )
 from workbench.leaderboard import cartpole_leaderboard_frame, cartpole_markdown
-from workbench.provenance import provenance
-from workbench.record_cache import Built, computed_part, controller_key, load_cached, seed_cache
+from workbench.record_cache import Built, controller_key, seed_cache
 from workbench.registry import slug
 from workbench.site import write_site
 
@@ -118,15 +117,9 @@ def _entry(
                          protocol=SWINGUP_VERSION)  # fmt: skip
     record: dict[str, Any] = {"controller": spec, "system": target.name, "protocol": SWINGUP_VERSION,
                               "robustness_protocol": ROBUSTNESS_VERSION, "force_limit": bound, "key": key}  # fmt: skip
-    path = job.base / "cache" / f"{slug(spec)}.json"
-    part = None if job.force or not cached else load_cached(path, key)
-    fresh = part is None
-    if part is None:
-        part = computed_part(partial(_swingup_part, built, spec, target, bound, folder, report), built, job.out,
-                             _SWINGUP_CODE)  # fmt: skip
-        part |= {"key": key, "provenance": provenance()}
-        if cached and "swingup_failure" not in part:
-            atomic_write(path, json.dumps(part, indent=1))
+    part, fresh = job.reuse(job.base / "cache" / f"{slug(spec)}.json", key,
+                            partial(_swingup_part, built, spec, target, bound, folder, report), built, _SWINGUP_CODE,
+                            cached, store_if=lambda part: "swingup_failure" not in part)  # fmt: skip
     record |= {k: part[k] for k in ("swingup", "provenance", "dependencies") if k in part}
     if "swingup_failure" in part:
         return record | {"status": "failed", "error": part["swingup_failure"], "seeds": []}, True

@@ -79,10 +79,11 @@ class CompareJob:
                               protocol=protocol)  # fmt: skip
 
     def reuse(self, path: Path, key: str, work: Callable[[], dict[str, Any]], built: Built, evaluation: Sequence[str],
-              cached: bool) -> tuple[dict[str, Any], bool]:  # fmt: skip
+              cached: bool, store_if: Callable[[dict[str, Any]], bool] | None = None
+              ) -> tuple[dict[str, Any], bool]:  # fmt: skip
         """`workbench.record_cache.reused_or_computed` under this job's outputs and ``force``."""
         return reused_or_computed(path, key, work, built, evaluation=evaluation, outputs=self.out, force=self.force,
-                                  cached=cached)  # fmt: skip
+                                  cached=cached, store_if=store_if)  # fmt: skip
 
 
 def robustness_runs_path(folder: Path, seed: int) -> Path:

@@ -56,11 +56,9 @@ from workbench.compare_base import (
 from workbench.distributed import RayBackend, ray_session
 from workbench.leaderboard import leaderboard_frame, to_markdown
 from workbench.protocols import PROTOCOL_VERSION
-from workbench.provenance import provenance
 from workbench.published import published_records
 from workbench.record_cache import (
     Built,
-    computed_part,
     controller_key,
     load_cached,
     seed_cache,
@@ -216,15 +214,9 @@ def _performance(spec: str, built: Built, torque: float, job: CompareJob, cached
                  report: Callable[[str, int, int], None] | None) -> tuple[dict[str, Any], bool]:  # fmt: skip
     """The performance part, reused or computed (a failed run is not stored: it is retried next time)."""
     key = job.key(spec, torque, seed=None, robustness=False, protocol=PROTOCOL_VERSION)
-    path = job.base / "cache" / f"{slug(spec)}.json"
-    part = None if job.force or not cached else load_cached(path, key)
-    if part is not None:
-        return part, False
     work = partial(_performance_part, built, spec, job.system, torque, job.base / slug(spec), report, job.animations)
-    part = computed_part(work, built, job.out, _PERFORMANCE_CODE) | {"key": key, "provenance": provenance()}
-    if cached and "performance_failure" not in part:
-        atomic_write(path, json.dumps(part, indent=1))
-    return part, True
+    return job.reuse(job.base / "cache" / f"{slug(spec)}.json", key, work, built, _PERFORMANCE_CODE, cached,
+                     store_if=lambda part: "performance_failure" not in part)  # fmt: skip
 
 
 def _robustness(spec: str, built: Built, torque: float, job: CompareJob, remote: Remote, cached: bool,

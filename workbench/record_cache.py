@@ -67,6 +67,10 @@ NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cl
                       "workbench/distributed.py", "workbench/leaderboard.py", "workbench/provenance.py",
                       "workbench/published.py", "workbench/site.py", "workbench/statistics.py",
                       "workbench/builtin_controllers.py")  # fmt: skip
+#: Modules of which only the imports run at import time are followed, not those inside functions nor the
+#: ``"module:attr"`` strings: the registry loads every kind of spec (policy files with `controllers.sac` or the
+#: cart-pole's loader), and what one spec uses is that spec's own start (`workbench.registry.source_modules`).
+TOP_LEVEL_ONLY = ("workbench/registry.py",)
 #: A ``"package.module"`` or ``"package.module:attr"`` string naming a project module (a lazy reference).
 _REFERENCE = re.compile(rf"^(?:{'|'.join(PACKAGES)})(?:\.\w+)*(?::\w+)?$")
 
@@ -86,26 +90,31 @@ def module_file(name: str, root: Path = ROOT) -> Path | None:
 
 
 @lru_cache(maxsize=512)
-def _references(path: Path, stamp: tuple[int, int]) -> tuple[tuple[str, ...], dict[str, str]]:
-    """Modules ``path`` imports or names in a reference string, and its lazy re-exports (name -> module), from
-    its syntax tree (``stamp``: size and mtime, so an edited file is read again)."""
+def _references(path: Path, stamp: tuple[int, int]) -> tuple[tuple[str, ...], tuple[str, ...], dict[str, str]]:
+    """Modules ``path`` imports when it is imported, modules it imports later (in functions) or names in a
+    reference string, and its lazy re-exports (name -> module), from its syntax tree (``stamp``: size and
+    mtime, so an edited file is read again)."""
     tree = ast.parse(path.read_bytes(), filename=str(path))
     package = _package_of(path)
-    names: list[str] = []
+    now: list[str] = []
+    later: list[str] = []
     exports: dict[str, str] = {}
+    in_functions = {id(n) for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+                    for n in ast.walk(f) if n is not f}  # fmt: skip
     for node in ast.walk(tree):
+        names: list[str] = []
         if isinstance(node, ast.Import):
-            names += [alias.name for alias in node.names]
+            names = [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
             base = _absolute(node.module, node.level, package)
-            names.append(base)
-            names += [f"{base}.{alias.name}" for alias in node.names]  # submodules imported by name
+            names = [base, *(f"{base}.{alias.name}" for alias in node.names)]  # submodules imported by name
         elif isinstance(node, ast.Constant) and isinstance(node.value, str) and _REFERENCE.match(node.value):
             module, _, attr = node.value.partition(":")
-            names.append(module)
+            later.append(module)
             if attr:
                 exports.setdefault(attr, module)
-    return tuple(dict.fromkeys(names)), exports
+        (later if id(node) in in_functions else now).extend(names)
+    return tuple(dict.fromkeys(now)), tuple(dict.fromkeys(later)), exports
 
 
 def _package_of(path: Path) -> str:
@@ -134,7 +143,8 @@ def import_closure(roots: Iterable[str | Path], *, skip: Collection[str] = NOT_R
     A package's ``__init__.py`` is included with every module under it (importing the module runs it). An
     ``from package import name`` whose ``name`` is not a module follows the package's lazy re-export of it (a
     ``"module:name"`` string in the package's ``__init__``), else the package itself. Files of ``skip`` (paths
-    relative to the project) are neither included nor followed.
+    relative to the project) are neither included nor followed; of `TOP_LEVEL_ONLY` only the imports that run
+    when the module is imported.
     """
     seen: set[Path] = set()
     todo: list[str | Path] = list(roots)
@@ -151,8 +161,9 @@ def import_closure(roots: Iterable[str | Path], *, skip: Collection[str] = NOT_R
         if path in seen or rel in skip or path.suffix != ".py" or not path.is_file():
             continue
         seen.add(path)  # a plug-in file outside the project is followed (`dependencies` leaves it out)
-        names, _ = _references(path, _stamp(path))
-        todo.extend(names)
+        now, later, _ = _references(path, _stamp(path))
+        todo.extend(now)
+        todo.extend(later if rel not in TOP_LEVEL_ONLY else ())
         todo.extend(_parents(rel) if inside else ())
     return seen
 
@@ -167,7 +178,7 @@ def _reexport(package: str, name: str) -> list[str]:
     init = module_file(package)
     if init is None or init.name != "__init__.py":
         return []
-    _, exports = _references(init, _stamp(init))
+    _, _, exports = _references(init, _stamp(init))
     return [exports[name]] if name in exports else []
 
 
@@ -315,15 +326,17 @@ def load_cached(path: Path, key: str) -> dict[str, Any] | None:
 
 
 def reused_or_computed(path: Path, key: str, work: Callable[[], dict[str, Any]], built: Built, *,
-                       evaluation: Iterable[str], outputs: Path, force: bool, cached: bool
+                       evaluation: Iterable[str], outputs: Path, force: bool, cached: bool,
+                       store_if: Callable[[dict[str, Any]], bool] | None = None
                        ) -> tuple[dict[str, Any], bool]:  # fmt: skip
-    """A cached part at ``path`` made for ``key``, or ``work``'s (stored there when ``cached``); and whether it
-    was computed."""
+    """A cached part at ``path`` made for ``key``, or ``work``'s (stored there when ``cached`` and, if given,
+    ``store_if(part)``: e.g. a failed run is not stored, so that it is retried next time); and whether it was
+    computed."""
     part = None if force or not cached else load_cached(path, key)
     if part is not None:
         return part, False
     part = computed_part(work, built, outputs, evaluation) | {"key": key, "provenance": provenance()}
-    if cached:
+    if cached and (store_if is None or store_if(part)):
         atomic_write(path, json.dumps(part, indent=1))
     return part, True
 
