@@ -174,3 +174,26 @@ def test_the_cartpole_is_listed_with_its_protocols_and_the_v2_commands_refuse_it
     # pendulum's CSV or entry is refused with the reason
     assert_one_line_error(run("score", str(published_csv), "--system", "cartpole"), "missing column(s) s, theta")
     assert_one_line_error(run("simulate", "-s", "cartpole", "-c", "tvlqr"), "not the cartpole")
+
+
+def test_progress_off_a_terminal_is_a_line_per_stage_and_every_half_minute():
+    """`make compare > log` and CI get progress too: a line when a task starts, changes stage or completes, and
+    at most every 30 s in between."""
+    import io
+
+    from workbench.cli import LineProgress
+
+    now = [0.0]
+    stream = io.StringIO()
+    with LineProgress(stream, clock=lambda: now[0]) as bar:
+        task = bar.add_task("tvlqr", total=100)
+        for done in range(1, 101):
+            now[0] += 1.0
+            bar.update(task, completed=done, description="tvlqr: performance" if done > 50 else None)
+        bar.update(task, completed=100)  # done already: no new line
+    lines = stream.getvalue().splitlines()
+    assert lines[0] == "tvlqr  0/100 (0 %)  0 s"
+    assert lines[1] == "tvlqr  30/100 (30 %)  30 s"  # the half minute
+    assert lines[2] == "tvlqr: performance  51/100 (51 %)  51 s"  # a new stage
+    assert lines[3] == "tvlqr: performance  81/100 (81 %)  81 s"
+    assert lines[4] == "tvlqr: performance  100/100 (100 %)  100 s" and len(lines) == 5

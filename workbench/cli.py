@@ -11,7 +11,15 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 
 from models.parameters import v2_parameters
@@ -105,11 +113,64 @@ def _invocation() -> str:
     return shlex.join(["workbench", *sys.argv[1:]])
 
 
-def _progress() -> Progress:
+def _progress(*, lines: bool = False) -> Progress | LineProgress:
+    """Rich bars on a terminal; elsewhere (a log file, CI) nothing, or with ``lines`` (the commands that run for
+    minutes) a line per stage and every half minute."""
+    if lines and not err.is_terminal:
+        return LineProgress(err.file)
     return Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
         TimeRemainingColumn(), console=err, disable=not err.is_terminal,
     )  # fmt: skip
+
+
+class LineProgress:
+    """The part of `rich.progress.Progress` the commands use, as plain lines for a stream that is no terminal.
+
+    A task's line is written when it starts, when its description (its stage) changes, when it completes, and
+    otherwise at most every ``every`` seconds: ``description  done/total (percent)  elapsed``.
+    """
+
+    def __init__(self, stream: Any, every: float = 30.0, clock: Any = None) -> None:
+        import time
+
+        self.stream, self.every = stream, every
+        self._clock = clock if clock is not None else time.monotonic
+        self._tasks: dict[TaskID, dict[str, Any]] = {}
+
+    def __enter__(self) -> LineProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def add_task(self, description: str, total: float | None = None) -> TaskID:
+        task = TaskID(len(self._tasks))
+        now = self._clock()
+        self._tasks[task] = {"description": description, "total": total, "completed": 0, "start": now, "shown": now}
+        self._write(task)
+        return task
+
+    def update(self, task: TaskID, *, completed: float | None = None, total: float | None = None,
+               description: str | None = None) -> None:  # fmt: skip
+        state = self._tasks[task]
+        changed = description is not None and description != state["description"]
+        state.update({k: v for k, v in (("completed", completed), ("total", total), ("description", description))
+                      if v is not None})  # fmt: skip
+        now = self._clock()
+        done = state["total"] is not None and state["completed"] >= state["total"]
+        finished = done and not state.get("finished", False) and not changed
+        state["finished"] = done
+        if changed or finished or now - state["shown"] >= self.every:
+            state["shown"] = now
+            self._write(task)
+
+    def _write(self, task: TaskID) -> None:
+        state = self._tasks[task]
+        total, completed = state["total"], state["completed"]
+        share = f"{completed:.0f}/{total:.0f} ({100 * completed / total:.0f} %)" if total else f"{completed:.0f}"
+        elapsed = self._clock() - state["start"]
+        print(f"{state['description']}  {share}  {elapsed:.0f} s", file=self.stream, flush=True)
 
 
 @app.command()
@@ -336,7 +397,7 @@ def _combined(system: str, controller: str, seed: int, seeds: str | None, pertur
         torque = entry_torque(controller, plant_torque)
         ctrl = make(controller, system)
         results = {}
-        with _progress() as bar:
+        with _progress(lines=True) as bar:
             for s in seed_list:
                 task = bar.add_task(f"seed {s}: combined", total=5000)
 
@@ -362,7 +423,7 @@ def _local_grids(ctrl: Any, system: str, seeds: tuple[int, ...], torque: float, 
     from workbench.robustness_grid import TESTS, run_robustness
 
     results = {}
-    with _progress() as bar:
+    with _progress(lines=True) as bar:
         for s in seeds:
             tasks = {t: bar.add_task(f"seed {s}: {t}", total=5000) for t in TESTS}
 
@@ -680,7 +741,7 @@ def finetune_select_command(
         from workbench.training.selection import best_selected, run_key, select_centres
 
         _, key = run_key(run)
-        with _progress() as bar:
+        with _progress(lines=True) as bar:
             task = bar.add_task("kept actors", total=None)
 
             def step(at: int, done: int, total: int) -> None:
@@ -753,7 +814,7 @@ def compare_command(
         seed_list = parse_seeds(seeds)
         ray = _ray_backend(backend, address, chunk_size, keep_workers)
         specs = (names(get_system(system).name) if registered else []) + list(controller or [])
-        with _progress() as bar:
+        with _progress(lines=True) as bar:
             tasks: dict[str, Any] = {}
 
             def report(spec: str, stage: str, done: int, total: int) -> None:
