@@ -57,21 +57,24 @@ def pbh_margin(A: np.ndarray, B: np.ndarray) -> tuple[float, complex]:
     return best, where
 
 
+def margin_at(system: str, damping: float) -> tuple[float, complex]:
+    """`pbh_margin` of the upright's linearisation with passive damping ``damping`` [Nm s/rad], actuated input."""
+    A, B = linearise(with_passive(v2_parameters(system), system, b=damping), UPRIGHT)
+    active = actuated_joint(system)
+    return pbh_margin(A, B[:, active : active + 1])
+
+
 def uncontrollable_damping(system: str) -> tuple[float, float, complex]:
     """``d*`` [Nm s/rad] in [0.01, 1] minimising the PBH margin, the margin there and the mode."""
-    params = v2_parameters(system)
-    active = actuated_joint(system)
 
     def margin(d: float) -> float:
-        A, B = linearise(with_passive(params, system, b=d), UPRIGHT)
-        return pbh_margin(A, B[:, active : active + 1])[0]
+        return margin_at(system, d)[0]
 
     grid = np.geomspace(0.01, 1.0, 200)  # the margin has local minima: scan, then refine around the best
     i = int(np.argmin([margin(d) for d in grid]))
     bounds = (grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)])
     res = minimize_scalar(margin, bounds=bounds, method="bounded", options={"xatol": 1e-12})
-    A, B = linearise(with_passive(params, system, b=res.x), UPRIGHT)
-    value, mode = pbh_margin(A, B[:, active : active + 1])
+    value, mode = margin_at(system, float(res.x))
     return float(res.x), value, mode
 
 
@@ -127,7 +130,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     d_star, margin, mode = uncontrollable_damping(args.system)
-    at_zero, _ = pbh_margin(*_nominal_pair(args.system))
+    at_zero, _ = margin_at(args.system, 0.0)
     print(f"{args.system}: passive damping d* = {d_star:.5f} Nm s/rad makes the unstable mode "
           f"{mode.real:.3f} 1/s uncontrollable (PBH margin {margin:.1e}; {at_zero:.1e} at d = 0)")  # fmt: skip
     dampings = np.array([-5.0, -1.0, -0.3, -0.1, 0.0, 0.03, 0.05, 0.07, 0.1, 0.13, 0.2, 0.5, 2.0, 10.0])
@@ -137,12 +140,6 @@ def main() -> None:
     hold_test(args.system, np.array([-0.05, -0.03, -0.01, 0.0, 0.01, 0.02, 0.03, 0.04, 0.05]))
     if args.entry:
         combined_by_coulomb(args.system, args.entry, args.seed)
-
-
-def _nominal_pair(system: str) -> tuple[np.ndarray, np.ndarray]:
-    A, B = linearise(v2_parameters(system), UPRIGHT)
-    active = actuated_joint(system)
-    return A, B[:, active : active + 1]
 
 
 if __name__ == "__main__":

@@ -147,7 +147,14 @@ class LineProgress:
     def add_task(self, description: str, total: float | None = None) -> TaskID:
         task = TaskID(len(self._tasks))
         now = self._clock()
-        self._tasks[task] = {"description": description, "total": total, "completed": 0, "start": now, "shown": now}
+        self._tasks[task] = {
+            "description": description,
+            "total": total,
+            "completed": 0,
+            "start": now,
+            "shown": now,
+            "finished": False,
+        }
         self._write(task)
         return task
 
@@ -159,9 +166,8 @@ class LineProgress:
                       if v is not None})  # fmt: skip
         now = self._clock()
         done = state["total"] is not None and state["completed"] >= state["total"]
-        finished = done and not state.get("finished", False) and not changed
-        state["finished"] = done
-        if changed or finished or now - state["shown"] >= self.every:
+        newly_done, state["finished"] = done and not state["finished"], done
+        if changed or newly_done or now - state["shown"] >= self.every:
             state["shown"] = now
             self._write(task)
 
