@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from controllers.baselines import ilqr_mpc, ilqr_riccati, tvlqr
-from controllers.swingup import SwingUpPipelineConfig, build_reference
+from workbench.controllers.baselines import ilqr_mpc, ilqr_riccati, tvlqr
+from workbench.controllers.swingup import SwingUpPipelineConfig, build_reference
 from workbench.protocols import run_performance
 from workbench.robustness_grid import run_robustness
 

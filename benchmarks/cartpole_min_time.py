@@ -16,10 +16,16 @@ import time
 
 import numpy as np
 
-from controllers.min_time import CartPoleMinTimeConfig, MinTimeConfig, cartpole_min_time, cartpole_rhs, sample_solution
-from models.cartpole import CartPoleParameters, load_cartpole_parameters
-from models.errors import SolverError
 from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time
+from workbench.controllers.min_time import (
+    CartPoleMinTimeConfig,
+    MinTimeConfig,
+    cartpole_min_time,
+    cartpole_rhs,
+    sample_solution,
+)
+from workbench.models.cartpole import CartPoleParameters, load_cartpole_parameters
+from workbench.models.errors import SolverError
 
 
 def report(label: str, params: CartPoleParameters, config: CartPoleMinTimeConfig) -> None:

@@ -27,8 +27,8 @@ def main() -> None:
 
     import torch
 
-    from controllers.evolsac import ActorLayout
-    from controllers.sac import SACController, load_policy
+    from workbench.controllers.evolsac import ActorLayout
+    from workbench.controllers.sac import SACController, load_policy
     from workbench.protocols import run_performance
     from workbench.training.evolsac import EvolSACConfig, PopulationFitness
 

@@ -25,9 +25,9 @@ import itertools
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from controllers.lqr import LQRController, linearise
-from models.parameters import DoublePendulumParameters, v2_parameters
-from models.systems import actuated_joint
+from workbench.controllers.lqr import LQRController, linearise
+from workbench.models.parameters import DoublePendulumParameters, v2_parameters
+from workbench.models.systems import actuated_joint
 from workbench.scores import final_state_success
 from workbench.simulator import Scenario, SimulationConfig, simulate
 

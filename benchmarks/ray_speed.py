@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-#: The pendubot's LQR gain about the top, ``controllers.lqr.LQRController(v2_parameters("pendubot")).K[0]``
-#: (python-control's CARE with the default `controllers.lqr.LQRConfig`), written out: the plug-in needs nothing but
+#: The pendubot's LQR gain about the top, ``workbench.controllers.lqr.LQRController(v2_parameters("pendubot")).K[0]``
+#: (python-control's CARE with the default `workbench.controllers.lqr.LQRConfig`), written out: the plug-in needs
+#: nothing but
 #: numpy.
 K_TOP = np.array([-74.0625187195792, -71.58880260094263, -17.239516925082984, -12.792756538438743])
 

@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from controllers.base import BatchControllerBase
-from controllers.official import ref_ilqr_riccati
+from workbench.controllers.base import BatchControllerBase
+from workbench.controllers.official import ref_ilqr_riccati
 from workbench.protocols import performance_scenario
 from workbench.robustness_grid import run_robustness
 from workbench.simulator import simulate

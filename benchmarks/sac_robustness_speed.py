@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from controllers.sac import SACController, load_policy
+from workbench.controllers.sac import SACController, load_policy
 from workbench.registry import plant_torque
 from workbench.robustness_grid import run_robustness
 

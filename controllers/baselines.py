@@ -1,6 +1,6 @@
 """The model-based baselines built on the shipped swing-up trajectories: TVLQR and iLQR with Riccati gains.
 
-Both track the reference of `controllers.swingup` (stored in ``controllers/data/trajectories/``) at the
+Both track the reference of `workbench.controllers.swingup` (stored in ``controllers/data/trajectories/``) at the
 nearest 2 ms sample with wrapped angle errors and switch once and for all to LQR near the upright.
 TVLQR computes its own gains at construction: a discrete Riccati recursion on the exact RK4 linearisation
 along the reference; iLQR-Riccati uses the gains of the converged iLQR's backward pass stored with it.
@@ -13,15 +13,15 @@ from importlib import resources
 
 import numpy as np
 
-from controllers.combined import GoalBox, SwitchingController
-from controllers.ilqr import pendulum_dynamics
-from controllers.lqr import LQRConfig, LQRController
-from controllers.mpc import ILQRMPC, MPCConfig
-from controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
-from controllers.tvlqr import multi_model_riccati_gains, riccati_gains
-from models.errors import ConfigError, DataFormatError
-from models.parameters import DoublePendulumParameters, v2_parameters
-from models.systems import actuated_joint, check_system
+from workbench.controllers.combined import GoalBox, SwitchingController
+from workbench.controllers.ilqr import pendulum_dynamics
+from workbench.controllers.lqr import LQRConfig, LQRController
+from workbench.controllers.mpc import ILQRMPC, MPCConfig
+from workbench.controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
+from workbench.controllers.tvlqr import multi_model_riccati_gains, riccati_gains
+from workbench.models.errors import ConfigError, DataFormatError
+from workbench.models.parameters import DoublePendulumParameters, v2_parameters
+from workbench.models.systems import actuated_joint, check_system
 
 __all__ = [
     "SPREAD_PARAMETERS",
@@ -40,7 +40,7 @@ __all__ = [
 def shipped_reference(system: str) -> ReferenceTrajectory:
     """The shipped optimised swing-up of ``system`` (made by ``workbench trajopt``)."""
     name = f"{check_system(system)}_swingup.csv.gz"
-    resource = resources.files("controllers").joinpath("data").joinpath("trajectories").joinpath(name)
+    resource = resources.files("workbench.controllers").joinpath("data").joinpath("trajectories").joinpath(name)
     with resources.as_file(resource) as path:
         if not path.is_file():
             raise DataFormatError(f"{path}: the shipped trajectory is missing; regenerate it with "
@@ -58,7 +58,7 @@ SPREAD_PARAMETERS: dict[str, tuple[float, float]] = {
 
 @dataclass(frozen=True, kw_only=True)
 class ModelSpread:
-    """The models robust TVLQR gains are designed over (`controllers.tvlqr.multi_model_riccati_gains`): the
+    """The models robust TVLQR gains are designed over (`workbench.controllers.tvlqr.multi_model_riccati_gains`): the
     nominal one and, one parameter at a time, each of ``parameters`` at both ends of ``fraction`` of its v2 grid
     range (`SPREAD_PARAMETERS`; Ir, whose range starts at the nominal 0, at its one end).
 

@@ -1,17 +1,20 @@
 """Model-based cart-pole swing-ups (issue 20): the time-optimal swing-up tracked by TVLQR, and energy shaping + LQR.
 
 Both take the batch states ``x`` shape (B, 4), ``[s, theta, ds, dtheta]`` in [m, rad, m/s, rad/s] (``theta = 0``
-hangs, ``pi`` is upright, `models.cartpole`), and return the cart force shape (B, 1) [N], clipped to the plant's
+hangs, ``pi`` is upright, `workbench.models.cartpole`), and return the cart force shape (B, 1) [N], clipped to the
+plant's
 ``force_limit`` (2.5 N). Their gains are discrete: designed on the exact Jacobians of the CasADi twin's RK4 step
 at the system's control step (0.01 s), the step the simulator holds the force over.
 
 `min_time_tvlqr`
-    The minimum-time swing-up (`controllers.min_time.cartpole_min_time`) under a force bound a little below the
+    The minimum-time swing-up (`workbench.controllers.min_time.cartpole_min_time`) under a force bound a little below
+    the
     plant's (`MinTimeTVLQRConfig.force_fraction`): the reference is bang-bang at its bound, so the feedback
-    needs a margin to act in both directions. Sampled on the control grid (`controllers.cartpole_reference`),
-    tracked by a TVLQR (`controllers.tvlqr.riccati_gains`, terminal cost the upright's discrete LQR cost), then
+    needs a margin to act in both directions. Sampled on the control grid (`workbench.controllers.cartpole_reference`),
+    tracked by a TVLQR (`workbench.controllers.tvlqr.riccati_gains`, terminal cost the upright's discrete LQR cost),
+    then
     held at the top (``s = 0, theta = pi``) by that discrete LQR after the reference ends
-    (`controllers.trajectory.StoredGainController` holds its last sample).
+    (`workbench.controllers.trajectory.StoredGainController` holds its last sample).
 `energy_lqr`
     The classic energy-shaping swing-up: a cart acceleration pumping the pole's energy towards the upright
     energy, with a cart position and velocity term bringing the cart back over the origin, turned into a force
@@ -27,13 +30,13 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from controllers.base import BatchControllerBase, rowwise_gain, wrap_angle_errors
-from controllers.cartpole_reference import min_time_reference, sample_on_grid
-from controllers.trajectory import ReferenceTrajectory, StoredGainController
-from controllers.tvlqr import riccati_gains
-from models.cartpole import CartPoleParameters, cartpole_symbolic
-from models.errors import ConfigError, SolverError
-from models.systems import CARTPOLE, System, get_system
+from workbench.controllers.base import BatchControllerBase, rowwise_gain, wrap_angle_errors
+from workbench.controllers.cartpole_reference import min_time_reference, sample_on_grid
+from workbench.controllers.trajectory import ReferenceTrajectory, StoredGainController
+from workbench.controllers.tvlqr import riccati_gains
+from workbench.models.cartpole import CartPoleParameters, cartpole_symbolic
+from workbench.models.errors import ConfigError, SolverError
+from workbench.models.systems import CARTPOLE, System, get_system
 
 __all__ = [
     "UPRIGHT",

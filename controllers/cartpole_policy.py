@@ -1,6 +1,7 @@
 """Controllers that run a learned cart-pole actor (SAC or TD3, optionally fine-tuned by SNES), batched in numpy.
 
-The actor is a `controllers.sac.MLPActor` exported by ``workbench.training`` (``.npz``: weights, biases and JSON
+The actor is a `workbench.controllers.sac.MLPActor` exported by ``workbench.training`` (``.npz``: weights, biases and
+JSON
 metadata), with a ``raw`` input layer of width 5: the cart-pole observation `cartpole_observation`. Its action
 in [-1, 1] is scaled to the force bound it was trained under (``metadata["force"]``, default 2.5 N). Running a
 policy needs neither torch (for batches below 32 rows) nor stable-baselines3.
@@ -19,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import BatchControllerBase
-from controllers.evolsac import ActorPopulation
-from controllers.sac import MLPActor, load_actor
-from models.errors import ConfigError, DataFormatError
+from workbench.controllers.base import BatchControllerBase
+from workbench.controllers.evolsac import ActorPopulation
+from workbench.controllers.sac import MLPActor, load_actor
+from workbench.models.errors import ConfigError, DataFormatError
 
 __all__ = [
     "DEFAULT_FORCE",
@@ -186,7 +187,7 @@ def shipped_cartpole_path(name: str, directory: str | os.PathLike[str] | None = 
         return Path(directory) / name
     from importlib import resources
 
-    return Path(str(resources.files("controllers").joinpath("data").joinpath("cartpole").joinpath(name)))
+    return Path(str(resources.files("workbench.controllers").joinpath("data").joinpath("cartpole").joinpath(name)))
 
 
 def shipped_cartpole_policy(
@@ -204,7 +205,7 @@ def shipped_cartpole_policy(
     DataFormatError
         The file is not a cart-pole actor.
     """
-    from models.systems import get_system
+    from workbench.models.systems import get_system
 
     name = getattr(system, "name", system)
     if get_system(name).name != "cartpole":

@@ -1,7 +1,7 @@
 """The cart-pole's time-optimal swing-up as a reference: solved once, shipped with its provenance, sampled on a grid.
 
-`controllers.min_time.cartpole_min_time` solves the minimum-time problem in 0.3-1 s per initial guess (2 s for
-the four default guesses); the tracking entry `controllers.cartpole_control.min_time_tvlqr` would pay that at
+`workbench.controllers.min_time.cartpole_min_time` solves the minimum-time problem in 0.3-1 s per initial guess (2 s for
+the four default guesses); the tracking entry `workbench.controllers.cartpole_control.min_time_tvlqr` would pay that at
 every construction, and IPOPT's last bits may differ between machines. So the solutions the entries use are
 shipped in ``controllers/data/cartpole/min_time_*.json`` (the plant's parameter vector, the force bound, the
 discretisation, ``T``, the controls and the node states at full precision, and the command, package versions
@@ -10,7 +10,7 @@ vector, force bound, intervals, sub-steps) equals the request exactly, and solve
 
 Regenerate the shipped file(s)::
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python -m controllers.cartpole_reference
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python -m workbench.controllers.cartpole_reference
 """
 
 from __future__ import annotations
@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.min_time import CartPoleMinTimeConfig, MinTimeConfig, MinTimeSolution, cartpole_min_time
-from models.cartpole import CartPoleParameters, load_cartpole_parameters
-from models.errors import ConfigError, DataFormatError
+from workbench.controllers.min_time import CartPoleMinTimeConfig, MinTimeConfig, MinTimeSolution, cartpole_min_time
+from workbench.models.cartpole import CartPoleParameters, load_cartpole_parameters
+from workbench.models.errors import ConfigError, DataFormatError
 
 __all__ = [
     "MinTimeReferenceKey",
@@ -111,7 +111,7 @@ def sample_on_grid(
     Parameters
     ----------
     solution : MinTimeSolution
-        From `controllers.min_time.cartpole_min_time` (rest to upright at rest).
+        From `workbench.controllers.min_time.cartpole_min_time` (rest to upright at rest).
     params : CartPoleParameters
         The plant it was solved for (its states between the nodes are integrated with it).
     dt : float
@@ -119,7 +119,7 @@ def sample_on_grid(
     hold_steps : int
         Steps appended after ``T`` at the goal with zero force, >= 1.
     """
-    from controllers.min_time import cartpole_rhs, sample_solution
+    from workbench.controllers.min_time import cartpole_rhs, sample_solution
 
     if not (dt > 0 and hold_steps >= 1):
         raise ConfigError(f"need dt > 0 and hold_steps >= 1, got dt={dt!r}, hold_steps={hold_steps!r}")
@@ -133,7 +133,7 @@ def sample_on_grid(
 
 # -- the shipped files --------------------------------------------------------------------------------------------
 def _folder() -> Path:
-    return Path(str(resources.files("controllers").joinpath(*_FOLDER)))
+    return Path(str(resources.files("workbench.controllers").joinpath(*_FOLDER)))
 
 
 def _read(path: Path) -> tuple[MinTimeReferenceKey, MinTimeSolution]:
@@ -199,7 +199,8 @@ def write_min_time_reference(params: CartPoleParameters, force_bound: float, pat
     key = MinTimeReferenceKey.of(params, force_bound, config.solver)
     data = {
         "format": _FORMAT,
-        "made_by": "python -m controllers.cartpole_reference (controllers.min_time.cartpole_min_time, "
+        "made_by": "python -m workbench.controllers.cartpole_reference "
+                   "(workbench.controllers.min_time.cartpole_min_time, "
                    "default CartPoleMinTimeConfig with force_limit = force_bound)",
         "plant_name": plant_name,
         "plant_order": ["mc", "mp", "L", "lc", "Ic", "bc", "bp", "g"],
@@ -214,7 +215,7 @@ def write_min_time_reference(params: CartPoleParameters, force_bound: float, pat
     return path
 
 
-#: The shipped references: the entry's default margin (see `controllers.cartpole_control.MinTimeTVLQRConfig`).
+#: The shipped references: the entry's default margin (see `workbench.controllers.cartpole_control.MinTimeTVLQRConfig`).
 SHIPPED_FRACTIONS: tuple[float, ...] = (0.98,)
 
 

@@ -3,7 +3,7 @@ in the ball.
 
 The score (`workbench.cartpole_scores.swingup_time`) is the first sample time, on the protocol's 0.05 s grid,
 from which every later sample of the 3 s run has the pole tip within 0.1 m of the upright tip. That is not the
-time-optimal swing-up to the upright at rest (`controllers.min_time.cartpole_min_time`, ``T*``): a run may
+time-optimal swing-up to the upright at rest (`workbench.controllers.min_time.cartpole_min_time`, ``T*``): a run may
 enter the ball earlier, moving, and stay in it. The limit asked here::
 
     smallest j   such that some u_0..u_(N-1), |u_k| <= F, gives x_0 = hanging at rest,
@@ -27,9 +27,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from controllers.min_time import cartpole_min_time, cartpole_rhs, sample_solution
-from models.cartpole import CartPoleParameters
-from models.errors import ConfigError
+from workbench.controllers.min_time import cartpole_min_time, cartpole_rhs, sample_solution
+from workbench.models.cartpole import CartPoleParameters
+from workbench.models.errors import ConfigError
 
 __all__ = ["ScoreLimit", "ScoreLimitConfig", "cartpole_score_limit"]
 

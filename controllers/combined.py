@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.base import BatchController, BatchControllerBase
-from models.errors import ConfigError
+from workbench.controllers.base import BatchController, BatchControllerBase
+from workbench.models.errors import ConfigError
 
 __all__ = ["GoalBox", "SwitchingController"]
 

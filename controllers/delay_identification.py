@@ -23,16 +23,16 @@ run, 7 of 50 perturbed pendubot runs switched to delays of 9-20 steps). The inne
 `DelayPredictor` of ``d + lead`` steps does (``lead``: a fixed lead beyond the identified delay).
 
 It is told nothing about the plant: only the measurements and its own commands, like every estimator of
-`controllers.estimation`.
+`workbench.controllers.estimation`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from controllers.estimation import Estimator, ModelStep, _wrap_angles
-from models.errors import ConfigError
-from models.parameters import DoublePendulumParameters
+from workbench.controllers.estimation import Estimator, ModelStep, _wrap_angles
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import DoublePendulumParameters
 
 __all__ = ["DelayIdentifyingPredictor"]
 

@@ -1,7 +1,7 @@
 """State estimation in front of any controller: what the controller sees is an estimate, not the measurement.
 
 An estimator turns the protocol's measurement (the measured ``x`` at time ``t``) and the controller's own
-past commands into a state estimate. It has the batch form of the controllers (`controllers.base`):
+past commands into a state estimate. It has the batch form of the controllers (`workbench.controllers.base`):
 ``reset_batch(n)`` rebuilds its run state, ``estimate(z, t, index)`` takes the measurements ``z`` shape
 (B, 4) of the rollouts ``index`` and returns the estimates (B, 4), ``record(u, index)`` is told the torques
 (B, 2) the controller commanded from them. `EstimatedController` puts an estimator in front of a controller,
@@ -31,12 +31,12 @@ from typing import Any, Protocol, runtime_checkable
 import casadi as ca
 import numpy as np
 
-from controllers.base import BatchController, BatchControllerBase, is_batch_controller, is_scalar_controller
-from controllers.lqr import actuation_selection
-from models.compiled import BatchFunction
-from models.errors import ConfigError
-from models.parameters import DoublePendulumParameters
-from models.symbolic import symbolic_dynamics
+from workbench.controllers.base import BatchController, BatchControllerBase, is_batch_controller, is_scalar_controller
+from workbench.controllers.lqr import actuation_selection
+from workbench.models.compiled import BatchFunction
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import DoublePendulumParameters
+from workbench.models.symbolic import symbolic_dynamics
 
 __all__ = [
     "DelayPredictor",

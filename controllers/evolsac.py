@@ -1,7 +1,7 @@
 """EvolSAC building blocks: an actor's parameters as one flat vector, a population of actors run as one batch,
 and the paper's action noise for fine-tuning.
 
-The deployed EvolSAC controller is a plain `controllers.sac.SACController` around the fine-tuned actor; what
+The deployed EvolSAC controller is a plain `workbench.controllers.sac.SACController` around the fine-tuned actor; what
 lives here serves the fine-tuning (``workbench.training.evolsac``), where a whole SNES population is simulated
 as one batched rollout.
 """
@@ -14,10 +14,10 @@ from typing import Literal
 
 import numpy as np
 
-from controllers.base import BatchControllerBase
-from controllers.sac import MLPActor, normalize_observation, observation_features
-from models.errors import ConfigError
-from models.systems import actuated_joint, check_system
+from workbench.controllers.base import BatchControllerBase
+from workbench.controllers.sac import MLPActor, normalize_observation, observation_features
+from workbench.models.errors import ConfigError
+from workbench.models.systems import actuated_joint, check_system
 
 __all__ = ["ActorLayout", "ActorPopulation", "PopulationController"]
 
@@ -102,7 +102,7 @@ class ActorPopulation:
     Every candidate drives the same number ``K`` of rollouts; rows are candidate-major (row ``c K + k`` is
     candidate ``c``'s rollout ``k``). A candidate's actions do not depend on the other candidates: ``matmul``
     multiplies each candidate's (K, in) block with its own matrices by the same BLAS product as a population of
-    one, or `controllers.sac.MLPActor` on K rows (below its torch threshold), so all three agree bit for bit.
+    one, or `workbench.controllers.sac.MLPActor` on K rows (below its torch threshold), so all three agree bit for bit.
 
     Parameters
     ----------

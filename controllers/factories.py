@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from controllers.lqr import LQRConfig, LQRController
-from models.parameters import v2_parameters
+from workbench.controllers.lqr import LQRConfig, LQRController
+from workbench.models.parameters import v2_parameters
 
 __all__ = ["lqr"]
 

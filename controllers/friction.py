@@ -2,7 +2,7 @@
 
 `FrictionCompensated` adds to a controller's torques the friction the compensation's model predicts at the
 state the controller was given, ``b dq + cf arctan(100 dq)`` per joint (the plant's friction law, spec 1.3),
-on the joints that have a torque limit, then clips to it. Put it behind a `controllers.estimation`
+on the joints that have a torque limit, then clips to it. Put it behind a `workbench.controllers.estimation`
 estimator to evaluate the friction at the estimated velocities.
 """
 
@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import BatchControllerBase
-from controllers.estimation import as_batch
-from controllers.lqr import actuation_selection
-from models.errors import ConfigError
-from models.parameters import DoublePendulumParameters
+from workbench.controllers.base import BatchControllerBase
+from workbench.controllers.estimation import as_batch
+from workbench.controllers.lqr import actuation_selection
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import DoublePendulumParameters
 
 __all__ = ["FrictionCompensated", "FrictionModel"]
 

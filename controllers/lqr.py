@@ -7,10 +7,10 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from controllers.base import BatchControllerBase, rowwise_gain
-from models.errors import ConfigError, SolverError
-from models.parameters import DoublePendulumParameters
-from models.symbolic import symbolic_dynamics
+from workbench.controllers.base import BatchControllerBase, rowwise_gain
+from workbench.models.errors import ConfigError, SolverError
+from workbench.models.parameters import DoublePendulumParameters
+from workbench.models.symbolic import symbolic_dynamics
 
 __all__ = ["LQRConfig", "LQRController", "actuation_selection", "linearise", "lqr_gain"]
 

@@ -24,8 +24,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from models.cartpole import CartPoleParameters, cartpole_symbolic
-from models.errors import ConfigError, SolverError
+from workbench.models.cartpole import CartPoleParameters, cartpole_symbolic
+from workbench.models.errors import ConfigError, SolverError
 
 __all__ = [
     "CartPoleMinTimeConfig",

@@ -6,7 +6,7 @@ wrapped angle errors and, as the terminal weight, the TVLQR cost-to-go of the re
 end. One (or more) iLQR iterations per replan, warm-started by the previous plan shifted and rolled out in
 closed loop with its gains. Between replans the plan's feedback gains are applied:
 ``u = u_plan[j] + K_plan[j] (x - x_plan[j])``. The dynamics and their exact Jacobians are compiled
-(`models.compiled.BatchFunction`), and the backward pass is vectorised over rollouts, so a batch of B
+(`workbench.models.compiled.BatchFunction`), and the backward pass is vectorised over rollouts, so a batch of B
 rollouts costs ``horizon`` compiled calls per pass, not B times as many.
 
 Replanning at 50 Hz with gains in between (instead of 10 iterations at every 2 ms step as the reference's
@@ -21,16 +21,16 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from controllers.base import BatchControllerBase, wrap_angle_errors
-from controllers.ilqr import pendulum_dynamics
-from controllers.lqr import LQRController
-from controllers.trajectory import ReferenceTrajectory
-from controllers.tvlqr import riccati_gains
-from models.compiled import BatchFunction
-from models.errors import ConfigError
-from models.parameters import v2_parameters
-from models.symbolic import NP, symbolic_dynamics
-from models.systems import actuated_joint
+from workbench.controllers.base import BatchControllerBase, wrap_angle_errors
+from workbench.controllers.ilqr import pendulum_dynamics
+from workbench.controllers.lqr import LQRController
+from workbench.controllers.trajectory import ReferenceTrajectory
+from workbench.controllers.tvlqr import riccati_gains
+from workbench.models.compiled import BatchFunction
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import v2_parameters
+from workbench.models.symbolic import NP, symbolic_dynamics
+from workbench.models.systems import actuated_joint
 
 __all__ = ["ILQRMPC", "MPCConfig"]
 

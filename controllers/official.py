@@ -8,12 +8,12 @@ from __future__ import annotations
 
 from importlib import resources
 
-from controllers.combined import GoalBox, SwitchingController
-from controllers.lqr import LQRConfig, LQRController
-from controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
-from models.errors import ConfigError
-from models.parameters import v2_parameters
-from models.systems import check_system
+from workbench.controllers.combined import GoalBox, SwitchingController
+from workbench.controllers.lqr import LQRConfig, LQRController
+from workbench.controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import v2_parameters
+from workbench.models.systems import check_system
 
 __all__ = ["official_reference_trajectory", "ref_ilqr_riccati"]
 
@@ -22,7 +22,7 @@ def official_reference_trajectory(system: str) -> ReferenceTrajectory:
     """The official iLQR reference trajectory shipped with the package (pendubot only)."""
     if check_system(system) != "pendubot":
         raise ConfigError(f"the official iLQR reference trajectory is shipped for the pendubot only, not {system!r}")
-    resource = resources.files("controllers").joinpath("data").joinpath("reference")
+    resource = resources.files("workbench.controllers").joinpath("data").joinpath("reference")
     with resources.as_file(resource.joinpath("pendubot_ilqr_trajectory.csv.gz")) as path:
         return read_reference_csv(path)
 

@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from models.errors import ConfigError
-from models.parameters import DoublePendulumParameters
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import DoublePendulumParameters
 
 __all__ = ["AbstractController"]
 

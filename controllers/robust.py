@@ -1,12 +1,13 @@
 """Robust entries: an estimator and friction compensation in front of an existing controller.
 
-`robust_front` composes the parts of `controllers.estimation` and `controllers.friction` around any
+`robust_front` composes the parts of `workbench.controllers.estimation` and `workbench.controllers.friction` around any
 controller: the measured state goes through a model-based Kalman filter (optionally behind a delay predictor)
 and the controller with its friction compensation acts on the estimate. `tvlqr_robust` puts that front on our
 TVLQR, `tvlqr_robust_gains` on a TVLQR with robust gains (`TUNED_ROBUST_GAINS`), `evolsac_robust_kf` on the
 shipped ``evolsac-robust`` policy; `tvlqr_robust_catch` is ``tvlqr-robust-gains`` with the LQR catch backed by a
-long-horizon MPC (`controllers.robust_catch`), and `tvlqr_robust_adaptive` that entry with a predictor that
-identifies the measurement delay online (`controllers.delay_identification`). The settings (`TUNED_FRONT`) were
+long-horizon MPC (`workbench.controllers.robust_catch`), and `tvlqr_robust_adaptive` that entry with a predictor that
+identifies the measurement delay online (`workbench.controllers.delay_identification`). The settings (`TUNED_FRONT`)
+were
 chosen on robustness seeds 0-4 (`benchmarks/robust_entries.py`; the README gives the held-out seeds beside them).
 """
 
@@ -15,16 +16,29 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from controllers.baselines import TUNED_TVLQR, ModelSpread, TVLQRConfig, shipped_reference, tvlqr, tvlqr_reference
-from controllers.combined import GoalBox
-from controllers.delay_identification import DelayIdentifyingPredictor
-from controllers.estimation import DelayPredictor, EstimatedController, Estimator, KalmanConfig, ModelKalmanFilter
-from controllers.friction import FrictionCompensated, FrictionModel
-from controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
-from controllers.trajectory import StoredGainController
-from models.errors import ConfigError
-from models.parameters import v2_parameters
-from models.systems import check_system
+from workbench.controllers.baselines import (
+    TUNED_TVLQR,
+    ModelSpread,
+    TVLQRConfig,
+    shipped_reference,
+    tvlqr,
+    tvlqr_reference,
+)
+from workbench.controllers.combined import GoalBox
+from workbench.controllers.delay_identification import DelayIdentifyingPredictor
+from workbench.controllers.estimation import (
+    DelayPredictor,
+    EstimatedController,
+    Estimator,
+    KalmanConfig,
+    ModelKalmanFilter,
+)
+from workbench.controllers.friction import FrictionCompensated, FrictionModel
+from workbench.controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
+from workbench.controllers.trajectory import StoredGainController
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import v2_parameters
+from workbench.models.systems import check_system
 
 __all__ = [
     "TUNED_FRONT",
@@ -146,7 +160,7 @@ def tvlqr_robust_gains(system: str, front: FrontConfig | None = None) -> Any:
 
 def tvlqr_robust_catch(system: str, front: FrontConfig | None = None, catch: CatchConfig | None = None) -> Any:
     """``tvlqr-robust-gains`` (same tracking, switch box and front) whose LQR hands the states it cannot hold to a
-    long-horizon iLQR-MPC (`controllers.robust_catch.CatchSupervisor`, default `CatchConfig`); the catch also
+    long-horizon iLQR-MPC (`workbench.controllers.robust_catch.CatchSupervisor`, default `CatchConfig`); the catch also
     takes over when the reference ends, wherever the swing-up is (`DeadlineSwitchingController`)."""
     system = check_system(system)
     tracking = TUNED_ROBUST_GAINS[system]
@@ -163,7 +177,8 @@ def tvlqr_robust_catch(system: str, front: FrontConfig | None = None, catch: Cat
 
 def tvlqr_robust_adaptive(system: str, front: FrontConfig | None = None, catch: CatchConfig | None = None) -> Any:
     """``tvlqr-robust-catch`` whose delay predictor identifies the measurement delay online
-    (`controllers.delay_identification.DelayIdentifyingPredictor`, 0-40 ms) instead of assuming none; both predict
+    (`workbench.controllers.delay_identification.DelayIdentifyingPredictor`, 0-40 ms) instead of assuming none; both
+    predict
     2 steps (4 ms) beyond it."""
     system = check_system(system)
     config = front if front is not None else TUNED_FRONT["tvlqr-robust-adaptive"][system]
@@ -172,7 +187,7 @@ def tvlqr_robust_adaptive(system: str, front: FrontConfig | None = None, catch: 
 
 def evolsac_robust_kf(system: str, front: FrontConfig | None = None) -> Any:
     """The shipped ``evolsac-robust`` policy (3 Nm) behind the tuned front (`TUNED_FRONT`)."""
-    from controllers.sac import DEFAULT_TORQUE, shipped_evolsac_robust
+    from workbench.controllers.sac import DEFAULT_TORQUE, shipped_evolsac_robust
 
     system = check_system(system)
     config = front if front is not None else TUNED_FRONT["evolsac-robust-kf"][system]

@@ -3,7 +3,7 @@
 Under a few per cent of model error the acrobot's tracked swing-up arrives a few hundredths of a radian off the
 top with the links still moving. The torque-limited LQR's basin is small (from such a state it saturates and
 loses the passive link, on the nominal plant as well), so the catch fails although the swing-up reached the top.
-A receding-horizon iLQR over about 1 s (`controllers.mpc.ILQRMPC` regulating to the upright) plans the
+A receding-horizon iLQR over about 1 s (`workbench.controllers.mpc.ILQRMPC` regulating to the upright) plans the
 saturated manoeuvre that brings such states back; shorter horizons (0.5-0.8 s) do not (measured on the
 acrobot's failing arrival states).
 
@@ -18,13 +18,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.base import BatchController, BatchControllerBase
-from controllers.combined import GoalBox, SwitchingController
-from controllers.lqr import LQRController
-from controllers.mpc import ILQRMPC, MPCConfig
-from controllers.trajectory import ReferenceTrajectory
-from models.errors import ConfigError
-from models.parameters import v2_parameters
+from workbench.controllers.base import BatchController, BatchControllerBase
+from workbench.controllers.combined import GoalBox, SwitchingController
+from workbench.controllers.lqr import LQRController
+from workbench.controllers.mpc import ILQRMPC, MPCConfig
+from workbench.controllers.trajectory import ReferenceTrajectory
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import v2_parameters
 
 __all__ = ["CatchConfig", "CatchSupervisor", "DeadlineSwitchingController", "robust_catch", "upright_reference"]
 

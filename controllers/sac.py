@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.base import BatchControllerBase
-from models.errors import DataFormatError
-from models.systems import actuated_joint, check_system
+from workbench.controllers.base import BatchControllerBase
+from workbench.models.errors import DataFormatError
+from workbench.models.systems import actuated_joint, check_system
 
 __all__ = [
     "MLPActor", "SACController", "load_actor", "load_policy", "normalize_observation",
@@ -128,7 +128,7 @@ class MLPActor:
         """Actions in [-1, 1], shape (B,), for observations (B, 4) float32.
 
         Large batches go through torch (about 3x faster than numpy's BLAS on this kind of machine), small ones
-        through numpy (lower call overhead) with the same products as `controllers.evolsac.ActorPopulation`,
+        through numpy (lower call overhead) with the same products as `workbench.controllers.evolsac.ActorPopulation`,
         so a policy's performance rollout here equals, bit for bit, its rollout as the centre of an EvolSAC
         population; torch is imported only when first needed.
         """
@@ -287,7 +287,7 @@ def shipped_policy_path(system: str, name: str) -> Path:
     """Path of a shipped actor: ``controllers/data/policies/<system>/<name>/actor.npz``."""
     from importlib import resources
 
-    base = resources.files("controllers").joinpath("data").joinpath("policies")
+    base = resources.files("workbench.controllers").joinpath("data").joinpath("policies")
     return Path(str(base.joinpath(check_system(system)).joinpath(name).joinpath("actor.npz")))
 
 

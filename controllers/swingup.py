@@ -1,9 +1,9 @@
 """Offline swing-up pipeline: IPOPT collocation, then iLQR on the simulator's exact discrete dynamics.
 
-1. `controllers.trajopt.optimise_swingup` (Hermite-Simpson collocation, IPOPT) gives a smooth swing-up;
+1. `workbench.controllers.trajopt.optimise_swingup` (Hermite-Simpson collocation, IPOPT) gives a smooth swing-up;
 2. a TVLQR closed-loop rollout at the simulation step (2 ms, RK4, torque held) makes it consistent with the
    discrete dynamics;
-3. iLQR (`controllers.ilqr`) polishes it and gives the Riccati feedback gains of its last backward pass.
+3. iLQR (`workbench.controllers.ilqr`) polishes it and gives the Riccati feedback gains of its last backward pass.
 
 The result is stored in the official trajectory format (``K`` rows: ``u = u_ref + K (x - x_ref)``).
 """
@@ -14,13 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.ilqr import ILQRProblem, ilqr, pendulum_dynamics
-from controllers.lqr import LQRController
-from controllers.trajectory import ReferenceTrajectory
-from controllers.trajopt import SwingUpConfig, optimise_swingup
-from controllers.tvlqr import closed_loop_rollout, riccati_gains
-from models.errors import SolverError
-from models.parameters import v2_parameters
+from workbench.controllers.ilqr import ILQRProblem, ilqr, pendulum_dynamics
+from workbench.controllers.lqr import LQRController
+from workbench.controllers.trajectory import ReferenceTrajectory
+from workbench.controllers.trajopt import SwingUpConfig, optimise_swingup
+from workbench.controllers.tvlqr import closed_loop_rollout, riccati_gains
+from workbench.models.errors import SolverError
+from workbench.models.parameters import v2_parameters
 
 __all__ = ["SwingUpPipelineConfig", "build_reference", "default_trajopt"]
 

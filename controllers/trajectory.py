@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.base import BatchControllerBase, rowwise_gain, wrap_angle_errors
-from models.errors import ConfigError, DataFormatError
-from models.tables import read_table, write_table
+from workbench.controllers.base import BatchControllerBase, rowwise_gain, wrap_angle_errors
+from workbench.models.errors import ConfigError, DataFormatError
+from workbench.models.tables import read_table, write_table
 
 __all__ = [
     "REFERENCE_COLUMNS",

@@ -3,7 +3,7 @@
 From the hanging state to the upright at rest, with the torque limit on the actuated joint, minimising
 ``integral of (R u^2 + w_dq |dq|^2) dt`` plus a weight on the torque rate. The result is a dense
 `ReferenceTrajectory` (states by the collocation's cubic, torques by its quadratic), a starting point that
-the iLQR of `controllers.ilqr` polishes on the exact discrete dynamics of the simulator.
+the iLQR of `workbench.controllers.ilqr` polishes on the exact discrete dynamics of the simulator.
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from controllers.trajectory import ReferenceTrajectory
-from models.errors import ConfigError, SolverError
-from models.parameters import DoublePendulumParameters, v2_parameters
-from models.symbolic import symbolic_dynamics
-from models.systems import actuated_joint, check_system
+from workbench.controllers.trajectory import ReferenceTrajectory
+from workbench.models.errors import ConfigError, SolverError
+from workbench.models.parameters import DoublePendulumParameters, v2_parameters
+from workbench.models.symbolic import symbolic_dynamics
+from workbench.models.systems import actuated_joint, check_system
 
 __all__ = ["SwingUpConfig", "optimise_swingup"]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.errors import ConfigError, SolverError
+from workbench.models.errors import ConfigError, SolverError
 
 __all__ = ["closed_loop_rollout", "multi_model_riccati_gains", "riccati_gains"]
 

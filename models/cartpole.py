@@ -16,7 +16,8 @@ Equations of motion (Lagrange, generalised coordinates ``q = [s, theta]``)::
     M ddq + h + F = [u, 0]
 
 The Pinocchio model (prismatic joint along the world ``x``, then a revolute joint about ``-y``, the pendulum's
-axis convention of `models.chain`) computes ``M`` and ``h`` by its rigid-body algorithms; the CasADi twin types
+axis convention of `workbench.models.chain`) computes ``M`` and ``h`` by its rigid-body algorithms; the CasADi twin
+types
 the closed form above on a symbolic parameter vector, and the tests prove both agree to 1e-10.
 """
 
@@ -33,9 +34,9 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from models.data_files import read_parameter_file
-from models.errors import ConfigError
-from models.expressions import rk4_expr, solve_2x2_expr
+from workbench.models.data_files import read_parameter_file
+from workbench.models.errors import ConfigError
+from workbench.models.expressions import rk4_expr, solve_2x2_expr
 
 __all__ = [
     "CARTPOLE_PARAMETER_NAMES",

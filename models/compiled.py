@@ -25,7 +25,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
-from models.errors import ConfigError
+from workbench.models.errors import ConfigError
 
 __all__ = ["BatchFunction"]
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from models.errors import DataFormatError, did_you_mean
+from workbench.models.errors import DataFormatError, did_you_mean
 
 __all__ = ["read_parameter_file"]
 
@@ -33,7 +33,7 @@ def read_parameter_file(folder: str, name_or_path: str | Path, keys: frozenset[s
         No such set or file (the message lists the shipped sets), not YAML, not a mapping, or missing / unknown
         keys.
     """
-    shipped_dir = resources.files("models").joinpath("data").joinpath(folder)
+    shipped_dir = resources.files("workbench.models").joinpath("data").joinpath(folder)
     shipped = {Path(p.name).stem: p for p in shipped_dir.iterdir() if p.name.endswith(".yml")}
     if str(name_or_path) in shipped:
         text, source = shipped[str(name_or_path)].read_text(), f"{folder}/{name_or_path}"

@@ -34,7 +34,7 @@ class DataFormatError(WorkbenchError, ValueError):
 
 
 class UnknownSystemError(WorkbenchError, KeyError):
-    """A system name that is not registered (`models.systems.SYSTEMS`)."""
+    """A system name that is not registered (`workbench.models.systems.SYSTEMS`)."""
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""

@@ -15,8 +15,8 @@ from typing import Literal
 
 import numpy as np
 
-from models.data_files import read_parameter_file
-from models.errors import ConfigError, UnknownSystemError, UnsupportedProtocolError, did_you_mean
+from workbench.models.data_files import read_parameter_file
+from workbench.models.errors import ConfigError, UnknownSystemError, UnsupportedProtocolError, did_you_mean
 
 __all__ = [
     "ACTUATED_JOINT",
@@ -32,7 +32,7 @@ __all__ = [
 SystemName = Literal["acrobot", "pendubot"]
 SYSTEMS: tuple[SystemName, ...] = ("acrobot", "pendubot")
 #: The actuated joint of each double pendulum: the elbow (1) for the acrobot, the shoulder (0) for the pendubot
-#: (`models.systems.System.actuated` is made from it).
+#: (`workbench.models.systems.System.actuated` is made from it).
 ACTUATED_JOINT: dict[SystemName, int] = {"acrobot": 1, "pendubot": 0}
 
 #: Order of the parameter vector ``p`` used by the symbolic and compiled dynamics.
@@ -118,7 +118,8 @@ class DoublePendulumParameters:
     def for_system(self, system: str, torque: float) -> DoublePendulumParameters:
         """Copy with torque limit ``torque`` on the system's actuated joint and 0 on the passive one."""
         if system not in ACTUATED_JOINT:
-            raise UnknownSystemError(  # models.systems.check_system names the other systems and their protocols
+            # workbench.models.systems.check_system names the other systems and their protocols
+            raise UnknownSystemError(
                 f"a double pendulum is one of {', '.join(SYSTEMS)}, got {system!r}" + did_you_mean(system, SYSTEMS)
             )
         limit = [0.0, 0.0]

@@ -1,4 +1,4 @@
-"""Pinocchio model of the double pendulum, built from `models.chain.link_chain`, and its URDF.
+"""Pinocchio model of the double pendulum, built from `workbench.models.chain.link_chain`, and its URDF.
 
 Pinocchio computes the rigid-body terms (``crba``, ``nonLinearEffects``); the rotor inertia (spec 1.3) and
 the friction ``b dq + cf arctan(100 dq)`` are added on top, exactly as in the protocol.
@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from models.chain import JOINT_AXIS, link_chain, rotor_inertia_matrix
-from models.parameters import DoublePendulumParameters
+from workbench.models.chain import JOINT_AXIS, link_chain, rotor_inertia_matrix
+from workbench.models.parameters import DoublePendulumParameters
 
 __all__ = ["PinocchioDynamics", "build_pinocchio_model", "to_urdf"]
 

@@ -2,11 +2,11 @@
 
 The equations are not retyped: a generic recursive Newton-Euler algorithm walks the Pinocchio model's tree
 (parents, joint axes, placement rotations) and takes the parameter-dependent quantities (placements, masses,
-centres of mass, inertias) from `models.chain.link_chain` evaluated on CasADi symbols, the same function the
+centres of mass, inertias) from `workbench.models.chain.link_chain` evaluated on CasADi symbols, the same function the
 Pinocchio model is built from. ``M(q)`` comes from the algorithm with unit accelerations, the bias from zero
 acceleration; rotor inertia and friction are added as in spec 1.3.
 
-All functions take ``p``, shape (15,), in the order of `models.parameters.PARAMETER_NAMES`, so a batch of
+All functions take ``p``, shape (15,), in the order of `workbench.models.parameters.PARAMETER_NAMES`, so a batch of
 rollouts can have one model each.
 """
 
@@ -19,10 +19,10 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from models.chain import link_chain, rotor_inertia_matrix
-from models.expressions import rk4_expr, solve_2x2_expr
-from models.parameters import PARAMETER_NAMES, DoublePendulumParameters, load_parameters
-from models.pinocchio_model import build_pinocchio_model
+from workbench.models.chain import link_chain, rotor_inertia_matrix
+from workbench.models.expressions import rk4_expr, solve_2x2_expr
+from workbench.models.parameters import PARAMETER_NAMES, DoublePendulumParameters, load_parameters
+from workbench.models.pinocchio_model import build_pinocchio_model
 
 __all__ = ["SymbolicDynamics", "symbolic_dynamics"]
 
@@ -80,7 +80,7 @@ class SymbolicDynamics:
                 or not np.allclose(inertia.lever, np.asarray(link.com, float), atol=1e-14)
                 or not np.isclose(np.asarray(joint.axis) @ inertia.inertia @ np.asarray(joint.axis), link.inertia_com)
             ):
-                raise ValueError(f"joint {i} of the Pinocchio model does not match models.chain.link_chain")
+                raise ValueError(f"joint {i} of the Pinocchio model does not match workbench.models.chain.link_chain")
             tree.append((int(model.parents[i]), np.asarray(joint.axis, float), np.asarray(placement.rotation)))
         return tree
 

@@ -37,9 +37,9 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from models.errors import ConfigError, UnknownSystemError, UnsupportedProtocolError, did_you_mean
-from models.parameters import ACTUATED_JOINT, PARAMETER_NAMES, SystemName, v2_parameters
-from models.parameters import SYSTEMS as DOUBLE_PENDULUM_SYSTEMS
+from workbench.models.errors import ConfigError, UnknownSystemError, UnsupportedProtocolError, did_you_mean
+from workbench.models.parameters import ACTUATED_JOINT, PARAMETER_NAMES, SystemName, v2_parameters
+from workbench.models.parameters import SYSTEMS as DOUBLE_PENDULUM_SYSTEMS
 
 __all__ = [
     "CARTPOLE",
@@ -90,13 +90,13 @@ def _all_actuated(bounds: tuple[float, ...]) -> tuple[float, ...]:
 
 
 def _double_pendulum_dynamics() -> SymbolicModel:
-    from models.symbolic import symbolic_dynamics
+    from workbench.models.symbolic import symbolic_dynamics
 
     return symbolic_dynamics()
 
 
 def _cartpole_dynamics() -> SymbolicModel:
-    from models.cartpole import cartpole_symbolic
+    from workbench.models.cartpole import cartpole_symbolic
 
     return cartpole_symbolic()
 
@@ -208,7 +208,7 @@ DOUBLE_PENDULUM = PlantModel(
     control_names=("u1", "u2"),
     control_units=("Nm", "Nm"),
     parameter_names=PARAMETER_NAMES,
-    parameters_class="models.parameters:DoublePendulumParameters",
+    parameters_class="workbench.models.parameters:DoublePendulumParameters",
     limit_field="torque_limit",
     selection_rule=_one_passive_joint,
     dynamics_factory=_double_pendulum_dynamics,
@@ -220,8 +220,17 @@ CARTPOLE = PlantModel(
     state_units=("m", "rad", "m/s", "rad/s"),
     control_names=("force",),
     control_units=("N",),
-    parameter_names=("mc", "mp", "L", "lc", "Ic", "bc", "bp", "g"),  # models.cartpole.CARTPOLE_PARAMETER_NAMES
-    parameters_class="models.cartpole:CartPoleParameters",
+    parameter_names=(
+        "mc",
+        "mp",
+        "L",
+        "lc",
+        "Ic",
+        "bc",
+        "bp",
+        "g",
+    ),  # workbench.models.cartpole.CARTPOLE_PARAMETER_NAMES
+    parameters_class="workbench.models.cartpole:CartPoleParameters",
     limit_field="force_limit",
     selection_rule=_all_actuated,
     dynamics_factory=_cartpole_dynamics,
@@ -246,7 +255,7 @@ def plant_model_of(params: object) -> PlantModel:
 
 
 def _cartpole_nominal(bound: float | None) -> Any:
-    from models.cartpole import load_cartpole_parameters
+    from workbench.models.cartpole import load_cartpole_parameters
 
     params = load_cartpole_parameters()
     return params if bound is None else params.replace(force_limit=float(bound))

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from models.errors import DataFormatError
+from workbench.models.errors import DataFormatError
 
 __all__ = ["atomic_write", "read_table", "write_table"]
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from controllers.official_api import AbstractController
+from workbench.controllers.official_api import AbstractController
 from workbench.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

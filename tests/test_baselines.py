@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from controllers.baselines import ModelSpread, ilqr_mpc, ilqr_riccati, shipped_reference, tvlqr
-from controllers.ilqr import ILQRProblem, ilqr, pendulum_dynamics
-from controllers.lqr import LQRController, linearise, lqr_gain
-from controllers.trajopt import SwingUpConfig, optimise_swingup
-from controllers.tvlqr import multi_model_riccati_gains, riccati_gains
-from models.errors import ConfigError, SolverError
-from models.parameters import v2_parameters
+from workbench.controllers.baselines import ModelSpread, ilqr_mpc, ilqr_riccati, shipped_reference, tvlqr
+from workbench.controllers.ilqr import ILQRProblem, ilqr, pendulum_dynamics
+from workbench.controllers.lqr import LQRController, linearise, lqr_gain
+from workbench.controllers.trajopt import SwingUpConfig, optimise_swingup
+from workbench.controllers.tvlqr import multi_model_riccati_gains, riccati_gains
+from workbench.models.errors import ConfigError, SolverError
+from workbench.models.parameters import v2_parameters
 from workbench.protocols import run_performance
 
 UP = np.array([np.pi, 0.0, 0.0, 0.0])

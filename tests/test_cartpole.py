@@ -8,23 +8,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controllers.min_time import (
-    CartPoleMinTimeConfig,
-    MinTimeConfig,
-    cartpole_min_time,
-    cartpole_rhs,
-    sample_solution,
-    solve_min_time,
-)
-from models.cartpole import (
-    CartPoleParameters,
-    CartPolePinocchioDynamics,
-    build_cartpole_model,
-    cartpole_symbolic,
-    load_cartpole_parameters,
-    tip_position,
-)
-from models.errors import ConfigError, DataFormatError, SolverError
 from workbench.cartpole_scores import (
     CartPoleSwingupProtocol,
     swingup_time,
@@ -32,6 +15,23 @@ from workbench.cartpole_scores import (
     tip_distance,
     tip_reward,
 )
+from workbench.controllers.min_time import (
+    CartPoleMinTimeConfig,
+    MinTimeConfig,
+    cartpole_min_time,
+    cartpole_rhs,
+    sample_solution,
+    solve_min_time,
+)
+from workbench.models.cartpole import (
+    CartPoleParameters,
+    CartPolePinocchioDynamics,
+    build_cartpole_model,
+    cartpole_symbolic,
+    load_cartpole_parameters,
+    tip_position,
+)
+from workbench.models.errors import ConfigError, DataFormatError, SolverError
 
 UPRIGHT = np.array([0.0, np.pi, 0.0, 0.0])
 
@@ -326,7 +326,7 @@ def tvlqr_rollout(plant, x_ref, u_ref, K, dt, force_limit, *, feedback=True):
 def test_tvlqr_tracks_the_time_optimal_swingup():
     from scipy.linalg import solve_discrete_are
 
-    from controllers.tvlqr import riccati_gains
+    from workbench.controllers.tvlqr import riccati_gains
 
     p, sym = load_cartpole_parameters(), cartpole_symbolic()
     # the reference leaves 10 % of the force to the feedback

@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from controllers.base import wrap_angle_errors
-from controllers.cartpole_control import (
+from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time, tip_distance
+from workbench.controllers.base import wrap_angle_errors
+from workbench.controllers.cartpole_control import (
     UPRIGHT,
     EnergyLQRConfig,
     MinTimeTVLQRConfig,
@@ -25,11 +26,15 @@ from controllers.cartpole_control import (
     pole_energy,
     tvlqr_reference,
 )
-from controllers.cartpole_reference import MinTimeReferenceKey, min_time_reference, sample_on_grid, shipped_references
-from controllers.min_time import CartPoleMinTimeConfig, cartpole_min_time
-from models.cartpole import cartpole_symbolic, load_cartpole_parameters
-from models.errors import ConfigError
-from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time, tip_distance
+from workbench.controllers.cartpole_reference import (
+    MinTimeReferenceKey,
+    min_time_reference,
+    sample_on_grid,
+    shipped_references,
+)
+from workbench.controllers.min_time import CartPoleMinTimeConfig, cartpole_min_time
+from workbench.models.cartpole import cartpole_symbolic, load_cartpole_parameters
+from workbench.models.errors import ConfigError
 from workbench.simulator import SimulationConfig
 
 PARAMS = load_cartpole_parameters()

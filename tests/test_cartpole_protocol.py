@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from models.systems import CARTPOLE, get_system
 from workbench import registry
 from workbench.cartpole_protocol import (
     FACTORS,
@@ -31,6 +30,7 @@ from workbench.cartpole_protocol import (
     time_optimal_reference,
 )
 from workbench.errors import DataFormatError, UnknownSystemError, UnsupportedProtocolError
+from workbench.models.systems import CARTPOLE, get_system
 from workbench.registry import ControllerEntry, UnsupportedSystemError
 from workbench.trajectory import read_trajectory_csv, write_trajectory_csv
 
@@ -72,15 +72,15 @@ class ReferenceTVLQR:
     def __init__(self) -> None:
         from scipy.linalg import solve_discrete_are
 
-        from controllers.min_time import (
+        from workbench.controllers.min_time import (
             CartPoleMinTimeConfig,
             MinTimeConfig,
             cartpole_min_time,
             cartpole_rhs,
             sample_solution,
         )
-        from controllers.tvlqr import riccati_gains
-        from models.cartpole import cartpole_symbolic
+        from workbench.controllers.tvlqr import riccati_gains
+        from workbench.models.cartpole import cartpole_symbolic
 
         p, sym, dt, n = get_system("cartpole").nominal_parameters(), cartpole_symbolic(), 0.01, 300
         solver = MinTimeConfig(intervals=120, time_bounds=(0.2, 10.0))
@@ -241,10 +241,10 @@ def test_check_controller_on_the_cartpole():
 
 
 def test_a_policy_file_is_a_cartpole_spec(tmp_path):
-    """An exported actor (.npz) runs on the cart-pole as `controllers.cartpole_policy.CartPolePolicy`."""
-    from controllers.cartpole_policy import CartPolePolicy
-    from controllers.sac import MLPActor
+    """An exported actor (.npz) runs on the cart-pole as `workbench.controllers.cartpole_policy.CartPolePolicy`."""
     from workbench.check import check_controller
+    from workbench.controllers.cartpole_policy import CartPolePolicy
+    from workbench.controllers.sac import MLPActor
 
     rng = np.random.default_rng(0)
     shapes = [(8, 5), (1, 8)]
@@ -263,9 +263,10 @@ def test_an_entry_for_another_system_is_a_typed_error(monkeypatch):
                                                      "registered controllers for the cartpole: "):  # fmt: skip
         wb.make("tvlqr", "cartpole")
     with pytest.raises(UnknownSystemError, match="known systems: acrobot, pendubot, cartpole"):
-        registry.register("x-new", "controllers.factories:lqr", systems=("cartpol",))
+        registry.register("x-new", "workbench.controllers.factories:lqr", systems=("cartpol",))
     assert "x-new" not in registry.names()
-    entry = ControllerEntry(name="x-cartpole-missing", entry_point="controllers.factories:lqr", systems=("cartpole",),
+    entry = ControllerEntry(name="x-cartpole-missing", entry_point="workbench.controllers.factories:lqr",
+                            systems=("cartpole",),
                             data_files=("controllers/data/cartpole/no-such-policy.npz",))  # fmt: skip
     monkeypatch.setitem(registry._REGISTRY, entry.name, entry)
     assert "x-cartpole-missing" in registry.names("cartpole") and "x-cartpole-missing" not in registry.names("acrobot")
@@ -297,7 +298,8 @@ def test_compare_cartpole(tvlqr, tmp_path, monkeypatch):
         assert (entry_folder / name).is_file(), name
     assert len(list(base.glob("*/swingup.gif"))) == 1  # the best entry's only
     # the API: a second call reuses every cached part; an entry whose file is missing is skipped with a note
-    entry = ControllerEntry(name="x-cartpole-missing", entry_point="controllers.factories:lqr", systems=("cartpole",),
+    entry = ControllerEntry(name="x-cartpole-missing", entry_point="workbench.controllers.factories:lqr",
+                            systems=("cartpole",),
                             data_files=("controllers/data/cartpole/no-such-policy.npz",))  # fmt: skip
     monkeypatch.setitem(registry._REGISTRY, entry.name, entry)
     result = wb.compare([spec, entry.name], "cartpole", out=tmp_path, seeds=(0, 1))

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controllers.cartpole_policy import (
+from workbench.cartpole_scores import tip_distance, tip_reward
+from workbench.controllers.cartpole_policy import (
     SHIPPED_POLICIES,
     CartPolePolicy,
     CartPolePopulationController,
@@ -17,12 +18,11 @@ from controllers.cartpole_policy import (
     load_cartpole_policy,
     shipped_cartpole_policy,
 )
-from controllers.evolsac import ActorLayout, ActorPopulation
-from controllers.sac import MLPActor, load_actor
-from controllers.trajectory import OpenLoop
-from models.errors import ConfigError, DataFormatError
-from models.systems import get_system
-from workbench.cartpole_scores import tip_distance, tip_reward
+from workbench.controllers.evolsac import ActorLayout, ActorPopulation
+from workbench.controllers.sac import MLPActor, load_actor
+from workbench.controllers.trajectory import OpenLoop
+from workbench.models.errors import ConfigError, DataFormatError
+from workbench.models.systems import get_system
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.statistics import parse_seeds
 from workbench.training.cartpole_env import CartPoleEnvConfig, CartPoleVecEnv
@@ -235,7 +235,7 @@ def test_the_cli_parses_episodes_and_seeds_with_the_seed_parser():
 def test_snes_keeps_its_best_candidate_on_the_deterministic_cartpole_fitness(tmp_path):
     """From the shipped episode-1000 TD3 policy (which never swings up), a few generations hold candidates that do:
     the kept actor is the best one the log shows, centre or candidate, and scores what the log says."""
-    from controllers.cartpole_policy import shipped_cartpole_path
+    from workbench.controllers.cartpole_policy import shipped_cartpole_path
     from workbench.training.cartpole_fitness import evaluate_cartpole_actor
     from workbench.training.evolsac import EvolSACConfig, finetune_evolsac
     from workbench.training.runlog import read_rows

@@ -152,7 +152,7 @@ def test_bad_perturbation_file(tmp_path):
 
 
 def test_trajopt_writes_a_reference_with_gains(tmp_path):
-    from controllers.trajectory import read_reference_csv
+    from workbench.controllers.trajectory import read_reference_csv
 
     out = tmp_path / "swing.csv.gz"
     proc = run("trajopt", "-s", "pendubot", "--out", str(out), "--intervals", "80")

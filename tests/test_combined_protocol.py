@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controllers.baselines import tvlqr
-from models.errors import ConfigError
-from models.parameters import v2_parameters
 from workbench.combined_protocol import PROTOCOL, CombinedConfig, combined_runs, run_combined
+from workbench.controllers.baselines import tvlqr
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import v2_parameters
 from workbench.robustness_grid import MODEL_TESTS, model_parameter_values
 
 

@@ -175,8 +175,9 @@ def test_a_record_depends_on_its_own_entry_s_import_closure_only(tmp_path):
     assert "controllers/sac.py" in closure(*source_modules("policy.zip", "acrobot"))
     assert "controllers/cartpole_policy.py" in closure(*source_modules("policy.npz", "cartpole"))
     plugin = tmp_path / "mine.py"
-    plugin.write_text("from workbench import BatchControllerBase\n\ndef f():\n    import controllers.tvlqr\n\n"
-                      "LATER = 'controllers.mpc:ILQRMPC'\n")  # fmt: skip
+    plugin.write_text("from workbench import BatchControllerBase\n\ndef f():\n"
+                      "    import workbench.controllers.tvlqr\n\n"
+                      "LATER = 'workbench.controllers.mpc:ILQRMPC'\n")  # fmt: skip
     assert {"controllers/base.py", "controllers/tvlqr.py", "controllers/mpc.py"} <= closure(plugin)  # lazy, str
     keys = {controller_key(n, system="acrobot", seed=None, plant_torque=6.0, robustness=False, protocol="v")
             for n in ("tvlqr", "ilqr-riccati")}  # fmt: skip

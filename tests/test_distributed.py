@@ -208,7 +208,7 @@ def test_snes_on_ray_actors_draws_and_moves_as_locally(cluster):
 def test_finetuning_on_ray_matches_local_and_resumes_on_either_backend(cluster, tmp_path):
     import numpy as np
 
-    from controllers.sac import load_actor, shipped_policy_path
+    from workbench.controllers.sac import load_actor, shipped_policy_path
     from workbench.training.evolsac import EvolSACConfig, finetune_evolsac
     from workbench.training.runlog import read_rows
 

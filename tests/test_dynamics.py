@@ -4,9 +4,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from models.parameters import load_parameters
-from models.pinocchio_model import PinocchioDynamics, build_pinocchio_model, to_urdf
-from models.symbolic import SymbolicDynamics, symbolic_dynamics
+from workbench.models.parameters import load_parameters
+from workbench.models.pinocchio_model import PinocchioDynamics, build_pinocchio_model, to_urdf
+from workbench.models.symbolic import SymbolicDynamics, symbolic_dynamics
 
 
 def closed_form(p, x, u):

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from controllers.base import BatchControllerBase
-from controllers.baselines import tvlqr
-from controllers.delay_identification import DelayIdentifyingPredictor
-from controllers.estimation import (
+from workbench.controllers.base import BatchControllerBase
+from workbench.controllers.baselines import tvlqr
+from workbench.controllers.delay_identification import DelayIdentifyingPredictor
+from workbench.controllers.estimation import (
     DelayPredictor,
     EstimatedController,
     KalmanConfig,
@@ -17,10 +17,10 @@ from controllers.estimation import (
     ModelKalmanFilter,
     PositionDifferenceVelocity,
 )
-from controllers.friction import FrictionCompensated, FrictionModel
-from controllers.robust import FrontConfig, robust_front
-from models.parameters import v2_parameters
-from models.symbolic import symbolic_dynamics
+from workbench.controllers.friction import FrictionCompensated, FrictionModel
+from workbench.controllers.robust import FrontConfig, robust_front
+from workbench.models.parameters import v2_parameters
+from workbench.models.symbolic import symbolic_dynamics
 from workbench.robustness_grid import vary_parameter
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 

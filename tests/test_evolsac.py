@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
-from controllers.sac import MLPActor, load_actor, normalize_observation
+from workbench.controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
+from workbench.controllers.sac import MLPActor, load_actor, normalize_observation
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.evolsac import EvolSACConfig, PopulationFitness, SNESSearch, robust_conditions
 
@@ -178,7 +178,7 @@ def test_batched_fitness_equals_the_candidate_alone(objective, resample):
         return
     # without noise, the performance rollout is the deployed controller's, bit for bit (with one rollout per
     # candidate; with K the products run on K rows at once and may round differently)
-    from controllers.sac import SACController
+    from workbench.controllers.sac import SACController
     from workbench.protocols import run_performance
 
     quiet = fit.simulate(flat[2:3], generation=0, action_noise=0.0)
@@ -237,7 +237,7 @@ def test_smoke_finetuning_through_the_cli(tmp_path):
 
 
 def test_ship_a_finetuning_run_and_load_it_as_a_controller(tmp_path, monkeypatch):
-    from controllers import sac
+    from workbench.controllers import sac
     from workbench.training.evolsac import finetune_evolsac
     from workbench.training.shipping import ship_run
 
@@ -270,7 +270,7 @@ def test_ship_a_finetuning_run_and_load_it_as_a_controller(tmp_path, monkeypatch
 def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generation(tmp_path, monkeypatch):
     """A run keeps every N-th centre; `finetune select` scores them as the leaderboard would (here checked
     against `run_performance` / `run_robustness` of the same actor); `ship --generation` ships that centre."""
-    from controllers.sac import SACController
+    from workbench.controllers.sac import SACController
     from workbench.protocols import run_performance
     from workbench.robustness_grid import run_robustness
     from workbench.training.evolsac import centre_path, finetune_evolsac

@@ -2,14 +2,14 @@ import dataclasses
 
 import pytest
 
-from models.errors import ConfigError, DataFormatError, UnknownSystemError
-from models.parameters import (
+from workbench.models.errors import ConfigError, DataFormatError, UnknownSystemError
+from workbench.models.parameters import (
     PARAMETER_NAMES,
     DoublePendulumParameters,
     load_parameters,
     v2_parameters,
 )
-from models.systems import actuated_joint
+from workbench.models.systems import actuated_joint
 
 
 def test_shipped_models_have_spec_values():

@@ -18,7 +18,7 @@ def test_unknown_name_lists_known_names():
 
 
 def test_module_and_file_specs(tmp_path):
-    ctrl = registry.make("controllers.lqr:LQRConfig", "acrobot")  # any zero-argument callable
+    ctrl = registry.make("workbench.controllers.lqr:LQRConfig", "acrobot")  # any zero-argument callable
     assert ctrl.Q == (0.97, 0.93, 0.39, 0.26)
     f = tmp_path / "c.py"
     f.write_text("import numpy as np\nclass C:\n    def reset(self): pass\n"
@@ -34,11 +34,11 @@ def test_module_and_file_specs(tmp_path):
 
 def test_register_is_strict():
     with pytest.raises(ConfigError, match="already registered"):
-        registry.register("lqr", "controllers.factories:lqr")
+        registry.register("lqr", "workbench.controllers.factories:lqr")
     with pytest.raises(ConfigError, match="module:attr"):
-        registry.register("new-one", "controllers.factories")
+        registry.register("new-one", "workbench.controllers.factories")
     with pytest.raises(ConfigError, match="plant_torque"):
-        registry.register("new-one", "controllers.factories:lqr", plant_torque=0.0)
+        registry.register("new-one", "workbench.controllers.factories:lqr", plant_torque=0.0)
     assert "new-one" not in registry.names()
 
 
@@ -46,7 +46,7 @@ def test_plant_torque_per_entry():
     """The learned 3 Nm policies run under a 3 Nm plant, as the published EvolSAC entries (spec 1.5)."""
     assert registry.plant_torque("sac") == registry.plant_torque("evolsac") == 3.0
     assert registry.plant_torque("tvlqr") == registry.plant_torque("lqr") == 6.0
-    assert registry.plant_torque("controllers.lqr:LQRConfig") == 6.0  # plug-ins: the v2 default
+    assert registry.plant_torque("workbench.controllers.lqr:LQRConfig") == 6.0  # plug-ins: the v2 default
 
 
 def test_import_workbench_is_light():
@@ -106,7 +106,7 @@ def test_entry_point_of_an_installed_package(tmp_path):
 
 def test_policy_files_are_controller_specs(tmp_path):
     """A checkpoint runs without shipping it: an exported actor (.npz) or an SB3 zip as the spec."""
-    from controllers.sac import SACController, shipped_policy_path
+    from workbench.controllers.sac import SACController, shipped_policy_path
 
     npz = shipped_policy_path("pendubot", "sac")
     ctrl = registry.make(str(npz), "pendubot")
@@ -125,7 +125,7 @@ def test_policy_files_are_controller_specs(tmp_path):
 
 
 def test_build_passes_the_system_to_a_factory_whenever_one_argument_binds():
-    from controllers.base import is_scalar_controller
+    from workbench.controllers.base import is_scalar_controller
     from workbench.registry import build
 
     class Named:

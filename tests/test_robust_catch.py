@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from controllers.base import BatchControllerBase
-from controllers.combined import GoalBox
-from controllers.lqr import LQRController
-from controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
-from models.errors import ConfigError
-from models.parameters import v2_parameters
+from workbench.controllers.base import BatchControllerBase
+from workbench.controllers.combined import GoalBox
+from workbench.controllers.lqr import LQRController
+from workbench.controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import v2_parameters
 from workbench.scores import final_state_success
 from workbench.simulator import Scenario, SimulationConfig, simulate
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from controllers.official import ref_ilqr_riccati
-from models.parameters import v2_parameters
+from workbench.controllers.official import ref_ilqr_riccati
+from workbench.models.parameters import v2_parameters
 from workbench.perturbations import load_profiles, random_profile
 from workbench.robustness_grid import (
     MODEL_TESTS,

@@ -1,4 +1,5 @@
-"""Issue 20, item 2: the system as an object (models.systems) -- registry, widths, actuation, nominal plants."""
+"""Issue 20, item 2: the system as an object (workbench.models.systems) -- registry, widths, actuation, nominal
+plants."""
 
 import itertools
 import math
@@ -8,16 +9,16 @@ import sys
 import numpy as np
 import pytest
 
-from controllers.base import BatchControllerBase
-from models.cartpole import (
+from workbench.controllers.base import BatchControllerBase
+from workbench.models.cartpole import (
     CARTPOLE_PARAMETER_NAMES,
     CartPoleParameters,
     CartPolePinocchioDynamics,
     load_cartpole_parameters,
 )
-from models.errors import ConfigError, UnknownSystemError
-from models.parameters import PARAMETER_NAMES, v2_parameters
-from models.systems import (
+from workbench.models.errors import ConfigError, UnknownSystemError
+from workbench.models.parameters import PARAMETER_NAMES, v2_parameters
+from workbench.models.systems import (
     CARTPOLE,
     DOUBLE_PENDULUM,
     SYSTEMS,
@@ -90,7 +91,7 @@ def test_a_protocol_a_system_does_not_define_is_a_typed_error():
 
 def test_reading_the_registry_imports_neither_casadi_nor_pinocchio():
     code = (
-        "import sys, models.systems as s; s.get_system('cartpole'); "
+        "import sys, workbench.models.systems as s; s.get_system('cartpole'); "
         "print('casadi' in sys.modules, 'pinocchio' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -122,7 +123,7 @@ class SineForce:
 
 
 def _rk4_pinocchio(dyn, x0, force, dt, times):
-    """RK4 on `models.cartpole`'s own (Pinocchio) dynamics, the force ``force(t)`` held over each step."""
+    """RK4 on `workbench.models.cartpole`'s own (Pinocchio) dynamics, the force ``force(t)`` held over each step."""
     xs, x = [], np.asarray(x0, dtype=float)
     for t in times:
         xs.append(x)
@@ -210,9 +211,9 @@ def test_wb_simulate_runs_the_cartpole_on_its_nominal_plant_over_its_horizon():
 
 def test_the_double_pendulum_protocols_asked_of_the_cartpole_are_typed_errors():
     import workbench as wb
-    from models.systems import check_system
     from workbench.combined_protocol import combined_runs
     from workbench.errors import UnknownControllerError
+    from workbench.models.systems import check_system
     from workbench.protocols import run_performance
     from workbench.robustness_grid import run_robustness
 

@@ -11,9 +11,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import workbench.training  # noqa: F401 - registers the environments
-from controllers.sac import SACController, load_actor, load_policy, normalize_observation
-from models.parameters import load_parameters
+from workbench.controllers.sac import SACController, load_actor, load_policy, normalize_observation
 from workbench.errors import ConfigError, DataFormatError
+from workbench.models.parameters import load_parameters
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, _BatchCore
 from workbench.training.runlog import read_rows
@@ -349,7 +349,7 @@ def test_runs_train_with_fused_adam_also_from_a_zip_saved_without_it(tmp_path):
 
 
 def test_hold_diagnostic_tells_a_stabilising_policy_from_a_passive_one():
-    from controllers.sac import shipped_sac
+    from workbench.controllers.sac import shipped_sac
     from workbench.training.sac import hold_diagnostic
 
     shipped = shipped_sac("pendubot").actor  # holds the upright (robustness 0.865)

@@ -31,13 +31,13 @@ _EXPORTS = {
     "compare": "workbench.api:compare",
     "check_controller": "workbench.check:check_controller",
     "CheckReport": "workbench.check:CheckReport",
-    "parameters": "models.parameters:v2_parameters",
-    "DoublePendulumParameters": "models.parameters:DoublePendulumParameters",
-    "Controller": "controllers.base:Controller",
-    "BatchController": "controllers.base:BatchController",
-    "BatchControllerBase": "controllers.base:BatchControllerBase",
-    "OfficialController": "controllers.official_api:AbstractController",
-    "wrap_angle_errors": "controllers.base:wrap_angle_errors",
+    "parameters": "workbench.models.parameters:v2_parameters",
+    "DoublePendulumParameters": "workbench.models.parameters:DoublePendulumParameters",
+    "Controller": "workbench.controllers.base:Controller",
+    "BatchController": "workbench.controllers.base:BatchController",
+    "BatchControllerBase": "workbench.controllers.base:BatchControllerBase",
+    "OfficialController": "workbench.controllers.official_api:AbstractController",
+    "wrap_angle_errors": "workbench.controllers.base:wrap_angle_errors",
     "Trajectory": "workbench.trajectory:Trajectory",
     "Rollouts": "workbench.trajectory:Rollouts",
     "read_trajectory_csv": "workbench.trajectory:read_trajectory_csv",
@@ -81,13 +81,13 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from controllers.base import BatchController, BatchControllerBase, Controller, wrap_angle_errors
-    from controllers.official_api import AbstractController as OfficialController
-    from models.parameters import DoublePendulumParameters
-    from models.parameters import v2_parameters as parameters
     from workbench.api import compare, robustness, score, simulate
     from workbench.check import CheckReport, check_controller
+    from workbench.controllers.base import BatchController, BatchControllerBase, Controller, wrap_angle_errors
+    from workbench.controllers.official_api import AbstractController as OfficialController
     from workbench.errors import ConfigError, ControllerError, UnknownControllerError, WorkbenchError
+    from workbench.models.parameters import DoublePendulumParameters
+    from workbench.models.parameters import v2_parameters as parameters
     from workbench.registry import make, names, register
     from workbench.simulator import Disturbances, Scenario, SimulationConfig
     from workbench.trajectory import Rollouts, Trajectory, read_trajectory_csv

@@ -11,9 +11,9 @@ import os
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
-from models.systems import CARTPOLE_SWINGUP, V2_PERFORMANCE, V2_ROBUSTNESS, System, get_system
 from workbench import registry
 from workbench.errors import ConfigError
+from workbench.models.systems import CARTPOLE_SWINGUP, V2_PERFORMANCE, V2_ROBUSTNESS, System, get_system
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -51,7 +51,7 @@ def simulate(
     scenarios : Scenario or sequence of Scenario, optional
         One per rollout (plant, actuation, disturbances); default: the v2 performance scenario under
         ``plant_torque`` (default: the controller's own, `workbench.registry.plant_torque`), the cart-pole's
-        nominal plant (`models.systems.System.nominal_parameters`) under the force bound ``plant_torque`` [N]
+        nominal plant (`workbench.models.systems.System.nominal_parameters`) under the force bound ``plant_torque`` [N]
         (default 2.5).
     config : SimulationConfig, optional
         Time grid, initial state and integrator (default: the system's ``dt`` and ``horizon``, RK4, hanging:
@@ -122,7 +122,7 @@ def score(
     target.require_protocol(V2_PERFORMANCE)
     system = target.name
     if isinstance(controller, Trajectory):
-        from models.parameters import v2_parameters
+        from workbench.models.parameters import v2_parameters
 
         params = v2_parameters(system)
         return PerformanceResult(system, controller, performance_criteria(controller, l1=params.l1, l2=params.l2))

@@ -8,71 +8,71 @@ from workbench.registry import register
 
 register(
     "lqr",
-    "controllers.factories:lqr",
+    "workbench.controllers.factories:lqr",
     description="LQR around the upright (spec 4.1 weights); a stabiliser, it does not swing up",
 )
 register(
     "ref-ilqr-riccati",
-    "controllers.official:ref_ilqr_riccati",
+    "workbench.controllers.official:ref_ilqr_riccati",
     systems=("pendubot",),
     description="official ilqr_riccati_lqr entry: stored iLQR trajectory and gains, then LQR (spec 4.2)",
 )
 register(
     "tvlqr",
-    "controllers.baselines:tvlqr",
+    "workbench.controllers.baselines:tvlqr",
     description="TVLQR along our optimised swing-up (IPOPT + iLQR, 5 Nm), then LQR",
 )
 register(
     "ilqr-riccati",
-    "controllers.baselines:ilqr_riccati",
+    "workbench.controllers.baselines:ilqr_riccati",
     description="iLQR Riccati feedback gains along our optimised swing-up, then LQR",
 )
 register(
     "ilqr-mpc",
-    "controllers.baselines:ilqr_mpc",
+    "workbench.controllers.baselines:ilqr_mpc",
     description="iLQR model-predictive control along our optimised swing-up (replans at 50 Hz), then LQR",
 )
 register(
     "sac",
-    "controllers.sac:shipped_sac",
+    "workbench.controllers.sac:shipped_sac",
     description="SAC (stable-baselines3) on the paper's surrogate reward, 3 Nm (controllers/data/policies)",
     plant_torque=3.0,
 )
 register(
     "evolsac",
-    "controllers.sac:shipped_evolsac",
+    "workbench.controllers.sac:shipped_evolsac",
     description="EvolSAC: the SAC policy fine-tuned by SNES on the v2 score, 3 Nm (controllers/data/policies)",
     plant_torque=3.0,
 )
 register(
     "evolsac-robust",
-    "controllers.sac:shipped_evolsac_robust",
+    "workbench.controllers.sac:shipped_evolsac_robust",
     description="EvolSAC fine-tuned further on the robust objective (v2 score and grid successes), 3 Nm",
     plant_torque=3.0,
 )
 register(
     "tvlqr-robust",
-    "controllers.robust:tvlqr_robust",
+    "workbench.controllers.robust:tvlqr_robust",
     description="our TVLQR behind a model Kalman filter and a delay predictor (controllers/robust.py, issue 17)",
 )
 register(
     "tvlqr-robust-gains",
-    "controllers.robust:tvlqr_robust_gains",
+    "workbench.controllers.robust:tvlqr_robust_gains",
     description="tvlqr-robust with TVLQR gains designed over a spread of models, heavier on positions (issue 17)",
 )
 register(
     "tvlqr-robust-catch",
-    "controllers.robust:tvlqr_robust_catch",
+    "workbench.controllers.robust:tvlqr_robust_catch",
     description="tvlqr-robust-gains whose LQR hands the states it cannot hold to a 1 s iLQR-MPC (issue 17)",
 )
 register(
     "tvlqr-robust-adaptive",
-    "controllers.robust:tvlqr_robust_adaptive",
+    "workbench.controllers.robust:tvlqr_robust_adaptive",
     description="tvlqr-robust-catch whose delay predictor identifies the measurement delay online (issue 17)",
 )
 register(
     "evolsac-robust-kf",
-    "controllers.robust:evolsac_robust_kf",
+    "workbench.controllers.robust:evolsac_robust_kf",
     description="evolsac-robust behind a model Kalman filter and a delay predictor, 3 Nm (issue 17)",
     plant_torque=3.0,
 )
@@ -80,13 +80,13 @@ register(
 # -- the cart-pole (issue 20): its protocols run every entry under the nominal 2.5 N force bound --------------
 register(
     "cartpole-min-time-tvlqr",
-    "controllers.cartpole_control:min_time_tvlqr",
+    "workbench.controllers.cartpole_control:min_time_tvlqr",
     systems=("cartpole",),
     description="TVLQR along the time-optimal swing-up (CasADi minimum-time, IPOPT) under the force bound",
 )
 register(
     "cartpole-energy-lqr",
-    "controllers.cartpole_control:energy_lqr",
+    "workbench.controllers.cartpole_control:energy_lqr",
     systems=("cartpole",),
     description="energy-shaping swing-up, then LQR around the upright over the rail's origin",
 )
@@ -101,7 +101,7 @@ for _name, _factory, _file, _what in (
 ):
     register(
         _name,
-        f"controllers.cartpole_policy:{_factory}",
+        f"workbench.controllers.cartpole_policy:{_factory}",
         systems=("cartpole",),
         description=f"{_what} (controllers/data/cartpole/{_file}.npz)",
         data_files=(f"controllers/data/cartpole/{_file}.npz",),

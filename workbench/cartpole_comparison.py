@@ -29,9 +29,6 @@ from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from models.errors import ConfigError
-from models.systems import CARTPOLE, System, get_system
-from models.tables import atomic_write
 from workbench import registry
 from workbench.cartpole_protocol import FACTORS, ROBUSTNESS_VERSION, SWINGUP_VERSION
 from workbench.compare_base import (
@@ -45,6 +42,9 @@ from workbench.compare_base import (
     write_index,
 )
 from workbench.leaderboard import cartpole_leaderboard_frame, cartpole_markdown
+from workbench.models.errors import ConfigError
+from workbench.models.systems import CARTPOLE, System, get_system
+from workbench.models.tables import atomic_write
 from workbench.record_cache import Built, controller_key, seed_cache
 from workbench.registry import slug
 from workbench.site import write_site

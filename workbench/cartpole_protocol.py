@@ -1,7 +1,7 @@
 """The cart-pole's protocols: the paper's swing-up run (``cartpole-swingup``) and a robustness grid of our own.
 
 ``cartpole-swingup`` (the EvolSAC paper, section 4.1; settings in `workbench.cartpole_scores`)
-    One rollout of the nominal cart-pole (`models.systems.System.nominal_parameters`, force bound 2.5 N) from
+    One rollout of the nominal cart-pole (`workbench.models.systems.System.nominal_parameters`, force bound 2.5 N) from
     hanging at rest over the rail's origin, through the common simulator at the system's time step (0.01 s,
     RK4) for ``T = 3 s``. The simulator runs ``while t < T + dt / 2``, so the state at ``T`` is the last row of
     the trajectory (301 rows; the force of that row acts after ``T`` and enters no score). The score is
@@ -34,16 +34,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from models.systems import CARTPOLE_SWINGUP, System, get_system
 from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time, tip_distance
 from workbench.errors import ConfigError, DataFormatError
+from workbench.models.systems import CARTPOLE_SWINGUP, System, get_system
 from workbench.robustness_grid import GridRun, simulate_runs
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from models.cartpole import CartPoleParameters
+    from workbench.models.cartpole import CartPoleParameters
     from workbench.trajectory import Trajectory
 
 __all__ = [
@@ -252,10 +252,10 @@ def run_swingup(
 def time_optimal_reference(
     system: str | System = "cartpole", force_limit: float | None = None
 ) -> tuple[SwingupResult, float]:
-    """The physical limit of the score: the time-optimal swing-up (`controllers.min_time.cartpole_min_time`,
+    """The physical limit of the score: the time-optimal swing-up (`workbench.controllers.min_time.cartpole_min_time`,
     hanging at rest to upright at rest over the origin under the force bound) scored like an entry.
 
-    Its states on the protocol's time grid come from `controllers.min_time.sample_solution` (the solution's
+    Its states on the protocol's time grid come from `workbench.controllers.min_time.sample_solution` (the solution's
     own RK4 trajectory; held at the goal after ``T*``), its force is the solution's (0 after ``T*``).
 
     Returns
@@ -265,7 +265,7 @@ def time_optimal_reference(
     t_star : float
         The minimum time ``T*`` [s] (1.615 s on the default plant).
     """
-    from controllers.min_time import cartpole_min_time, cartpole_rhs, sample_solution
+    from workbench.controllers.min_time import cartpole_min_time, cartpole_rhs, sample_solution
     from workbench.simulator import time_grid
     from workbench.trajectory import Trajectory
 
@@ -277,7 +277,7 @@ def time_optimal_reference(
     h = solution.T / n
     force = np.array([solution.u[min(int(t // h), n - 1), 0] if t < solution.T else 0.0 for t in times])
     traj = Trajectory(t=times, x=sample_solution(solution, cartpole_rhs(params), times), u=force[:, None],
-                      metadata={"source": "controllers.min_time.cartpole_min_time"})  # fmt: skip
+                      metadata={"source": "workbench.controllers.min_time.cartpole_min_time"})  # fmt: skip
     return score_swingup(traj, params, target), float(solution.T)
 
 
@@ -285,7 +285,8 @@ def score_limit_reference(
     system: str | System = "cartpole", force_limit: float | None = None
 ) -> tuple[SwingupResult, Any]:
     """The physical limit of the score: the earliest grid time from which the tip can stay in the ball
-    (`controllers.cartpole_score_limit.cartpole_score_limit`), its forces replayed open loop through the common
+    (`workbench.controllers.cartpole_score_limit.cartpole_score_limit`), its forces replayed open loop through the
+    common
     simulator and scored like an entry (so the row is a run of the protocol, not a claim about one).
 
     Returns
@@ -296,8 +297,8 @@ def score_limit_reference(
         The search's result (``t_star``: the time-optimal swing-up to the upright at rest, 1.615 s, whose own
         score is 1.45 s).
     """
-    from controllers.cartpole_score_limit import ScoreLimitConfig, cartpole_score_limit
-    from controllers.trajectory import OpenLoop
+    from workbench.controllers.cartpole_score_limit import ScoreLimitConfig, cartpole_score_limit
+    from workbench.controllers.trajectory import OpenLoop
 
     target = _system(system)
     params = target.nominal_parameters(force_limit)

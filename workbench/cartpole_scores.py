@@ -6,7 +6,7 @@ force bound ``|u| <= 2.5 N`` (the plant's `CartPoleParameters.force_limit`), eva
 
 Score, the **swing-up time**: the earliest sample time ``tau`` such that the pole tip stays within ``0.1 m``
 (strictly) of the upright tip ``(0, L)`` at every sample ``t_k >= tau``. The tip distance involves the cart
-position: the cart has to come back over the origin. Conventions (see `models.cartpole`): ``theta = 0`` hangs,
+position: the cart has to come back over the origin. Conventions (see `workbench.models.cartpole`): ``theta = 0`` hangs,
 ``theta = pi`` is upright, tip ``(s + L sin theta, -L cos theta)``. The paper writes the tip as
 ``[x - l sin theta, l cos theta]`` with the target ``theta = +-pi``, which is not consistent with itself; ours
 is the house convention of the double pendulum, with the same distances.
@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.cartpole import tip_position, upright_tip
 from workbench.errors import ConfigError, DataFormatError
+from workbench.models.cartpole import tip_position, upright_tip
 
 __all__ = [
     "CARTPOLE_PROTOCOL",

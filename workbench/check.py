@@ -30,9 +30,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from controllers.base import is_batch_controller, is_scalar_controller
-from models.errors import ConfigError
-from models.systems import System, get_system
+from workbench.controllers.base import is_batch_controller, is_scalar_controller
+from workbench.models.errors import ConfigError
+from workbench.models.systems import System, get_system
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -50,7 +50,7 @@ BATCH_ATOL = 5e-4
 #: The state box the checks draw from: every angle the arms can reach wrapped twice, fast velocities.
 STATE_LOW = np.array([-7.0, -7.0, -20.0, -20.0])
 STATE_HIGH = -STATE_LOW
-#: The box of each plant model (by `models.systems.PlantModel.name`), symmetric: ``-high .. high``. The
+#: The box of each plant model (by `workbench.models.systems.PlantModel.name`), symmetric: ``-high .. high``. The
 #: cart-pole's: the cart within 1.5 m of the origin at 5 m/s, the pole wrapped twice at 20 rad/s.
 STATE_BOXES = {"double_pendulum": STATE_HIGH, "cartpole": np.array([1.5, 7.0, 5.0, 20.0])}
 #: Time step between the calls [s] of the double pendulum (the protocols' 2 ms); a system's own ``dt`` else.

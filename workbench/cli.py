@@ -22,9 +22,9 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from models.parameters import v2_parameters
-from models.systems import CARTPOLE_SWINGUP, SYSTEMS, check_system, get_system
 from workbench.errors import WorkbenchError
+from workbench.models.parameters import v2_parameters
+from workbench.models.systems import CARTPOLE_SWINGUP, SYSTEMS, check_system, get_system
 
 app = typer.Typer(
     add_completion=False,
@@ -466,8 +466,8 @@ def trajopt(
     """Optimise a swing-up (IPOPT collocation, then iLQR on the 2 ms dynamics) and store it with its gains."""
     import time
 
-    from controllers.swingup import SwingUpPipelineConfig, build_reference, default_trajopt
-    from controllers.trajectory import write_reference_csv
+    from workbench.controllers.swingup import SwingUpPipelineConfig, build_reference, default_trajopt
+    from workbench.controllers.trajectory import write_reference_csv
 
     with _user_errors():
         problem = default_trajopt(check_system(system))
@@ -716,7 +716,7 @@ def finetune_evolsac_command(
             if resume and stored.is_file():  # runs made before the option ran under 6 Nm
                 plant_torque = float(json.loads(stored.read_text()).get("plant_torque", 6.0))
             else:
-                from controllers.sac import DEFAULT_TORQUE
+                from workbench.controllers.sac import DEFAULT_TORQUE
 
                 plant_torque = DEFAULT_TORQUE
         config = EvolSACConfig(

@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from models.errors import ConfigError
-from models.parameters import DoublePendulumParameters, v2_parameters
-from models.systems import COMBINED, actuated_joint, check_system, get_system
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import DoublePendulumParameters, v2_parameters
+from workbench.models.systems import COMBINED, actuated_joint, check_system, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.robustness_grid import MODEL_TESTS, model_parameter_values, vary_parameter
 from workbench.scores import final_state_success

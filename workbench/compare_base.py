@@ -10,9 +10,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from models.tables import atomic_write
 from workbench import registry
 from workbench.leaderboard import leaderboard_frame
+from workbench.models.tables import atomic_write
 from workbench.record_cache import Built, controller_key, reused_or_computed
 
 if TYPE_CHECKING:

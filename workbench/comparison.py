@@ -39,9 +39,6 @@ from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from models.errors import ConfigError, WorkbenchError
-from models.systems import CARTPOLE_SWINGUP, V2_PERFORMANCE, get_system
-from models.tables import atomic_write
 from workbench import registry
 from workbench.compare_base import (
     CompareJob,
@@ -55,6 +52,9 @@ from workbench.compare_base import (
 )
 from workbench.distributed import RayBackend, ray_session
 from workbench.leaderboard import leaderboard_frame, to_markdown
+from workbench.models.errors import ConfigError, WorkbenchError
+from workbench.models.systems import CARTPOLE_SWINGUP, V2_PERFORMANCE, get_system
+from workbench.models.tables import atomic_write
 from workbench.protocols import PROTOCOL_VERSION
 from workbench.published import published_records
 from workbench.record_cache import (

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
-from models.errors import ConfigError, WorkbenchError
+from workbench.models.errors import ConfigError, WorkbenchError
 
 __all__ = [
     "ClusterError", "GridWorker", "PendingGrid", "RayBackend", "chunks", "code_fingerprint", "ray_session",

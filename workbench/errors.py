@@ -1,6 +1,6 @@
-"""The workbench's exception types (defined in `models.errors`, shared by all three packages)."""
+"""The workbench's exception types (defined in `workbench.models.errors`, shared by all three packages)."""
 
-from models.errors import (
+from workbench.models.errors import (
     ConfigError,
     DataFormatError,
     SolverError,

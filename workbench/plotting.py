@@ -166,7 +166,7 @@ def animate_cartpole(
     """GIF of the cart-pole (cart, pole and the upright tip's 0.1 m ball) over the first ``duration`` seconds.
 
     ``traj.x``: states ``[s, theta, ds, dtheta]`` [m, rad, m/s, rad/s]; the tip is ``(s + L sin theta,
-    -L cos theta)`` (`models.cartpole.tip_position`).
+    -L cos theta)`` (`workbench.models.cartpole.tip_position`).
     """
     from matplotlib.patches import Circle
 

@@ -6,8 +6,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from models.parameters import as_double_pendulum, v2_parameters
-from models.systems import V2_PERFORMANCE, check_system, get_system
+from workbench.models.parameters import as_double_pendulum, v2_parameters
+from workbench.models.systems import V2_PERFORMANCE, check_system, get_system
 from workbench.scores import PerformanceCriteria, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.trajectory import Trajectory

@@ -11,7 +11,7 @@ from functools import cache
 from importlib import resources
 from typing import Any
 
-from models.systems import check_system
+from workbench.models.systems import check_system
 
 __all__ = ["PUBLISHED_SOURCE", "published_records"]
 

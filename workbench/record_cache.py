@@ -30,8 +30,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from models.tables import atomic_write
 from workbench import registry
+from workbench.models.tables import atomic_write
 from workbench.provenance import provenance
 from workbench.registry import slug
 
@@ -52,8 +52,11 @@ __all__ = [
 ]
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The project's packages (an import of anything else is not followed).
-PACKAGES = ("models", "controllers", "workbench")
+#: The project's package (an import of anything else is not followed).
+PACKAGES = ("workbench",)
+#: The top-level folders that are subpackages of `workbench` (``workbench/models`` links to ``models/``):
+#: folder -> module name. Files are named by their real path (``models/parameters.py``).
+MOUNTED = {"models": "workbench.models", "controllers": "workbench.controllers"}
 #: Directories under the project whose files are outputs or environments, never dependencies.
 NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
 #: Modules on the way to a compare that cannot change a result: the command line, the public API's entrance,
@@ -68,7 +71,8 @@ NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cl
                       "workbench/published.py", "workbench/site.py", "workbench/statistics.py",
                       "workbench/builtin_controllers.py")  # fmt: skip
 #: Modules of which only the imports run at import time are followed, not those inside functions nor the
-#: ``"module:attr"`` strings: the registry loads every kind of spec (policy files with `controllers.sac` or the
+#: ``"module:attr"`` strings: the registry loads every kind of spec (policy files with `workbench.controllers.sac` or
+#: the
 #: cart-pole's loader), and what one spec uses is that spec's own start (`workbench.registry.source_modules`).
 TOP_LEVEL_ONLY = ("workbench/registry.py",)
 #: A ``"package.module"`` or ``"package.module:attr"`` string naming a project module (a lazy reference).
@@ -80,9 +84,12 @@ _REFERENCE = re.compile(rf"^(?:{'|'.join(PACKAGES)})(?:\.\w+)*(?::\w+)?$")
 
 def module_file(name: str, root: Path = ROOT) -> Path | None:
     """The project file of module ``name`` (``a/b.py`` or the package's ``a/b/__init__.py``), or None."""
-    if name.split(".")[0] not in PACKAGES:
+    parts = name.split(".")
+    if parts[0] not in PACKAGES:
         return None
-    base = root.joinpath(*name.split("."))
+    if len(parts) > 1 and f"workbench.{parts[1]}" in MOUNTED.values():
+        parts = parts[1:]  # workbench.models.x lives in models/x.py
+    base = root.joinpath(*parts)
     for path in (base.with_suffix(".py"), base / "__init__.py"):
         if path.is_file():
             return path
@@ -120,7 +127,14 @@ def _references(path: Path, stamp: tuple[int, int]) -> tuple[tuple[str, ...], tu
 def _package_of(path: Path) -> str:
     """The package a project file is in ("" outside the project: its relative imports are not followed)."""
     path = path.resolve()
-    return ".".join(path.relative_to(ROOT).parts[:-1]) if path.is_relative_to(ROOT) else ""
+    return _dotted(path.relative_to(ROOT).parts[:-1]) if path.is_relative_to(ROOT) else ""
+
+
+def _dotted(parts: tuple[str, ...] | list[str]) -> str:
+    """The module name of a project folder's path parts (``("models", "x")`` -> ``"workbench.models.x"``)."""
+    if parts and parts[0] in MOUNTED:
+        return ".".join([MOUNTED[parts[0]], *parts[1:]])
+    return ".".join(parts)
 
 
 def _absolute(module: str | None, level: int, package: str) -> str:
@@ -171,7 +185,8 @@ def import_closure(roots: Iterable[str | Path], *, skip: Collection[str] = NOT_R
 def _parents(rel: str) -> list[str]:
     """The packages above a project file (their ``__init__`` runs when it is imported)."""
     parts = rel.removesuffix(".py").split("/")[:-1]
-    return [".".join(parts[: i + 1]) for i in range(len(parts))]
+    names = [_dotted(parts[: i + 1]) for i in range(len(parts))]
+    return ["workbench", *names] if parts and parts[0] in MOUNTED else names
 
 
 def _reexport(package: str, name: str) -> list[str]:

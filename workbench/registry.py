@@ -11,8 +11,8 @@ A controller spec given to `make` is one of
   a factory) returning a controller,
 * the name of a ``workbench.controllers`` entry point of an installed package (also a zero-argument callable),
 * a learned policy file, ``path/to/actor.npz`` (an exported actor) or ``path/to/model.zip`` (a stable-baselines3
-  SAC zip), run as `controllers.sac.SACController` (e.g. a training checkpoint, without shipping it); on the
-  cart-pole an exported actor, run as `controllers.cartpole_policy.CartPolePolicy`.
+  SAC zip), run as `workbench.controllers.sac.SACController` (e.g. a training checkpoint, without shipping it); on the
+  cart-pole an exported actor, run as `workbench.controllers.cartpole_policy.CartPolePolicy`.
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
 
-from models.parameters import SYSTEMS
-from models.systems import get_system
 from workbench.errors import ConfigError, DataFormatError, UnknownControllerError, did_you_mean
+from workbench.models.parameters import SYSTEMS
+from workbench.models.systems import get_system
 
 __all__ = [
     "ControllerEntry",
@@ -51,7 +51,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from controllers.base import BatchController, Controller
+    from workbench.controllers.base import BatchController, Controller
 
 #: What the API's functions accept as a controller: a spec, a controller, or a factory returning one.
 ControllerSource: TypeAlias = "str | Controller | BatchController | Callable[..., Controller | BatchController]"
@@ -77,7 +77,7 @@ class ControllerEntry:
     entry_point : str
         ``"module:factory"``; the factory takes the system name.
     systems : tuple of str
-        Systems it is defined for (`models.systems.SYSTEMS` names; default the acrobot and the pendubot).
+        Systems it is defined for (`workbench.models.systems.SYSTEMS` names; default the acrobot and the pendubot).
     description : str
     plant_torque : float
         Plant torque limit on the actuated joint [Nm] under which the v2 protocols run it: 6 for every v2 entry
@@ -110,7 +110,7 @@ def register(
 ) -> None:
     """Register a built-in controller under ``name`` (an error if the name is taken).
 
-    ``systems``: the registered systems it is defined for (`models.systems.get_system` names: ``"acrobot"``,
+    ``systems``: the registered systems it is defined for (`workbench.models.systems.get_system` names: ``"acrobot"``,
     ``"pendubot"``, ``"cartpole"``); its factory is called as ``factory(system)``. ``data_files``: the files
     it loads, relative to the project root (see `ControllerEntry`).
     """
@@ -159,8 +159,9 @@ def entry(name: str) -> ControllerEntry:
 
 def plant_torque(spec: ControllerSource, given: float | None = None) -> float:
     """The plant torque limit [Nm] a controller spec runs under: ``given`` when not None; else its registry
-    entry's; for a policy file its action scale (the learned entries' convention, `controllers.sac.DEFAULT_TORQUE`
-    unless the exported actor says otherwise); else (other specs, objects, factories) 6 Nm."""
+    entry's; for a policy file its action scale (the learned entries' convention,
+    `workbench.controllers.sac.DEFAULT_TORQUE` unless the exported actor says otherwise); else (other
+    specs, objects, factories) 6 Nm."""
     if given is not None:
         return float(given)
     if not isinstance(spec, str):
@@ -171,7 +172,7 @@ def plant_torque(spec: ControllerSource, given: float | None = None) -> float:
         return e.plant_torque
     policy = _policy_file(spec)
     if policy is not None:
-        from controllers.sac import DEFAULT_TORQUE, load_actor
+        from workbench.controllers.sac import DEFAULT_TORQUE, load_actor
 
         if policy.suffix.lower() == ".npz":
             return float(load_actor(policy).metadata.get("torque", DEFAULT_TORQUE))
@@ -201,7 +202,7 @@ def source_modules(spec: str, system: str) -> tuple[str | Path, ...]:
     if spec in _REGISTRY:
         return (_REGISTRY[spec].entry_point.partition(":")[0],)
     if _policy_file(spec) is not None:
-        loader = _POLICY_LOADERS.get(get_system(system).model.name, "controllers.sac:SACController")
+        loader = _POLICY_LOADERS.get(get_system(system).model.name, "workbench.controllers.sac:SACController")
         return (loader.partition(":")[0],)
     path = plugin_file(spec)
     if path is not None:
@@ -246,6 +247,9 @@ def load_attr(spec: str) -> Any:
         if not path.is_file():
             raise UnknownControllerError(f"controller file {target!r} does not exist (from spec {spec!r})")
         module_name = f"workbench_plugin_{abs(hash(str(path.resolve())))}"
+        folder = str(path.resolve().parent)
+        if folder not in sys.path:  # its own modules beside it import as they do when it runs as a script
+            sys.path.insert(0, folder)
         module_spec = importlib.util.spec_from_file_location(module_name, path)
         if module_spec is None or module_spec.loader is None:
             raise UnknownControllerError(f"cannot load {target!r} as a Python file")
@@ -288,9 +292,10 @@ def _policy_file(spec: str) -> Path | None:
     return Path(spec) if spec.lower().endswith(POLICY_SUFFIXES) and ":" not in spec else None
 
 
-#: The loader of a learned-policy file by plant model (`models.systems.PlantModel.name`), ``loader(path)``; the
-#: double pendulum's (an exported actor or an SB3 zip) is `controllers.sac.SACController`.
-_POLICY_LOADERS = {"cartpole": "controllers.cartpole_policy:load_cartpole_policy"}
+#: The loader of a learned-policy file by plant model (`workbench.models.systems.PlantModel.name`), ``loader(path)``;
+#: the
+#: double pendulum's (an exported actor or an SB3 zip) is `workbench.controllers.sac.SACController`.
+_POLICY_LOADERS = {"cartpole": "workbench.controllers.cartpole_policy:load_cartpole_policy"}
 
 
 def _policy_controller(policy: Path, system: str) -> Any:
@@ -298,7 +303,7 @@ def _policy_controller(policy: Path, system: str) -> Any:
     loader = _POLICY_LOADERS.get(get_system(system).model.name)
     if loader is not None:
         return load_attr(loader)(policy)
-    from controllers.sac import SACController, load_policy
+    from workbench.controllers.sac import SACController, load_policy
 
     return SACController(load_policy(policy, system), system)
 
@@ -330,7 +335,7 @@ def make(spec: str, system: str) -> Any:
 
 
 def _is_controller(obj: object) -> bool:
-    from controllers.base import is_batch_controller, is_scalar_controller
+    from workbench.controllers.base import is_batch_controller, is_scalar_controller
 
     if isinstance(obj, type):  # a class has the methods too, unbound: it is a factory
         return False
@@ -358,7 +363,7 @@ def build(controller: ControllerSource, system: str) -> tuple[Any, str]:
         returning one, called as ``factory(system)`` when one positional argument binds to its signature, else
         ``factory()``.
     system : str
-        A registered system (`models.systems.SYSTEMS`).
+        A registered system (`workbench.models.systems.SYSTEMS`).
 
     Raises
     ------

@@ -14,9 +14,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from models.errors import ConfigError
-from models.parameters import DoublePendulumParameters, v2_parameters
-from models.systems import V2_ROBUSTNESS, get_system
+from workbench.models.errors import ConfigError
+from workbench.models.parameters import DoublePendulumParameters, v2_parameters
+from workbench.models.systems import V2_ROBUSTNESS, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.scores import RobustnessScores, final_state_success, free_cost
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate

@@ -2,7 +2,7 @@
 
 `simulate` steps B rollouts at once. Each rollout (a `Scenario`) has its own plant parameters, plant torque
 limit, actuation matrix and disturbances; the plant side of a step is one compiled call for the whole batch
-(`workbench.plant`). The widths of states and controls are those of the scenarios' `models.systems.PlantModel`
+(`workbench.plant`). The widths of states and controls are those of the scenarios' `workbench.models.systems.PlantModel`
 (found from the type of their parameters; one model per batch): ``nx`` state components ``[q, dq]`` and
 ``nu`` controls, 4 and 2 for the acrobot and the pendubot. Per step, in the order of spec 2.3:
 
@@ -29,16 +29,16 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from controllers.base import is_batch_controller, is_scalar_controller
-from models.systems import PlantModel, plant_model_of
+from workbench.controllers.base import is_batch_controller, is_scalar_controller
 from workbench.errors import ConfigError
+from workbench.models.systems import PlantModel, plant_model_of
 from workbench.perturbations import PerturbationProfile
 from workbench.plant import BatchPlantStep
 from workbench.trajectory import Rollouts
 
 if TYPE_CHECKING:
-    from models.cartpole import CartPoleParameters
-    from models.parameters import DoublePendulumParameters
+    from workbench.models.cartpole import CartPoleParameters
+    from workbench.models.parameters import DoublePendulumParameters
 
 __all__ = ["Disturbances", "Scenario", "SimulationConfig", "simulate", "time_grid"]
 
@@ -105,7 +105,7 @@ class Scenario:
     Attributes
     ----------
     plant : DoublePendulumParameters or CartPoleParameters
-        Plant parameters of one of `models.systems.PLANT_MODELS` (its type selects the model); their control
+        Plant parameters of one of `workbench.models.systems.PLANT_MODELS` (its type selects the model); their control
         bound (``torque_limit`` [Nm], ``force_limit`` [N]) is the plant's clip.
     actuation : {"full", "selection"}
         ``"full"``: B = identity (the performance leaderboard's plant; the passive torque is clipped to 0).

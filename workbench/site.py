@@ -21,7 +21,6 @@ from typing import Any
 
 import pandas as pd
 
-from models.tables import atomic_write
 from workbench.leaderboard import (
     CARTPOLE_COLUMNS,
     CARTPOLE_ROBUSTNESS_COLUMNS,
@@ -33,6 +32,7 @@ from workbench.leaderboard import (
     interval_digits,
     with_interval,
 )
+from workbench.models.tables import atomic_write
 
 __all__ = ["browse", "write_site"]
 

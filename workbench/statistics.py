@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.errors import ConfigError
+from workbench.models.errors import ConfigError
 
 __all__ = ["CONFIDENCE", "Interval", "PairedTest", "mean_interval", "paired_test", "parse_seeds"]
 

@@ -16,18 +16,18 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from models.tables import read_table, write_table
 from workbench.errors import DataFormatError
+from workbench.models.tables import read_table, write_table
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from models.systems import PlantModel
+    from workbench.models.systems import PlantModel
 
 __all__ = ["CSV_COLUMNS", "Rollouts", "Trajectory", "csv_columns", "read_trajectory_csv", "write_trajectory_csv"]
 
 CSV_COLUMNS = ("time", "pos_meas1", "pos_meas2", "vel_meas1", "vel_meas2", "tau_con1", "tau_con2")
-#: Models whose trajectory CSV has a published format of its own (by `models.systems.PlantModel.name`).
+#: Models whose trajectory CSV has a published format of its own (by `workbench.models.systems.PlantModel.name`).
 _OFFICIAL_COLUMNS = {"double_pendulum": CSV_COLUMNS}
 
 
@@ -178,7 +178,7 @@ def read_trajectory_csv(
     n_rows : int or None
         Required number of rows (5000 for the v2 protocol at dt 0.002 over 10 s); None accepts any.
     model : PlantModel, optional
-        The plant model of the file's columns (`models.systems.CARTPOLE` for a cart-pole CSV); default the
+        The plant model of the file's columns (`workbench.models.systems.CARTPOLE` for a cart-pole CSV); default the
         double pendulum's official format.
 
     Raises

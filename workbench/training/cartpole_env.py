@@ -1,13 +1,13 @@
 """A batched stable-baselines3 VecEnv of the cart-pole swing-up of the EvolSAC paper (section 4.1).
 
 The dynamics are the evaluation's: one step of the simulator's compiled cart-pole plant
-(`workbench.plant.BatchPlantStep` on `models.systems.CARTPOLE`, RK4, the force held over ``dt`` and clipped to
-the plant's bound), on the system's nominal plant (`models.systems.get_system("cartpole")`, Barto et al. 1983
+(`workbench.plant.BatchPlantStep` on `workbench.models.systems.CARTPOLE`, RK4, the force held over ``dt`` and clipped to
+the plant's bound), on the system's nominal plant (`workbench.models.systems.get_system("cartpole")`, Barto et al. 1983
 with the masses divided by 4, 2.5 N). Episodes of ``T = 3 s`` at ``dt = 0.01 s`` (300 steps) start from hanging
 at rest over the rail's origin plus a small seeded Gaussian noise (`CartPoleEnvConfig.start_noise`); they never
 terminate, they are truncated at ``T`` (SAC and TD3 bootstrap through it).
 
-Observation `controllers.cartpole_policy.cartpole_observation`, shape (5,):
+Observation `workbench.controllers.cartpole_policy.cartpole_observation`, shape (5,):
 ``[s / 2 m, cos theta, sin theta, ds / 5 m/s, dtheta / 10 rad/s]``. Action: one number in [-1, 1], scaled to
 ``force`` [N]. Reward: the paper's surrogate `workbench.cartpole_scores.tip_reward` of the state after the step,
 minus the distance [m] of the pole tip to the upright tip ``(0, L)``.
@@ -20,11 +20,11 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from controllers.cartpole_policy import N_OBSERVATIONS, cartpole_observation
-from models.cartpole import CartPoleParameters
-from models.systems import get_system
 from workbench.cartpole_scores import tip_reward
+from workbench.controllers.cartpole_policy import N_OBSERVATIONS, cartpole_observation
 from workbench.errors import ConfigError
+from workbench.models.cartpole import CartPoleParameters
+from workbench.models.systems import get_system
 from workbench.plant import BatchPlantStep
 from workbench.training.env import BatchVecEnv
 

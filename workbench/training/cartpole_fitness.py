@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from controllers.cartpole_policy import DEFAULT_FORCE, CartPolePolicy, CartPolePopulationController
-from controllers.evolsac import ActorLayout, ActorPopulation
-from controllers.sac import MLPActor
-from models.systems import get_system
 from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time_or_horizon, tip_distance
+from workbench.controllers.cartpole_policy import DEFAULT_FORCE, CartPolePolicy, CartPolePopulationController
+from workbench.controllers.evolsac import ActorLayout, ActorPopulation
+from workbench.controllers.sac import MLPActor
 from workbench.errors import ConfigError
+from workbench.models.systems import get_system
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.training.fitness import FitnessResult
 from workbench.trajectory import Rollouts

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.sac import load_actor
+from workbench.controllers.sac import load_actor
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.cartpole_rl import EPISODE_STEPS, RLConfig, policy_path, train_rl
 from workbench.training.runlog import read_rows, save_figure
@@ -75,7 +75,7 @@ class PaperConfig:
     sigma : float
         SNES initial standard deviation (the paper's 0.02).
     parameters : {"hidden", "all"}
-        Actor parameters SNES moves (`controllers.evolsac.ActorLayout`).
+        Actor parameters SNES moves (`workbench.controllers.evolsac.ActorLayout`).
     objective : {"performance", "tiebreak"}
         SNES fitness: minus the swing-up time (the paper's), or that with ties broken by the mean tip distance
         (`workbench.training.cartpole_fitness.CartPoleFitness`).
@@ -131,7 +131,7 @@ class PaperConfig:
 @dataclass(frozen=True, kw_only=True)
 class Bound:
     """The limit of the swing-up time on the model: ``score`` [s], the earliest time on the 0.05 s grid from which
-    the tip can stay in the ball (`controllers.cartpole_score_limit`), and ``t_star`` [s], the time-optimal
+    the tip can stay in the ball (`workbench.controllers.cartpole_score_limit`), and ``t_star`` [s], the time-optimal
     swing-up to the upright at rest (whose own score is 1.45 s)."""
 
     t_star: float

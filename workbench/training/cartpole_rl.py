@@ -28,8 +28,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from controllers.cartpole_policy import N_OBSERVATIONS
-from controllers.sac import MLPActor
+from workbench.controllers.cartpole_policy import N_OBSERVATIONS
+from workbench.controllers.sac import MLPActor
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.cartpole_env import CartPoleEnvConfig, CartPoleVecEnv
 from workbench.training.cartpole_fitness import evaluate_cartpole_actor

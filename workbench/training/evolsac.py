@@ -30,11 +30,11 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
-from controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
-from models.parameters import as_double_pendulum
-from models.systems import CARTPOLE_SWINGUP, check_system, get_system
+from workbench.controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
+from workbench.controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
 from workbench.errors import ConfigError, DataFormatError
+from workbench.models.parameters import as_double_pendulum
+from workbench.models.systems import CARTPOLE_SWINGUP, check_system, get_system
 from workbench.protocols import performance_scenario
 from workbench.robustness_grid import TESTS, grid_scenarios, perturbation_profiles
 from workbench.scores import final_state_success, performance_criteria
@@ -79,7 +79,7 @@ class EvolSACConfig:
         robustness grid. ``tiebreak`` (the cart-pole only): minus the swing-up time, ties broken by the run's
         mean tip distance (`CartPoleFitness`).
     parameters : {"hidden", "all"}
-        Which actor parameters move (see `controllers.evolsac.ActorLayout`).
+        Which actor parameters move (see `workbench.controllers.evolsac.ActorLayout`).
     action_noise : float
         σ of the pre-tanh action noise during fine-tuning (the SAC policy's average std, or 0.1). Drawn afresh at
         every 2 ms step, it saturates the torque-smoothness criterion (σ = 0.02 already gives the 7.75 M pendubot
@@ -625,7 +625,7 @@ def _open_run(config: EvolSACConfig, start: MLPActor | str | os.PathLike[str] | 
     if isinstance(start, MLPActor):
         base = start
     else:
-        from controllers.sac import load_policy
+        from workbench.controllers.sac import load_policy
 
         base = load_policy(start, config.system)
     if base.metadata.get("system", config.system) != config.system:
@@ -753,7 +753,7 @@ def sac_action_std(path: str | os.PathLike[str], system: str) -> float:
     """
     import torch
 
-    from controllers.sac import SACController, normalize_observation
+    from workbench.controllers.sac import SACController, normalize_observation
     from workbench.protocols import run_performance
     from workbench.training.sb3_zips import actor_from_sb3, load_sac
 

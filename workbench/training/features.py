@@ -5,7 +5,7 @@ from -1 to +1, and a policy can only stabilise through that seam with a disconti
 (representation 3 of spec 2.7, computed inside the network from the same observation) have no seam. The
 policy still takes the spec's observation; the features are part of the network, with no parameters.
 
-This module imports stable-baselines3 and torch; `controllers.sac.observation_features` computes the same
+This module imports stable-baselines3 and torch; `workbench.controllers.sac.observation_features` computes the same
 features with numpy for the exported actor. Zips saved before this class moved here name it
 ``controllers.sb3_features.TrigFeatures``; `workbench.training.sb3_zips` maps that name to this one.
 """
@@ -16,7 +16,7 @@ import gymnasium as gym
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from controllers.sac import VELOCITY_GAIN
+from workbench.controllers.sac import VELOCITY_GAIN
 
 __all__ = ["TrigFeatures"]
 
@@ -28,8 +28,8 @@ class TrigFeatures(BaseFeaturesExtractor):  # type: ignore[misc]
     ----------
     observation_space : gymnasium.spaces.Box
     name : {"trig", "trig10"}
-        The input layer of `controllers.sac.observation_features` it computes; sets the velocity gain ``g``
-        (`controllers.sac.VELOCITY_GAIN`: 1, or 5 for velocities in units of 10 rad/s).
+        The input layer of `workbench.controllers.sac.observation_features` it computes; sets the velocity gain ``g``
+        (`workbench.controllers.sac.VELOCITY_GAIN`: 1, or 5 for velocities in units of 10 rad/s).
     """
 
     def __init__(self, observation_space: gym.spaces.Box, name: str = "trig") -> None:

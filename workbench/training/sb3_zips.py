@@ -16,7 +16,7 @@ whichever version wrote it:
     old path read as the new one (`RENAMED_MODULES`). No module alias is registered in ``sys.modules``: the
     renaming stays inside this loader.
 
-Running a policy needs none of this: `controllers.sac.load_policy` reads a zip's actor tensors without
+Running a policy needs none of this: `workbench.controllers.sac.load_policy` reads a zip's actor tensors without
 stable-baselines3.
 """
 
@@ -31,7 +31,7 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-from controllers.sac import MLPActor
+from workbench.controllers.sac import MLPActor
 from workbench.errors import DataFormatError
 
 __all__ = ["RENAMED_MODULES", "actor_from_sb3", "custom_objects", "load_sac", "read_sac_zip"]

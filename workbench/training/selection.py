@@ -22,7 +22,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from controllers.sac import DEFAULT_TORQUE, SACController, load_actor
+from workbench.controllers.sac import DEFAULT_TORQUE, SACController, load_actor
 from workbench.errors import ConfigError
 from workbench.protocols import run_performance
 from workbench.robustness_grid import TESTS, run_robustness

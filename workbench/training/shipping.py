@@ -13,7 +13,7 @@ import os
 import shutil
 from pathlib import Path
 
-from controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
+from workbench.controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
 from workbench.errors import ConfigError, DataFormatError
 from workbench.training.runlog import read_rows
 
