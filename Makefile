@@ -7,7 +7,10 @@ export OPENBLAS_NUM_THREADS ?= 1
 # policies' large batches) would start one thread per core in each
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: setup test lint demo compare compare-acrobot compare-pendubot compare-cartpole clean
+# the tests across both cores (a group of tests that shares one Ray cluster stays on one worker)
+PYTEST := $(PY) -m pytest -q -n 2 --dist loadgroup
+
+.PHONY: setup test test-fast lint demo compare compare-acrobot compare-pendubot compare-cartpole clean
 
 setup: $(STAMP)
 
@@ -19,8 +22,13 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
+# everything (what CI runs)
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PYTEST)
+
+# the inner loop: everything but the tests marked slow
+test-fast: $(STAMP)
+	$(PYTEST) -m "not slow"
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -14,8 +14,8 @@ import time
 
 from workbench.controllers.baselines import ilqr_mpc, ilqr_riccati, tvlqr
 from workbench.controllers.swingup import SwingUpPipelineConfig, build_reference
-from workbench.protocols import run_performance
-from workbench.robustness_grid import run_robustness
+from workbench.suites.v2.grid import run_robustness
+from workbench.suites.v2.performance import run_performance
 
 
 def main() -> None:

@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 
-from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time
 from workbench.controllers.min_time import (
     CartPoleMinTimeConfig,
     MinTimeConfig,
@@ -26,6 +25,7 @@ from workbench.controllers.min_time import (
 )
 from workbench.models.cartpole import CartPoleParameters, load_cartpole_parameters
 from workbench.models.errors import SolverError
+from workbench.suites.cartpole.scores import CartPoleSwingupProtocol, swingup_time
 
 
 def report(label: str, params: CartPoleParameters, config: CartPoleMinTimeConfig) -> None:

@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 import workbench as wb
-from workbench.combined_protocol import CombinedConfig, run_combined
 from workbench.registry import plant_torque
+from workbench.suites.v2.combined import CombinedConfig, run_combined
 
 #: Each part of the test and the settings that switch it off.
 PARTS = {

@@ -29,7 +29,7 @@ def main() -> None:
 
     from workbench.controllers.evolsac import ActorLayout
     from workbench.controllers.sac import SACController, load_policy
-    from workbench.protocols import run_performance
+    from workbench.suites.v2.performance import run_performance
     from workbench.training.evolsac import EvolSACConfig, PopulationFitness
 
     torch.set_num_threads(1)

@@ -94,7 +94,7 @@ def main() -> None:
     spec = f"{Path(__file__).resolve()}:{cls}" if cls else "tvlqr"
     if args.backend == "local":
         from workbench.registry import make
-        from workbench.robustness_grid import run_robustness
+        from workbench.suites.v2.grid import run_robustness
 
         controller = make(spec, "pendubot")
         start = time.perf_counter()

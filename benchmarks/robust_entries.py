@@ -21,10 +21,10 @@ import time
 import numpy as np
 
 import workbench as wb
-from workbench.combined_protocol import run_combined
 from workbench.registry import plant_torque
-from workbench.robustness_grid import TESTS, assemble, run_robustness
 from workbench.statistics import parse_seeds
+from workbench.suites.v2.combined import run_combined
+from workbench.suites.v2.grid import TESTS, assemble, run_robustness
 
 TUNING_SEEDS = frozenset(range(5))
 #: The grid's tests whose runs draw nothing from the seed.

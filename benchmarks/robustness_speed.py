@@ -18,9 +18,9 @@ import numpy as np
 
 from workbench.controllers.base import BatchControllerBase
 from workbench.controllers.official import ref_ilqr_riccati
-from workbench.protocols import performance_scenario
-from workbench.robustness_grid import run_robustness
 from workbench.simulator import simulate
+from workbench.suites.v2.grid import run_robustness
+from workbench.suites.v2.performance import performance_scenario
 
 
 class _Zero(BatchControllerBase):

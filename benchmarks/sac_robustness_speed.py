@@ -13,7 +13,7 @@ import time
 
 from workbench.controllers.sac import SACController, load_policy
 from workbench.registry import plant_torque
-from workbench.robustness_grid import run_robustness
+from workbench.suites.v2.grid import run_robustness
 
 
 def main() -> None:

@@ -95,8 +95,10 @@ def cartpole_observation(x: np.ndarray) -> np.ndarray:
 
 def _check_actor(actor: MLPActor) -> float:
     """The force scale [N] of a cart-pole actor; a `DataFormatError` for an actor of another system."""
+    from workbench.models.systems import CARTPOLE, SYSTEMS
+
     system = actor.metadata.get("system", "cartpole")
-    if system != "cartpole":
+    if system not in SYSTEMS or SYSTEMS[system].model is not CARTPOLE:
         raise DataFormatError(f"the actor was trained for the {system}, not the cartpole")
     if actor.weights[0].shape[1] != N_OBSERVATIONS or actor.features != "raw":
         raise DataFormatError(
@@ -205,10 +207,10 @@ def shipped_cartpole_policy(
     DataFormatError
         The file is not a cart-pole actor.
     """
-    from workbench.models.systems import get_system
+    from workbench.models.systems import CARTPOLE, get_system
 
     name = getattr(system, "name", system)
-    if get_system(name).name != "cartpole":
+    if get_system(name).model is not CARTPOLE:
         raise ConfigError(f"{factory} is a cart-pole controller, not one for the {name}")
     if config:
         raise ConfigError(f"{factory} takes no configuration, got {config!r}")

@@ -1,7 +1,7 @@
 """The physical limit of the cart-pole swing-up-time score: the earliest grid time from which the tip can stay
 in the ball.
 
-The score (`workbench.cartpole_scores.swingup_time`) is the first sample time, on the protocol's 0.05 s grid,
+The score (`workbench.suites.cartpole.scores.swingup_time`) is the first sample time, on the protocol's 0.05 s grid,
 from which every later sample of the 3 s run has the pole tip within 0.1 m of the upright tip. That is not the
 time-optimal swing-up to the upright at rest (`workbench.controllers.min_time.cartpole_min_time`, ``T*``): a run may
 enter the ball earlier, moving, and stay in it. The limit asked here::

@@ -18,12 +18,17 @@ from workbench.models.systems import check_system
 __all__ = ["official_reference_trajectory", "ref_ilqr_riccati"]
 
 
+#: The official reference trajectories shipped, by system.
+_SHIPPED_REFERENCES = {"pendubot": "pendubot_ilqr_trajectory.csv.gz"}
+
+
 def official_reference_trajectory(system: str) -> ReferenceTrajectory:
     """The official iLQR reference trajectory shipped with the package (pendubot only)."""
-    if check_system(system) != "pendubot":
+    shipped = _SHIPPED_REFERENCES.get(check_system(system))
+    if shipped is None:
         raise ConfigError(f"the official iLQR reference trajectory is shipped for the pendubot only, not {system!r}")
     resource = resources.files("workbench.controllers").joinpath("data").joinpath("reference")
-    with resources.as_file(resource.joinpath("pendubot_ilqr_trajectory.csv.gz")) as path:
+    with resources.as_file(resource.joinpath(shipped)) as path:
         return read_reference_csv(path)
 
 

@@ -21,16 +21,27 @@ from workbench.controllers.trajopt import SwingUpConfig, optimise_swingup
 from workbench.controllers.tvlqr import closed_loop_rollout, riccati_gains
 from workbench.models.errors import SolverError
 from workbench.models.parameters import v2_parameters
+from workbench.models.systems import check_system
 
 __all__ = ["SwingUpPipelineConfig", "build_reference", "default_trajopt"]
 
 UPRIGHT = np.array([np.pi, 0.0, 0.0, 0.0])
 
 
+#: The tuned swing-up duration per system [s].
+_HORIZON = {"acrobot": 2.0, "pendubot": 2.5}
+
+
 def default_trajopt(system: str) -> SwingUpConfig:
     """The tuned collocation problem: 2.0 s (acrobot) / 2.5 s (pendubot), 5 Nm."""
-    horizon = 2.0 if system == "acrobot" else 2.5
-    return SwingUpConfig(system=system, horizon=horizon, torque_limit=5.0, R=1.0, velocity_weight=1.0, rate_weight=1e-2)
+    return SwingUpConfig(
+        system=system,
+        horizon=_HORIZON[check_system(system)],
+        torque_limit=5.0,
+        R=1.0,
+        velocity_weight=1.0,
+        rate_weight=1e-2,
+    )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -42,14 +42,16 @@ from workbench.models.parameters import ACTUATED_JOINT, PARAMETER_NAMES, SystemN
 from workbench.models.parameters import SYSTEMS as DOUBLE_PENDULUM_SYSTEMS
 
 __all__ = [
+    "AI_OLYMPICS_V2",
     "CARTPOLE",
+    "CARTPOLE_ROBUSTNESS",
+    "CARTPOLE_SUITE",
     "CARTPOLE_SWINGUP",
     "COMBINED",
     "DOUBLE_PENDULUM",
     "PLANT_MODELS",
     "SYSTEMS",
-    "V2_PERFORMANCE",
-    "V2_ROBUSTNESS",
+    "V2_SUITE",
     "PlantModel",
     "SymbolicModel",
     "System",
@@ -62,9 +64,15 @@ __all__ = [
 
 Integrator = Literal["rk4", "euler"]
 
-#: Protocol names of `System.protocols` (the CLI's ``--protocol v2`` runs both v2 protocols).
-V2_PERFORMANCE, V2_ROBUSTNESS, COMBINED = "v2-performance", "v2-robustness", "combined"
-CARTPOLE_SWINGUP = "cartpole-swingup"  # workbench.cartpole_scores.CARTPOLE_PROTOCOL
+#: Protocol names of `System.protocols`, one spelling each (in every record and cache key): the AI Olympics v2
+#: protocol (its performance run and robustness grid), our combined-disturbance test, the EvolSAC cart-pole
+#: swing-up and our cart-pole robustness grid.
+AI_OLYMPICS_V2 = "ai-olympics-v2"
+COMBINED = "workbench-combined-v1"
+CARTPOLE_SWINGUP = "cartpole-swingup-v1"
+CARTPOLE_ROBUSTNESS = "workbench-cartpole-robustness-v1"
+#: The suites (`workbench.suites.base.Suite`) the systems name, as lazy references.
+V2_SUITE, CARTPOLE_SUITE = "workbench.suites.v2.suite:SUITE", "workbench.suites.cartpole.suite:SUITE"
 
 
 class SymbolicModel(Protocol):
@@ -283,6 +291,9 @@ class System:
         Episode length of its protocols [s] (the default `SimulationConfig` of ``workbench.simulate``).
     protocols : tuple of str
         Names of the protocols the workbench runs on this system.
+    suite : str
+        ``"module:attr"`` of its protocol suite (`workbench.suites.base.Suite`: the API's verbs, the parts of a
+        compare, the board), resolved by `workbench.suites.base.suite_of`.
     """
 
     name: str
@@ -292,6 +303,7 @@ class System:
     dt: float
     horizon: float
     protocols: tuple[str, ...]
+    suite: str
 
     def __post_init__(self) -> None:
         if not self.actuated or not all(0 <= j < self.model.nu for j in self.actuated):
@@ -328,7 +340,7 @@ def _double_pendulum_system(name: str, actuated: int) -> System:
 
     return System(
         name=name, model=DOUBLE_PENDULUM, actuated=(actuated,), nominal=nominal, dt=0.002,
-        horizon=10.0, protocols=(V2_PERFORMANCE, V2_ROBUSTNESS, COMBINED),
+        horizon=10.0, protocols=(AI_OLYMPICS_V2, COMBINED), suite=V2_SUITE,
     )  # fmt: skip
 
 
@@ -336,7 +348,7 @@ def _double_pendulum_system(name: str, actuated: int) -> System:
 SYSTEMS: Mapping[str, System] = MappingProxyType(
     {
         **{name: _double_pendulum_system(name, joint) for name, joint in ACTUATED_JOINT.items()},
-        # dt: the EvolSAC paper's training step (its protocol samples every 0.05 s, workbench.cartpole_scores)
+        # dt: the EvolSAC paper's training step (its protocol samples every 0.05 s, workbench.suites.cartpole.scores)
         "cartpole": System(
             name="cartpole",
             model=CARTPOLE,
@@ -344,7 +356,8 @@ SYSTEMS: Mapping[str, System] = MappingProxyType(
             nominal=_cartpole_nominal,
             dt=0.01,
             horizon=3.0,
-            protocols=(CARTPOLE_SWINGUP,),
+            protocols=(CARTPOLE_SWINGUP, CARTPOLE_ROBUSTNESS),
+            suite=CARTPOLE_SUITE,
         ),
     }
 )

@@ -14,7 +14,7 @@ from workbench.controllers.trajopt import SwingUpConfig, optimise_swingup
 from workbench.controllers.tvlqr import multi_model_riccati_gains, riccati_gains
 from workbench.models.errors import ConfigError, SolverError
 from workbench.models.parameters import v2_parameters
-from workbench.protocols import run_performance
+from workbench.suites.v2.performance import run_performance
 
 UP = np.array([np.pi, 0.0, 0.0, 0.0])
 

@@ -8,13 +8,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from workbench.cartpole_scores import (
-    CartPoleSwingupProtocol,
-    swingup_time,
-    swingup_time_or_horizon,
-    tip_distance,
-    tip_reward,
-)
 from workbench.controllers.min_time import (
     CartPoleMinTimeConfig,
     MinTimeConfig,
@@ -32,6 +25,13 @@ from workbench.models.cartpole import (
     tip_position,
 )
 from workbench.models.errors import ConfigError, DataFormatError, SolverError
+from workbench.suites.cartpole.scores import (
+    CartPoleSwingupProtocol,
+    swingup_time,
+    swingup_time_or_horizon,
+    tip_distance,
+    tip_reward,
+)
 
 UPRIGHT = np.array([0.0, np.pi, 0.0, 0.0])
 

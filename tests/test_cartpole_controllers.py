@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time, tip_distance
 from workbench.controllers.base import wrap_angle_errors
 from workbench.controllers.cartpole_control import (
     UPRIGHT,
@@ -36,6 +35,7 @@ from workbench.controllers.min_time import CartPoleMinTimeConfig, cartpole_min_t
 from workbench.models.cartpole import cartpole_symbolic, load_cartpole_parameters
 from workbench.models.errors import ConfigError
 from workbench.simulator import SimulationConfig
+from workbench.suites.cartpole.scores import CartPoleSwingupProtocol, swingup_time, tip_distance
 
 PARAMS = load_cartpole_parameters()
 DT = 0.01

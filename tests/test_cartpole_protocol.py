@@ -1,4 +1,4 @@
-"""The cart-pole's protocols (workbench.cartpole_protocol), its registry entries, CSV, CLI and compare.
+"""The cart-pole's protocols (workbench.suites.cartpole.protocol), its registry entries, CSV, CLI and compare.
 
 The controllers are this file's own (the registered model-based and learned entries are other modules'): a
 zero force, an energy-pumping law with a cart-centring term (the contract test's subject), and a TVLQR along a
@@ -16,7 +16,10 @@ import pytest
 
 import workbench as wb
 from workbench import registry
-from workbench.cartpole_protocol import (
+from workbench.errors import DataFormatError, UnknownSystemError, UnsupportedProtocolError
+from workbench.models.systems import CARTPOLE, get_system
+from workbench.registry import ControllerEntry, UnsupportedSystemError
+from workbench.suites.cartpole.protocol import (
     FACTORS,
     ROBUSTNESS_VERSION,
     evaluation_samples,
@@ -29,9 +32,6 @@ from workbench.cartpole_protocol import (
     swingup_config,
     time_optimal_reference,
 )
-from workbench.errors import DataFormatError, UnknownSystemError, UnsupportedProtocolError
-from workbench.models.systems import CARTPOLE, get_system
-from workbench.registry import ControllerEntry, UnsupportedSystemError
 from workbench.trajectory import read_trajectory_csv, write_trajectory_csv
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.cartpole_scores import tip_distance, tip_reward
 from workbench.controllers.cartpole_policy import (
     SHIPPED_POLICIES,
     CartPolePolicy,
@@ -25,6 +24,7 @@ from workbench.models.errors import ConfigError, DataFormatError
 from workbench.models.systems import get_system
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.statistics import parse_seeds
+from workbench.suites.cartpole.scores import tip_distance, tip_reward
 from workbench.training.cartpole_env import CartPoleEnvConfig, CartPoleVecEnv
 from workbench.training.cartpole_fitness import TIE_CLIP, TIE_WEIGHT, CartPoleFitness, swingup_times
 from workbench.training.cartpole_paper import Bound, build_table, table_markdown

@@ -1,4 +1,4 @@
-"""Our combined-disturbance test (workbench.combined_protocol)."""
+"""Our combined-disturbance test (workbench.suites.v2.combined)."""
 
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.combined_protocol import PROTOCOL, CombinedConfig, combined_runs, run_combined
 from workbench.controllers.baselines import tvlqr
 from workbench.models.errors import ConfigError
 from workbench.models.parameters import v2_parameters
-from workbench.robustness_grid import MODEL_TESTS, model_parameter_values
+from workbench.suites.v2.combined import PROTOCOL, CombinedConfig, combined_runs, run_combined
+from workbench.suites.v2.grid import MODEL_TESTS, model_parameter_values
 
 
 def test_conditions_are_seeded_and_do_not_depend_on_the_number_of_runs() -> None:

@@ -167,9 +167,9 @@ def test_a_record_depends_on_its_own_entry_s_import_closure_only(tmp_path):
     assert {"controllers/factories.py", "controllers/lqr.py", "models/parameters.py"} <= lqr
     assert "controllers/robust.py" not in lqr and "controllers/delay_identification.py" not in lqr
     assert "controllers/delay_identification.py" in closure(*source_modules("tvlqr-robust-adaptive", "acrobot"))
-    grid = closure("workbench.robustness_grid", "workbench.registry")
+    grid = closure("workbench.suites.v2.grid", "workbench.registry")
     assert "workbench/simulator.py" in grid
-    assert not grid & {"workbench/comparison.py", "workbench/builtin_controllers.py", "workbench/cli.py"}
+    assert not grid & {"workbench/comparison.py", "workbench/builtin_controllers.py", "workbench/cli/evaluate.py"}
     # the registry's policy loaders are not every record's dependency: a policy file's own start names its loader
     assert not grid & {"controllers/sac.py", "controllers/cartpole_policy.py"}
     assert "controllers/sac.py" in closure(*source_modules("policy.zip", "acrobot"))
@@ -188,8 +188,8 @@ def test_seeds_are_cached_one_by_one_and_ranked_with_intervals(tmp_path):
     """Adding a seed computes only that seed; the leaderboard shows means and 95 % intervals over the seeds,
     and the published rows beside ours."""
     import workbench as wb
-    from workbench.combined_protocol import run_combined
     from workbench.comparison import COMBINED_SEED, load_robustness_runs
+    from workbench.suites.v2.combined import run_combined
 
     first = compare("pendubot", ["tvlqr"], out=tmp_path, seeds=(0, 1), animations=False)
     assert first.computed == ("tvlqr",)

@@ -17,7 +17,7 @@ from workbench.comparison import compare
 from workbench.distributed import ClusterError, RayBackend, ray_session, run_robustness_ray, submit_grid
 from workbench.errors import ConfigError, UnknownControllerError
 from workbench.registry import make
-from workbench.robustness_grid import run_robustness
+from workbench.suites.v2.grid import run_robustness
 
 TESTS = ("responsiveness", "delay", "perturbation")  # 92 runs: short, and every kind of disturbance but noise
 

@@ -21,8 +21,8 @@ from workbench.controllers.friction import FrictionCompensated, FrictionModel
 from workbench.controllers.robust import FrontConfig, robust_front
 from workbench.models.parameters import v2_parameters
 from workbench.models.symbolic import symbolic_dynamics
-from workbench.robustness_grid import vary_parameter
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
+from workbench.suites.v2.grid import vary_parameter
 
 ONE = np.array([0])
 

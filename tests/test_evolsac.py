@@ -179,7 +179,7 @@ def test_batched_fitness_equals_the_candidate_alone(objective, resample):
     # without noise, the performance rollout is the deployed controller's, bit for bit (with one rollout per
     # candidate; with K the products run on K rows at once and may round differently)
     from workbench.controllers.sac import SACController
-    from workbench.protocols import run_performance
+    from workbench.suites.v2.performance import run_performance
 
     quiet = fit.simulate(flat[2:3], generation=0, action_noise=0.0)
     deployed = run_performance(SACController(layout.actor(flat[2]), "acrobot"), "acrobot").trajectory
@@ -271,8 +271,8 @@ def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generati
     """A run keeps every N-th centre; `finetune select` scores them as the leaderboard would (here checked
     against `run_performance` / `run_robustness` of the same actor); `ship --generation` ships that centre."""
     from workbench.controllers.sac import SACController
-    from workbench.protocols import run_performance
-    from workbench.robustness_grid import run_robustness
+    from workbench.suites.v2.grid import run_robustness
+    from workbench.suites.v2.performance import run_performance
     from workbench.training.evolsac import centre_path, finetune_evolsac
     from workbench.training.shipping import ship_run
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import workbench as wb
-from workbench.protocols import performance_scenario, run_performance
 from workbench.simulator import SimulationConfig, simulate
+from workbench.suites.v2.performance import performance_scenario, run_performance
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "energy_shaping.py"
 

@@ -6,7 +6,7 @@ import pytest
 from workbench.controllers.official import ref_ilqr_riccati
 from workbench.models.parameters import v2_parameters
 from workbench.perturbations import load_profiles, random_profile
-from workbench.robustness_grid import (
+from workbench.suites.v2.grid import (
     MODEL_TESTS,
     grid_scenarios,
     model_parameter_values,

@@ -8,9 +8,9 @@ from workbench.controllers.official import ref_ilqr_riccati
 from workbench.errors import ConfigError
 from workbench.models.parameters import v2_parameters
 from workbench.perturbations import PerturbationProfile
-from workbench.protocols import performance_scenario, run_performance
 from workbench.scores import performance_criteria
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate, time_grid
+from workbench.suites.v2.performance import performance_scenario, run_performance
 from workbench.trajectory import read_trajectory_csv, write_trajectory_csv
 
 PENDU = v2_parameters("pendubot")

@@ -19,10 +19,10 @@ from workbench.models.cartpole import (
 from workbench.models.errors import ConfigError, UnknownSystemError
 from workbench.models.parameters import PARAMETER_NAMES, v2_parameters
 from workbench.models.systems import (
+    AI_OLYMPICS_V2,
     CARTPOLE,
     DOUBLE_PENDULUM,
     SYSTEMS,
-    V2_ROBUSTNESS,
     UnsupportedProtocolError,
     actuated_joint,
     get_system,
@@ -83,9 +83,9 @@ def test_plant_model_of_reads_the_parameters_type():
 
 
 def test_a_protocol_a_system_does_not_define_is_a_typed_error():
-    get_system("pendubot").require_protocol(V2_ROBUSTNESS)
-    with pytest.raises(UnsupportedProtocolError, match="'v2-robustness' protocol is not defined for the cartpole"):
-        get_system("cartpole").require_protocol(V2_ROBUSTNESS)
+    get_system("pendubot").require_protocol(AI_OLYMPICS_V2)
+    with pytest.raises(UnsupportedProtocolError, match="'ai-olympics-v2' protocol is not defined for the cartpole"):
+        get_system("cartpole").require_protocol(AI_OLYMPICS_V2)
     assert issubclass(UnsupportedProtocolError, ConfigError)
 
 
@@ -211,17 +211,17 @@ def test_wb_simulate_runs_the_cartpole_on_its_nominal_plant_over_its_horizon():
 
 def test_the_double_pendulum_protocols_asked_of_the_cartpole_are_typed_errors():
     import workbench as wb
-    from workbench.combined_protocol import combined_runs
     from workbench.errors import UnknownControllerError
     from workbench.models.systems import check_system
-    from workbench.protocols import run_performance
-    from workbench.robustness_grid import run_robustness
+    from workbench.suites.v2.combined import combined_runs
+    from workbench.suites.v2.grid import run_robustness
+    from workbench.suites.v2.performance import run_performance
 
     # (wb.score and wb.robustness run the cart-pole's own protocols: tests/test_cartpole_protocol.py)
-    with pytest.raises(UnsupportedProtocolError, match="'v2-performance' protocol is not defined for the cartpole; "
+    with pytest.raises(UnsupportedProtocolError, match="'ai-olympics-v2' protocol is not defined for the cartpole; "
                                                        "its protocols: cartpole-swingup"):  # fmt: skip
         run_performance(SineForce(), "cartpole")
-    with pytest.raises(UnsupportedProtocolError, match="'v2-robustness' protocol is not defined for the cartpole"):
+    with pytest.raises(UnsupportedProtocolError, match="'ai-olympics-v2' protocol is not defined for the cartpole"):
         run_robustness(SineForce(), "cartpole")
     with pytest.raises(UnsupportedProtocolError, match="'combined' protocol is not defined for the cartpole"):
         combined_runs("cartpole")

@@ -208,8 +208,8 @@ def test_smoke_training_through_the_cli_writes_a_loadable_policy(tmp_path):
 def test_a_sac_run_is_selected_on_the_full_protocols_and_shipped_by_transitions(tmp_path):
     """`finetune select` scores a SAC run's evaluated actors as the leaderboard would; `ship --transitions`
     ships one of them with its SB3 zip and its full-protocol scores in the README."""
-    from workbench.protocols import run_performance
-    from workbench.robustness_grid import run_robustness
+    from workbench.suites.v2.grid import run_robustness
+    from workbench.suites.v2.performance import run_performance
     from workbench.training.sac import SACConfig, kept_path, train_sac
     from workbench.training.selection import best_selected, kept_centres, select_centres
     from workbench.training.shipping import ship_run
@@ -404,7 +404,7 @@ def test_a_resumed_sac_run_forgets_the_evaluations_after_its_checkpoint(tmp_path
 def test_randomization_draws_the_robustness_protocols_disturbances_per_episode():
     """Model changes from the grid's lists, delayed and noisy observations, torque pulses; the reward and the
     true state stay the plant's."""
-    from workbench.robustness_grid import MODEL_TESTS, model_parameter_values, vary_parameter
+    from workbench.suites.v2.grid import MODEL_TESTS, model_parameter_values, vary_parameter
     from workbench.training.env import Randomization
     from workbench.training.sac import SACConfig
 

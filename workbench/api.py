@@ -12,20 +12,22 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from workbench import registry
-from workbench.errors import ConfigError
-from workbench.models.systems import CARTPOLE_SWINGUP, V2_PERFORMANCE, V2_ROBUSTNESS, System, get_system
+from workbench.models.systems import System, get_system
+from workbench.suites.base import suite_of
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
-    from workbench.cartpole_protocol import CartPoleRobustnessResult, SwingupResult
-    from workbench.comparison import CompareResult, Progress
+    from workbench.comparison import CompareResult
     from workbench.distributed import RayBackend
     from workbench.perturbations import PerturbationProfile
-    from workbench.protocols import PerformanceResult
     from workbench.registry import ControllerSource
-    from workbench.robustness_grid import RobustnessResult
     from workbench.simulator import Scenario, SimulationConfig
+    from workbench.suites.base import Progress
+    from workbench.suites.cartpole.protocol import CartPoleRobustnessResult, SwingupResult
+    from workbench.suites.v2.combined import CombinedResult
+    from workbench.suites.v2.grid import RobustnessResult
+    from workbench.suites.v2.performance import PerformanceResult
     from workbench.trajectory import Rollouts, Trajectory
 
 __all__ = ["compare", "robustness", "score", "simulate"]
@@ -80,22 +82,21 @@ def simulate(
 
 
 def default_scenario(target: System, controller: ControllerSource, bound: float | None) -> Scenario:
-    """The v2 performance scenario where the system has it, else its nominal plant under ``bound``."""
-    from workbench.protocols import performance_scenario
-    from workbench.simulator import Scenario
-
-    if V2_PERFORMANCE in target.protocols:
-        return performance_scenario(target.name, registry.plant_torque(controller, bound))
-    return Scenario(plant=target.nominal_parameters(bound), label="nominal")
+    """The suite's nominal scenario: the v2 performance plant, the cart-pole's nominal one under ``bound``."""
+    return suite_of(target).default_scenario(target, controller, bound)
 
 
 def score(
-    controller: ControllerSource | Trajectory, system: str, *, plant_torque: float | None = None
+    controller: ControllerSource | Trajectory,
+    system: str,
+    *,
+    plant_torque: float | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> PerformanceResult | SwingupResult:
     """The system's performance protocol: simulate ``controller`` (or take a `Trajectory`) and score it.
 
     The v2 performance protocol of the acrobot and the pendubot; the ``cartpole-swingup`` protocol of the
-    cart-pole (`workbench.cartpole_protocol`).
+    cart-pole (`workbench.suites.cartpole.protocol`).
 
     Parameters
     ----------
@@ -105,6 +106,8 @@ def score(
     plant_torque : float, optional
         Plant torque limit on the actuated joint [Nm] (default: the controller's own); for the cart-pole the
         force bound [N] (default 2.5).
+    progress : callable, optional
+        ``progress("performance", steps_done, n_steps)`` (`workbench.progress.ProgressCallback`).
 
     Returns
     -------
@@ -112,32 +115,15 @@ def score(
         ``.score`` (RealAI; the cart-pole's swing-up time [s], ``inf`` without one), ``.trajectory``;
         ``.to_frame()`` one row.
     """
-    from workbench.protocols import PerformanceResult, run_performance
-    from workbench.scores import performance_criteria
     from workbench.trajectory import Trajectory
 
     target = get_system(system)
-    if CARTPOLE_SWINGUP in target.protocols:
-        return _score_swingup(controller, target, plant_torque)
-    target.require_protocol(V2_PERFORMANCE)
-    system = target.name
+    suite = suite_of(target)
     if isinstance(controller, Trajectory):
-        from workbench.models.parameters import v2_parameters
-
-        params = v2_parameters(system)
-        return PerformanceResult(system, controller, performance_criteria(controller, l1=params.l1, l2=params.l2))
-    ctrl, _ = registry.build(controller, system)
-    return run_performance(ctrl, system, plant_torque=registry.plant_torque(controller, plant_torque))
-
-
-def _score_swingup(controller: ControllerSource | Trajectory, target: System, bound: float | None) -> SwingupResult:
-    from workbench.cartpole_protocol import run_swingup, score_swingup
-    from workbench.trajectory import Trajectory
-
-    if isinstance(controller, Trajectory):
-        return score_swingup(controller, target.nominal_parameters(bound), target)
+        return suite.score_trajectory(controller, target, plant_torque)
     ctrl, _ = registry.build(controller, target.name)
-    return run_swingup(ctrl, target, force_limit=bound)
+    shown = (lambda done, total: progress("performance", done, total)) if progress else None
+    return suite.score(ctrl, target, suite.bound(controller, target, plant_torque), progress=shown)
 
 
 def robustness(
@@ -148,9 +134,10 @@ def robustness(
     plant_torque: float | None = None,
     perturbations: Sequence[PerturbationProfile] | None = None,
     progress: Callable[[str, int, int], None] | None = None,
-) -> RobustnessResult | CartPoleRobustnessResult:
+    protocol: str = "v2",
+) -> RobustnessResult | CombinedResult | CartPoleRobustnessResult:
     """The system's robustness protocol: the v2 722-run grid (spec 3.2); for the cart-pole our own grid
-    (`workbench.cartpole_protocol`, 84 runs, one factor at a time; not the paper's).
+    (`workbench.suites.cartpole.protocol`, 84 runs, one factor at a time; not the paper's).
 
     Parameters
     ----------
@@ -164,28 +151,23 @@ def robustness(
         Replay given profiles (e.g. the published ones).
     progress : callable, optional
         ``progress(test, steps_done, n_steps)``.
+    protocol : str
+        ``"v2"``: the system's robustness grid; ``"combined"``: our combined-disturbance test of the acrobot and
+        the pendubot (200 runs, not official; `workbench.suites.v2.combined`).
 
     Returns
     -------
-    RobustnessResult or CartPoleRobustnessResult
+    RobustnessResult, CombinedResult or CartPoleRobustnessResult
         ``.scores`` (six sub-scores, ``.overall``; the cart-pole's: a success fraction per factor and
         ``overall``), ``.runs``; ``.to_frame()`` one row per run.
     """
-    from workbench.robustness_grid import run_robustness
-
     target = get_system(system)
-    if CARTPOLE_SWINGUP in target.protocols:
-        from workbench.cartpole_protocol import run_cartpole_robustness
-
-        if perturbations is not None:
-            raise ConfigError("the cart-pole's robustness grid has no perturbation profiles to replay")
-        ctrl, _ = registry.build(controller, target.name)
-        report = (lambda done, total: progress("grid", done, total)) if progress else None
-        return run_cartpole_robustness(ctrl, target, seed=seed, force_limit=plant_torque, progress=report)
-    target.require_protocol(V2_ROBUSTNESS)
-    ctrl, _ = registry.build(controller, system)
-    return run_robustness(ctrl, system, seed=seed, plant_torque=registry.plant_torque(controller, plant_torque),
-                          perturbations=perturbations, progress=progress)  # fmt: skip
+    suite = suite_of(target)
+    suite.check_robustness(protocol, perturbations=perturbations is not None, ray=False)
+    ctrl, _ = registry.build(controller, target.name)
+    bound = suite.bound(controller, target, plant_torque)
+    return suite.robustness(ctrl, target, protocol=protocol, seed=seed, bound=bound, perturbations=perturbations,
+                            progress=progress)  # fmt: skip
 
 
 def compare(
@@ -204,7 +186,7 @@ def compare(
 ) -> CompareResult:
     """Rank ``controllers`` on the system's protocols and write the leaderboard under ``out/<system>/``: both v2
     protocols; for the cart-pole its swing-up and our robustness grid, beside the time-optimal bound
-    (`workbench.cartpole_comparison`; ``plant_torque`` is then the force bound [N], ``published`` and ``ray``
+    (`workbench.suites.cartpole.suite`; ``plant_torque`` is then the force bound [N], ``published`` and ``ray``
     do not apply).
 
     Specs are cached (an unchanged spec or seed is not recomputed); objects and factories are computed every

@@ -2,7 +2,7 @@
 
 A worker builds the controller from its **spec** (`workbench.registry.make`, imported there), so registered
 names, plug-in files and policy files work without pickling a live controller. It rebuilds the grid from the
-seed, simulates its chunk of grid positions with `workbench.robustness_grid.evaluate_runs` (the same function
+seed, simulates its chunk of grid positions with `workbench.suites.v2.grid.evaluate_runs` (the same function
 the local path runs) and returns the runs' results. Each run draws its noise from its grid position, so the
 result is the same bit for bit whatever the chunk size and the number of workers, for every controller whose
 rows do not depend on the batch (all built-ins except the float32 networks, see `workbench.check`).
@@ -149,9 +149,9 @@ def _run_chunk(spec: str, system: str, seed: int, plant_torque: float, profiles:
 def _chunk_results(controller: Any, system: str, seed: int, plant_torque: float, profiles: Any,
                    positions: list[int]) -> tuple[str, list[Any]]:  # fmt: skip
     """This process's platform and ``controller``'s results of the grid runs at ``positions`` (a task's or a kept
-    worker's chunk: the grid rebuilt from its seed's profiles, then `workbench.robustness_grid.evaluate_runs`)."""
+    worker's chunk: the grid rebuilt from its seed's profiles, then `workbench.suites.v2.grid.evaluate_runs`)."""
     from workbench.provenance import platform_description
-    from workbench.robustness_grid import evaluate_runs, grid_scenarios
+    from workbench.suites.v2.grid import evaluate_runs, grid_scenarios
 
     runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
     return platform_description(), evaluate_runs(controller, runs, positions, seed=seed)
@@ -254,7 +254,7 @@ def _find_or_make_pool(fingerprint: str, max_retries: int) -> list[Any]:
 
 @dataclass
 class PendingGrid:
-    """A grid sent to Ray: call it to wait for its `workbench.robustness_grid.RobustnessResult`; then
+    """A grid sent to Ray: call it to wait for its `workbench.suites.v2.grid.RobustnessResult`; then
     ``platforms`` holds the platforms of the workers that ran it (`workbench.provenance.platform_description`)."""
 
     futures: list[Any]
@@ -266,7 +266,7 @@ class PendingGrid:
     def __call__(self) -> Any:
         import ray
 
-        from workbench.robustness_grid import assemble
+        from workbench.suites.v2.grid import assemble
 
         try:
             parts = ray.get(self.futures)
@@ -291,7 +291,7 @@ def submit_grid(spec: str, system: str, *, seed: int, plant_torque: float, backe
     can run at once). Needs a session (`ray_session`)."""
     import ray
 
-    from workbench.robustness_grid import TESTS, check_tests, grid_scenarios, perturbation_profiles
+    from workbench.suites.v2.grid import TESTS, check_tests, grid_scenarios, perturbation_profiles
 
     tests = tuple(tests) if tests is not None else TESTS
     check_tests(tests)
@@ -320,7 +320,7 @@ _ROTATION = itertools.count()
 def run_robustness_ray(spec: str, system: str, *, seed: int = 0, plant_torque: float = 6.0,
                        backend: RayBackend | None = None, tests: Sequence[str] | None = None,
                        perturbations: Sequence[Any] | None = None) -> Any:  # fmt: skip
-    """`workbench.robustness_grid.run_robustness` of a controller spec, on Ray (see the module docstring)."""
+    """`workbench.suites.v2.grid.run_robustness` of a controller spec, on Ray (see the module docstring)."""
     backend = backend or RayBackend()
     with ray_session(backend):
         return submit_grid(spec, system, seed=seed, plant_torque=plant_torque, backend=backend, tests=tests,

@@ -52,7 +52,7 @@ ROBUSTNESS_COLUMNS = {
 }
 PROVENANCE_COLUMNS = ["Status", "Protocol", "Seeds", "Plant Torque [Nm]", "Config Hash", "Versions", "Platform",
                       "Git Commit"]  # fmt: skip
-#: Our combined-disturbance test's successful runs [%] (`workbench.combined_protocol`, one seed; not official,
+#: Our combined-disturbance test's successful runs [%] (`workbench.suites.v2.combined`, one seed; not official,
 #: not part of the final score); empty for a record computed without it and for the published rows.
 COMBINED_COLUMN = "Combined [%]"
 #: The half-width of the 95 % confidence interval over seeds of a robustness column ``c`` is column ``c ±``.
@@ -129,9 +129,9 @@ def _provenance_cells(record: dict[str, Any], bound_column: str, bound: Any, sou
 
 def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dict[str, Any]] = ()) -> pd.DataFrame:
     """Rows sorted by mean final score (then RealAI score, then name), failed controllers last with the reason;
-    ``published`` rows (`workbench.published.published_records`) ranked among them. ``≈ Next`` marks a computed row
-    whose final score is not significantly different from the next computed row's (paired t test over the seeds
-    both have, `workbench.statistics.paired_test`; ``Next p`` its p-value, empty without two shared seeds)."""
+    ``published`` rows (`workbench.suites.v2.published.published_records`) ranked among them. ``≈ Next`` marks a
+    computed row whose final score is not significantly different from the next computed row's (paired t test over
+    the seeds both have, `workbench.statistics.paired_test`; ``Next p`` its p-value, empty without two shared seeds)."""
     frame = pd.DataFrame([_row(r) for r in [*records, *published]])
     if frame.empty:
         return pd.DataFrame(columns=COLUMNS)
@@ -186,8 +186,8 @@ def with_interval(mean: float, half: float, digits: int) -> str | None:
     return f"{mean:.{digits}f}" + (f" ± {half:.{digits}f}" if half is not None and math.isfinite(half) else "")
 
 
-# -- the cart-pole's board (`workbench.cartpole_protocol`): swing-up time first, then our robustness ---------
-#: Our cart-pole robustness factors' columns (`workbench.cartpole_protocol.FACTORS`) and the overall score.
+# -- the cart-pole's board (`workbench.suites.cartpole.protocol`): swing-up time first, then our robustness ---------
+#: Our cart-pole robustness factors' columns (`workbench.suites.cartpole.protocol.FACTORS`) and the overall score.
 CARTPOLE_ROBUSTNESS_COLUMNS = {
     "cart_mass": "Cart Mass [%]",
     "pole_mass": "Pole Mass [%]",

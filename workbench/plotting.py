@@ -99,7 +99,7 @@ def plot_robustness(
 ) -> Path:
     """Success of the robustness runs against the varied quantity (one panel per test), over seeds.
 
-    ``runs``: per seed, the per-run dicts of `workbench.robustness_grid.RobustnessResult.to_json` (``test``,
+    ``runs``: per seed, the per-run dicts of `workbench.suites.v2.grid.RobustnessResult.to_json` (``test``,
     ``parameter``, ``value``, ``success``); a plain list is one seed. With several seeds each curve is the mean
     success rate over the seeds, with a band from the lowest to the highest seed; the model panel shows the mean
     success, the perturbation panel the success fraction of each seed (its profiles are drawn from the seed).
@@ -232,8 +232,8 @@ def plot_cartpole_trajectory(
     threshold: float = 0.1, title: str = "",
 ) -> Path:  # fmt: skip
     """Cart position, pole angle, force and the tip's distance to the upright tip against time, with the
-    0.1 m threshold and the swing-up time marked (`workbench.cartpole_protocol.SwingupResult`)."""
-    from workbench.cartpole_scores import tip_distance
+    0.1 m threshold and the swing-up time marked (`workbench.suites.cartpole.protocol.SwingupResult`)."""
+    from workbench.suites.cartpole.scores import tip_distance
 
     t = traj.t
     fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
@@ -265,7 +265,7 @@ def plot_cartpole_robustness(
 ) -> Path:  # fmt: skip
     """Success rate of each factor of our cart-pole robustness grid against its value, over seeds.
 
-    ``runs``: per seed, the per-run dicts of `workbench.cartpole_protocol.CartPoleRobustnessResult.to_json`
+    ``runs``: per seed, the per-run dicts of `workbench.suites.cartpole.protocol.CartPoleRobustnessResult.to_json`
     (``test``, ``value``, ``success``); ``factors``: factor -> axis label, one panel each.
     """
     n = len(factors)

@@ -60,15 +60,17 @@ MOUNTED = {"models": "workbench.models", "controllers": "workbench.controllers"}
 #: Directories under the project whose files are outputs or environments, never dependencies.
 NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
 #: Modules on the way to a compare that cannot change a result: the command line, the public API's entrance,
-#: the comparisons (`workbench.comparison`, `workbench.cartpole_comparison`, `workbench.compare_base`), this
-#: cache, the Ray backend (they hand the arguments on; what a result depends on is in its key, and Ray's results
-#: are the local ones, tested), the leaderboard, its statistics, the published rows, the site (built from the
-#: stored records every time) and the registrations (each entry's own registration is part of its key). They are
+#: the comparison loop and the suites' compare steps (`workbench.comparison`, `workbench.suites.base` and each
+#: suite's ``suite.py``: the parts they compute are listed with the modules that compute them), this cache, the
+#: Ray backend (it hands the arguments on; what a result depends on is in its key, and Ray's results are the
+#: local ones, tested), the leaderboard, its statistics, the published rows, the site (built from the stored
+#: records every time) and the registrations (each entry's own registration is part of its key). They are
 #: neither hashed nor followed.
 NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cli.py", "workbench/comparison.py",
-                      "workbench/cartpole_comparison.py", "workbench/compare_base.py", "workbench/record_cache.py",
+                      "workbench/suites/__init__.py", "workbench/suites/base.py", "workbench/suites/v2/suite.py",
+                      "workbench/suites/cartpole/suite.py", "workbench/record_cache.py", "workbench/progress.py",
                       "workbench/distributed.py", "workbench/leaderboard.py", "workbench/provenance.py",
-                      "workbench/published.py", "workbench/site.py", "workbench/statistics.py",
+                      "workbench/suites/v2/published.py", "workbench/site.py", "workbench/statistics.py",
                       "workbench/builtin_controllers.py")  # fmt: skip
 #: Modules of which only the imports run at import time are followed, not those inside functions nor the
 #: ``"module:attr"`` strings: the registry loads every kind of spec (policy files with `workbench.controllers.sac` or

@@ -9,7 +9,7 @@ terminate, they are truncated at ``T`` (SAC and TD3 bootstrap through it).
 
 Observation `workbench.controllers.cartpole_policy.cartpole_observation`, shape (5,):
 ``[s / 2 m, cos theta, sin theta, ds / 5 m/s, dtheta / 10 rad/s]``. Action: one number in [-1, 1], scaled to
-``force`` [N]. Reward: the paper's surrogate `workbench.cartpole_scores.tip_reward` of the state after the step,
+``force`` [N]. Reward: the paper's surrogate `workbench.suites.cartpole.scores.tip_reward` of the state after the step,
 minus the distance [m] of the pole tip to the upright tip ``(0, L)``.
 """
 
@@ -20,12 +20,12 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from workbench.cartpole_scores import tip_reward
 from workbench.controllers.cartpole_policy import N_OBSERVATIONS, cartpole_observation
 from workbench.errors import ConfigError
 from workbench.models.cartpole import CartPoleParameters
 from workbench.models.systems import get_system
 from workbench.plant import BatchPlantStep
+from workbench.suites.cartpole.scores import tip_reward
 from workbench.training.env import BatchVecEnv
 
 __all__ = ["CartPoleEnvConfig", "CartPoleVecEnv"]

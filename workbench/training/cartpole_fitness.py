@@ -3,7 +3,7 @@ simulated as one batch (the fine-tuning's fitness).
 
 A run is the protocol's: from hanging at rest over the origin, ``T = 3 s`` at the system's ``dt = 0.01 s`` in the
 common simulator (`workbench.simulator.simulate`, RK4, the system's nominal plant under its 2.5 N bound, no
-disturbance), scored by `workbench.cartpole_scores.swingup_time_or_horizon` on the protocol's grid (every
+disturbance), scored by `workbench.suites.cartpole.scores.swingup_time_or_horizon` on the protocol's grid (every
 0.05 s): a run that never swings up (or fails) scores the horizon, 3 s. The SNES fitness is minus that time.
 """
 
@@ -14,13 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time_or_horizon, tip_distance
 from workbench.controllers.cartpole_policy import DEFAULT_FORCE, CartPolePolicy, CartPolePopulationController
 from workbench.controllers.evolsac import ActorLayout, ActorPopulation
 from workbench.controllers.sac import MLPActor
 from workbench.errors import ConfigError
-from workbench.models.systems import get_system
+from workbench.models.systems import CARTPOLE_SWINGUP, get_system
 from workbench.simulator import Scenario, SimulationConfig, simulate
+from workbench.suites.cartpole.scores import CartPoleSwingupProtocol, swingup_time_or_horizon, tip_distance
 from workbench.training.fitness import FitnessResult
 from workbench.trajectory import Rollouts
 
@@ -58,7 +58,7 @@ def on_protocol_grid(t: np.ndarray, x: np.ndarray, protocol: CartPoleSwingupProt
 
 def _run(controller: Any, n: int) -> Rollouts:
     system = get_system(SYSTEM)
-    scenario = Scenario(plant=system.nominal_parameters(), label="cartpole-swingup")
+    scenario = Scenario(plant=system.nominal_parameters(), label=CARTPOLE_SWINGUP)
     config = SimulationConfig(dt=system.dt, t_final=system.horizon)
     return simulate(controller, [scenario] * n, config=config)
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from workbench.controllers.sac import load_actor
 from workbench.errors import ConfigError, DataFormatError
+from workbench.models.systems import CARTPOLE_SWINGUP
 from workbench.training.cartpole_rl import EPISODE_STEPS, RLConfig, policy_path, train_rl
 from workbench.training.runlog import read_rows, save_figure
 
@@ -139,9 +140,9 @@ class Bound:
 
 
 def time_optimal_bound() -> Bound:
-    """The limit of the score on the nominal plant (`workbench.cartpole_protocol.score_limit_reference`, about 20
+    """The limit of the score on the nominal plant (`workbench.suites.cartpole.protocol.score_limit_reference`, about 20
     s) and the time-optimal swing-up's ``T*`` to the upright at rest."""
-    from workbench.cartpole_protocol import score_limit_reference
+    from workbench.suites.cartpole.protocol import score_limit_reference
 
     result, limit = score_limit_reference()
     return Bound(t_star=float(limit.t_star), score=float(result.swingup_time))
@@ -397,7 +398,7 @@ def write_report(out: str | os.PathLike[str], report_dir: str | os.PathLike[str]
     table["agents"] = {k: {key: _finite_or_none(v[key]) for key in ("algorithm", "seed", "rl", "snes", "continued")}
                        for k, v in results.items()}  # fmt: skip
     table["experiment"] = config.to_json()
-    table["protocol"] = "cartpole-swingup"
+    table["protocol"] = CARTPOLE_SWINGUP
     table["provenance"] = _provenance()
     report.mkdir(parents=True, exist_ok=True)
     (report / "table.json").write_text(json.dumps(table, indent=1, allow_nan=False))

@@ -67,7 +67,11 @@ class RewardConfig:
     def threshold(self, system: str) -> float:
         if self.height_threshold is not None:
             return self.height_threshold
-        return 0.375 if check_system(system) == "acrobot" else 0.35
+        return _HEIGHT_THRESHOLD[check_system(system)]
+
+
+#: The default reward threshold of the end-effector height per system [m].
+_HEIGHT_THRESHOLD = {"acrobot": 0.375, "pendubot": 0.35}
 
 
 #: Std of the velocities of `EnvConfig.reset_random` starts [rad/s].
@@ -82,7 +86,7 @@ class Randomization:
     ----------
     model : float
         Probability that an episode's plant has one model parameter changed: a test of
-        `workbench.robustness_grid.MODEL_TESTS` and one of its 21 grid values, drawn uniformly (the controller's
+        `workbench.suites.v2.grid.MODEL_TESTS` and one of its 21 grid values, drawn uniformly (the controller's
         observation and the reward keep the nominal model).
     velocity_noise : float
         Largest std [rad/s] of the Gaussian noise on the observed velocities; an episode's std is uniform in
@@ -250,7 +254,7 @@ class _BatchCore:
         self.history[:, rows] = self.x[rows]
 
     def _randomize(self, rows: np.ndarray) -> None:
-        from workbench.robustness_grid import MODEL_TESTS, model_parameter_values, vary_parameter
+        from workbench.suites.v2.grid import MODEL_TESTS, model_parameter_values, vary_parameter
 
         cfg = self.config.randomize
         self.p[rows] = self.params.vector()

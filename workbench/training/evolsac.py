@@ -34,11 +34,11 @@ from workbench.controllers.evolsac import ActorLayout, ActorPopulation, Populati
 from workbench.controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
 from workbench.errors import ConfigError, DataFormatError
 from workbench.models.parameters import as_double_pendulum
-from workbench.models.systems import CARTPOLE_SWINGUP, check_system, get_system
-from workbench.protocols import performance_scenario
-from workbench.robustness_grid import TESTS, grid_scenarios, perturbation_profiles
+from workbench.models.systems import CARTPOLE_SUITE, V2_SUITE, get_system
 from workbench.scores import final_state_success, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate
+from workbench.suites.v2.grid import TESTS, grid_scenarios, perturbation_profiles
+from workbench.suites.v2.performance import performance_scenario
 from workbench.training.fitness import FitnessResult
 from workbench.training.runlog import append_row, read_rows, save_figure
 from workbench.trajectory import Rollouts
@@ -119,8 +119,7 @@ class EvolSACConfig:
         object.__setattr__(self, "system", _fine_tunable(self.system))
         if self.objective not in ("performance", "robust", "tiebreak"):
             raise ConfigError(f"objective must be 'performance', 'robust' or 'tiebreak', got {self.objective!r}")
-        cartpole = CARTPOLE_SWINGUP in get_system(self.system).protocols
-        if self.objective == "tiebreak" and not cartpole:
+        if self.objective not in _OBJECTIVES[get_system(self.system).suite]:
             raise ConfigError("objective 'tiebreak' is the cart-pole's (swing-up time, ties broken by distance)")
         if self.parameters not in ("hidden", "all"):
             raise ConfigError(f"parameters must be 'hidden' or 'all', got {self.parameters!r}")
@@ -142,17 +141,22 @@ class EvolSACConfig:
         return cls(**data)
 
 
+#: The SNES objectives on each suite's performance protocol (`workbench.models.systems.System.suite`).
+_OBJECTIVES = {V2_SUITE: ("performance", "robust"), CARTPOLE_SUITE: ("performance", "robust", "tiebreak")}
+
+
 def _fine_tunable(system: str) -> str:
-    """``system`` if SNES can fine-tune on it: a double pendulum (`check_system`) or the cart-pole swing-up."""
-    if CARTPOLE_SWINGUP in get_system(system).protocols:
-        return system
-    return check_system(system)
+    """``system`` if SNES can fine-tune on it (its suite has a fitness: the double pendulum's, the cart-pole's)."""
+    target = get_system(system)
+    if target.suite not in _OBJECTIVES:
+        raise ConfigError(f"SNES has no fitness on the {target.name}'s protocols")
+    return target.name
 
 
 def population_fitness(layout: ActorLayout, config: EvolSACConfig, *, threads: int = 1) -> Any:
     """The batched fitness of the system's protocol: `PopulationFitness` (the v2 performance score, double
     pendulum) or `workbench.training.cartpole_fitness.CartPoleFitness` (minus the cart-pole swing-up time)."""
-    if CARTPOLE_SWINGUP in get_system(config.system).protocols:
+    if get_system(config.system).suite == CARTPOLE_SUITE:
         from workbench.training.cartpole_fitness import CartPoleFitness
 
         if config.objective == "tiebreak":
@@ -754,7 +758,7 @@ def sac_action_std(path: str | os.PathLike[str], system: str) -> float:
     import torch
 
     from workbench.controllers.sac import SACController, normalize_observation
-    from workbench.protocols import run_performance
+    from workbench.suites.v2.performance import run_performance
     from workbench.training.sb3_zips import actor_from_sb3, load_sac
 
     model = load_sac(path)

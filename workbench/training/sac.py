@@ -154,7 +154,7 @@ def export_actor(model: Any, config: SACConfig, **provenance: Any) -> MLPActor:
 
 def evaluate_actor(actor: MLPActor, system: str) -> dict[str, float]:
     """v2 performance criteria and score of an actor (dt 0.002 s, 10 s, the leaderboard's model)."""
-    from workbench.protocols import run_performance
+    from workbench.suites.v2.performance import run_performance
 
     return run_performance(SACController(actor, system), system).criteria.as_dict()
 
@@ -177,9 +177,9 @@ def hold_diagnostic(actor: MLPActor, system: str, *, n: int = 16, seed: int = 0,
         ``hold_time``: mean time [s] until the end effector is first below the line (``t_final`` if never);
         ``hold_fraction``: the fraction of starts that never drop below it.
     """
-    from workbench.protocols import performance_scenario
     from workbench.scores import end_effector_height
     from workbench.simulator import SimulationConfig, simulate
+    from workbench.suites.v2.performance import performance_scenario
 
     controller = SACController(actor, system)
     scenario = performance_scenario(system, controller.torque)

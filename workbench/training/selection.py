@@ -24,9 +24,9 @@ from typing import Any
 
 from workbench.controllers.sac import DEFAULT_TORQUE, SACController, load_actor
 from workbench.errors import ConfigError
-from workbench.protocols import run_performance
-from workbench.robustness_grid import TESTS, run_robustness
 from workbench.scores import final_score
+from workbench.suites.v2.grid import TESTS, run_robustness
+from workbench.suites.v2.performance import run_performance
 from workbench.training.runlog import append_row, read_rows, save_figure, upgrade_log
 
 __all__ = ["SELECTION_FIELDS", "best_selected", "kept_centres", "legacy_defaults", "run_key", "select_centres",

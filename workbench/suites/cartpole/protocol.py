@@ -1,15 +1,15 @@
 """The cart-pole's protocols: the paper's swing-up run (``cartpole-swingup``) and a robustness grid of our own.
 
-``cartpole-swingup`` (the EvolSAC paper, section 4.1; settings in `workbench.cartpole_scores`)
+``cartpole-swingup`` (the EvolSAC paper, section 4.1; settings in `workbench.suites.cartpole.scores`)
     One rollout of the nominal cart-pole (`workbench.models.systems.System.nominal_parameters`, force bound 2.5 N) from
     hanging at rest over the rail's origin, through the common simulator at the system's time step (0.01 s,
     RK4) for ``T = 3 s``. The simulator runs ``while t < T + dt / 2``, so the state at ``T`` is the last row of
     the trajectory (301 rows; the force of that row acts after ``T`` and enters no score). The score is
-    `workbench.cartpole_scores.swingup_time` of the states sampled on the evaluation grid ``k * 0.05 s``,
+    `workbench.suites.cartpole.scores.swingup_time` of the states sampled on the evaluation grid ``k * 0.05 s``,
     ``k = 0 .. 60`` (rows ``5 k``): ``inf`` without a swing-up that lasts to ``T``.
 
 ``workbench-cartpole-robustness-v1`` (ours, not the paper's: the paper has no robustness test)
-    In the spirit of the AI Olympics v2 grid (`workbench.robustness_grid`): one factor at a time, the others
+    In the spirit of the AI Olympics v2 grid (`workbench.suites.v2.grid`): one factor at a time, the others
     nominal, each run a rollout of the swing-up protocol; a run succeeds when it swings up within ``T`` (a
     finite swing-up time, the tip distance measured for the run's own pole length). Factors and their seven
     values each (`FACTORS`, `factor_values`): cart mass, pole mass and pole length (0.7 .. 1.3 times the
@@ -19,7 +19,7 @@
     and a measurement delay of 0 .. 6 steps (0 .. 60 ms, positions and velocities). 84 runs, one simulator batch.
     Sub-score of a factor: its fraction of successes; overall: their mean. Run ``i`` of the grid (in the order
     of `grid_runs`) draws its noise from ``SeedSequence(seed, spawn_key=(i, stream))``
-    (`workbench.robustness_grid.simulate_runs`), so the same seed gives the same result bit for bit.
+    (`workbench.suites.v2.grid.simulate_runs`), so the same seed gives the same result bit for bit.
 
 The controller keeps its own nominal model: only the plant changes.
 """
@@ -34,11 +34,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time, tip_distance
 from workbench.errors import ConfigError, DataFormatError
-from workbench.models.systems import CARTPOLE_SWINGUP, System, get_system
-from workbench.robustness_grid import GridRun, simulate_runs
+from workbench.models.systems import CARTPOLE_ROBUSTNESS, CARTPOLE_SWINGUP, System, get_system
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
+from workbench.suites.cartpole.scores import CartPoleSwingupProtocol, swingup_time, tip_distance
+from workbench.suites.v2.grid import GridRun, simulate_runs
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -66,8 +66,8 @@ __all__ = [
 ]
 
 #: Version strings of the two protocols (in every result and cache key).
-SWINGUP_VERSION = "cartpole-swingup-v1"
-ROBUSTNESS_VERSION = "workbench-cartpole-robustness-v1"
+SWINGUP_VERSION = CARTPOLE_SWINGUP
+ROBUSTNESS_VERSION = CARTPOLE_ROBUSTNESS
 #: Factors of our robustness grid, in the grid's order.
 FACTORS = ("cart_mass", "pole_mass", "pole_length", "cart_friction", "pole_friction", "velocity_noise",
            "force_noise", "delay")  # fmt: skip
@@ -153,7 +153,7 @@ class SwingupResult:
     ----------
     system : str
     swingup_time : float
-        The paper's score [s] (`workbench.cartpole_scores.swingup_time`), ``inf`` without a swing-up.
+        The paper's score [s] (`workbench.suites.cartpole.scores.swingup_time`), ``inf`` without a swing-up.
     trajectory : Trajectory
         The simulated (or given) trajectory at the system's time step.
     times : ndarray, shape (K,)
@@ -406,6 +406,10 @@ class CartPoleRobustnessResult:
     def overall(self) -> float:
         """Mean of the factors' success fractions."""
         return self.scores["overall"]
+
+    def summary(self) -> dict[str, float]:
+        """The success fraction per factor and ``overall``."""
+        return dict(self.scores)
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: protocol, seed, scores and the per-run results."""

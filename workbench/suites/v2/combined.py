@@ -1,6 +1,6 @@
 """A combined-disturbance robustness test of our own (not part of the AI Olympics protocol).
 
-The v2 grid (`workbench.robustness_grid`) changes one thing at a time. Here every run changes everything at
+The v2 grid (`workbench.suites.v2.grid`) changes one thing at a time. Here every run changes everything at
 once, within a fraction of the grid's ranges: each model parameter of the grid's model tests is drawn
 uniformly in ``fraction`` of its range around the nominal value, and the run has a small velocity noise, a
 small torque noise on the actuated joint, a few milliseconds of delay, a responsiveness near 1 and one v2
@@ -25,14 +25,14 @@ from workbench.models.errors import ConfigError
 from workbench.models.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.systems import COMBINED, actuated_joint, check_system, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
-from workbench.robustness_grid import MODEL_TESTS, model_parameter_values, vary_parameter
 from workbench.scores import final_state_success
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
+from workbench.suites.v2.grid import MODEL_TESTS, model_parameter_values, vary_parameter
 
 __all__ = ["PROTOCOL", "CombinedConfig", "CombinedResult", "CombinedRun", "combined_runs", "run_combined"]
 
 #: Name of the protocol in results and reports (ours, not the official one).
-PROTOCOL = "workbench-combined-v1"
+PROTOCOL = COMBINED
 #: Spawn keys: run ``i`` draws its conditions from ``SeedSequence(seed, spawn_key=(CONDITIONS_KEY, i))`` and
 #: its noise from the simulator's streams of ``NOISE_KEY_OFFSET + i`` (away from the grid's 722 runs).
 CONDITIONS_KEY = 2_000_000
@@ -111,6 +111,10 @@ class CombinedResult:
     def success_fraction(self) -> float:
         """Successful runs / runs."""
         return sum(r.success for r in self.runs) / len(self.runs)
+
+    def summary(self) -> dict[str, float]:
+        """The success fraction of the runs."""
+        return {"success_fraction": self.success_fraction}
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: protocol, settings, success fraction, each run and its perturbation profile."""

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from workbench.models.parameters import as_double_pendulum, v2_parameters
-from workbench.models.systems import V2_PERFORMANCE, check_system, get_system
+from workbench.models.systems import AI_OLYMPICS_V2, check_system, get_system
 from workbench.scores import PerformanceCriteria, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.trajectory import Trajectory
@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 __all__ = ["PROTOCOL_VERSION", "PerformanceResult", "performance_scenario", "run_performance"]
 
-PROTOCOL_VERSION = "ai-olympics-v2"
+PROTOCOL_VERSION = AI_OLYMPICS_V2
 
 
 def performance_scenario(system: str, plant_torque: float = 6.0) -> Scenario:
@@ -28,7 +28,7 @@ def performance_scenario(system: str, plant_torque: float = 6.0) -> Scenario:
     UnsupportedProtocolError
         ``system`` (the cart-pole) has no v2 performance protocol.
     """
-    get_system(system).require_protocol(V2_PERFORMANCE)
+    get_system(system).require_protocol(AI_OLYMPICS_V2)
     return Scenario(plant=v2_parameters(check_system(system), plant_torque), actuation="full", label="performance")
 
 
@@ -44,6 +44,10 @@ class PerformanceResult:
     def score(self) -> float:
         """The RealAI score (0 without a swing-up)."""
         return self.criteria.score
+
+    def as_dict(self) -> dict[str, float]:
+        """The criteria and the score by name."""
+        return self.criteria.as_dict()
 
     def to_frame(self) -> pd.DataFrame:
         """One row: the criteria and the score, as the leaderboard's performance columns."""

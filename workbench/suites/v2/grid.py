@@ -16,7 +16,7 @@ import numpy as np
 
 from workbench.models.errors import ConfigError
 from workbench.models.parameters import DoublePendulumParameters, v2_parameters
-from workbench.models.systems import V2_ROBUSTNESS, get_system
+from workbench.models.systems import AI_OLYMPICS_V2, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.scores import RobustnessScores, final_state_success, free_cost
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
@@ -163,6 +163,10 @@ class RobustnessResult:
     runs: tuple[RunResult, ...]
     perturbations: tuple[PerturbationProfile, ...] = field(repr=False)
 
+    def summary(self) -> dict[str, float]:
+        """The six sub-scores and ``overall``."""
+        return self.scores.as_dict()
+
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: scores, per-run results and the perturbation profiles used (to replay them)."""
         return {
@@ -255,7 +259,7 @@ def run_robustness(
         ``progress(test, steps_done, n_steps)`` during each test's batch.
     """
     system = get_system(system).name
-    get_system(system).require_protocol(V2_ROBUSTNESS)
+    get_system(system).require_protocol(AI_OLYMPICS_V2)
     check_tests(tests)
     profiles = list(perturbations) if perturbations is not None else perturbation_profiles(seed)
     runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)

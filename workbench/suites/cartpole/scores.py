@@ -27,6 +27,7 @@ import numpy as np
 
 from workbench.errors import ConfigError, DataFormatError
 from workbench.models.cartpole import tip_position, upright_tip
+from workbench.models.systems import CARTPOLE_SWINGUP
 
 __all__ = [
     "CARTPOLE_PROTOCOL",
@@ -37,7 +38,7 @@ __all__ = [
     "tip_reward",
 ]
 
-CARTPOLE_PROTOCOL = "cartpole-swingup"
+CARTPOLE_PROTOCOL = CARTPOLE_SWINGUP
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -47,7 +48,7 @@ class CartPoleSwingupProtocol:
     Attributes
     ----------
     name : str
-        Protocol name, ``"cartpole-swingup"``.
+        Protocol name, ``"cartpole-swingup-v1"``.
     dt : float
         Evaluation sampling step [s] (0.05; training uses 0.01).
     t_final : float
