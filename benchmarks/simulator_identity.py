@@ -213,7 +213,8 @@ def main() -> int:
         ref_failures = json.load(f)
     bad = [k for k in sorted(set(ref.files) | set(arrays)) if k not in ref.files or k not in arrays
            or ref[k].shape != arrays[k].shape or not np.array_equal(ref[k], arrays[k], equal_nan=True)]  # fmt: skip
-    bad += [f"{k}/failures" for k in sorted(set(ref_failures) | set(failures)) if ref_failures.get(k) != failures.get(k)]
+    keys = sorted(set(ref_failures) | set(failures))
+    bad += [f"{k}/failures" for k in keys if ref_failures.get(k) != failures.get(k)]
     n_failed = sum(f is not None for v in failures.values() for f in v)
     print(f"compared {len(RECORD)} simulate calls, {len(arrays)} arrays, {n_failed} failed rollouts: "
           f"{'all identical' if not bad else f'{len(bad)} differ'}")  # fmt: skip

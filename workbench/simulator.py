@@ -16,6 +16,11 @@ limit, actuation matrix and disturbances; the plant side of a step is one compil
 
 Randomness: rollout ``i`` draws its noise from generators seeded with ``SeedSequence(seed, spawn_key=(i, k))``,
 so the same seed gives bit-identical results whatever the batch composition around it.
+
+Structure (Crocoddyl's model/data split): the scenarios and the config are the frozen design; `_set_up` builds,
+once per call, the run's `_SimData` (the compiled plant step with its buffers, the record arrays, the noise
+draws, the delays and perturbation samples, the failure state), and `_run` steps it: `_measure` (step 1),
+`_command` (step 2 and the checks of its output, `_check`), `_advance` (steps 3-4, in the compiled call).
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ if TYPE_CHECKING:
 __all__ = ["Disturbances", "Scenario", "SimulationConfig", "simulate", "time_grid"]
 
 Actuation = Literal["full", "selection"]
+Backend = Literal["auto", "c", "casadi"]
 
 
 def _floats(value: Sequence[float], name: str, *, nonneg: bool = True) -> tuple[float, ...]:
@@ -245,6 +251,328 @@ def _normal_draws(seed: int, i: int, stream: int, shape: tuple[int, int]) -> np.
     return rng.standard_normal(shape)
 
 
+@dataclass(frozen=True, eq=False, slots=True)
+class _Noise:
+    """One kind of noise of a batch, drawn up front.
+
+    Attributes
+    ----------
+    rows : ndarray of int, shape (k,)
+        The rollouts with this noise on.
+    draws : ndarray, shape (N, k, width), or None
+        Step-major samples already scaled by each rollout's standard deviation (None when ``k == 0``).
+    """
+
+    rows: np.ndarray
+    draws: np.ndarray | None
+
+
+def _noise(
+    dist: Sequence[Disturbances], attr: str, stream: int, width: int, seed: int, keys: Sequence[int], n_steps: int
+) -> _Noise:
+    """The noise ``attr`` of every rollout that has it on, from stream ``stream`` of its own generator."""
+    rows = np.array([i for i, d in enumerate(dist) if any(getattr(d, attr))], dtype=int)
+    if rows.size == 0:
+        return _Noise(rows, None)
+    block = np.stack([_normal_draws(seed, keys[i], stream, (n_steps, width)) * getattr(dist[i], attr) for i in rows])
+    return _Noise(rows, np.ascontiguousarray(block.transpose(1, 0, 2)))
+
+
+def _perturbations(
+    dist: Sequence[Disturbances], config: SimulationConfig, times: np.ndarray, nu: int
+) -> tuple[np.ndarray | None, list[int]]:
+    """The batch's perturbation samples, shape (M, B, nu) [Nm or N] on the reference's pulse grid (None when
+    no rollout has a profile), and the sample ``int(t/dt)`` of each step's accumulated time (spec 2.3)."""
+    rows = [i for i, d in enumerate(dist) if d.perturbation is not None]
+    if not rows:
+        return None, []
+    grid = np.arange(0.0, config.t_final, config.dt)  # the reference's pulse grid
+    table = np.zeros((grid.size, len(dist), nu))
+    for i in rows:
+        table[:, i, :] = dist[i].perturbation.signal(grid).T  # type: ignore[union-attr]
+    return table, [int(t / config.dt) for t in times]
+
+
+def _initial_states(config: SimulationConfig, x0: ArrayLike | None, n: int, nx: int) -> np.ndarray:
+    """The start of every rollout, shape (B, nx) or (nx,) (``config.x0``, broadcast over the batch)."""
+    if x0 is None:
+        return np.asarray(config.x0, dtype=float)
+    starts = np.asarray(x0, dtype=float)
+    if starts.shape != (n, nx) or not np.all(np.isfinite(starts)):
+        what = f"shape {starts.shape}" if starts.shape != (n, nx) else "non-finite values"
+        raise ConfigError(f"x0 must be a finite array of shape ({n}, {nx}) (one state per scenario), got {what}")
+    return starts
+
+
+def _plant(scen: Sequence[Scenario], model: PlantModel, config: SimulationConfig, backend: Backend) -> BatchPlantStep:
+    """The compiled plant step of the batch with its per-rollout constants set."""
+    plant = BatchPlantStep(len(scen), config.integrator, backend, model=model)
+    plant.set_static("p", np.stack([s.plant.vector() for s in scen]))
+    plant.set_static("torque_limit", [s.control_limit() for s in scen])
+    plant.set_static("selection", [s.selection() for s in scen])
+    plant.set_static("k_resp", [s.disturbances.responsiveness for s in scen])
+    plant.set_static("dt", np.full(len(scen), config.dt))
+    return plant
+
+
+@dataclass(eq=False, slots=True)
+class _SimData:
+    """The run state of one `simulate` call, built once by `_set_up` (Crocoddyl's data beside its model).
+
+    The design (scenarios, config, model) stays frozen; everything a step reads or writes is here.
+
+    Attributes
+    ----------
+    n, nu, nq : int
+        Rollouts B, controls and positions of the model.
+    times : ndarray, shape (N,)
+        Start time of each step [s] (accumulated floats); ``t_end`` the time after the last.
+    plant : BatchPlantStep
+        The compiled step; ``x``, ``u_cmd``, ``u_noise``, ``perturbation`` (its inputs, shapes (B, nx) and
+        (B, nu)) and ``u_applied`` (its output) are views of its buffers.
+    X : ndarray, shape (N + 1, B, nx)
+        True states, time-major (each step writes one contiguous block).
+    U : ndarray, shape (N, B, nu)
+        Applied controls [Nm or N].
+    measurement, torque, process : _Noise
+    posvel_rows, vel_rows : ndarray of int
+        The delayed rollouts by mode; ``posvel_delay``/``vel_delay`` their delays ``int(delay/dt)`` [steps].
+    pert : ndarray, shape (M, B, nu), or None
+        Perturbation samples (`_perturbations`), ``pert_index`` the sample of each step.
+    failures : list of (str or None), length B
+    active : ndarray of bool, shape (B,)
+        Rollouts still running; ``index`` their positions (what the controller is called with).
+    """
+
+    n: int
+    nu: int
+    nq: int
+    times: np.ndarray
+    t_end: float
+    plant: BatchPlantStep
+    x: np.ndarray
+    u_cmd: np.ndarray
+    u_noise: np.ndarray
+    perturbation: np.ndarray
+    u_applied: np.ndarray
+    X: np.ndarray
+    U: np.ndarray
+    measurement: _Noise
+    torque: _Noise
+    process: _Noise
+    posvel_rows: np.ndarray
+    posvel_delay: np.ndarray
+    vel_rows: np.ndarray
+    vel_delay: np.ndarray
+    pert: np.ndarray | None
+    pert_index: list[int]
+    failures: list[str | None]
+    active: np.ndarray
+    index: np.ndarray
+
+
+def _set_up(
+    scen: Sequence[Scenario],
+    model: PlantModel,
+    config: SimulationConfig,
+    *,
+    seed: int,
+    keys: Sequence[int],
+    backend: Backend,
+    x0: ArrayLike | None,
+) -> _SimData:
+    """Build the plant step, the buffers and the noise draws of a batch (everything the step loop uses)."""
+    n, nx, nu = len(scen), model.nx, model.nu
+    times, t_end = time_grid(config)
+    n_steps = len(times)
+    dist = [s.disturbances for s in scen]
+    plant = _plant(scen, model, config, backend)
+    X = np.empty((n_steps + 1, n, nx))
+    X[0] = _initial_states(config, x0, n, nx)
+    delay_steps = np.array([int(d.delay / config.dt) for d in dist])
+    posvel_rows = np.flatnonzero((delay_steps > 0) & np.array([d.delay_mode == "posvel" for d in dist]))
+    vel_rows = np.flatnonzero((delay_steps > 0) & np.array([d.delay_mode == "vel" for d in dist]))
+    pert, pert_index = _perturbations(dist, config, times, nu)
+    inp = plant.inputs
+    inp["x"][:] = X[0]
+    return _SimData(
+        n=n,
+        nu=nu,
+        nq=model.n_positions,
+        times=times,
+        t_end=t_end,
+        plant=plant,
+        x=inp["x"],
+        u_cmd=inp["u_cmd"],
+        u_noise=inp["u_noise"],
+        perturbation=inp["perturbation"],
+        u_applied=plant.outputs["u_applied"],
+        X=X,
+        U=np.empty((n_steps, n, nu)),
+        measurement=_noise(dist, "measurement_noise", 0, nx, seed, keys, n_steps),
+        torque=_noise(dist, "torque_noise", 1, nu, seed, keys, n_steps),
+        process=_noise(dist, "process_noise", 2, nx, seed, keys, n_steps),
+        posvel_rows=posvel_rows,
+        posvel_delay=delay_steps[posvel_rows],
+        vel_rows=vel_rows,
+        vel_delay=delay_steps[vel_rows],
+        pert=pert,
+        pert_index=pert_index,
+        failures=[None] * n,
+        active=np.ones(n, dtype=bool),
+        index=np.arange(n),
+    )
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class _Policy:
+    """The controller as the step loop calls it: ``call(x (k, nx), t, index (k,)) -> (k, nu)``; ``adapter``
+    is the scalar controller's `_ScalarAdapter` (its row errors are collected by `_check`), else None."""
+
+    call: Callable[[np.ndarray, float, np.ndarray], Any]
+    adapter: _ScalarAdapter | None
+
+
+def _policy(controller: Any, n: int, nu: int) -> _Policy:
+    """Reset ``controller`` for ``n`` rollouts; a scalar controller is wrapped (one deep copy per rollout)."""
+    if is_batch_controller(controller):
+        controller.reset_batch(n)
+        return _Policy(controller.get_control_output_batch, None)
+    if not is_scalar_controller(controller):
+        raise ConfigError(
+            f"{type(controller).__name__} is not a controller: it needs reset() and get_control_output(x, t), "
+            "or reset_batch(n) and get_control_output_batch(x, t, index)"
+        )
+    adapter = _ScalarAdapter(controller, n, nu)
+    return _Policy(adapter, adapter)
+
+
+def _measure(data: _SimData, s: int) -> np.ndarray:
+    """What the controller sees at step ``s``, shape (B, nx): the (delayed) true state plus measurement noise."""
+    xm = data.x.copy()
+    if data.posvel_rows.size:
+        rows = data.posvel_rows
+        xm[rows] = data.X[np.maximum(s - data.posvel_delay, 0), rows]
+    if data.vel_rows.size:
+        rows, nq = data.vel_rows, data.nq
+        xm[rows, nq:] = data.X[np.maximum(s - data.vel_delay, 0), rows, nq:]
+    noise = data.measurement
+    if noise.draws is not None:
+        xm[noise.rows] += noise.draws[s]
+    return xm
+
+
+def _failure_reason(u: Any, size: int, nu: int, t: float, exc: Exception | None) -> tuple[Any, str | None]:
+    """Why a whole controller call failed (None if it did not), and its output as a float array if it is one."""
+    if exc is not None:
+        return u, f"controller raised {type(exc).__name__}: {exc} at t={t:.4f} s"
+    try:
+        u = np.asarray(u, dtype=float)
+    except (TypeError, ValueError):
+        return u, f"controller returned a {type(u).__name__}, not an array of numbers, at t={t:.4f} s"
+    if u.shape != (size, nu):
+        return u, f"controller returned shape {u.shape}, expected ({size}, {nu}) at t={t:.4f} s"
+    return u, None
+
+
+def _check(data: _SimData, policy: _Policy, u: Any, called: np.ndarray, t: float, exc: Exception | None) -> np.ndarray:
+    """Slow path: find the failing rows, record why, stop them; return the controls with failed rows zeroed."""
+    nu = data.nu
+    u, reason = _failure_reason(u, called.size, nu, t, exc)
+    if reason is not None:  # the whole call failed: every row of it
+        bad = np.ones(called.size, dtype=bool)
+        u = np.zeros((called.size, nu))
+    else:
+        bad = ~np.isfinite(u).all(axis=1)
+    failures = data.failures
+    if policy.adapter is not None:  # a scalar controller's own exceptions, row by row
+        for i, msg in policy.adapter.errors.items():
+            failures[i] = failures[i] or msg
+        policy.adapter.errors.clear()
+    for row in np.flatnonzero(bad):
+        i = int(called[row])
+        failures[i] = (
+            failures[i] or reason or f"controller returned a non-finite torque {u[row].tolist()} at t={t:.4f} s"
+        )
+    data.active[called[bad]] = False
+    data.index = np.flatnonzero(data.active)
+    return np.where(bad[:, None], 0.0, u)
+
+
+def _command(data: _SimData, policy: _Policy, xm: np.ndarray, t: float) -> None:
+    """Call the controller on the running rollouts' measurements ``xm`` (B, nx) and write the commanded
+    controls; a failing call or row is recorded and stopped (`_check`)."""
+    called = data.index
+    all_active = called.size == data.n
+    nu = data.nu
+    try:
+        u = policy.call(xm if all_active else xm[called], t, called)
+        if type(u) is not np.ndarray or u.shape != (called.size, nu) or not math.isfinite(u.sum()):
+            u = _check(data, policy, u, called, t, None)
+    except Exception as exc:  # noqa: BLE001 - recorded as the rollouts' failure reason
+        u = _check(data, policy, None, called, t, exc)
+    if all_active:
+        data.u_cmd[:] = u
+    else:
+        data.u_cmd[called] = u  # rows failed earlier keep the zero torque they got when they failed
+
+
+def _advance(data: _SimData, s: int) -> None:
+    """Torque noise and perturbation in, one plant step (responsiveness, clip, integrator), process noise,
+    NaN for the stopped rollouts; record state ``s + 1`` and the applied controls of step ``s``."""
+    noise = data.torque
+    if noise.draws is not None:
+        data.u_noise[noise.rows] = noise.draws[s]
+    pert = data.pert
+    if pert is not None:
+        k = data.pert_index[s]
+        data.perturbation[:] = pert[k] if k < pert.shape[0] else 0.0
+    data.plant.step_in_place()  # also copies x_next into x and u_applied into u_last
+    noise = data.process
+    if noise.draws is not None:
+        data.x[noise.rows] += noise.draws[s]
+    if data.index.size != data.n:
+        stopped = ~data.active
+        data.x[stopped] = np.nan
+        data.u_applied[stopped] = np.nan
+    data.X[s + 1] = data.x
+    data.U[s] = data.u_applied
+
+
+def _run(data: _SimData, policy: _Policy, progress: Callable[[int, int], None] | None) -> None:
+    """The step loop (module docstring, steps 1-4), in place on ``data``."""
+    times = data.times.tolist()  # Python floats, the values of the array's float64s
+    n_steps = len(times)
+    report_every = max(1, n_steps // 100)
+    for s, t in enumerate(times):
+        _command(data, policy, _measure(data, s), t)
+        _advance(data, s)
+        if progress is not None and (s + 1) % report_every == 0:
+            progress(s + 1, n_steps)
+
+
+def _rollouts(data: _SimData, scen: Sequence[Scenario]) -> Rollouts:
+    """The batch's record, rollout-major."""
+    return Rollouts(
+        t=data.times,
+        x=np.ascontiguousarray(data.X[:-1].transpose(1, 0, 2)),
+        u=np.ascontiguousarray(data.U.transpose(1, 0, 2)),
+        x_final=data.X[-1].copy(),
+        t_final=data.t_end,
+        failures=tuple(data.failures),
+        metadata=tuple({"label": sc.label} for sc in scen),
+    )
+
+
+def _scenario_list(scenarios: Scenario | Sequence[Scenario]) -> list[Scenario]:
+    scen = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
+    if not scen:
+        raise ConfigError("simulate needs at least one scenario")
+    if not all(isinstance(s, Scenario) for s in scen):
+        raise ConfigError("scenarios must be Scenario objects")
+    return scen
+
+
 def simulate(
     controller: Any,
     scenarios: Scenario | Sequence[Scenario],
@@ -252,7 +580,7 @@ def simulate(
     config: SimulationConfig | None = None,
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
-    backend: Literal["auto", "c", "casadi"] = "auto",
+    backend: Backend = "auto",
     seed_keys: Sequence[int] | None = None,
     x0: ArrayLike | None = None,
 ) -> Rollouts:
@@ -290,165 +618,13 @@ def simulate(
         from the failing step on.
     """
     config = config if config is not None else SimulationConfig()
-    scen = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
-    if not scen:
-        raise ConfigError("simulate needs at least one scenario")
-    if not all(isinstance(s, Scenario) for s in scen):
-        raise ConfigError("scenarios must be Scenario objects")
+    scen = _scenario_list(scenarios)
     model = _batch_model(scen)
-    nx, nu, nq = model.nx, model.nu, model.n_positions
     n = len(scen)
-    dt = config.dt
-    times, t_end = time_grid(config)
-    n_steps = len(times)
-    dist = [s.disturbances for s in scen]
     keys = list(range(n)) if seed_keys is None else [int(k) for k in seed_keys]
     if len(keys) != n:
         raise ConfigError(f"seed_keys has {len(keys)} entries for {n} scenarios")
-    _check_widths(model, config, dist)
-
-    plant = BatchPlantStep(n, config.integrator, backend, model=model)
-    plant.set_static("p", np.stack([s.plant.vector() for s in scen]))
-    plant.set_static("torque_limit", [s.control_limit() for s in scen])
-    plant.set_static("selection", [s.selection() for s in scen])
-    plant.set_static("k_resp", [d.responsiveness for d in dist])
-    plant.set_static("dt", np.full(n, dt))
-    inp, out = plant.inputs, plant.outputs
-
-    X = np.empty((n_steps + 1, n, nx))  # time-major: each step writes one contiguous block
-    U = np.empty((n_steps, n, nu))
-    if x0 is None:
-        X[0] = config.x0
-    else:
-        starts = np.asarray(x0, dtype=float)
-        if starts.shape != (n, nx) or not np.all(np.isfinite(starts)):
-            what = f"shape {starts.shape}" if starts.shape != (n, nx) else "non-finite values"
-            raise ConfigError(f"x0 must be a finite array of shape ({n}, {nx}) (one state per scenario), got {what}")
-        X[0] = starts
-
-    # noise, drawn up front per rollout from its own generator
-    def noise_block(attr: str, stream: int, width: int) -> tuple[np.ndarray, np.ndarray | None]:
-        rows = np.array([i for i, d in enumerate(dist) if any(getattr(d, attr))], dtype=int)
-        if rows.size == 0:
-            return rows, None
-        block = np.stack(
-            [_normal_draws(seed, keys[i], stream, (n_steps, width)) * getattr(dist[i], attr) for i in rows]
-        )
-        return rows, np.ascontiguousarray(block.transpose(1, 0, 2))
-
-    meas_rows, meas_noise = noise_block("measurement_noise", 0, nx)
-    torque_rows, torque_noise = noise_block("torque_noise", 1, nu)
-    proc_rows, proc_noise = noise_block("process_noise", 2, nx)
-
-    delay_steps = np.array([int(d.delay / dt) for d in dist])
-    posvel_rows = np.flatnonzero((delay_steps > 0) & np.array([d.delay_mode == "posvel" for d in dist]))
-    vel_rows = np.flatnonzero((delay_steps > 0) & np.array([d.delay_mode == "vel" for d in dist]))
-
-    pert_rows = np.array([i for i, d in enumerate(dist) if d.perturbation is not None], dtype=int)
-    if pert_rows.size:
-        grid = np.arange(0.0, config.t_final, dt)  # the reference's pulse grid
-        pert = np.zeros((grid.size, n, nu))
-        for i in pert_rows:
-            pert[:, i, :] = dist[i].perturbation.signal(grid).T  # type: ignore[union-attr]
-        pert_index = [int(t / dt) for t in times]  # accumulated float time, as the reference (spec 2.3)
-
-    if is_batch_controller(controller):
-        controller.reset_batch(n)
-        adapter = None
-        policy = controller.get_control_output_batch
-    else:
-        if not is_scalar_controller(controller):
-            raise ConfigError(
-                f"{type(controller).__name__} is not a controller: it needs reset() and get_control_output(x, t), "
-                "or reset_batch(n) and get_control_output_batch(x, t, index)"
-            )
-        adapter = _ScalarAdapter(controller, n, nu)
-        policy = adapter
-
-    failures: list[str | None] = [None] * n
-    active = np.ones(n, dtype=bool)
-    index = np.arange(n)
-    report_every = max(1, n_steps // 100)
-    x_buf, u_cmd, u_applied = inp["x"], inp["u_cmd"], out["u_applied"]
-    x_buf[:] = X[0]
-    step = plant.step_in_place  # also copies x_next into x and u_applied into u_last
-
-    def check(u: Any, called: np.ndarray, t: float, exc: Exception | None) -> np.ndarray:
-        """Slow path: find the failing rows, record why, return the torques with failed rows zeroed."""
-        nonlocal index
-        reason = None
-        if exc is not None:
-            reason = f"controller raised {type(exc).__name__}: {exc} at t={t:.4f} s"
-        else:
-            try:
-                u = np.asarray(u, dtype=float)
-            except (TypeError, ValueError):
-                reason = f"controller returned a {type(u).__name__}, not an array of numbers, at t={t:.4f} s"
-            else:
-                if u.shape != (called.size, nu):
-                    reason = f"controller returned shape {u.shape}, expected ({called.size}, {nu}) at t={t:.4f} s"
-        if reason is not None:  # the whole call failed: every row of it
-            bad = np.ones(called.size, dtype=bool)
-            u = np.zeros((called.size, nu))
-        else:
-            bad = ~np.isfinite(u).all(axis=1)
-        if adapter is not None:  # a scalar controller's own exceptions, row by row
-            for i, msg in adapter.errors.items():
-                failures[i] = failures[i] or msg
-            adapter.errors.clear()
-        for row in np.flatnonzero(bad):
-            i = int(called[row])
-            failures[i] = (
-                failures[i] or reason or f"controller returned a non-finite torque {u[row].tolist()} at t={t:.4f} s"
-            )
-        active[called[bad]] = False
-        index = np.flatnonzero(active)
-        return np.where(bad[:, None], 0.0, u)
-
-    for s in range(n_steps):
-        t = float(times[s])
-        xm = x_buf.copy()
-        if posvel_rows.size:
-            xm[posvel_rows] = X[np.maximum(s - delay_steps[posvel_rows], 0), posvel_rows]
-        if vel_rows.size:
-            xm[vel_rows, nq:] = X[np.maximum(s - delay_steps[vel_rows], 0), vel_rows, nq:]
-        if meas_noise is not None:
-            xm[meas_rows] += meas_noise[s]
-
-        called = index
-        all_active = called.size == n
-        try:
-            u = policy(xm if all_active else xm[called], t, called)
-            if type(u) is not np.ndarray or u.shape != (called.size, nu) or not math.isfinite(u.sum()):
-                u = check(u, called, t, None)
-        except Exception as exc:  # noqa: BLE001 - recorded as the rollouts' failure reason
-            u = check(None, called, t, exc)
-        if all_active:
-            u_cmd[:] = u
-        else:
-            u_cmd[called] = u  # rows failed earlier keep the zero torque they got when they failed
-        if torque_noise is not None:
-            inp["u_noise"][torque_rows] = torque_noise[s]
-        if pert_rows.size:
-            k = pert_index[s]
-            inp["perturbation"][:] = pert[k] if k < grid.size else 0.0
-        step()
-        if proc_noise is not None:
-            x_buf[proc_rows] += proc_noise[s]
-        if index.size != n:
-            x_buf[~active] = np.nan
-            u_applied[~active] = np.nan
-        X[s + 1] = x_buf
-        U[s] = u_applied
-        if progress is not None and (s + 1) % report_every == 0:
-            progress(s + 1, n_steps)
-
-    return Rollouts(
-        t=times,
-        x=np.ascontiguousarray(X[:-1].transpose(1, 0, 2)),
-        u=np.ascontiguousarray(U.transpose(1, 0, 2)),
-        x_final=X[-1].copy(),
-        t_final=t_end,
-        failures=tuple(failures),
-        metadata=tuple({"label": sc.label} for sc in scen),
-    )
+    _check_widths(model, config, [s.disturbances for s in scen])
+    data = _set_up(scen, model, config, seed=seed, keys=keys, backend=backend, x0=x0)
+    _run(data, _policy(controller, n, model.nu), progress)
+    return _rollouts(data, scen)
