@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
-import workbench.cartpole_protocol as cartpole_protocol
-import workbench.protocols as protocols
-import workbench.robustness_grid as robustness_grid
 import workbench.simulator as simulator
+import workbench.suites.cartpole.protocol as cartpole_protocol
+import workbench.suites.v2.grid as robustness_grid
+import workbench.suites.v2.performance as protocols
 from workbench import registry
 from workbench.controllers.base import BatchControllerBase
 from workbench.models.parameters import v2_parameters

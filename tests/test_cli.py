@@ -169,7 +169,8 @@ def test_trajopt_failure_is_one_line(tmp_path):
 
 def test_the_cartpole_is_listed_with_its_protocols_and_the_v2_commands_refuse_it(published_csv):
     listing = run("list")
-    assert listing.returncode == 0 and "cartpole (cartpole-swingup-v1, workbench-cartpole-robustness-v1)" in listing.stdout, listing.stderr
+    listed = "cartpole (cartpole-swingup-v1, workbench-cartpole-robustness-v1)"
+    assert listing.returncode == 0 and listed in listing.stdout, listing.stderr
     # the cart-pole's score and simulate run its swing-up protocol (tests/test_cartpole_protocol.py): a double
     # pendulum's CSV or entry is refused with the reason
     assert_one_line_error(run("score", str(published_csv), "--system", "cartpole"), "missing column(s) s, theta")
