@@ -26,7 +26,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from workbench.controllers.lqr import LQRController, linearise
-from workbench.models.parameters import DoublePendulumParameters, v2_parameters
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.systems import actuated_joint
 from workbench.scores import final_state_success
 from workbench.simulator import Scenario, SimulationConfig, simulate

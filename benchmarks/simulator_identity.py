@@ -32,7 +32,7 @@ import workbench.suites.v2.grid as robustness_grid
 import workbench.suites.v2.performance as protocols
 from workbench import registry
 from workbench.controllers.base import BatchControllerBase
-from workbench.models.parameters import v2_parameters
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.simulator import Disturbances, Scenario, SimulationConfig
 

@@ -19,8 +19,8 @@ from workbench.controllers.lqr import LQRConfig, LQRController
 from workbench.controllers.mpc import ILQRMPC, MPCConfig
 from workbench.controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
 from workbench.controllers.tvlqr import multi_model_riccati_gains, riccati_gains
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.errors import ConfigError, DataFormatError
-from workbench.models.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.systems import actuated_joint, check_system
 
 __all__ = [

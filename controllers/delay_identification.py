@@ -31,8 +31,8 @@ from __future__ import annotations
 import numpy as np
 
 from workbench.controllers.estimation import Estimator, ModelStep, _wrap_angles
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import DoublePendulumParameters
 
 __all__ = ["DelayIdentifyingPredictor"]
 

@@ -34,9 +34,9 @@ import numpy as np
 from workbench.controllers.base import BatchController, BatchControllerBase, is_batch_controller, is_scalar_controller
 from workbench.controllers.lqr import actuation_selection
 from workbench.models.compiled import BatchFunction
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters
+from workbench.models.double_pendulum.symbolic import symbolic_dynamics
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import DoublePendulumParameters
-from workbench.models.symbolic import symbolic_dynamics
 
 __all__ = [
     "DelayPredictor",

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from workbench.controllers.lqr import LQRConfig, LQRController
-from workbench.models.parameters import v2_parameters
+from workbench.models.double_pendulum.parameters import v2_parameters
 
 __all__ = ["lqr"]
 

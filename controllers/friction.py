@@ -16,8 +16,8 @@ import numpy as np
 from workbench.controllers.base import BatchControllerBase
 from workbench.controllers.estimation import as_batch
 from workbench.controllers.lqr import actuation_selection
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import DoublePendulumParameters
 
 __all__ = ["FrictionCompensated", "FrictionModel"]
 

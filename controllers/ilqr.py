@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters
 from workbench.models.errors import ConfigError, SolverError
-from workbench.models.parameters import DoublePendulumParameters
 from workbench.models.systems import actuated_joint
 
 __all__ = ["ILQRProblem", "ILQRResult", "PendulumDynamics", "ilqr", "pendulum_dynamics"]
@@ -270,7 +270,7 @@ class PendulumDynamics:
 
 def pendulum_dynamics(system: str, params: DoublePendulumParameters, dt: float) -> PendulumDynamics:
     """RK4 step and Jacobians at ``dt`` [s] for ``params`` (see `PendulumDynamics`)."""
-    from workbench.models.symbolic import symbolic_dynamics
+    from workbench.models.double_pendulum.symbolic import symbolic_dynamics
 
     dyn = symbolic_dynamics()
     joint = actuated_joint(system)

@@ -8,9 +8,9 @@ import control
 import numpy as np
 
 from workbench.controllers.base import BatchControllerBase, rowwise_gain
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters
+from workbench.models.double_pendulum.symbolic import symbolic_dynamics
 from workbench.models.errors import ConfigError, SolverError
-from workbench.models.parameters import DoublePendulumParameters
-from workbench.models.symbolic import symbolic_dynamics
 
 __all__ = ["LQRConfig", "LQRController", "actuation_selection", "linearise", "lqr_gain"]
 

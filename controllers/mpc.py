@@ -27,9 +27,9 @@ from workbench.controllers.lqr import LQRController
 from workbench.controllers.trajectory import ReferenceTrajectory
 from workbench.controllers.tvlqr import riccati_gains
 from workbench.models.compiled import BatchFunction
+from workbench.models.double_pendulum.parameters import v2_parameters
+from workbench.models.double_pendulum.symbolic import NP, symbolic_dynamics
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import v2_parameters
-from workbench.models.symbolic import NP, symbolic_dynamics
 from workbench.models.systems import actuated_joint
 
 __all__ = ["ILQRMPC", "MPCConfig"]

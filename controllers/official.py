@@ -11,8 +11,8 @@ from importlib import resources
 from workbench.controllers.combined import GoalBox, SwitchingController
 from workbench.controllers.lqr import LQRConfig, LQRController
 from workbench.controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import v2_parameters
 from workbench.models.systems import check_system
 
 __all__ = ["official_reference_trajectory", "ref_ilqr_riccati"]

@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import DoublePendulumParameters
 
 __all__ = ["AbstractController"]
 

@@ -36,8 +36,8 @@ from workbench.controllers.estimation import (
 from workbench.controllers.friction import FrictionCompensated, FrictionModel
 from workbench.controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
 from workbench.controllers.trajectory import StoredGainController
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import v2_parameters
 from workbench.models.systems import check_system
 
 __all__ = [

@@ -23,8 +23,8 @@ from workbench.controllers.combined import GoalBox, SwitchingController
 from workbench.controllers.lqr import LQRController
 from workbench.controllers.mpc import ILQRMPC, MPCConfig
 from workbench.controllers.trajectory import ReferenceTrajectory
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import v2_parameters
 
 __all__ = ["CatchConfig", "CatchSupervisor", "DeadlineSwitchingController", "robust_catch", "upright_reference"]
 

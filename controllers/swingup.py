@@ -19,8 +19,8 @@ from workbench.controllers.lqr import LQRController
 from workbench.controllers.trajectory import ReferenceTrajectory
 from workbench.controllers.trajopt import SwingUpConfig, optimise_swingup
 from workbench.controllers.tvlqr import closed_loop_rollout, riccati_gains
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import SolverError
-from workbench.models.parameters import v2_parameters
 from workbench.models.systems import check_system
 
 __all__ = ["SwingUpPipelineConfig", "build_reference", "default_trajopt"]

@@ -15,9 +15,9 @@ import casadi as ca
 import numpy as np
 
 from workbench.controllers.trajectory import ReferenceTrajectory
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
+from workbench.models.double_pendulum.symbolic import symbolic_dynamics
 from workbench.models.errors import ConfigError, SolverError
-from workbench.models.parameters import DoublePendulumParameters, v2_parameters
-from workbench.models.symbolic import symbolic_dynamics
 from workbench.models.systems import actuated_joint, check_system
 
 __all__ = ["SwingUpConfig", "optimise_swingup"]

@@ -1,4 +1,5 @@
-"""Symbolic pieces shared by the plant models' CasADi twins (`workbench.models.symbolic`, `workbench.models.cartpole`).
+"""Symbolic pieces shared by the plant models' CasADi twins (`workbench.models.double_pendulum.symbolic`,
+`workbench.models.cartpole`).
 
 Each builds the same CasADi expression graph, operation for operation, as the code it replaced, so the compiled
 plant steps made from it are bit for bit those of before.

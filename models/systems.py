@@ -37,9 +37,9 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
+from workbench.models.double_pendulum.parameters import ACTUATED_JOINT, PARAMETER_NAMES, SystemName, v2_parameters
+from workbench.models.double_pendulum.parameters import SYSTEMS as DOUBLE_PENDULUM_SYSTEMS
 from workbench.models.errors import ConfigError, UnknownSystemError, UnsupportedProtocolError, did_you_mean
-from workbench.models.parameters import ACTUATED_JOINT, PARAMETER_NAMES, SystemName, v2_parameters
-from workbench.models.parameters import SYSTEMS as DOUBLE_PENDULUM_SYSTEMS
 
 __all__ = [
     "AI_OLYMPICS_V2",
@@ -98,7 +98,7 @@ def _all_actuated(bounds: tuple[float, ...]) -> tuple[float, ...]:
 
 
 def _double_pendulum_dynamics() -> SymbolicModel:
-    from workbench.models.symbolic import symbolic_dynamics
+    from workbench.models.double_pendulum.symbolic import symbolic_dynamics
 
     return symbolic_dynamics()
 
@@ -216,7 +216,7 @@ DOUBLE_PENDULUM = PlantModel(
     control_names=("u1", "u2"),
     control_units=("Nm", "Nm"),
     parameter_names=PARAMETER_NAMES,
-    parameters_class="workbench.models.parameters:DoublePendulumParameters",
+    parameters_class="workbench.models.double_pendulum.parameters:DoublePendulumParameters",
     limit_field="torque_limit",
     selection_rule=_one_passive_joint,
     dynamics_factory=_double_pendulum_dynamics,
@@ -238,7 +238,7 @@ CARTPOLE = PlantModel(
         "bp",
         "g",
     ),  # workbench.models.cartpole.CARTPOLE_PARAMETER_NAMES
-    parameters_class="workbench.models.cartpole:CartPoleParameters",
+    parameters_class="workbench.models.cartpole.parameters:CartPoleParameters",
     limit_field="force_limit",
     selection_rule=_all_actuated,
     dynamics_factory=_cartpole_dynamics,

@@ -12,8 +12,8 @@ from workbench.controllers.ilqr import ILQRProblem, ilqr, pendulum_dynamics
 from workbench.controllers.lqr import LQRController, linearise, lqr_gain
 from workbench.controllers.trajopt import SwingUpConfig, optimise_swingup
 from workbench.controllers.tvlqr import multi_model_riccati_gains, riccati_gains
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import ConfigError, SolverError
-from workbench.models.parameters import v2_parameters
 from workbench.suites.v2.performance import run_performance
 
 UP = np.array([np.pi, 0.0, 0.0, 0.0])

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from workbench.controllers.baselines import tvlqr
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import v2_parameters
 from workbench.suites.v2.combined import PROTOCOL, CombinedConfig, combined_runs, run_combined
 from workbench.suites.v2.grid import MODEL_TESTS, model_parameter_values
 

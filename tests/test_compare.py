@@ -164,7 +164,7 @@ def test_a_record_depends_on_its_own_entry_s_import_closure_only(tmp_path):
         return {p.relative_to(ROOT).as_posix() for p in import_closure(roots) if p.is_relative_to(ROOT)}
 
     lqr = closure(*source_modules("lqr", "pendubot"))
-    assert {"controllers/factories.py", "controllers/lqr.py", "models/parameters.py"} <= lqr
+    assert {"controllers/factories.py", "controllers/lqr.py", "models/double_pendulum/parameters.py"} <= lqr
     assert "controllers/robust.py" not in lqr and "controllers/delay_identification.py" not in lqr
     assert "controllers/delay_identification.py" in closure(*source_modules("tvlqr-robust-adaptive", "acrobot"))
     grid = closure("workbench.suites.v2.grid", "workbench.registry")
@@ -188,8 +188,9 @@ def test_seeds_are_cached_one_by_one_and_ranked_with_intervals(tmp_path):
     """Adding a seed computes only that seed; the leaderboard shows means and 95 % intervals over the seeds,
     and the published rows beside ours."""
     import workbench as wb
-    from workbench.comparison import COMBINED_SEED, load_robustness_runs
+    from workbench.comparison import load_robustness_runs
     from workbench.suites.v2.combined import run_combined
+    from workbench.suites.v2.suite import COMBINED_SEED
 
     first = compare("pendubot", ["tvlqr"], out=tmp_path, seeds=(0, 1), animations=False)
     assert first.computed == ("tvlqr",)
@@ -241,3 +242,26 @@ def test_paired_difference_on_controllers_that_differ_and_on_a_copy(tmp_path, pl
     first, second = (copy, "tvlqr") if frame.loc[copy, "Rank"] < frame.loc["tvlqr", "Rank"] else ("tvlqr", copy)
     assert frame.loc[first, "≈ Next"] == "≈" and frame.loc[first, "Next p"] == 1.0  # identical on every seed
     assert frame.loc[second, "≈ Next"] == "" and frame.loc[second, "Next p"] < 0.01  # against Zero
+
+
+def test_a_compare_elsewhere_starts_from_the_committed_board_s_parts_and_never_writes_it(tmp_path):
+    from workbench.comparison import _start_from_committed
+
+    committed = tmp_path / "reports"
+    (committed / "pendubot" / "cache" / "lqr").mkdir(parents=True)
+    (committed / "pendubot" / "cache" / "lqr.json").write_text("{}")
+    (committed / "pendubot" / "cache" / "lqr" / "seed-0.json").write_text("{}")
+    (committed / "pendubot" / "lqr").mkdir()
+    (committed / "pendubot" / "lqr" / "trajectory.csv.gz").write_bytes(b"x")
+    before = sorted(p.relative_to(committed) for p in committed.rglob("*"))
+    mine = tmp_path / "mine" / "pendubot"
+    (mine / "cache").mkdir(parents=True)
+    (mine / "cache" / "tvlqr.json").write_text('{"own": 1}')
+    (committed / "pendubot" / "cache" / "tvlqr.json").write_text('{"committed": 1}')
+
+    copied = _start_from_committed(mine, ["lqr", "tvlqr", "x.py:Plug"], committed=committed)
+    assert copied == ["lqr"]  # tvlqr has its own part there; the plug-in has none committed
+    assert (mine / "cache" / "lqr" / "seed-0.json").is_file() and (mine / "lqr" / "trajectory.csv.gz").is_file()
+    assert (mine / "cache" / "tvlqr.json").read_text() == '{"own": 1}'
+    assert sorted(p.relative_to(committed) for p in committed.rglob("*") if p.name != "tvlqr.json") == before
+    assert _start_from_committed(committed / "pendubot", ["lqr"], committed=committed) == []  # itself: nothing

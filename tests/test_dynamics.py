@@ -4,9 +4,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from workbench.models.parameters import load_parameters
-from workbench.models.pinocchio_model import PinocchioDynamics, build_pinocchio_model, to_urdf
-from workbench.models.symbolic import SymbolicDynamics, symbolic_dynamics
+from workbench.models.double_pendulum.parameters import load_parameters
+from workbench.models.double_pendulum.pinocchio_model import PinocchioDynamics, build_pinocchio_model, to_urdf
+from workbench.models.double_pendulum.symbolic import SymbolicDynamics, symbolic_dynamics
 
 
 def closed_form(p, x, u):

@@ -19,8 +19,8 @@ from workbench.controllers.estimation import (
 )
 from workbench.controllers.friction import FrictionCompensated, FrictionModel
 from workbench.controllers.robust import FrontConfig, robust_front
-from workbench.models.parameters import v2_parameters
-from workbench.models.symbolic import symbolic_dynamics
+from workbench.models.double_pendulum.parameters import v2_parameters
+from workbench.models.double_pendulum.symbolic import symbolic_dynamics
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 from workbench.suites.v2.grid import vary_parameter
 

@@ -52,10 +52,11 @@ def performance(example):
 
 @pytest.mark.parametrize("system", ["pendubot", "acrobot"])
 def test_hand_written_model_matches_the_symbolic_one(example, system):
-    """Energy, mass matrix and bias torques against workbench.models.symbolic, the upright linearisation against
+    """Energy, mass matrix and bias torques against workbench.models.double_pendulum.symbolic, the upright
+    linearisation against
     workbench.controllers.lqr, at random states and with friction switched on."""
     from workbench.controllers.lqr import linearise
-    from workbench.models.symbolic import symbolic_dynamics
+    from workbench.models.double_pendulum.symbolic import symbolic_dynamics
 
     dyn = symbolic_dynamics()
     params = wb.parameters(system).replace(b1=0.05, b2=-0.03, cf1=0.1, cf2=-0.2)

@@ -2,13 +2,13 @@ import dataclasses
 
 import pytest
 
-from workbench.models.errors import ConfigError, DataFormatError, UnknownSystemError
-from workbench.models.parameters import (
+from workbench.models.double_pendulum.parameters import (
     PARAMETER_NAMES,
     DoublePendulumParameters,
     load_parameters,
     v2_parameters,
 )
+from workbench.models.errors import ConfigError, DataFormatError, UnknownSystemError
 from workbench.models.systems import actuated_joint
 
 

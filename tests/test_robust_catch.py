@@ -10,8 +10,8 @@ from workbench.controllers.base import BatchControllerBase
 from workbench.controllers.combined import GoalBox
 from workbench.controllers.lqr import LQRController
 from workbench.controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import v2_parameters
 from workbench.scores import final_state_success
 from workbench.simulator import Scenario, SimulationConfig, simulate
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from workbench.controllers.official import ref_ilqr_riccati
-from workbench.models.parameters import v2_parameters
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.perturbations import load_profiles, random_profile
 from workbench.suites.v2.grid import (
     MODEL_TESTS,

@@ -6,7 +6,7 @@ import pytest
 from workbench.controllers.base import BatchControllerBase
 from workbench.controllers.official import ref_ilqr_riccati
 from workbench.errors import ConfigError
-from workbench.models.parameters import v2_parameters
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.perturbations import PerturbationProfile
 from workbench.scores import performance_criteria
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate, time_grid
@@ -207,7 +207,7 @@ def test_not_a_controller():
 
 def test_euler_step_and_process_noise():
     cfg = SimulationConfig(t_final=0.002, integrator="euler", x0=(0.3, 0.1, 0.0, 0.0))
-    from workbench.models.symbolic import symbolic_dynamics
+    from workbench.models.double_pendulum.symbolic import symbolic_dynamics
 
     r = simulate(Constant([1.0, 0.0]), Scenario(plant=PENDU), config=cfg)
     x0 = np.array(cfg.x0)

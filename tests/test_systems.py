@@ -16,8 +16,8 @@ from workbench.models.cartpole import (
     CartPolePinocchioDynamics,
     load_cartpole_parameters,
 )
+from workbench.models.double_pendulum.parameters import PARAMETER_NAMES, v2_parameters
 from workbench.models.errors import ConfigError, UnknownSystemError
-from workbench.models.parameters import PARAMETER_NAMES, v2_parameters
 from workbench.models.systems import (
     AI_OLYMPICS_V2,
     CARTPOLE,
@@ -223,7 +223,7 @@ def test_the_double_pendulum_protocols_asked_of_the_cartpole_are_typed_errors():
         run_performance(SineForce(), "cartpole")
     with pytest.raises(UnsupportedProtocolError, match="'ai-olympics-v2' protocol is not defined for the cartpole"):
         run_robustness(SineForce(), "cartpole")
-    with pytest.raises(UnsupportedProtocolError, match="'combined' protocol is not defined for the cartpole"):
+    with pytest.raises(UnsupportedProtocolError, match="'workbench-combined-v1' protocol is not defined for the cart"):
         combined_runs("cartpole")
     with pytest.raises(UnsupportedProtocolError, match=r"needs a double pendulum \(acrobot, pendubot\), not the cart"):
         check_system("cartpole")

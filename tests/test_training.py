@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import workbench.training  # noqa: F401 - registers the environments
 from workbench.controllers.sac import SACController, load_actor, load_policy, normalize_observation
 from workbench.errors import ConfigError, DataFormatError
-from workbench.models.parameters import load_parameters
+from workbench.models.double_pendulum.parameters import load_parameters
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, _BatchCore
 from workbench.training.runlog import read_rows

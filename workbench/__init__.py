@@ -31,8 +31,8 @@ _EXPORTS = {
     "compare": "workbench.api:compare",
     "check_controller": "workbench.check:check_controller",
     "CheckReport": "workbench.check:CheckReport",
-    "parameters": "workbench.models.parameters:v2_parameters",
-    "DoublePendulumParameters": "workbench.models.parameters:DoublePendulumParameters",
+    "parameters": "workbench.models.double_pendulum.parameters:v2_parameters",
+    "DoublePendulumParameters": "workbench.models.double_pendulum.parameters:DoublePendulumParameters",
     "Controller": "workbench.controllers.base:Controller",
     "BatchController": "workbench.controllers.base:BatchController",
     "BatchControllerBase": "workbench.controllers.base:BatchControllerBase",
@@ -86,8 +86,8 @@ if TYPE_CHECKING:
     from workbench.controllers.base import BatchController, BatchControllerBase, Controller, wrap_angle_errors
     from workbench.controllers.official_api import AbstractController as OfficialController
     from workbench.errors import ConfigError, ControllerError, UnknownControllerError, WorkbenchError
-    from workbench.models.parameters import DoublePendulumParameters
-    from workbench.models.parameters import v2_parameters as parameters
+    from workbench.models.double_pendulum.parameters import DoublePendulumParameters
+    from workbench.models.double_pendulum.parameters import v2_parameters as parameters
     from workbench.registry import make, names, register
     from workbench.simulator import Disturbances, Scenario, SimulationConfig
     from workbench.trajectory import Rollouts, Trajectory, read_trajectory_csv

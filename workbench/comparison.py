@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from collections.abc import Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field
@@ -48,7 +49,13 @@ if TYPE_CHECKING:
 
     from workbench.registry import ControllerSource
 
-__all__ = ["CompareResult", "Progress", "compare", "load_robustness_runs", "named_sources", "slug", "write_index"]
+__all__ = ["COMMITTED", "CompareResult", "Progress", "compare", "load_robustness_runs", "named_sources", "slug",
+           "write_index"]  # fmt: skip
+
+#: The committed boards (written by `make compare` only): a compare into another folder starts from their cached
+#: parts, so the registered entries are reused (while their keys and dependencies hold) and a plug-in is ranked
+#: beside all of them.
+COMMITTED = Path(__file__).resolve().parents[1] / "reports"
 
 
 @dataclass(frozen=True)
@@ -91,6 +98,30 @@ def named_sources(specs: Sequence[ControllerSource]) -> dict[str, ControllerSour
                 name, n = f"{base}-{n}", n + 1
         named[name] = source
     return named
+
+
+def _start_from_committed(base: Path, names: Sequence[str], committed: Path = COMMITTED) -> list[str]:
+    """Copy the committed board's cached parts and files of the entries ``names`` into ``base`` where ``base``
+    has none of its own (never the other way: the committed boards are only written by `make compare`); the
+    names copied. The parts are reused only if their keys and dependencies still hold (`workbench.record_cache`)."""
+    source = committed / base.name
+    if not source.is_dir() or base.resolve() == source.resolve():
+        return []
+    copied = []
+    for name in names:
+        parts = (source / "cache" / f"{slug(name)}.json", source / "cache" / slug(name), source / slug(name))
+        found = [p for p in parts if p.exists()]
+        if not found or (base / "cache" / f"{slug(name)}.json").exists():
+            continue
+        for path in found:
+            target = base / path.relative_to(source)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if path.is_dir():
+                shutil.copytree(path, target, dirs_exist_ok=True)
+            else:
+                shutil.copy2(path, target)
+        copied.append(name)
+    return copied
 
 
 def _entries(suite: Suite, named: dict[str, ControllerSource], job: CompareJob, remote: Remote
@@ -174,6 +205,8 @@ def compare(
                      published)  # fmt: skip
     suite.check_compare(job, ray)
     named = named_sources(specs)
+    if not force:
+        _start_from_committed(base, [*(s for s, v in named.items() if isinstance(v, str)), *suite.reference_names])
     with ray_session(ray) if ray is not None else nullcontext():
         remote = suite.submit(named, job, ray) if ray is not None else {}
         records, computed, reused, notes = _entries(suite, named, job, remote)

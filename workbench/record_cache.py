@@ -55,7 +55,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The project's package (an import of anything else is not followed).
 PACKAGES = ("workbench",)
 #: The top-level folders that are subpackages of `workbench` (``workbench/models`` links to ``models/``):
-#: folder -> module name. Files are named by their real path (``models/parameters.py``).
+#: folder -> module name. Files are named by their real path (``models/double_pendulum/parameters.py``).
 MOUNTED = {"models": "workbench.models", "controllers": "workbench.controllers"}
 #: Directories under the project whose files are outputs or environments, never dependencies.
 NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")

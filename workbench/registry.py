@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
 
 from workbench.errors import ConfigError, DataFormatError, UnknownControllerError, did_you_mean
-from workbench.models.parameters import SYSTEMS
+from workbench.models.double_pendulum.parameters import SYSTEMS
 from workbench.models.systems import get_system
 
 __all__ = [

@@ -43,7 +43,7 @@ from workbench.trajectory import Rollouts
 
 if TYPE_CHECKING:
     from workbench.models.cartpole import CartPoleParameters
-    from workbench.models.parameters import DoublePendulumParameters
+    from workbench.models.double_pendulum.parameters import DoublePendulumParameters
 
 __all__ = ["Disturbances", "Scenario", "SimulationConfig", "simulate", "time_grid"]
 

@@ -123,6 +123,8 @@ class Suite(ABC):
     name: str = ""
     bound_label: str = ""
     robustness_protocols: tuple[str, ...] = ()
+    #: Names of the reference rows (`references`): their cached parts are files like an entry's.
+    reference_names: tuple[str, ...] = ()
 
     # -- the API's verbs ---------------------------------------------------------------------------------------
 

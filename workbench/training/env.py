@@ -29,8 +29,8 @@ from stable_baselines3.common.vec_env import VecEnv
 from workbench.controllers.sac import normalize_observation
 from workbench.errors import ConfigError
 from workbench.models.compiled import BatchFunction
-from workbench.models.parameters import load_parameters
-from workbench.models.symbolic import NP, symbolic_dynamics
+from workbench.models.double_pendulum.parameters import load_parameters
+from workbench.models.double_pendulum.symbolic import NP, symbolic_dynamics
 from workbench.models.systems import actuated_joint, check_system
 from workbench.plant import BatchPlantStep
 from workbench.scores import end_effector_height

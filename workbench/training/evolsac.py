@@ -33,7 +33,7 @@ import numpy as np
 from workbench.controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
 from workbench.controllers.sac import DEFAULT_TORQUE, MLPActor, load_actor
 from workbench.errors import ConfigError, DataFormatError
-from workbench.models.parameters import as_double_pendulum
+from workbench.models.double_pendulum.parameters import as_double_pendulum
 from workbench.models.systems import CARTPOLE_SUITE, V2_SUITE, get_system
 from workbench.scores import final_state_success, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate

@@ -30,7 +30,7 @@ import numpy as np
 
 from workbench.controllers.sac import FEATURES, MLPActor, SACController
 from workbench.errors import ConfigError, DataFormatError
-from workbench.models.parameters import as_double_pendulum
+from workbench.models.double_pendulum.parameters import as_double_pendulum
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, Randomization, RewardConfig
 from workbench.training.runlog import append_row, read_rows, rewrite_log, save_figure, upgrade_log
 from workbench.training.sb3_zips import actor_from_sb3, load_sac, read_sac_zip

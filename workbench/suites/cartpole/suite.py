@@ -116,6 +116,7 @@ class CartPoleSuite(Suite):
     name = SWINGUP_VERSION
     bound_label = "force limit [N]"
     robustness_protocols = ("v2", ROBUSTNESS_VERSION)  # "v2": the CLI's default name, our grid here
+    reference_names = (REFERENCE,)
 
     # -- the API's verbs ---------------------------------------------------------------------------------------
 

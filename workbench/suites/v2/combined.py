@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.systems import COMBINED, actuated_joint, check_system, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.scores import final_state_success

@@ -6,7 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from workbench.models.parameters import as_double_pendulum, v2_parameters
+from workbench.models.double_pendulum.parameters import as_double_pendulum, v2_parameters
 from workbench.models.systems import AI_OLYMPICS_V2, check_system, get_system
 from workbench.scores import PerformanceCriteria, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate

@@ -192,7 +192,7 @@ class V2Suite(Suite):
         return run_performance(controller, target.name, plant_torque=bound, progress=progress)
 
     def score_trajectory(self, trajectory: Trajectory, target: System, bound: float | None) -> PerformanceResult:
-        from workbench.models.parameters import v2_parameters
+        from workbench.models.double_pendulum.parameters import v2_parameters
         from workbench.scores import performance_criteria
         from workbench.suites.v2.performance import PerformanceResult
 

@@ -1,7 +1,9 @@
 """The double pendulum as a kinematic chain of rigid bodies: the one description behind every face.
 
-`link_chain` turns a parameter vector into joints and bodies. `workbench.models.pinocchio_model` builds the Pinocchio
-model from it (with floats), and `workbench.models.symbolic` runs a generic recursive Newton-Euler algorithm over the
+`link_chain` turns a parameter vector into joints and bodies. `workbench.models.double_pendulum.pinocchio_model`
+builds the Pinocchio
+model from it (with floats), and `workbench.models.double_pendulum.symbolic` runs a generic recursive Newton-Euler
+algorithm over the
 Pinocchio model's tree with the same function evaluated on CasADi symbols, so that the physical parameters
 stay symbolic inputs. The function only uses ``+ - *`` so that it works for floats and for CasADi expressions.
 

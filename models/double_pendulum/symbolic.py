@@ -2,11 +2,13 @@
 
 The equations are not retyped: a generic recursive Newton-Euler algorithm walks the Pinocchio model's tree
 (parents, joint axes, placement rotations) and takes the parameter-dependent quantities (placements, masses,
-centres of mass, inertias) from `workbench.models.chain.link_chain` evaluated on CasADi symbols, the same function the
+centres of mass, inertias) from `workbench.models.double_pendulum.chain.link_chain` evaluated on CasADi symbols, the
+same function the
 Pinocchio model is built from. ``M(q)`` comes from the algorithm with unit accelerations, the bias from zero
 acceleration; rotor inertia and friction are added as in spec 1.3.
 
-All functions take ``p``, shape (15,), in the order of `workbench.models.parameters.PARAMETER_NAMES`, so a batch of
+All functions take ``p``, shape (15,), in the order of `workbench.models.double_pendulum.parameters.PARAMETER_NAMES`,
+so a batch of
 rollouts can have one model each.
 """
 
@@ -19,10 +21,11 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from workbench.models.chain import link_chain, rotor_inertia_matrix
-from workbench.models.expressions import rk4_expr, solve_2x2_expr
-from workbench.models.parameters import PARAMETER_NAMES, DoublePendulumParameters, load_parameters
-from workbench.models.pinocchio_model import build_pinocchio_model
+from workbench.models.base import SymbolicTwin
+from workbench.models.double_pendulum.chain import link_chain, rotor_inertia_matrix
+from workbench.models.double_pendulum.parameters import PARAMETER_NAMES, DoublePendulumParameters, load_parameters
+from workbench.models.double_pendulum.pinocchio_model import build_pinocchio_model
+from workbench.models.expressions import solve_2x2_expr
 
 __all__ = ["SymbolicDynamics", "symbolic_dynamics"]
 
@@ -43,7 +46,7 @@ def _axis_rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
     return ca.cos(angle) * ca.SX.eye(3) + ca.sin(angle) * _skew(k) + (1 - ca.cos(angle)) * (k @ k.T)
 
 
-class SymbolicDynamics:
+class SymbolicDynamics(SymbolicTwin):
     """CasADi expressions and functions of the double pendulum dynamics.
 
     Parameters
@@ -55,6 +58,8 @@ class SymbolicDynamics:
     params : DoublePendulumParameters, optional
         The parameters the model was built from (for the consistency check); default model_1.0.
     """
+
+    nx, nu, n_params = NX, NU, NP
 
     def __init__(self, model: pin.Model | None = None, params: DoublePendulumParameters | None = None) -> None:
         params = params if params is not None else load_parameters("model_1.0")
@@ -80,7 +85,9 @@ class SymbolicDynamics:
                 or not np.allclose(inertia.lever, np.asarray(link.com, float), atol=1e-14)
                 or not np.isclose(np.asarray(joint.axis) @ inertia.inertia @ np.asarray(joint.axis), link.inertia_com)
             ):
-                raise ValueError(f"joint {i} of the Pinocchio model does not match workbench.models.chain.link_chain")
+                raise ValueError(
+                    f"joint {i} of the Pinocchio model does not match workbench.models.double_pendulum.chain.link_chain"
+                )
             tree.append((int(model.parents[i]), np.asarray(joint.axis, float), np.asarray(placement.rotation)))
         return tree
 
@@ -149,70 +156,18 @@ class SymbolicDynamics:
         rhs = u - self.bias_expr(q, dq, p) - self.friction_expr(dq, p)
         return ca.vertcat(dq, solve_2x2_expr(M, rhs))
 
-    def rk4_expr(self, x: Any, u: Any, p: Any, dt: Any) -> ca.SX:
-        """One classic RK4 step with the torque held (spec 2.1)."""
-        return rk4_expr(self.rhs_expr, x, u, p, dt)
-
-    def euler_expr(self, x: Any, u: Any, p: Any, dt: Any) -> ca.SX:
-        """One explicit Euler step."""
-        return x + dt * self.rhs_expr(x, u, p)
-
     def energy_expr(self, x: Any, p: Any) -> tuple[ca.SX, ca.SX]:
         """Kinetic ``1/2 dq^T M dq`` and potential energy (zero at the shoulder) [J]."""
         q, dq = x[:2], x[2:]
         kinetic = 0.5 * ca.dot(dq, self.mass_matrix_expr(q, p) @ dq)
         return kinetic, self._rnea(q, ca.SX.zeros(2), ca.SX.zeros(2), p, p[14])[1]
 
-    # -- functions -----------------------------------------------------------------------------------------
-    @cached_property
-    def _sym(self) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-        return ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("p", NP), ca.SX.sym("dt")
-
-    @cached_property
-    def rhs(self) -> ca.Function:
-        """``f(x (4), u (2), p (15)) -> dx (4)``."""
-        x, u, p, _ = self._sym
-        return ca.Function("rhs", [x, u, p], [self.rhs_expr(x, u, p)], ["x", "u", "p"], ["dx"])
-
-    @cached_property
-    def mass_matrix(self) -> ca.Function:
-        """``M(q (2), p (15)) -> (2, 2)``."""
-        x, _, p, _ = self._sym
-        return ca.Function("M", [x[:2], p], [self.mass_matrix_expr(x[:2], p)], ["q", "p"], ["M"])
-
-    @cached_property
-    def bias(self) -> ca.Function:
-        """``h(q (2), dq (2), p (15)) -> C dq - G (2)``."""
-        q, dq, p = ca.SX.sym("q", 2), ca.SX.sym("dq", 2), self._sym[2]
-        return ca.Function("bias", [q, dq, p], [self.bias_expr(q, dq, p)], ["q", "dq", "p"], ["h"])
-
+    # -- functions (the others: `workbench.models.base.SymbolicTwin`) --------------------------------------------
     @cached_property
     def energy(self) -> ca.Function:
         """``E(x (4), p (15)) -> (kinetic, potential)`` [J]."""
         x, _, p, _ = self._sym
         return ca.Function("energy", [x, p], list(self.energy_expr(x, p)), ["x", "p"], ["T", "V"])
-
-    @cached_property
-    def jacobians(self) -> ca.Function:
-        """Continuous linearisation ``(x, u, p) -> (A = df/dx (4, 4), B = df/du (4, 2))``."""
-        x, u, p, _ = self._sym
-        f = self.rhs_expr(x, u, p)
-        return ca.Function("jacobians", [x, u, p], [ca.jacobian(f, x), ca.jacobian(f, u)], ["x", "u", "p"], ["A", "B"])
-
-    @cached_property
-    def rk4_step(self) -> ca.Function:
-        """``(x, u, p, dt) -> x_next`` (one RK4 step)."""
-        x, u, p, dt = self._sym
-        return ca.Function("rk4", [x, u, p, dt], [self.rk4_expr(x, u, p, dt)], ["x", "u", "p", "dt"], ["xn"])
-
-    @cached_property
-    def rk4_jacobians(self) -> ca.Function:
-        """Exact Jacobians of the RK4 step: ``(x, u, p, dt) -> (Ad (4, 4), Bd (4, 2))``."""
-        x, u, p, dt = self._sym
-        xn = self.rk4_expr(x, u, p, dt)
-        return ca.Function(
-            "rk4_jac", [x, u, p, dt], [ca.jacobian(xn, x), ca.jacobian(xn, u)], ["x", "u", "p", "dt"], ["Ad", "Bd"]
-        )
 
 
 _DEFAULT: SymbolicDynamics | None = None

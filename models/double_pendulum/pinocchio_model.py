@@ -1,4 +1,4 @@
-"""Pinocchio model of the double pendulum, built from `workbench.models.chain.link_chain`, and its URDF.
+"""Pinocchio model of the double pendulum, built from `workbench.models.double_pendulum.chain.link_chain`, and its URDF.
 
 Pinocchio computes the rigid-body terms (``crba``, ``nonLinearEffects``); the rotor inertia (spec 1.3) and
 the friction ``b dq + cf arctan(100 dq)`` are added on top, exactly as in the protocol.
@@ -6,11 +6,14 @@ the friction ``b dq + cf arctan(100 dq)`` are added on top, exactly as in the pr
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 
-from workbench.models.chain import JOINT_AXIS, link_chain, rotor_inertia_matrix
-from workbench.models.parameters import DoublePendulumParameters
+from workbench.models.base import RigidBodyDynamics
+from workbench.models.double_pendulum.chain import JOINT_AXIS, link_chain, rotor_inertia_matrix
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters
 
 __all__ = ["PinocchioDynamics", "build_pinocchio_model", "to_urdf"]
 
@@ -84,8 +87,9 @@ def to_urdf(params: DoublePendulumParameters) -> str:
     return "\n".join(parts) + "\n"
 
 
-class PinocchioDynamics:
-    """Numeric dynamics of one parameter set through Pinocchio.
+class PinocchioDynamics(RigidBodyDynamics):
+    """Numeric dynamics of one parameter set through Pinocchio (`workbench.models.base.RigidBodyDynamics`), with
+    the rotor inertia and the friction of spec 1.3.
 
     Parameters
     ----------
@@ -97,36 +101,15 @@ class PinocchioDynamics:
         self.params = params
         self.model = build_pinocchio_model(params)
         self.data = self.model.createData()
-        self._rotor = np.array(rotor_inertia_matrix(params.vector()), dtype=float)
+        self.extra_inertia = np.array(rotor_inertia_matrix(params.vector()), dtype=float)
         self._b = np.array([params.b1, params.b2])
         self._cf = np.array([params.cf1, params.cf2])
-
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """Mass matrix including the rotor inertia, shape (2, 2), for ``q`` shape (2,) [rad]."""
-        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
-        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
-        return M + self._rotor
-
-    def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Coriolis, centrifugal and gravity torques ``C dq - G``, shape (2,) [Nm]."""
-        return pin.nonLinearEffects(self.model, self.data, np.asarray(q, float), np.asarray(dq, float)).copy()
 
     def friction(self, dq: np.ndarray) -> np.ndarray:
         """Friction torques ``b dq + cf arctan(100 dq)``, shape (2,) [Nm]."""
         dq = np.asarray(dq, dtype=float)
         return self._b * dq + self._cf * np.arctan(100.0 * dq)
 
-    def rhs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """State derivative ``[dq, ddq]``, shape (4,), for state ``x`` shape (4,) and joint torques ``u`` (2,)."""
-        x = np.asarray(x, dtype=float)
-        q, dq = x[:2], x[2:]
-        ddq = np.linalg.solve(self.mass_matrix(q), np.asarray(u, float) - self.bias(q, dq) - self.friction(dq))
-        return np.concatenate([dq, ddq])
-
-    def energy(self, x: np.ndarray) -> tuple[float, float]:
-        """Kinetic and potential energy [J] (potential zero at the shoulder height)."""
-        x = np.asarray(x, dtype=float)
-        q, dq = x[:2], x[2:]
-        kinetic = 0.5 * dq @ self.mass_matrix(q) @ dq
-        potential = pin.computePotentialEnergy(self.model, self.data, q)
-        return float(kinetic), float(potential)
+    def generalised_force(self, u: Any) -> np.ndarray:
+        """The joint torques ``u``, shape (2,) [Nm] (the actuation selection is the simulator's)."""
+        return np.asarray(u, float)
