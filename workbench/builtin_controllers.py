@@ -1,10 +1,34 @@
 """Registrations of the built-in controllers (entry points only: nothing heavy is imported here).
 
 Every entry says which systems it is defined for (default the acrobot and the pendubot); a factory is called as
-``factory(system)`` (the cart-pole's as ``factory(system, config=None)``).
+``factory(system)`` (the cart-pole's as ``factory(system, config=None)``). This module is data: `BUILTINS` holds
+the arguments of `workbench.registry.register` for each entry, and the registry registers them when it is first
+asked (so the registry imports this module and never the other way round).
 """
 
-from workbench.registry import register
+from __future__ import annotations
+
+from typing import Any
+
+#: The built-in entries: the positional and keyword arguments of `workbench.registry.register`, in order.
+BUILTINS: list[tuple[tuple[str, str], dict[str, Any]]] = []
+
+
+def register(
+    name: str,
+    entry_point: str,
+    *,
+    systems: tuple[str, ...] | None = None,
+    description: str = "",
+    plant_torque: float | None = None,
+    data_files: tuple[str, ...] = (),
+) -> None:
+    """Add a built-in entry to `BUILTINS`; the registry's defaults where an option is None (`systems`: the
+    acrobot and the pendubot; `plant_torque`: 6 Nm). Checked when the registry registers it."""
+    options: dict[str, Any] = {"description": description, "data_files": data_files}
+    options |= {k: v for k, v in (("systems", systems), ("plant_torque", plant_torque)) if v is not None}
+    BUILTINS.append(((name, entry_point), options))
+
 
 register(
     "lqr",

@@ -409,4 +409,6 @@ def _ensure_builtins() -> None:
     global _BUILTINS_LOADED
     if not _BUILTINS_LOADED:
         _BUILTINS_LOADED = True
-        importlib.import_module("workbench.builtin_controllers")
+        builtins = importlib.import_module("workbench.builtin_controllers")
+        for args, options in builtins.BUILTINS:
+            register(*args, **options)
