@@ -244,3 +244,9 @@ def cartpole_sac_snes(system: Any = "cartpole", config: Any = None) -> CartPoleP
 def cartpole_td3_snes(system: Any = "cartpole", config: Any = None) -> CartPolePolicy:
     """The shipped TD3 policy fine-tuned by SNES (``controllers/data/cartpole/td3-snes.npz``)."""
     return shipped_cartpole_policy("cartpole_td3_snes", system, config)
+
+
+def policy_controller(path: str | os.PathLike[str], system: str) -> CartPolePolicy:
+    """The controller of an exported actor file on the cart-pole ``system`` (the cart-pole's
+    `workbench.models.systems.PlantModel.policy_loader`)."""
+    return load_cartpole_policy(path)

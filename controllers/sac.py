@@ -304,3 +304,9 @@ def shipped_evolsac(system: str) -> SACController:
 def shipped_evolsac_robust(system: str) -> SACController:
     """The shipped EvolSAC policy fine-tuned with the robust objective (performance and grid successes)."""
     return SACController(load_actor(shipped_policy_path(system, "evolsac-robust")), system)
+
+
+def policy_controller(path: str | os.PathLike[str], system: str) -> SACController:
+    """The controller of a learned-policy file (an exported actor ``.npz`` or an SB3 ``.zip``) on ``system``
+    (the double pendulum's `workbench.models.systems.PlantModel.policy_loader`)."""
+    return SACController(load_policy(path, system), system)

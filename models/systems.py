@@ -136,6 +136,14 @@ class PlantModel:
         from the control bounds (the ``"full"`` actuation is the identity).
     dynamics_factory : callable
         Returns the shared `SymbolicModel` (imports CasADi on first call).
+    state_box : tuple of float
+        Half-widths of the symmetric box of states a controller's contract check draws from (``-box .. box``),
+        shape (nx,), in `state_units`.
+    csv_columns : tuple of str, optional
+        A published header of its trajectory CSV (the AI Olympics' for the double pendulum); None: ``time``,
+        the state names and the control names.
+    policy_loader : str
+        ``"module:attr"`` of ``loader(path, system) -> controller`` for a learned-policy file on this model.
     """
 
     name: str
@@ -148,6 +156,9 @@ class PlantModel:
     limit_field: str
     selection_rule: Callable[[tuple[float, ...]], tuple[float, ...]]
     dynamics_factory: Callable[[], SymbolicModel]
+    state_box: tuple[float, ...]
+    csv_columns: tuple[str, ...] | None
+    policy_loader: str
 
     def __post_init__(self) -> None:
         if len(self.state_names) % 2 or len(self.state_units) != len(self.state_names):
@@ -220,6 +231,10 @@ DOUBLE_PENDULUM = PlantModel(
     limit_field="torque_limit",
     selection_rule=_one_passive_joint,
     dynamics_factory=_double_pendulum_dynamics,
+    # every angle the arms can reach wrapped twice, fast velocities
+    state_box=(7.0, 7.0, 20.0, 20.0),
+    csv_columns=("time", "pos_meas1", "pos_meas2", "vel_meas1", "vel_meas2", "tau_con1", "tau_con2"),
+    policy_loader="workbench.controllers.sac:policy_controller",
 )
 
 CARTPOLE = PlantModel(
@@ -242,6 +257,10 @@ CARTPOLE = PlantModel(
     limit_field="force_limit",
     selection_rule=_all_actuated,
     dynamics_factory=_cartpole_dynamics,
+    # the cart within 1.5 m of the origin at 5 m/s, the pole wrapped twice at 20 rad/s
+    state_box=(1.5, 7.0, 5.0, 20.0),
+    csv_columns=None,
+    policy_loader="workbench.controllers.cartpole_policy:policy_controller",
 )
 
 PLANT_MODELS: tuple[PlantModel, ...] = (DOUBLE_PENDULUM, CARTPOLE)

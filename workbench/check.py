@@ -32,7 +32,7 @@ import numpy as np
 
 from workbench.controllers.base import is_batch_controller, is_scalar_controller
 from workbench.models.errors import ConfigError
-from workbench.models.systems import System, get_system
+from workbench.models.systems import DOUBLE_PENDULUM, System, get_system
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -47,12 +47,9 @@ __all__ = ["BATCH_ATOL", "BATCH_RTOL", "CheckItem", "CheckReport", "check_contro
 #: and far below any torque that moves the arms.
 BATCH_RTOL = 1e-5
 BATCH_ATOL = 5e-4
-#: The state box the checks draw from: every angle the arms can reach wrapped twice, fast velocities.
-STATE_LOW = np.array([-7.0, -7.0, -20.0, -20.0])
-STATE_HIGH = -STATE_LOW
-#: The box of each plant model (by `workbench.models.systems.PlantModel.name`), symmetric: ``-high .. high``. The
-#: cart-pole's: the cart within 1.5 m of the origin at 5 m/s, the pole wrapped twice at 20 rad/s.
-STATE_BOXES = {"double_pendulum": STATE_HIGH, "cartpole": np.array([1.5, 7.0, 5.0, 20.0])}
+#: The state box the checks draw from for the double pendulum (each model's: `PlantModel.state_box`).
+STATE_HIGH = np.array(DOUBLE_PENDULUM.state_box)
+STATE_LOW = -STATE_HIGH
 #: Time step between the calls [s] of the double pendulum (the protocols' 2 ms); a system's own ``dt`` else.
 DT = 0.002
 
@@ -209,7 +206,8 @@ def check_controller(
         Control bound of the actuated component: the double pendulum's torque [Nm], default a spec's own
         (`workbench.registry.plant_torque`), 6 for objects; the cart-pole's force [N], default 2.5.
     n_states : int
-        States drawn uniformly from the model's box (`STATE_BOXES`; ``seed``), fed as a sequence at the
+        States drawn uniformly from the model's box (`workbench.models.systems.PlantModel.state_box`; ``seed``), fed
+        as a sequence at the
         system's time step (2 ms for the double pendulum, 10 ms for the cart-pole).
     batch_rows : int
         Rollouts of the batch == scalar check.
@@ -238,7 +236,7 @@ def check_controller(
     else:  # an object that may not be a controller: the interface check says what it lacks
         ctrl, label = controller, type(controller).__name__
     scenario = default_scenario(target, controller, plant_torque)
-    high = STATE_BOXES[target.model.name]
+    high = np.array(target.model.state_box)
     xs = np.random.default_rng(seed).uniform(-high, high, size=(n_states, target.nx))
     calls = _Calls(nu=target.nu, dt=target.dt, unit=target.model.control_units[0])
     items: list[CheckItem] = []

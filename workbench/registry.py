@@ -202,8 +202,7 @@ def source_modules(spec: str, system: str) -> tuple[str | Path, ...]:
     if spec in _REGISTRY:
         return (_REGISTRY[spec].entry_point.partition(":")[0],)
     if _policy_file(spec) is not None:
-        loader = _POLICY_LOADERS.get(get_system(system).model.name, "workbench.controllers.sac:SACController")
-        return (loader.partition(":")[0],)
+        return (get_system(system).model.policy_loader.partition(":")[0],)
     path = plugin_file(spec)
     if path is not None:
         return (path.resolve(),)
@@ -292,20 +291,10 @@ def _policy_file(spec: str) -> Path | None:
     return Path(spec) if spec.lower().endswith(POLICY_SUFFIXES) and ":" not in spec else None
 
 
-#: The loader of a learned-policy file by plant model (`workbench.models.systems.PlantModel.name`), ``loader(path)``;
-#: the
-#: double pendulum's (an exported actor or an SB3 zip) is `workbench.controllers.sac.SACController`.
-_POLICY_LOADERS = {"cartpole": "workbench.controllers.cartpole_policy:load_cartpole_policy"}
-
-
 def _policy_controller(policy: Path, system: str) -> Any:
-    """The controller of a learned-policy file on ``system``."""
-    loader = _POLICY_LOADERS.get(get_system(system).model.name)
-    if loader is not None:
-        return load_attr(loader)(policy)
-    from workbench.controllers.sac import SACController, load_policy
-
-    return SACController(load_policy(policy, system), system)
+    """The controller of a learned-policy file on ``system``: its plant model's loader
+    (`workbench.models.systems.PlantModel.policy_loader`)."""
+    return load_attr(get_system(system).model.policy_loader)(policy, system)
 
 
 def make(spec: str, system: str) -> Any:

@@ -17,18 +17,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from workbench.errors import DataFormatError
+from workbench.models.systems import DOUBLE_PENDULUM, PlantModel
 from workbench.models.tables import read_table, write_table
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from workbench.models.systems import PlantModel
-
 __all__ = ["CSV_COLUMNS", "Rollouts", "Trajectory", "csv_columns", "read_trajectory_csv", "write_trajectory_csv"]
 
-CSV_COLUMNS = ("time", "pos_meas1", "pos_meas2", "vel_meas1", "vel_meas2", "tau_con1", "tau_con2")
-#: Models whose trajectory CSV has a published format of its own (by `workbench.models.systems.PlantModel.name`).
-_OFFICIAL_COLUMNS = {"double_pendulum": CSV_COLUMNS}
+CSV_COLUMNS: tuple[str, ...] = DOUBLE_PENDULUM.csv_columns or ()
 
 
 def csv_columns(model: PlantModel | None = None) -> tuple[str, ...]:
@@ -37,7 +34,7 @@ def csv_columns(model: PlantModel | None = None) -> tuple[str, ...]:
     ds, dtheta, force``)."""
     if model is None:
         return CSV_COLUMNS
-    return _OFFICIAL_COLUMNS.get(model.name, ("time", *model.state_names, *model.control_names))
+    return model.csv_columns or ("time", *model.state_names, *model.control_names)
 
 
 def _frozen_array(a: Any, shape: tuple[int | None, ...], name: str) -> np.ndarray:
