@@ -2,13 +2,16 @@
 it): no console errors, a click on a column header reorders the rows, every link and image resolves."""
 
 import os
+import re
 import shutil
 from pathlib import Path
 
 import pytest
 
 from workbench.comparison import compare
-from workbench.site import CHROMIUM, browse, write_site
+from workbench.site import CHROMIUM, browse, format_interval, format_value, write_site
+
+REPORTS = Path(__file__).resolve().parents[1] / "reports"
 
 ZERO = """
 import numpy as np
@@ -47,12 +50,70 @@ def test_site_pages_and_files(site):
     assert write_site(site) == index  # regenerated from the files alone
 
 
+def test_controller_pages_use_the_index_headings_rounding_and_units(site):
+    page = (site / "pendubot" / "tvlqr" / "index.html").read_text()
+    for heading in ("Swingup Time [s]", "Energy [J]", "Velocity Noise [%]", "Time delay [%]", "Final Score"):
+        assert f"<th>{heading}</th>" in page
+    assert "measurement_noise" not in page and "swingup_time" not in page  # the records' keys are not headings
+    assert re.search(r"\d\.\d{5,}", page) is None  # rounded: no 1.6780000000000013
+    assert "computed at commit" in page and "the checkout whose code computed these figures" in page
+
+
+def test_the_index_marks_intervals_tests_and_success_one_way(site):
+    text = (site / "index.html").read_text()
+    assert "± 0.0<" not in text and "± 0.000<" not in text  # a test without noise shows its value alone
+    cells = re.findall(r'<td class="next[^"]*"[^>]*>([^<]*)</td>', text)
+    assert cells and set(cells) <= {"≈", "≠", "n/a"} and "n/a" in cells  # the published rows have no test
+    success = re.findall(r"<td class=\"more\" data-value=\"[^\"]*\">(yes|no|[^<]*)</td>", text)
+    assert "yes" in success and "no" in success and "True" not in success and "1" not in success
+
+
+def test_values_are_formatted_like_the_boards():
+    assert format_value("Swingup Time [s]", 1.6780000000000013) == "1.68"
+    assert format_value("Swingup Success", 1) == format_value("Swing-up Success", True) == "yes"
+    assert format_value("Swing-up Success", False) == "no" and format_value("Swing-up Time [s]", float("inf")) == "inf"
+    assert format_interval("Model [%]", 63.3, 0.0) == (
+        "63.3",
+        "the same on every seed: this test draws nothing from the seed",
+    )
+    assert format_interval("Model [%]", 57.142857142857, 7.1e-15)[0] == "57.1"  # equal seeds up to rounding
+    assert format_interval("Final Score", 0.7261, 0.0061)[0] == "0.726 ± 0.006"
+    assert format_interval("Final Score", 0.703, float("nan")) == ("0.703", "")  # a published row
+
+
+@pytest.fixture(scope="module")
+def committed_site(tmp_path_factory):
+    """The site of the committed boards (`reports/`), written into a copy: the real tables, cart-pole included."""
+    out = tmp_path_factory.mktemp("committed") / "reports"
+    shutil.copytree(REPORTS, out, ignore=shutil.ignore_patterns("index.html", "site.css", "site.js"))
+    write_site(out)
+    return out
+
+
+def test_cartpole_rows_have_pages(committed_site):
+    text = (committed_site / "index.html").read_text()
+    assert 'href="cartpole/cartpole-min-time-tvlqr/index.html"' in text
+    page = (committed_site / "cartpole" / "cartpole-min-time-tvlqr" / "index.html").read_text()
+    for heading in ("Swing-up Time [s]", "Pole Length [%]", "Overall Robustness"):
+        assert f"<th>{heading}</th>" in page
+    assert re.search(r"\d\.\d{5,}", page) is None
+
+
+@needs_chromium
+def test_the_committed_boards_fit_a_1400_px_window(committed_site):
+    report = browse(committed_site / "index.html", width=1400)
+    assert report["page_width"] <= 1400  # every table readable without scrolling sideways
+    assert report["more_columns"]  # the performance criteria and provenance are one switch away
+    assert report["console_errors"] == [] and report["broken_links"] == [] and report["broken_images"] == []
+
+
 @needs_chromium
 def test_site_in_headless_chromium(site, tmp_path):
     shot = tmp_path / "site.png"
     report = browse(site / "index.html", screenshot=shot)
     assert report["console_errors"] == []
     assert report["reordered"]  # the click on "RealAI Score" sorted the rows by it
+    assert report["page_width"] <= 1400 and report["more_columns"]
     assert report["broken_links"] == [] and report["broken_images"] == []
     assert len(report["pages"]) == 3  # the index and both controllers' pages
     assert shot.stat().st_size > 10_000

@@ -113,7 +113,8 @@ def plot_robustness(
     if names:
         flags = [[[float(r["success"]) for r in m if r["parameter"] == n] for n in names] for m in model]
         grid = np.mean(flags, axis=0)
-        ax.imshow(grid, aspect="auto", cmap="RdYlGn", vmin=0, vmax=1)
+        image = ax.imshow(grid, aspect="auto", cmap="RdYlGn", vmin=0, vmax=1)
+        fig.colorbar(image, ax=ax, fraction=0.08, pad=0.03, label="success rate", ticks=[0, 0.5, 1])
         ax.set_yticks(range(len(names)), names)
         ax.set_xticks([0, 10, 20], ["-25 %", "nominal", "+25 %"])
     ax.set_title("model parameters (success" + (f", mean of {len(seeds)} seeds)" if len(seeds) > 1 else ")"))

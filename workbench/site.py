@@ -25,66 +25,149 @@ from models.tables import atomic_write
 from workbench.leaderboard import (
     CARTPOLE_COLUMNS,
     CARTPOLE_ROBUSTNESS_COLUMNS,
+    CARTPOLE_SWINGUP_COLUMNS,
     CI_SUFFIX,
     COMBINED_COLUMN,
     INTERVAL_COLUMNS,
     PERFORMANCE_COLUMNS,
     ROBUSTNESS_COLUMNS,
     interval_digits,
-    with_interval,
+    seed_finals,
+    seed_scores,
 )
 
-__all__ = ["browse", "write_site"]
+__all__ = ["browse", "format_interval", "format_value", "write_site"]
 
-_TABLE_COLUMNS = ["Rank", "Controller", "Source", "Final Score", "≈ Next", "RealAI Score", "Overall Robustness Score",
-                  *[c for c in ROBUSTNESS_COLUMNS.values() if c != "Overall Robustness Score"], COMBINED_COLUMN,
-                  *[c for c in PERFORMANCE_COLUMNS.values() if c != "RealAI Score"], "Seeds", "Plant Torque [Nm]",
-                  "Status"]  # fmt: skip
-_FIGURES = (("timeseries.png", "performance run (10 s)"), ("robustness.png", "robustness over the seeds"),
-            ("swingup.gif", "swing-up"))  # fmt: skip
+#: The v2 board's columns on the site: the ranking and the robustness test at first sight (`_MAIN_COLUMNS`), the
+#: performance criteria and the provenance behind the "all columns" switch, so that the table fits a 1,400 px window.
+_MAIN_COLUMNS = [
+    "Rank",
+    "Controller",
+    "Final Score",
+    "≈ Next",
+    "RealAI Score",
+    "Overall Robustness Score",
+    *[c for c in ROBUSTNESS_COLUMNS.values() if c != "Overall Robustness Score"],
+    COMBINED_COLUMN,
+]
+_TABLE_COLUMNS = [*_MAIN_COLUMNS, "Source", *[c for c in PERFORMANCE_COLUMNS.values() if c != "RealAI Score"],
+                  "Seeds", "Plant Torque [Nm]", "Status"]  # fmt: skip
+#: Decimals of each number the site shows (the boards' markdown rounding, `workbench.leaderboard.to_markdown`).
+_DIGITS = {"Swingup Time [s]": 2, "Energy [J]": 2, "Torque Cost [N²m²]": 2, "Torque Smoothness [Nm]": 3,
+           "Velocity Cost [m²/s²]": 2, "RealAI Score": 3, COMBINED_COLUMN: 1, "Plant Torque [Nm]": 1,
+           "Swing-up Time [s]": 2, "Final Tip Distance [m]": 3, "Max Cart Excursion [m]": 2, "Force Limit [N]": 1,
+           **{c: interval_digits(c) for c in INTERVAL_COLUMNS},
+           **{c: 3 if c == "Overall Robustness" else 1 for c in CARTPOLE_ROBUSTNESS_COLUMNS.values()}}  # fmt: skip
+_SUCCESS_COLUMNS = ("Swingup Success", "Swing-up Success")
+_TEXT_COLUMNS = ("Controller", "Source", "Status", "Seeds")
+#: Columns drawn with their interval as a whisker (a bar from 0 to the mean on a 0-1 scale).
+_WHISKER_COLUMNS = ("Final Score", "Overall Robustness Score", "Overall Robustness")
+_FIGURES = {
+    "v2": (
+        ("timeseries.png", "performance run (10 s)"),
+        ("robustness.png", "robustness over the seeds"),
+        ("swingup.gif", "swing-up"),
+    ),
+    "cartpole": (
+        ("timeseries.png", "swing-up run (3 s) and the tip's distance to the upright tip"),
+        ("robustness.png", "our robustness grid over the seeds"),
+        ("swingup.gif", "swing-up"),
+    ),
+}
+_SAME_ON_EVERY_SEED = "the same on every seed: this test draws nothing from the seed"
 
 
 def _esc(value: Any) -> str:
     return html.escape(str(value), quote=True)
 
 
+def _finite(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _number(value: Any, digits: int) -> str:
-    return "-" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:.{digits}f}"
+    return f"{value:.{digits}f}" if _finite(value) else "-"
+
+
+def format_value(column: str, value: Any) -> str:
+    """A board's cell as the site shows it, on the index and on the controller pages alike: success as yes / no,
+    numbers at the column's decimals (`_DIGITS`), ``inf`` kept (a cart-pole entry that never swings up)."""
+    if column in _SUCCESS_COLUMNS:
+        missing = value is None or (isinstance(value, float) and math.isnan(value))
+        return "-" if missing else "yes" if bool(value) else "no"
+    if isinstance(value, float) and math.isinf(value):
+        return "inf"
+    if column in _DIGITS and isinstance(value, int | float) and not isinstance(value, bool):
+        return _number(value, _DIGITS[column])
+    missing = value is None or (isinstance(value, float) and math.isnan(value))
+    return "-" if missing else str(value)
+
+
+def format_interval(column: str, mean: Any, half: Any) -> tuple[str, str]:
+    """``(text, title)`` of a mean over seeds: ``"mean ± half"``, or the mean alone with a note in ``title``
+    when every seed gave the same value (a test without noise) or there is no interval (one seed, a published
+    row)."""
+    if not _finite(mean):
+        return "-", ""
+    text = format_value(column, mean)
+    if not _finite(half):
+        return text, ""
+    if half <= 1e-9 * max(1.0, abs(mean)):  # every seed gave the same value (up to the mean's rounding)
+        return text, _SAME_ON_EVERY_SEED
+    return f"{text} ± {format_value(column, half)}", "mean ± half-width of the 95 % interval over the seeds"
 
 
 def _whisker(mean: float, half: float) -> str:
-    """An inline SVG bar (0 .. 1 over 100 px) with the interval as a whisker."""
-    if not math.isfinite(mean):
+    """An inline SVG bar of the mean on a 0-1 scale (120 px) with its 95 % interval as a dark whisker and caps
+    taller than the bar, drawn at least 3 px wide so that a narrow interval stays visible."""
+    if not _finite(mean):
         return ""
-    x = max(0.0, min(1.0, mean)) * 100
-    bar = f'<rect x="0" y="3" width="{x:.1f}" height="8" fill="#4a7fb5"/>'
-    if math.isfinite(half) and half > 0:
-        lo, hi = max(0.0, mean - half) * 100, min(1.0, mean + half) * 100
-        bar += f'<line x1="{lo:.1f}" x2="{hi:.1f}" y1="7" y2="7" stroke="#111" stroke-width="1.5"/>'
-        bar += "".join(f'<line x1="{v:.1f}" x2="{v:.1f}" y1="3" y2="11" stroke="#111"/>' for v in (lo, hi))
-    return f'<svg class="whisker" width="104" height="14" role="img" aria-label="{mean:.3f}">{bar}</svg>'
+    width = 120
+    x = max(0.0, min(1.0, mean)) * width
+    bar = f'<rect x="0" y="5" width="{x:.1f}" height="8" fill="#9dbbdb"/>'
+    if _finite(half) and half > 0:
+        lo, hi = max(0.0, mean - half) * width, min(1.0, mean + half) * width
+        if hi - lo < 3:
+            lo, hi = x - 1.5, x + 1.5
+        bar += f'<line x1="{lo:.1f}" x2="{hi:.1f}" y1="9" y2="9" stroke="#111" stroke-width="2"/>'
+        bar += "".join(f'<line x1="{v:.1f}" x2="{v:.1f}" y1="1" y2="17" stroke="#111" stroke-width="1.5"/>'
+                       for v in (lo, hi))  # fmt: skip
+    label = f"{mean:.3f}" + (f" ± {half:.3f}" if _finite(half) else "")
+    return f'<svg class="whisker" width="{width + 2}" height="18" role="img" aria-label="{label}">{bar}</svg>'
 
 
-def _cell(column: str, row: pd.Series, system: str, pages: set[str]) -> str:
+def _next_cell(row: pd.Series) -> str:
+    """``≈ Next``: ≈ not significantly different from the next computed row, ≠ different (both with the paired
+    test's p-value), n/a where no test applies (a published or reference row, the last computed row, one seed)."""
+    p = row.get("Next p", math.nan)
+    if not _finite(p):
+        return '<td class="next na" data-value="" title="no test: a published row, the last row or one seed">n/a</td>'
+    same = str(row.get("≈ Next", "")) == "≈"
+    symbol, words = ("≈", "not significantly different from") if same else ("≠", "significantly different from")
+    return f'<td class="next" data-value="{symbol}" title="{words} the next computed row (p = {p:.2g})">{symbol}</td>'
+
+
+def _cell(column: str, row: pd.Series, system: str, pages: set[str], css: str) -> str:
     value = row[column]
+    attr = f' class="{css}"' if css else ""
     if column == "Controller":
         name = _esc(value)
         slug = _slug(str(value))
         link = f'<a href="{system}/{slug}/index.html">{name}</a>' if slug in pages else name
-        return f'<td class="name" data-value="{name}">{link}</td>'
-    if column in INTERVAL_COLUMNS:
+        status = str(row.get("Status", "ok"))
+        title = f' title="{_esc(status)}"' if status != "ok" else ""
+        return f'<td class="name {css}" data-value="{name}"{title}>{link}</td>'
+    if column == "≈ Next":
+        return _next_cell(row)
+    if column + CI_SUFFIX in row.index:
         half = row.get(column + CI_SUFFIX, math.nan)
-        text = with_interval(value, half, interval_digits(column)) or "-"
-        whisker = _whisker(value, half) if column == "Final Score" else ""
-        return f'<td data-value="{_esc(value)}">{text} {whisker}</td>'
-    if column in _CARTPOLE_INTERVALS:
-        text = with_interval(value, row.get(column + CI_SUFFIX, math.nan), _CARTPOLE_INTERVALS[column]) or "-"
-        return f'<td data-value="{_esc(value)}">{text}</td>'
-    if isinstance(value, float):
-        digits = 3 if column in ("RealAI Score", "Torque Smoothness [Nm]") else 1 if column == COMBINED_COLUMN else 2
-        return f'<td data-value="{_esc(value)}">{_number(value, digits)}</td>'
-    missing = value is None or (isinstance(value, float) and math.isnan(value))
-    return f'<td class="name">{_esc("" if missing else value)}</td>'
+        text, title = format_interval(column, value, half)
+        whisker = _whisker(value, half) if column in _WHISKER_COLUMNS else ""
+        tip = f' title="{_esc(title)}"' if title else ""
+        return f'<td{attr} data-value="{_esc(value)}"{tip}>{text}{whisker}</td>'
+    if column in _TEXT_COLUMNS:
+        return f'<td class="name {css}">{_esc(format_value(column, value))}</td>'
+    return f'<td{attr} data-value="{_esc(value)}">{_esc(format_value(column, value))}</td>'
 
 
 def _slug(name: str) -> str:
@@ -93,37 +176,42 @@ def _slug(name: str) -> str:
     return slug(name)
 
 
-def _table(system: str, frame: pd.DataFrame, pages: set[str], columns: Sequence[str] = _TABLE_COLUMNS) -> str:
-    head = "".join(f'<th class="{"name" if c in ("Controller", "Source", "Status", "Seeds") else ""}">{_esc(c)}</th>'
-                   for c in columns)  # fmt: skip
+def _table(system: str, frame: pd.DataFrame, pages: set[str], columns: Sequence[str], main: Sequence[str]) -> str:
+    """The board as a sortable, filterable table; the columns not in ``main`` are hidden until "all columns"."""
+
+    def css(c: str) -> str:
+        return "more" if c not in main else ""
+
+    head = "".join(f'<th class="{"name " if c in _TEXT_COLUMNS else ""}{css(c)}">{_esc(c)}</th>' for c in columns)
     rows = []
     for _, row in frame.iterrows():
-        css = ' class="failed"' if str(row["Status"]).startswith("failed") else ""
-        cells = "".join(_cell(c, row, system, pages) for c in columns)
-        rows.append(f'<tr data-source="{_esc(row["Source"])}"{css}>{cells}</tr>')
+        failed = ' class="failed"' if not str(row["Status"]).startswith("ok") else ""
+        cells = "".join(_cell(c, row, system, pages, css(c)) for c in columns)
+        rows.append(f'<tr data-source="{_esc(row["Source"])}"{failed}>{cells}</tr>')
     return (
         f'<div class="filters" id="filter-{system}"><label>filter <input type="search" placeholder="name, status">'
-        '</label><label><input type="checkbox" checked> published rows</label></div>'
+        '</label><label><input type="checkbox" class="published" checked> published rows</label>'
+        '<label><input type="checkbox" class="more"> all columns (performance criteria, provenance)</label></div>'
         f'<table class="leaderboard" id="table-{system}" data-filter="filter-{system}"><thead><tr>{head}</tr></thead>'
         f"<tbody>{''.join(rows)}</tbody></table>"
     )
 
 
-#: The cart-pole board's interval columns (`workbench.leaderboard.cartpole_leaderboard_frame`) and decimals.
-_CARTPOLE_INTERVALS = {c: 3 if c == "Overall Robustness" else 1 for c in CARTPOLE_ROBUSTNESS_COLUMNS.values()}
 _CARTPOLE_TABLE = [c for c in CARTPOLE_COLUMNS if not c.endswith(CI_SUFFIX) and c not in
                    ("Protocol", "Config Hash", "Versions", "Platform", "Git Commit")]  # fmt: skip
+_CARTPOLE_MAIN = ["Rank", "Controller", "Swing-up Time [s]", "Swing-up Success", *CARTPOLE_ROBUSTNESS_COLUMNS.values()]
 
 
-def _cartpole_section(system: str, frame: pd.DataFrame, out: Path) -> str:
+def _cartpole_section(system: str, frame: pd.DataFrame, out: Path, pages: set[str]) -> str:
     """The cart-pole's board (`workbench.cartpole_comparison`): its table and the best entry's swing-up GIF."""
     gifs = sorted((out / system).glob("*/swingup.gif"))
     gif = f'<img src="{system}/{gifs[0].parent.name}/swingup.gif" alt="the best swing-up">' if gifs else ""
     return (
         f'<h2 id="{system}">{_esc(system)}</h2><p class="note">Ranked by the EvolSAC paper\'s swing-up time (s, lower '
-        "is better; the reference row is the time-optimal bound); the robustness columns are our own grid, not the "
-        f'paper\'s. <a href="{system}/leaderboard.md">leaderboard.md</a> · <a href="{system}/leaderboard.csv">'
-        f"leaderboard.csv</a></p>{_table(system, frame, set(), _CARTPOLE_TABLE)}{gif}"
+        "is better; the reference row is the limit of that time on this plant, not an entry); the robustness "
+        f'columns are our own grid, not the paper\'s. <a href="{system}/leaderboard.md">leaderboard.md</a> · '
+        f'<a href="{system}/leaderboard.csv">leaderboard.csv</a></p>'
+        f"{_table(system, frame, pages, _CARTPOLE_TABLE, _CARTPOLE_MAIN)}{gif}"
     )
 
 
@@ -156,45 +244,101 @@ def _bar_chart(frame: pd.DataFrame, path: Path, system: str) -> None:
     plt.close(fig)
 
 
-def _controller_page(system: str, record: dict[str, Any], folder: Path) -> str:
+def _one_row_table(columns: Sequence[str], row: pd.Series | dict[str, Any]) -> str:
+    """A table of one row with the index's headings and its formatting (intervals included)."""
+    head = "".join(f"<th>{_esc(c)}</th>" for c in columns)
+    cells = []
+    for c in columns:
+        value = row.get(c, math.nan)
+        if c + CI_SUFFIX in row:
+            text, title = format_interval(c, value, row.get(c + CI_SUFFIX, math.nan))
+            cells.append(f'<td title="{_esc(title)}">{_esc(text)}</td>' if title else f"<td>{_esc(text)}</td>")
+        else:
+            cells.append(f"<td>{_esc(format_value(c, value))}</td>")
+    return f'<table class="leaderboard"><thead><tr>{head}</tr></thead><tbody><tr>{"".join(cells)}</tr></tbody></table>'
+
+
+def _seed_table(record: dict[str, Any], columns: dict[str, str], frame_row: pd.Series | None, v2: bool) -> str:
+    """Each seed's robustness under the index's headings (percentages; the overall score and, on the v2 boards,
+    the seed's final score as fractions), and the board's mean ± interval below them."""
+    seeds = seed_scores(record)
+    if not seeds:
+        return "<p>no robustness run</p>"
+    finals = seed_finals(record) if v2 else {}
+    shown = [*columns.values(), *(["Final Score"] if v2 else [])]
+    head = "".join(f"<th>{_esc(c)}</th>" for c in shown)
+    rows = []
+    for seed in sorted(seeds):
+        cells = [format_value(name, seeds[seed][key] * (1.0 if key == "overall" else 100.0))
+                 for key, name in columns.items()]  # fmt: skip
+        if v2:
+            cells.append(format_value("Final Score", finals[seed]))
+        rows.append(f"<tr><td>{seed}</td>" + "".join(f"<td>{_esc(c)}</td>" for c in cells) + "</tr>")
+    if frame_row is not None and len(seeds) > 1:
+        cells = []
+        for name in shown:
+            text, title = format_interval(name, frame_row.get(name), frame_row.get(name + CI_SUFFIX, math.nan))
+            cells.append(f'<td title="{_esc(title)}">{_esc(text)}</td>')
+        rows.append(f'<tr class="mean"><td>mean ± 95 %</td>{"".join(cells)}</tr>')
+    note = ('<p class="note">A figure without ± in the mean row is the same on every seed: the model, '
+            "responsiveness and delay tests draw nothing from the seed.</p>") if v2 else ""  # fmt: skip
+    return (f'<table class="leaderboard"><thead><tr><th>seed</th>{head}</tr></thead><tbody>{"".join(rows)}</tbody>'
+            f"</table>{note}")  # fmt: skip
+
+
+def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_row: pd.Series | None) -> str:
+    """A controller's page: its figures, the board's figures with the index's headings, rounding and units, each
+    seed's robustness, its configuration and what computed it."""
     name = record["controller"]
+    v2 = "swingup" not in record
     figures = "".join(f'<figure><img src="{f}" alt="{_esc(cap)}"><figcaption>{_esc(cap)}</figcaption></figure>'
-                      for f, cap in _FIGURES if (folder / f).is_file())  # fmt: skip
+                      for f, cap in _FIGURES["v2" if v2 else "cartpole"] if (folder / f).is_file())  # fmt: skip
+    row: pd.Series | dict[str, Any] = frame_row if frame_row is not None else {}
+    info = _registry_info(name)
+    description = f'<p class="description">{_esc(info["description"])}</p>' if info.get("description") else ""
+    if v2:
+        summary = _one_row_table(["Final Score", "≈ Next", "RealAI Score", "Overall Robustness Score",
+                                  COMBINED_COLUMN], row) if frame_row is not None else ""  # fmt: skip
+        performance = (
+            "<h2>Performance (v2 performance protocol: one noise-free run)</h2>"
+            + _one_row_table(list(PERFORMANCE_COLUMNS.values()), row if frame_row is not None else
+                             {n: (record.get("performance") or {}).get(k) for k, n in PERFORMANCE_COLUMNS.items()})
+        )  # fmt: skip
+        robustness = "<h2>Robustness per seed (v2 robustness grid, 722 runs a seed)</h2>" + _seed_table(
+            record, ROBUSTNESS_COLUMNS, frame_row, v2=True
+        )
+        combined = record.get("combined")
+        if combined:
+            robustness += (
+                f"<p>{_esc(COMBINED_COLUMN)}: {100 * combined['success_fraction']:.1f} % of {_esc(combined['runs'])} "
+                "runs end balanced (our combined-disturbance test, not official, not in the final score; "
+                f"<code>workbench robustness --protocol combined</code>, seed {_esc(combined['seed'])}).</p>"
+            )
+        bound = ("plant torque [Nm]", record.get("plant_torque"))
+    else:
+        summary = ""
+        swingup = record.get("swingup") or {}
+        values = row if frame_row is not None else {n: swingup.get(k) for k, n in CARTPOLE_SWINGUP_COLUMNS.items()}
+        performance = "<h2>Swing-up (cartpole-swingup: from hanging at rest, 3 s)</h2>" + _one_row_table(
+            list(CARTPOLE_SWINGUP_COLUMNS.values()), values
+        )
+        robustness = "<h2>Robustness per seed (our cart-pole grid, 84 runs a seed)</h2>" + _seed_table(
+            record, CARTPOLE_ROBUSTNESS_COLUMNS, frame_row, v2=False
+        )
+        bound = ("force limit [N]", record.get("force_limit"))
+    config = {"spec": name, bound[0]: bound[1], "protocol": record.get("protocol"),
+              "config hash": record.get("key", "")[:12], **info}  # fmt: skip
     seeds = record.get("robustness_seeds") or {}
-    keys = list(ROBUSTNESS_COLUMNS)
-    seed_rows = "".join(
-        f"<tr><td>{_esc(s)}</td>" + "".join(f"<td>{_number(v[k], 3)}</td>" for k in keys) + "</tr>"
-        for s, v in sorted(seeds.items(), key=lambda kv: int(kv[0]))
-    )
-    head = "".join(f"<th>{_esc(k)}</th>" for k in keys)
-    seed_table = "<p>no robustness run</p>"
-    if seeds:
-        seed_table = (
-            f'<table class="leaderboard"><thead><tr><th>seed</th>{head}</tr></thead><tbody>{seed_rows}</tbody></table>'
-        )
-    combined = record.get("combined")
-    if combined:
-        seed_table += (
-            f"<p>Combined-disturbance test (ours, not official; <code>workbench robustness --protocol combined</code>, "
-            f"seed {_esc(combined['seed'])}): {100 * combined['success_fraction']:.1f} % of {_esc(combined['runs'])} "
-            "runs end balanced.</p>"
-        )
-    perf = record.get("performance") or {}
-    perf_table = "".join(f"<dt>{_esc(k)}</dt><dd>{_esc(v)}</dd>" for k, v in perf.items())
-    config = {"spec": name, "plant torque [Nm]": record.get("plant_torque"), "protocol": record.get("protocol"),
-              "config hash": record.get("key", "")[:12], **_registry_info(name)}  # fmt: skip
     files = [f for f in ("trajectory.csv.gz",) if (folder / f).is_file()]
-    files += [
-        f"robustness/seed-{s}.json.gz"
-        for s in sorted(seeds, key=int)
-        if (folder / f"robustness/seed-{s}.json.gz").is_file()
-    ]
+    files += [f"robustness/seed-{s}.json.gz" for s in sorted(seeds, key=int)
+              if (folder / f"robustness/seed-{s}.json.gz").is_file()]  # fmt: skip
     links = " · ".join(f'<a href="{_esc(f)}">{_esc(f)}</a>' for f in files)
+    status = record.get("status")
+    status_line = "" if status == "ok" else f'<p class="failed">{_esc(status)}: {_esc(record.get("error", ""))}</p>'
     body = (
         f'<p><a href="../../index.html">← all leaderboards</a></p><h1>{_esc(name)} <small>({_esc(system)})</small></h1>'
-        f'<p class="note">status: {_esc(record.get("status"))} {_esc(record.get("error", ""))}</p>'
-        f'<div class="figures">{figures}</div><h2>Performance (v2)</h2><dl>{perf_table}</dl>'
-        f"<h2>Robustness per seed</h2>{seed_table}<h2>Configuration</h2><dl>"
+        f'{description}{status_line}{summary}{performance}{robustness}<div class="figures">{figures}</div>'
+        "<h2>Configuration</h2><dl>"
         + "".join(f"<dt>{_esc(k)}</dt><dd><code>{_esc(v)}</code></dd>" for k, v in config.items())
         + "</dl><h2>Provenance</h2><dl>"
         + "".join(f"<dt>{_esc(k)}</dt><dd>{_esc(v)}</dd>" for k, v in _provenance(record).items())
@@ -205,12 +349,20 @@ def _controller_page(system: str, record: dict[str, Any], folder: Path) -> str:
 
 def _provenance(record: dict[str, Any]) -> dict[str, str]:
     prov = record.get("provenance") or {}
+    commit = prov.get("git_commit", "")
     return {
-        "git commit": prov.get("git_commit", ""),
+        "computed at commit": _commit_note(commit),
         "platform": " | ".join(record.get("platforms") or [prov.get("platform", "")]),
         "versions": " ".join(f"{k}={v}" for k, v in sorted((prov.get("versions") or {}).items())),
-        "seeds": " ".join(str(s) for s in record.get("seeds", [])),
+        "seeds": " ".join(str(s) for s in record.get("seeds", [])) or "-",
     }
+
+
+def _commit_note(commit: str) -> str:
+    if not commit:
+        return "-"
+    return (f"{commit}: the checkout whose code computed these figures (a cached result is kept while every file "
+            "it depends on is unchanged, so it can be older than the site)")  # fmt: skip
 
 
 def _registry_info(name: str) -> dict[str, str]:
@@ -220,6 +372,21 @@ def _registry_info(name: str) -> dict[str, str]:
         return {}
     entry = registry.entry(name)
     return {"entry point": entry.entry_point, "description": entry.description}
+
+
+def _pages(out: Path, system: str, frame: pd.DataFrame) -> set[str]:
+    """Write a page for each record of ``out/<system>/records.json`` that has a folder; their folder names."""
+    records_path = out / system / "records.json"
+    records = json.loads(records_path.read_text()) if records_path.is_file() else []
+    rows = {str(r["Controller"]): r for _, r in frame.iterrows()}
+    pages = set()
+    for record in records:
+        folder = out / system / _slug(record["controller"])
+        if folder.is_dir():
+            page = _controller_page(system, record, folder, rows.get(record["controller"]))
+            atomic_write(folder / "index.html", page)
+            pages.add(folder.name)
+    return pages
 
 
 def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
@@ -232,51 +399,53 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
     for system in systems:
         frame = pd.read_csv(out / system / "leaderboard.csv", keep_default_na=True)
         if set(CARTPOLE_COLUMNS) <= set(frame.columns):
-            sections.append(_cartpole_section(system, frame, out))
+            sections.append(_cartpole_section(system, frame, out, _pages(out, system, frame)))
             continue
         if COMBINED_COLUMN not in frame.columns:  # a board from before the combined test: its cells are empty
             frame[COMBINED_COLUMN] = math.nan
+        if "Next p" not in frame.columns:
+            frame["Next p"] = math.nan
         if not {*_TABLE_COLUMNS, "Final Score" + CI_SUFFIX} <= set(frame.columns):  # written by an older version
             sections.append(f"<h2>{_esc(system)}</h2><p>The leaderboard of this system was written by an older "
                             "version of the workbench: run <code>workbench compare</code> again.</p>")  # fmt: skip
             continue
-        records_path = out / system / "records.json"
-        records = json.loads(records_path.read_text()) if records_path.is_file() else []
-        pages = set()
-        for record in records:
-            folder = out / system / _slug(record["controller"])
-            if folder.is_dir():
-                atomic_write(folder / "index.html", _controller_page(system, record, folder))
-                pages.add(folder.name)
+        pages = _pages(out, system, frame)
         _bar_chart(frame, out / system / "final_scores.png", system)
         sections.append(
             f'<h2 id="{system}">{_esc(system)}</h2><p><a href="{system}/leaderboard.md">leaderboard.md</a> · '
-            f'<a href="{system}/leaderboard.csv">leaderboard.csv</a></p>{_table(system, frame, pages)}'
+            f'<a href="{system}/leaderboard.csv">leaderboard.csv</a></p>'
+            f"{_table(system, frame, pages, _TABLE_COLUMNS, _MAIN_COLUMNS)}"
             f'<img src="{system}/final_scores.png" alt="final scores of the {_esc(system)} with intervals">'
         )
     body = (
         '<h1>AI Olympics v2 leaderboards (workbench)</h1><p class="note">Final score = mean of the RealAI '
         "performance score and the overall robustness score. Robustness figures: mean over the seeds ± the "
-        "half-width of the 95 % interval (Student t), ranked by the mean; ≈ marks a row not significantly "
-        "different from the next computed row (paired t test, 5 %). Grey rows are the official leaderboard's "
-        "published figures (not recomputed). Combined [%]: our own combined-disturbance test (not official, not in "
-        "the final score; 200 runs, every disturbance at once). Click a column header to sort; type to filter.</p>"
-        + "".join(sections)
+        "half-width of the 95 % interval (Student t), ranked by the mean; a figure without ± is the same on every "
+        "seed (the model, responsiveness and delay tests draw nothing from the seed) or has no interval (one seed, "
+        "a published row). The bars show the mean on a 0-1 scale and its interval as a whisker. ≈ Next: ≈ not "
+        "significantly different from the next computed row (paired t test over the seeds, 5 %), ≠ different, "
+        "n/a no test. Grey rows are the official leaderboard's published figures (not recomputed). Combined [%]: "
+        "our own combined-disturbance test (not official, not in the final score; 200 runs, every disturbance at "
+        "once). Click a column header to sort, type to filter; “all columns” shows the performance criteria and "
+        "the provenance.</p>" + "".join(sections)
     )
     index = out / "index.html"
     atomic_write(index, _page("AI Olympics v2 leaderboards", body, depth=0))
     return index
 
 
-def browse(index: str | Path, screenshot: str | Path | None = None) -> dict[str, Any]:
+def browse(index: str | Path, screenshot: str | Path | None = None, *, width: int = 1400) -> dict[str, Any]:
     """Open ``index`` in headless Chromium (Debian's ``/usr/bin/chromium``, driven by Playwright) over a local
-    HTTP server on 127.0.0.1, and report what a reader would meet: console errors, whether a click on the
-    first table's "RealAI Score" header sorts its rows by it, and every link and image that does not resolve.
+    HTTP server on 127.0.0.1, in a window ``width`` px wide, and report what a reader would meet: console
+    errors, how wide the page is, whether the "all columns" switch shows the hidden columns, whether a click on
+    the first table's "RealAI Score" header sorts its rows by it, and every link and image that does not resolve.
 
     Returns
     -------
     dict
-        ``console_errors`` (list), ``reordered`` (bool), ``broken_links`` (list), ``broken_images`` (list),
+        ``console_errors`` (list), ``page_width`` (int, px: the index's scroll width with the default columns;
+        at most ``width`` when every table fits the window), ``more_columns`` (bool: "all columns" showed the
+        first table's hidden columns), ``reordered`` (bool), ``broken_links`` (list), ``broken_images`` (list),
         ``pages`` (the pages visited).
     """
     import functools
@@ -296,7 +465,7 @@ def browse(index: str | Path, screenshot: str | Path | None = None) -> dict[str,
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-            page = browser.new_page(viewport={"width": 1600, "height": 1000})
+            page = browser.new_page(viewport={"width": width, "height": 1000})
             errors: list[str] = report["console_errors"]
 
             def on_console(message: Any) -> None:
@@ -308,6 +477,8 @@ def browse(index: str | Path, screenshot: str | Path | None = None) -> dict[str,
             page.goto(base + index.name, wait_until="load")
             if screenshot is not None:
                 page.screenshot(path=str(screenshot), full_page=False)
+            report["page_width"] = page.evaluate("document.documentElement.scrollWidth")
+            report["more_columns"] = _more_columns(page)
             report["reordered"] = _click_reorders(page)
             to_visit = [base + index.name] + [urljoin(base, h) for h in _links(page) if h.endswith(".html")]
             for url in dict.fromkeys(to_visit):
@@ -348,6 +519,18 @@ def _links(page: Any) -> list[str]:
     return [h for h in hrefs if not h.startswith(("#", "data:"))]
 
 
+def _more_columns(page: Any) -> bool:
+    """Tick the first table's "all columns" switch: do its hidden headers show (and hide again when unticked)?"""
+    hidden = "table.leaderboard th.more"
+    if page.locator(hidden).count() == 0:
+        return False
+    before = page.locator(hidden).first.is_visible()
+    page.locator(".filters input.more").first.check()
+    shown = page.locator(hidden).first.is_visible()
+    page.locator(".filters input.more").first.uncheck()
+    return bool(not before and shown and not page.locator(hidden).first.is_visible())
+
+
 def _click_reorders(page: Any) -> bool:
     """Click the first table's "RealAI Score" header: do the rows come in another order, sorted by it?"""
     table = "table.leaderboard"
@@ -355,7 +538,7 @@ def _click_reorders(page: Any) -> bool:
     before = page.evaluate(names)
     page.click(f"{table} th:text-is('RealAI Score')")
     after = page.evaluate(names)
-    column = _TABLE_COLUMNS.index("RealAI Score")
+    column = _TABLE_COLUMNS.index("RealAI Score")  # the first table is a v2 board
     values = page.evaluate(f"Array.from(document.querySelector('{table}').tBodies[0].rows)"
                            f".map(r => parseFloat(r.cells[{column}].dataset.value))")  # fmt: skip
     finite = [v for v in values if v is not None and math.isfinite(v)]
