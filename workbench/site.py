@@ -124,16 +124,16 @@ def _whisker(mean: float, half: float) -> str:
         return ""
     width = 120
     x = max(0.0, min(1.0, mean)) * width
-    bar = f'<rect x="0" y="5" width="{x:.1f}" height="8" fill="#9dbbdb"/>'
+    bar = f'<rect x="0" y="3" width="{x:.1f}" height="6" fill="#9dbbdb"/>'
     if _finite(half) and half > 0:
         lo, hi = max(0.0, mean - half) * width, min(1.0, mean + half) * width
         if hi - lo < 3:
             lo, hi = x - 1.5, x + 1.5
-        bar += f'<line x1="{lo:.1f}" x2="{hi:.1f}" y1="9" y2="9" stroke="#111" stroke-width="2"/>'
-        bar += "".join(f'<line x1="{v:.1f}" x2="{v:.1f}" y1="1" y2="17" stroke="#111" stroke-width="1.5"/>'
+        bar += f'<line x1="{lo:.1f}" x2="{hi:.1f}" y1="6" y2="6" stroke="#111" stroke-width="2"/>'
+        bar += "".join(f'<line x1="{v:.1f}" x2="{v:.1f}" y1="0" y2="12" stroke="#111" stroke-width="1.5"/>'
                        for v in (lo, hi))  # fmt: skip
     label = f"{mean:.3f}" + (f" ± {half:.3f}" if _finite(half) else "")
-    return f'<svg class="whisker" width="{width + 2}" height="18" role="img" aria-label="{label}">{bar}</svg>'
+    return f'<svg class="whisker" width="{width + 2}" height="12" role="img" aria-label="{label}">{bar}</svg>'
 
 
 def _next_cell(row: pd.Series) -> str:
@@ -177,7 +177,8 @@ def _slug(name: str) -> str:
 
 
 def _table(system: str, frame: pd.DataFrame, pages: set[str], columns: Sequence[str], main: Sequence[str]) -> str:
-    """The board as a sortable, filterable table; the columns not in ``main`` are hidden until "all columns"."""
+    """The board as a sortable, filterable table; the columns not in ``main`` are hidden until "all columns"; the
+    board's files linked beside the filters."""
 
     def css(c: str) -> str:
         return "more" if c not in main else ""
@@ -191,7 +192,9 @@ def _table(system: str, frame: pd.DataFrame, pages: set[str], columns: Sequence[
     return (
         f'<div class="filters" id="filter-{system}"><label>filter <input type="search" placeholder="name, status">'
         '</label><label><input type="checkbox" class="published" checked> published rows</label>'
-        '<label><input type="checkbox" class="more"> all columns (performance criteria, provenance)</label></div>'
+        '<label><input type="checkbox" class="more"> all columns (performance criteria, provenance)</label>'
+        f'<span><a href="{system}/leaderboard.md">leaderboard.md</a> · <a href="{system}/leaderboard.csv">'
+        "leaderboard.csv</a></span></div>"
         f'<table class="leaderboard" id="table-{system}" data-filter="filter-{system}"><thead><tr>{head}</tr></thead>'
         f"<tbody>{''.join(rows)}</tbody></table>"
     )
@@ -209,8 +212,7 @@ def _cartpole_section(system: str, frame: pd.DataFrame, out: Path, pages: set[st
     return (
         f'<h2 id="{system}">{_esc(system)}</h2><p class="note">Ranked by the EvolSAC paper\'s swing-up time (s, lower '
         "is better; the reference row is the limit of that time on this plant, not an entry); the robustness "
-        f'columns are our own grid, not the paper\'s. <a href="{system}/leaderboard.md">leaderboard.md</a> · '
-        f'<a href="{system}/leaderboard.csv">leaderboard.csv</a></p>'
+        "columns are our own grid, not the paper's.</p>"
         f"{_table(system, frame, pages, _CARTPOLE_TABLE, _CARTPOLE_MAIN)}{gif}"
     )
 
@@ -412,22 +414,25 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
         pages = _pages(out, system, frame)
         _bar_chart(frame, out / system / "final_scores.png", system)
         sections.append(
-            f'<h2 id="{system}">{_esc(system)}</h2><p><a href="{system}/leaderboard.md">leaderboard.md</a> · '
-            f'<a href="{system}/leaderboard.csv">leaderboard.csv</a></p>'
+            f'<h2 id="{system}">{_esc(system)}</h2>'
             f"{_table(system, frame, pages, _TABLE_COLUMNS, _MAIN_COLUMNS)}"
             f'<img src="{system}/final_scores.png" alt="final scores of the {_esc(system)} with intervals">'
         )
     body = (
-        '<h1>AI Olympics v2 leaderboards (workbench)</h1><p class="note">Final score = mean of the RealAI '
+        '<h1>AI Olympics v2 leaderboards (workbench)</h1><p class="note">Ranked by the final score (mean of the '
+        "RealAI performance score and the overall robustness); ± the 95 % interval over the seeds; grey rows: the "
+        'official leaderboard\'s published figures. <a href="#reading">How to read the boards</a></p>'
+        + "".join(sections)
+        + '<h2 id="reading">How to read the boards</h2><p class="note">Final score = mean of the RealAI '
         "performance score and the overall robustness score. Robustness figures: mean over the seeds ± the "
         "half-width of the 95 % interval (Student t), ranked by the mean; a figure without ± is the same on every "
         "seed (the model, responsiveness and delay tests draw nothing from the seed) or has no interval (one seed, "
-        "a published row). The bars show the mean on a 0-1 scale and its interval as a whisker. ≈ Next: ≈ not "
-        "significantly different from the next computed row (paired t test over the seeds, 5 %), ≠ different, "
-        "n/a no test. Grey rows are the official leaderboard's published figures (not recomputed). Combined [%]: "
-        "our own combined-disturbance test (not official, not in the final score; 200 runs, every disturbance at "
-        "once). Click a column header to sort, type to filter; “all columns” shows the performance criteria and "
-        "the provenance.</p>" + "".join(sections)
+        "a published row). The bars show the mean on a 0-1 scale and its interval as a whisker (at least 3 px wide "
+        "so that a narrow one stays visible). ≈ Next: ≈ not significantly different from the next computed row "
+        "(paired t test over the seeds, 5 %; hover for the p-value), ≠ different, n/a no test. Grey rows are the "
+        "official leaderboard's published figures (not recomputed). Combined [%]: our own combined-disturbance "
+        "test (not official, not in the final score; 200 runs, every disturbance at once). Click a column header "
+        "to sort, type to filter; “all columns” shows the performance criteria and the provenance.</p>"
     )
     index = out / "index.html"
     atomic_write(index, _page("AI Olympics v2 leaderboards", body, depth=0))
