@@ -1,4 +1,4 @@
-# make compare | make test | make lint | make demo | make setup
+# make compare | make test | make lint | make docs | make demo | make setup
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
@@ -7,7 +7,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 # policies' large batches) would start one thread per core in each
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: setup test lint demo compare compare-acrobot compare-pendubot compare-cartpole clean
+.PHONY: setup test lint docs demo compare compare-acrobot compare-pendubot compare-cartpole clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,11 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
+
+# the documentation site (mkdocs-material, the API reference from the docstrings) into out/docs/; strict: a
+# warning (a broken link, a docstring reference that does not resolve) fails the build
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
 
 demo: $(STAMP)
 	mkdir -p out
