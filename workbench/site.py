@@ -282,8 +282,9 @@ def _seed_table(record: dict[str, Any], columns: dict[str, str], frame_row: pd.S
             text, title = format_interval(name, frame_row.get(name), frame_row.get(name + CI_SUFFIX, math.nan))
             cells.append(f'<td title="{_esc(title)}">{_esc(text)}</td>')
         rows.append(f'<tr class="mean"><td>mean ± 95 %</td>{"".join(cells)}</tr>')
-    note = ('<p class="note">A figure without ± in the mean row is the same on every seed: the model, '
-            "responsiveness and delay tests draw nothing from the seed.</p>") if v2 else ""  # fmt: skip
+    unseeded = "the model, responsiveness and delay tests" if v2 else "the factors other than the noises"
+    note = (f'<p class="note">A figure without ± in the mean row is the same on every seed ({unseeded} draw '
+            "nothing from the seed).</p>")  # fmt: skip
     return (f'<table class="leaderboard"><thead><tr><th>seed</th>{head}</tr></thead><tbody>{"".join(rows)}</tbody>'
             f"</table>{note}")  # fmt: skip
 
