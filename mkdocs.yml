@@ -43,7 +43,14 @@ nav:
       - Simulator (workbench.simulator): reference/simulator.md
       - Trajectories (workbench.trajectory): reference/trajectory.md
       - Scores (workbench.scores): reference/scores.md
+      - Performance protocol (workbench.protocols): reference/protocols.md
       - Robustness grid (workbench.robustness_grid): reference/robustness-grid.md
+      - Combined test (workbench.combined_protocol): reference/combined-protocol.md
+      - Cart-pole protocols (workbench.cartpole_protocol): reference/cartpole-protocol.md
+      - Comparison (workbench.comparison): reference/comparison.md
+      - Leaderboard (workbench.leaderboard): reference/leaderboard.md
+      - Ray backend (workbench.distributed): reference/distributed.md
+      - HTML site (workbench.site): reference/site.md
 
 markdown_extensions:
   - admonition
