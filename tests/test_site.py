@@ -66,6 +66,20 @@ def test_the_index_marks_intervals_tests_and_success_one_way(site):
     assert cells and set(cells) <= {"≈", "≠", "n/a"} and "n/a" in cells  # the published rows have no test
     success = re.findall(r"<td class=\"more\" data-value=\"[^\"]*\">(yes|no|[^<]*)</td>", text)
     assert "yes" in success and "no" in success and "True" not in success and "1" not in success
+    whiskers = [float(b) - float(a) for a, b in re.findall(r'<line x1="([-\d.]+)" x2="([-\d.]+)" y1="6"', text)]
+    assert whiskers and min(whiskers) >= 3 - 1e-6  # an interval stays visible however narrow
+
+
+def test_the_model_heatmap_has_a_colour_bar(site, monkeypatch):
+    from workbench import plotting
+    from workbench.compare_base import load_robustness_runs
+
+    figures = []
+    monkeypatch.setattr(plotting, "_save", lambda fig, path, *, dpi: figures.append(fig))
+    plotting.plot_robustness(load_robustness_runs(site / "pendubot" / "tvlqr", [0, 1]), site / "unused.png")
+    (figure,) = figures
+    assert len(figure.axes) == 7  # six panels and the model heatmap's colour bar
+    assert any(ax.get_ylabel() == "success rate" and ax.get_label() == "<colorbar>" for ax in figure.axes)
 
 
 def test_values_are_formatted_like_the_boards():
