@@ -1,6 +1,8 @@
 """The HTML site of the leaderboards, opened in a real headless Chromium (Debian's package, `.ci/run` installs
 it): no console errors, a click on a column header reorders the rows, every link and image resolves."""
 
+import gzip
+import json
 import os
 import re
 import shutil
@@ -72,11 +74,12 @@ def test_the_index_marks_intervals_tests_and_success_one_way(site):
 
 def test_the_model_heatmap_has_a_colour_bar(site, monkeypatch):
     from workbench import plotting
-    from workbench.compare_base import load_robustness_runs
 
+    folder = site / "pendubot" / "tvlqr" / "robustness"
+    runs = {s: json.loads(gzip.decompress((folder / f"seed-{s}.json.gz").read_bytes()))["runs"] for s in (0, 1)}
     figures = []
     monkeypatch.setattr(plotting, "_save", lambda fig, path, *, dpi: figures.append(fig))
-    plotting.plot_robustness(load_robustness_runs(site / "pendubot" / "tvlqr", [0, 1]), site / "unused.png")
+    plotting.plot_robustness(runs, site / "unused.png")
     (figure,) = figures
     assert len(figure.axes) == 7  # six panels and the model heatmap's colour bar
     assert any(ax.get_ylabel() == "success rate" and ax.get_label() == "<colorbar>" for ax in figure.axes)

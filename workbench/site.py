@@ -362,10 +362,9 @@ def _provenance(record: dict[str, Any]) -> dict[str, str]:
 
 
 def _commit_note(commit: str) -> str:
-    if not commit:
-        return "-"
-    return (f"{commit}: the checkout whose code computed these figures (a cached result is kept while every file "
-            "it depends on is unchanged, so it can be older than the site)")  # fmt: skip
+    what = ("the checkout whose code computed these figures (a cached result is kept while every file it depends on "
+            "is unchanged, so it can be older than the site)")  # fmt: skip
+    return f"{commit}: {what}" if commit else f"unknown (not computed in a git checkout); {what}"
 
 
 def _registry_info(name: str) -> dict[str, str]:
