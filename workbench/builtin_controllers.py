@@ -33,13 +33,13 @@ def register(
 register(
     "lqr",
     "workbench.controllers.factories:lqr",
-    description="LQR around the upright (spec 4.1 weights); a stabiliser, it does not swing up",
+    description="LQR around the upright (the official weights); a stabiliser, it does not swing up",
 )
 register(
     "ref-ilqr-riccati",
     "workbench.controllers.official:ref_ilqr_riccati",
     systems=("pendubot",),
-    description="official ilqr_riccati_lqr entry: stored iLQR trajectory and gains, then LQR (spec 4.2)",
+    description="official ilqr_riccati_lqr entry: stored iLQR trajectory and gains, then LQR",
 )
 register(
     "tvlqr",
@@ -77,31 +77,31 @@ register(
 register(
     "tvlqr-robust",
     "workbench.controllers.robust:tvlqr_robust",
-    description="our TVLQR behind a model Kalman filter and a delay predictor (controllers/robust.py, issue 17)",
+    description="our TVLQR behind a model Kalman filter and a delay predictor (controllers/robust.py)",
 )
 register(
     "tvlqr-robust-gains",
     "workbench.controllers.robust:tvlqr_robust_gains",
-    description="tvlqr-robust with TVLQR gains designed over a spread of models, heavier on positions (issue 17)",
+    description="tvlqr-robust with TVLQR gains designed over a spread of models, heavier on positions",
 )
 register(
     "tvlqr-robust-catch",
     "workbench.controllers.robust:tvlqr_robust_catch",
-    description="tvlqr-robust-gains whose LQR hands the states it cannot hold to a 1 s iLQR-MPC (issue 17)",
+    description="tvlqr-robust-gains whose LQR hands the states it cannot hold to a 1 s iLQR-MPC",
 )
 register(
     "tvlqr-robust-adaptive",
     "workbench.controllers.robust:tvlqr_robust_adaptive",
-    description="tvlqr-robust-catch whose delay predictor identifies the measurement delay online (issue 17)",
+    description="tvlqr-robust-catch whose delay predictor identifies the measurement delay online",
 )
 register(
     "evolsac-robust-kf",
     "workbench.controllers.robust:evolsac_robust_kf",
-    description="evolsac-robust behind a model Kalman filter and a delay predictor, 3 Nm (issue 17)",
+    description="evolsac-robust behind a model Kalman filter and a delay predictor, 3 Nm",
     plant_torque=3.0,
 )
 
-# -- the cart-pole (issue 20): its protocols run every entry under the nominal 2.5 N force bound --------------
+# -- the cart-pole: its protocols run every entry under the nominal 2.5 N force bound --------------
 register(
     "cartpole-min-time-tvlqr",
     "workbench.controllers.cartpole_control:min_time_tvlqr",
