@@ -35,6 +35,7 @@ from workbench.models.systems import get_system
 __all__ = [
     "ControllerEntry",
     "ControllerSource",
+    "RowName",
     "UnsupportedSystemError",
     "build",
     "entry",
@@ -42,12 +43,14 @@ __all__ = [
     "load_attr",
     "make",
     "missing_files",
+    "named",
     "names",
     "plant_torque",
     "register",
     "registered",
     "registration",
     "source_modules",
+    "spec_of",
 ]
 
 if TYPE_CHECKING:
@@ -57,6 +60,34 @@ if TYPE_CHECKING:
 ControllerSource: TypeAlias = "str | Controller | BatchController | Callable[..., Controller | BatchController]"
 
 ENTRY_POINT_GROUP = "workbench.controllers"
+
+
+class RowName(str):
+    """A controller's name in reports that stands for a spec of another spelling: a plug-in file's
+    ``file.py:attr`` for ``../path/to/file.py:attr``, or a name the user gave (`named`).
+
+    It is the name (a `str`: the row, its folder, its cache files) and remembers the spec it names in
+    ``spec``; every function of this module that takes a spec reads ``spec`` (`spec_of`), so it builds, keys
+    and caches as the spec does, and it survives pickling (a Ray worker builds it as the spec).
+    """
+
+    spec: str
+
+    def __new__(cls, name: str, spec: str) -> RowName:
+        made = super().__new__(cls, name)
+        made.spec = str(spec_of(spec))
+        return made
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (RowName, (str(self), self.spec))
+
+    def __repr__(self) -> str:
+        return str.__repr__(str(self))
+
+
+def spec_of(spec: str) -> str:
+    """The spec a name stands for (a `RowName`'s ``spec``; any other string is its own spec)."""
+    return spec.spec if isinstance(spec, RowName) else spec
 
 
 class UnsupportedSystemError(UnknownControllerError):
@@ -133,7 +164,7 @@ _ROOT = Path(__file__).resolve().parents[1]
 def missing_files(spec: str) -> tuple[str, ...]:
     """The `ControllerEntry.data_files` of a registered ``spec`` that do not exist yet (empty for other specs)."""
     _ensure_builtins()
-    e = _REGISTRY.get(spec)
+    e = _REGISTRY.get(spec_of(spec))
     return tuple(f for f in e.data_files if not (_ROOT / f).is_file()) if e is not None else ()
 
 
@@ -166,6 +197,7 @@ def plant_torque(spec: ControllerSource, given: float | None = None) -> float:
         return float(given)
     if not isinstance(spec, str):
         return DEFAULT_PLANT_TORQUE
+    spec = spec_of(spec)
     _ensure_builtins()
     e = _REGISTRY.get(spec)
     if e is not None:
@@ -184,7 +216,7 @@ def registration(spec: str) -> dict[str, Any] | None:
     """What a registered ``spec`` is registered as (entry point, systems, plant torque, data files), as a
     JSON-ready dict for cache keys; None for the other forms of spec."""
     _ensure_builtins()
-    e = _REGISTRY.get(spec)
+    e = _REGISTRY.get(spec_of(spec))
     if e is None:
         return None
     return {"entry_point": e.entry_point, "systems": list(e.systems), "plant_torque": e.plant_torque,
@@ -198,6 +230,7 @@ def source_modules(spec: str, system: str) -> tuple[str | Path, ...]:
     installed plug-in: its entry point's module; a policy file: the system's policy loader's module. Empty for
     a spec that names none of these (building it fails).
     """
+    spec = spec_of(spec)
     _ensure_builtins()
     if spec in _REGISTRY:
         return (_REGISTRY[spec].entry_point.partition(":")[0],)
@@ -226,19 +259,21 @@ def _plugin_entry_points() -> dict[str, Any]:
 
 
 def slug(spec: str) -> str:
-    """File-system name of a controller spec (its folder under ``reports/<system>/``)."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", spec).strip("_") or "controller"
+    """File-system name of a controller's name (its folder under ``<out>/<system>/``; never hidden: no leading
+    dot)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", spec).strip("_.") or "controller"
 
 
 def plugin_file(spec: str) -> Path | None:
     """The Python file a ``path/to/file.py:attr`` spec names (None for names and ``module:attr`` specs); the file
     need not exist."""
-    target = spec.rpartition(":")[0]
+    target = spec_of(spec).rpartition(":")[0]
     return Path(target) if target.endswith(".py") or "/" in target or "\\" in target else None
 
 
 def load_attr(spec: str) -> Any:
     """Load ``attr`` from ``module:attr`` or ``path/to/file.py:attr``."""
+    spec = spec_of(spec)
     target, _, attr = spec.rpartition(":")
     if not target or not attr:
         raise UnknownControllerError(f"controller spec {spec!r} must look like 'module:attr' or 'file.py:attr'")
@@ -310,6 +345,7 @@ def _policy_controller(policy: Path, system: str) -> Any:
 
 def make(spec: str, system: str) -> Any:
     """Build the controller named by ``spec`` for ``system`` (see the module docstring for the forms)."""
+    spec = spec_of(spec)
     system = get_system(system).name
     _ensure_builtins()
     policy = _policy_file(spec)
@@ -343,14 +379,75 @@ def _is_controller(obj: object) -> bool:
 
 
 def label(controller: ControllerSource) -> str:
-    """The name a controller goes by in reports: the spec itself, else its class's or factory's name."""
-    if isinstance(controller, str):
+    """The name a controller goes by in reports.
+
+    A spec is its own name, except a plug-in file's ``path/to/file.py:attr``, which is ``file.py:attr`` (a
+    `RowName`: the same row whatever the path it was typed with); a controller object goes by its class's name
+    and a short digest of its settings (``EnergyLQR-3fa2c1``: two configurations of one class are two rows); a
+    factory by its name.
+    """
+    if isinstance(controller, RowName):
         return controller
+    if isinstance(controller, str):
+        path = plugin_file(controller)
+        if path is None:
+            return controller
+        return RowName(f"{path.name}:{controller.rpartition(':')[2]}", controller)
     if _is_controller(controller):
-        return type(controller).__name__
+        digest = settings_digest(controller)
+        return type(controller).__name__ + (f"-{digest}" if digest else "")
     return (
         getattr(controller, "__qualname__", None) or getattr(controller, "__name__", None) or type(controller).__name__
     )
+
+
+def named(controller: ControllerSource, name: str) -> ControllerSource:
+    """``controller`` under the row name ``name`` in a compare: a spec as a `RowName` (built, keyed and cached
+    as the spec), an object or a factory as a factory of that name."""
+    if not isinstance(name, str) or not name.strip():
+        raise ConfigError(f"a controller's name must be a non-empty string, got {name!r}")
+    if isinstance(controller, str):
+        return RowName(name, controller)
+
+    def factory(system: str) -> Any:
+        return build(controller, system)[0]
+
+    factory.__qualname__ = factory.__name__ = name
+    return factory
+
+
+def settings_digest(controller: object, length: int = 6) -> str:
+    """A short digest of a controller object's settings: its attributes that are numbers, strings, arrays,
+    dataclasses and containers of them (not its modules, functions or solver objects); "" without any."""
+    import hashlib
+
+    import numpy as np
+
+    def canonical(value: Any, depth: int) -> Any:
+        if value is None or isinstance(value, bool | int | float | complex | str | bytes):
+            return repr(value)
+        if isinstance(value, np.generic):
+            return repr(value.item())
+        if isinstance(value, np.ndarray):
+            if value.dtype == object or value.size > 1_000_000:
+                return None
+            return (str(value.dtype), value.shape, hashlib.sha256(np.ascontiguousarray(value).tobytes()).hexdigest())
+        if depth <= 0:
+            return None
+        if isinstance(value, list | tuple):
+            return [canonical(v, depth - 1) for v in value]
+        if isinstance(value, dict):
+            return sorted((str(k), canonical(v, depth - 1)) for k, v in value.items())
+        fields = getattr(value, "__dict__", None)
+        if isinstance(fields, dict) and not isinstance(value, type) and not callable(value):
+            return (type(value).__qualname__, canonical(fields, depth - 1))
+        return None
+
+    state = getattr(controller, "__dict__", None)
+    found = canonical(state, 4) if isinstance(state, dict) else None
+    if not found:
+        return ""
+    return hashlib.sha256(repr(found).encode()).hexdigest()[:length]
 
 
 def build(controller: ControllerSource, system: str) -> tuple[Any, str]:
@@ -374,21 +471,32 @@ def build(controller: ControllerSource, system: str) -> tuple[Any, str]:
     """
     system = get_system(system).name  # any registered system: objects and factories are not model-bound
     if isinstance(controller, str):
-        return make(controller, system), controller
+        made = make(controller, system)
+        if not _is_controller(made):
+            raise ConfigError(f"{spec_of(controller)!r} did not give a controller: {_not_a_controller(made)}")
+        return made, label(controller)
     if _is_controller(controller):
         return controller, label(controller)
     if callable(controller):
         name = label(controller)
         made = _call(controller, name, system) if _takes_system(controller) else _call(controller, name)
         if not _is_controller(made):
-            raise ConfigError(
-                f"factory {name!r} returned a {type(made).__name__}, not a controller (it needs reset() and "
-                "get_control_output(x, t), or reset_batch(n) and get_control_output_batch(x, t, index))"
-            )
+            raise ConfigError(f"factory {name!r} did not return a controller: {_not_a_controller(made)}")
         return made, name
-    raise ConfigError(
-        f"a controller must be a spec string, a controller object or a factory, got a {type(controller).__name__}"
-    )
+    raise ConfigError(_not_a_controller(controller))
+
+
+def _not_a_controller(obj: object) -> str:
+    """Why ``obj`` is no controller: the method(s) it lacks when it has some of them, else what it is."""
+    kind = type(obj).__name__
+    article = "an" if kind[:1].lower() in "aeiou" else "a"
+    scalar = [m for m in ("reset", "get_control_output") if not callable(getattr(obj, m, None))]
+    batch = [m for m in ("reset_batch", "get_control_output_batch") if not callable(getattr(obj, m, None))]
+    if len(scalar) == 1 or len(batch) == 1:
+        missing = scalar if len(scalar) == 1 else batch
+        return (f"{kind} has no {missing[0]}() method: a controller needs reset() and get_control_output(x, t) "
+                "(or reset_batch(n) and get_control_output_batch(x, t, index))")  # fmt: skip
+    return f"a controller must be a spec string, a controller object or a factory, got {article} {kind}"
 
 
 def _takes_system(factory: Callable[..., Any]) -> bool:
