@@ -47,7 +47,7 @@ compare: $(STAMP)
 	$(VENV)/bin/python -m workbench.site reports
 
 compare-acrobot compare-pendubot compare-cartpole: $(STAMP)
-	$(VENV)/bin/workbench compare --system $(@:compare-%=%)
+	$(VENV)/bin/workbench compare --system $(@:compare-%=%) --out reports
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

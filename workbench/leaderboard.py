@@ -9,12 +9,15 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
 from workbench.scores import final_score
 from workbench.statistics import mean_interval, paired_test
+
+if TYPE_CHECKING:
+    from rich.table import Table
 
 __all__ = [
     "CARTPOLE_COLUMNS",
@@ -28,6 +31,7 @@ __all__ = [
     "leaderboard_frame",
     "seed_finals",
     "seed_scores",
+    "terminal_board",
     "to_markdown",
     "with_interval",
 ]
@@ -255,3 +259,68 @@ def cartpole_markdown(frame: pd.DataFrame) -> str:
         shown = shown.drop(columns=name + CI_SUFFIX)
     shown = shown.map(lambda v: "-" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
     return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n"
+
+
+# -- the board on a terminal: the key columns of either board, fitted to its width --------------------------------
+#: (header, column, its ± column or None, decimals) of the v2 board's key columns.
+_V2_KEY = (("Final", "Final Score", "Final Score" + CI_SUFFIX, 3), ("Perf.", "RealAI Score", None, 3),
+           ("Robust.", "Overall Robustness Score", "Overall Robustness Score" + CI_SUFFIX, 3),
+           ("Comb.", COMBINED_COLUMN, None, 1))  # fmt: skip
+_V2_CAPTION = ("Final: mean of Perf. (RealAI score) and Robust. (overall robustness), ± its 95 % interval over the "
+               "seeds; Comb.: our combined-disturbance test [% of runs]; ≈: not significantly better than the next")
+_CARTPOLE_KEY = (("Swing-up [s]", "Swing-up Time [s]", None, 2),
+                 ("Robust.", "Overall Robustness", "Overall Robustness" + CI_SUFFIX, 3),
+                 ("Tip [m]", "Final Tip Distance [m]", None, 3))  # fmt: skip
+_CARTPOLE_CAPTION = ("Swing-up: the paper's swing-up time (none: no swing-up); Robust.: our robustness grid, ± its "
+                     "95 % interval over the seeds; Tip: final distance of the pole tip to upright")
+
+
+def terminal_board(frame: pd.DataFrame, title: str | None = None) -> Table:
+    """The key columns of a board (`leaderboard_frame` or `cartpole_leaderboard_frame`) as a rich table that
+    wraps to the terminal's width: rank, controller, source, the ranking score(s) with their 95 % intervals
+    (the v2 board: final, performance, robustness and our combined test; the cart-pole's: swing-up time,
+    robustness, final tip distance) and, when a row did not run, its status. The full table is the CSV's."""
+    from rich import box
+    from rich.markup import escape
+    from rich.table import Table
+
+    v2 = "Final Score" in frame.columns
+    key = _V2_KEY if v2 else _CARTPOLE_KEY
+    table = Table(title=title, title_justify="left", header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False,
+                  caption=_V2_CAPTION if v2 else _CARTPOLE_CAPTION, caption_justify="left")  # fmt: skip
+    table.add_column("#", justify="right", no_wrap=True)
+    table.add_column("Controller", overflow="fold", min_width=12, ratio=1)
+    table.add_column("Source", no_wrap=True)
+    for header, *_ in key:
+        table.add_column(escape(header), justify="right", no_wrap=True)
+    statuses = [str(s) for s in frame["Status"]] if "Status" in frame.columns else []
+    show_status = any(s != "ok" for s in statuses)
+    if "≈ Next" in frame.columns:
+        table.add_column("≈", justify="center", no_wrap=True)
+    if show_status:
+        table.add_column("Status", overflow="fold", ratio=1)
+    for i, row in enumerate(frame.to_dict("records")):
+        cells = [str(row["Rank"]), escape(str(row["Controller"])), escape(str(row["Source"]))]
+        for _, column, half, digits in key:
+            mean = row.get(column)
+            width = row.get(half) if half is not None else None
+            cells.append(_cell(mean, width, digits))
+        if "≈ Next" in frame.columns:
+            mark = row.get("≈ Next")
+            cells.append(mark if isinstance(mark, str) else "")
+        if show_status:
+            cells.append(escape(statuses[i]))
+        table.add_row(*cells)
+    return table
+
+
+def _cell(mean: Any, half: Any, digits: int) -> str:
+    """``mean ± half`` (``-`` without a mean; ``inf`` for no swing-up)."""
+    if isinstance(mean, bool):
+        return str(mean)
+    if mean is None or not isinstance(mean, int | float) or math.isnan(mean):
+        return "-"
+    if math.isinf(mean):
+        return "none" if mean > 0 else "-inf"
+    text = with_interval(float(mean), float(half) if isinstance(half, int | float) else math.nan, digits) or "-"
+    return text.replace(" ± ", "±")

@@ -61,7 +61,7 @@ class PairedTest:
         Mean of ``a[s] - b[s]`` over the shared seeds, with its confidence interval.
     p_value : float
         Two-sided paired t test; 1.0 when every difference is zero, 0.0 when all are equal and non-zero (a
-        deterministic difference), NaN with fewer than two shared seeds.
+        deterministic difference; equal up to rounding counts as equal), NaN with fewer than two shared seeds.
     significant : bool
         ``p_value < 1 - confidence``.
     seeds : tuple of int
@@ -82,11 +82,22 @@ def paired_test(a: Mapping[int, float], b: Mapping[int, float], confidence: floa
     interval = mean_interval(d, confidence)
     if d.size < 2:
         p = math.nan
-    elif np.all(d == d[0]):
-        p = 1.0 if d[0] == 0 else 0.0
+    elif _constant(d):  # no spread: the t statistic is 0/0 or x/0 (scipy would warn of precision loss)
+        p = 1.0 if abs(float(d.mean())) <= _tolerance(d) else 0.0
     else:
         p = float(stats.ttest_rel([a[s] for s in seeds], [b[s] for s in seeds]).pvalue)
     return PairedTest(interval, p, bool(p < 1.0 - confidence), seeds)
+
+
+def _tolerance(x: np.ndarray) -> float:
+    """The rounding noise of values of the size of ``x``: a spread below it is none."""
+    return 1e-12 * max(1.0, float(np.abs(x).max()))
+
+
+def _constant(x: np.ndarray) -> bool:
+    """Every value equal up to rounding (e.g. seed-wise differences of two controllers that differ only in
+    their seed-free performance score: equal in exact arithmetic, a few ulps apart in floats)."""
+    return float(np.ptp(x)) <= _tolerance(x)
 
 
 def parse_seeds(text: str, what: str = "seeds") -> tuple[int, ...]:

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 from workbench.cli import evaluate as evaluate  # its commands register on `app` when imported
 from workbench.cli import training as training
-from workbench.cli.common import app
+from workbench.cli.common import app, polish
 
 __all__ = ["app", "main"]
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point: the app's click command, its help polished (`workbench.cli.common.polish`)."""
+    import typer
+
+    polish(typer.main.get_command(app)).main(prog_name="workbench")

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
+import click
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from workbench.errors import WorkbenchError
@@ -20,10 +23,38 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
-    help="Optimal-control comparison workbench for the AI Olympics acrobot and pendubot (protocol v2).",
+    rich_markup_mode=None,  # click's plain help: option names are never cut, flags show no placeholder
+    help="Optimal-control comparison workbench for underactuated robots: the AI Olympics v2 acrobot and "
+    "pendubot, and a cart-pole.",
 )
 out = Console()
 err = Console(stderr=True)
+
+
+class _State:
+    """The global options of this invocation (``--debug``)."""
+
+    debug = False
+
+
+def _version(value: bool) -> None:
+    if value:
+        from workbench import __version__
+
+        print(f"workbench {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main_options(
+    version: Annotated[
+        bool, typer.Option("--version", help="print the version and exit", callback=_version, is_eager=True)
+    ] = False,
+    debug: Annotated[bool, typer.Option("--debug", help="show the full traceback of an error")] = False,
+) -> None:
+    """Optimal-control comparison workbench for underactuated robots: the AI Olympics v2 acrobot and pendubot,
+    and a cart-pole. Run a command with --help for its options."""
+    _State.debug = debug
 
 #: Robustness seeds of `workbench compare` (and so of `make compare`): 5 seeds, see the README for the cost.
 DEFAULT_SEEDS = "0-4"
@@ -36,9 +67,13 @@ AddressOpt = Annotated[
 ChunkOpt = Annotated[int | None, typer.Option("--chunk-size", help="grid runs per Ray task (default: 2 per worker)")]
 KeepOpt = Annotated[
     bool,
-    typer.Option(help="Ray: run on a pool of workers kept on the cluster for the next call (needs --address)"),
+    typer.Option(
+        "--keep-workers", help="Ray: run on a pool of workers kept on the cluster for the next call (needs --address)"
+    ),
 ]
 SystemOpt = Annotated[str, typer.Option("--system", "-s", help=f"one of: {', '.join(SYSTEMS)}")]
+#: The systems of the double pendulum's commands (trajectory optimisation): the acrobot and the pendubot.
+PendulumSystemOpt = Annotated[Literal["acrobot", "pendubot"], typer.Option("--system", "-s", help="the system")]
 ControllerOpt = Annotated[
     str,
     typer.Option(
@@ -65,12 +100,49 @@ def ray_backend(backend: str, address: str | None, chunk_size: int | None, keep_
 @contextmanager
 def user_errors() -> Iterator[None]:
     """Print a workbench error (the typed errors of `workbench.errors`) as one line and exit 2, without a
-    traceback. Any other exception is a bug and keeps its traceback."""
+    traceback (with ``--debug``: raise it, with its traceback). Any other exception is a bug and keeps its
+    traceback."""
     try:
         yield
     except WorkbenchError as exc:
-        err.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+        if _State.debug:
+            raise
+        err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False, soft_wrap=True)
         raise typer.Exit(2) from None
+
+
+def say(text: str) -> None:
+    """A line on the error console, as it is (no rich markup: brackets in it stay)."""
+    err.print(text, markup=False, highlight=False, soft_wrap=True)
+
+
+_CODE = re.compile(r"``([^`]+)``|`([^`]+)`")
+
+
+def plain(text: str | None) -> str | None:
+    """Help text without the docstrings' reST literals (````--x````, ```workbench.api```)."""
+    return None if text is None else _CODE.sub(lambda m: m[1] or m[2], text)
+
+
+def polish(command: click.Command) -> click.Command:
+    """The command tree as the help shows it: plain help (no reST backticks), arguments in the usage line
+    without braces."""
+    command.help = plain(command.help)
+    command.short_help = plain(command.short_help)
+    for param in command.params:
+        if isinstance(param, click.Option | click.Argument) and getattr(param, "help", None):
+            param.help = plain(param.help)  # type: ignore[union-attr]
+    original = command.collect_usage_pieces
+
+    def usage(ctx: click.Context, _original: Any = original) -> list[str]:
+        return [piece.strip("{}") for piece in _original(ctx)]
+
+    command.collect_usage_pieces = usage  # type: ignore[method-assign]
+    if hasattr(command, "rich_markup_mode"):
+        command.rich_markup_mode = None
+    for sub in getattr(command, "commands", {}).values():
+        polish(sub)
+    return command
 
 
 def write_results(path: Path, results: dict[int, Any]) -> None:
@@ -107,5 +179,5 @@ def progress_display(*, lines: bool = False) -> Any:
 
 
 __all__ = ["DEFAULT_SEEDS", "AddressOpt", "BackendOpt", "ChunkOpt", "ControllerOpt", "KeepOpt", "LineProgress",
-           "SystemOpt", "app", "criteria_table", "err", "invocation", "out", "progress_display", "ray_backend",
-           "user_errors", "write_results"]  # fmt: skip
+           "PendulumSystemOpt", "SystemOpt", "app", "criteria_table", "err", "invocation", "out", "plain", "polish",
+           "progress_display", "ray_backend", "say", "user_errors", "write_results"]  # fmt: skip

@@ -12,9 +12,11 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from workbench import api
+from workbench.cli.common import out as stdout
 from workbench.cli.common import (
     DEFAULT_SEEDS,
     AddressOpt,
@@ -22,17 +24,18 @@ from workbench.cli.common import (
     ChunkOpt,
     ControllerOpt,
     KeepOpt,
+    PendulumSystemOpt,
     SystemOpt,
     app,
     criteria_table,
-    err,
     out,
     progress_display,
     ray_backend,
+    say,
     user_errors,
     write_results,
 )
-from workbench.errors import WorkbenchError
+from workbench.errors import ConfigError, WorkbenchError
 from workbench.models.systems import SYSTEMS, check_system, get_system
 from workbench.progress import entry_of
 from workbench.suites.base import suite_of
@@ -40,7 +43,7 @@ from workbench.suites.base import suite_of
 
 @app.command()
 def score(
-    csv: Annotated[Path, typer.Argument(help="trajectory CSV in the official format (5000 rows)")],
+    csv: Annotated[Path, typer.Argument(help="trajectory CSV in the official format (5000 rows)", metavar="CSV")],
     system: SystemOpt,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON instead of a table")] = False,
 ) -> None:
@@ -78,6 +81,8 @@ def simulate(
     with user_errors():
         target = get_system(system)
         suite = suite_of(target)
+        for option, path in (("--csv", csv), ("--plot", plot)):
+            _check_folder(option, path)
         with progress_display() as bar:
             task = bar.add_task(f"simulating {controller}", total=round(target.horizon / target.dt))
 
@@ -90,9 +95,13 @@ def simulate(
             write_trajectory_csv(traj, csv, model=target.model)
         if plot is not None:
             suite.plot_trajectory(result, plot, f"{controller} on the {target.name} ({suite.name})")
-        if traj.failure is not None:
-            raise WorkbenchError(f"controller {controller!r} failed: {traj.failure}")
     _show(result.as_dict(), f"{controller} on the {target.name} ({suite.name})", as_json)
+
+
+def _check_folder(option: str, path: Path | None) -> None:
+    """A `ConfigError` when the folder an output file goes into does not exist (nothing is created)."""
+    if path is not None and not path.parent.is_dir():
+        raise ConfigError(f"{option} {path}: the folder {path.parent} does not exist (create it first)")
 
 
 @app.command()
@@ -132,7 +141,8 @@ def robustness(
         target = get_system(system)
         suite = suite_of(target)
         suite.check_robustness(protocol, perturbations=perturbations is not None, ray=backend != "local")
-        seed_list = parse_seeds(seeds) if seeds is not None else (seed,)
+        seed_list = parse_seeds(seeds) if seeds is not None else (api.check_seed(seed, "--seed"),)
+        _check_folder("--json", json_out)
         if perturbations is not None and len(seed_list) > 1:
             raise WorkbenchError("--perturbations replays one set of profiles: give one --seed, not --seeds")
         profiles = load_profiles(perturbations) if perturbations is not None else None
@@ -149,7 +159,7 @@ def robustness(
     out.print(_seed_table(title, {s: r.summary() for s, r in results.items()}))
     failures = [r for res in results.values() for r in res.runs if getattr(r, "failure", None)]
     if failures:
-        err.print(f"{len(failures)} run(s) failed in the controller, e.g.: {failures[0].failure}", highlight=False)
+        say(f"{len(failures)} run(s) failed in the controller, e.g.: {failures[0].failure}")
 
 
 def _local_robustness(ctrl: Any, system: str, seeds: tuple[int, ...], bound: float, profiles: Any,
@@ -193,7 +203,7 @@ def _seed_table(title: str, summaries: dict[int, dict[str, float]]) -> Table:
 
 @app.command()
 def trajopt(
-    system: SystemOpt,
+    system: PendulumSystemOpt,
     out: Annotated[Path, typer.Option(help="trajectory CSV to write (official format with gains; .gz compresses)")],
     horizon: Annotated[
         float | None, typer.Option(help="swing-up duration [s] (default 2.0 acrobot, 2.5 pendubot)")
@@ -228,25 +238,39 @@ def compare_command(
     seeds: Annotated[
         str, typer.Option(help="robustness seeds: '0-4', '0,3,5' or '0-4,100-109' (each cached on its own)")
     ] = DEFAULT_SEEDS,
-    only_performance: Annotated[bool, typer.Option(help="skip the robustness protocol")] = False,
+    only_performance: Annotated[bool, typer.Option("--only-performance", help="skip the robustness protocol")] = False,
     published: Annotated[bool, typer.Option(help="show the official leaderboard's published rows")] = True,
     backend: BackendOpt = "local",
     address: AddressOpt = None,
     chunk_size: ChunkOpt = None,
     keep_workers: KeepOpt = False,
-    out: Annotated[Path, typer.Option(help="report directory")] = Path("reports"),
-    force: Annotated[bool, typer.Option(help="recompute cached results")] = False,
+    out: Annotated[
+        Path, typer.Option(help="report directory (make compare writes the committed boards with --out reports)")
+    ] = Path(api.USER_RUNS),
+    force: Annotated[bool, typer.Option("--force", help="recompute cached results")] = False,
     registered: Annotated[bool, typer.Option(help="rank the registered controllers (else only --controller)")] = True,
+    name: Annotated[
+        list[str] | None,
+        typer.Option("--name", help="row name of each --controller, in their order (default: the spec, a "
+                     "plug-in file as file.py:attr)"),
+    ] = None,
 ) -> None:
     """Rank every registered controller (and plug-ins) on the system's protocols (v2; the cart-pole's swing-up
-    and our robustness grid); write leaderboard and reports."""
+    and our robustness grid); write the leaderboard and reports under --out (default ./workbench-runs) and
+    print its key columns."""
     from workbench.registry import names
     from workbench.statistics import parse_seeds
 
     with user_errors():
         seed_list = parse_seeds(seeds)
         ray = ray_backend(backend, address, chunk_size, keep_workers)
-        specs = (names(get_system(system).name) if registered else []) + list(controller or [])
+        plugins = list(controller or [])
+        if name and len(name) != len(plugins):
+            raise ConfigError(f"give one --name per --controller: {len(name)} --name for {len(plugins)} "
+                              "--controller")  # fmt: skip
+        registered_specs = names(get_system(system).name) if registered else []
+        specs = registered_specs + plugins
+        row_names = [None] * len(registered_specs) + list(name or [None] * len(plugins))
         with progress_display(lines=True) as bar:
             tasks: dict[str, Any] = {}
 
@@ -256,14 +280,16 @@ def compare_command(
                     tasks[spec] = bar.add_task(spec, total=total)
                 bar.update(tasks[spec], description=task, completed=done, total=total)
 
-            result = api.compare(specs, system, out=out, seeds=seed_list, robustness=not only_performance, force=force,
-                             progress=report, published=published, ray=ray)  # fmt: skip
-    out_console = result.leaderboard_md.read_text()
-    print(out_console)
+            result = api.compare(specs, system, out=out, names=row_names, seeds=seed_list,
+                                 robustness=not only_performance, force=force, progress=report, published=published,
+                                 ray=ray)  # fmt: skip
+    from workbench.leaderboard import terminal_board
+
+    stdout.print(terminal_board(result.to_frame(), title=f"{get_system(system).name} leaderboard"))
     for note in result.notes:
-        err.print(f"note: {note}", highlight=False, soft_wrap=True)
-    print(f"computed {len(result.computed)}, reused {len(result.reused)} cached result(s); "
-          f"reports in {result.leaderboard_md.parent}")  # fmt: skip
+        say(f"note: {note}")
+    print(f"computed {len(result.computed)}, reused {len(result.reused)} cached result(s); the full table: "
+          f"{result.leaderboard_md} (and .csv); the site: {Path(out) / 'index.html'}")  # fmt: skip
 
 
 @app.command("check")
@@ -289,7 +315,7 @@ def check_command(
     table.add_column("result")
     table.add_column("detail")
     for item in report.items:
-        table.add_row(item.name, "[green]ok[/green]" if item.passed else "[red]FAIL[/red]", item.detail)
+        table.add_row(escape(item.name), "[green]ok[/green]" if item.passed else "[red]FAIL[/red]", escape(item.detail))
     out.print(table)
     if not report.passed:
         raise typer.Exit(1)
@@ -310,3 +336,25 @@ def list_controllers() -> None:
         waiting = f" [yellow](waiting for {', '.join(missing)})[/yellow]" if missing else ""
         table.add_row(e.name, ", ".join(e.systems), e.description + waiting)
     out.print(table)
+
+
+@app.command("site")
+def site_command(
+    reports: Annotated[
+        Path, typer.Argument(help="the reports folder of a compare (its --out)", metavar="REPORTS")
+    ] = Path(api.USER_RUNS),
+    screenshot: Annotated[
+        Path | None, typer.Option(help="also open it in headless Chromium, check it and save a screenshot (PNG)")
+    ] = None,
+) -> None:
+    """Write the HTML site of a reports folder (index.html: every system's board and a page per controller)."""
+    from workbench.site import browse, write_site
+
+    with user_errors():
+        if not (reports / "README.md").is_file() and not any(reports.glob("*/leaderboard.csv")):
+            raise ConfigError(f"{reports} holds no compare's reports (run workbench compare --out {reports} first)")
+        index = write_site(reports)
+    print(f"wrote {index}")
+    if screenshot is not None:
+        report = browse(index, str(screenshot))
+        print(json.dumps({k: v for k, v in report.items() if k != "pages"}, indent=1), f"{len(report['pages'])} pages")
