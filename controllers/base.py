@@ -57,6 +57,12 @@ class BatchControllerBase:
     """Base class of batch controllers: the scalar protocol runs the batch one as a batch of one."""
 
     _ONE = np.zeros(1, dtype=int)
+    #: The registered name it was built under (set by `workbench.registry.make`), or None.
+    registered_as: str | None = None
+
+    def __repr__(self) -> str:
+        named = f" {self.registered_as!r}" if self.registered_as else ""
+        return f"<{type(self).__name__}{named}>"
 
     def reset_batch(self, n: int) -> None:
         """Stateless by default."""

@@ -270,7 +270,7 @@ def named_controllers(
                           f"{len(controllers)} controllers")  # fmt: skip
     given = list(names) if names is not None else [None] * len(controllers)
     sources = [registry.named(c, n) if n is not None else c for c, n in zip(controllers, given, strict=True)]
-    seen: dict[str, ControllerSource] = {}
+    seen: dict[str, str] = {}
     for source in sources:
         if not isinstance(source, str):  # objects and factories sharing a name are numbered by the compare
             continue

@@ -266,13 +266,17 @@ def cartpole_markdown(frame: pd.DataFrame) -> str:
 _V2_KEY = (("Final", "Final Score", "Final Score" + CI_SUFFIX, 3), ("Perf.", "RealAI Score", None, 3),
            ("Robust.", "Overall Robustness Score", "Overall Robustness Score" + CI_SUFFIX, 3),
            ("Comb.", COMBINED_COLUMN, None, 1))  # fmt: skip
-_V2_CAPTION = ("Final: mean of Perf. (RealAI score) and Robust. (overall robustness), ± its 95 % interval over the "
-               "seeds; Comb.: our combined-disturbance test [% of runs]; ≈: not significantly better than the next")
+_V2_CAPTION = (
+    "Final: mean of Perf. (RealAI score) and Robust. (overall robustness), ± its 95 % interval over the "
+    "seeds; Comb.: our combined-disturbance test [% of runs]; ≈: not significantly better than the next"
+)
 _CARTPOLE_KEY = (("Swing-up [s]", "Swing-up Time [s]", None, 2),
                  ("Robust.", "Overall Robustness", "Overall Robustness" + CI_SUFFIX, 3),
                  ("Tip [m]", "Final Tip Distance [m]", None, 3))  # fmt: skip
-_CARTPOLE_CAPTION = ("Swing-up: the paper's swing-up time (none: no swing-up); Robust.: our robustness grid, ± its "
-                     "95 % interval over the seeds; Tip: final distance of the pole tip to upright")
+_CARTPOLE_CAPTION = (
+    "Swing-up: the paper's swing-up time (none: no swing-up); Robust.: our robustness grid, ± its "
+    "95 % interval over the seeds; Tip: final distance of the pole tip to upright"
+)
 
 
 def terminal_board(frame: pd.DataFrame, title: str | None = None) -> Table:

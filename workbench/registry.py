@@ -361,13 +361,23 @@ def make(spec: str, system: str) -> Any:
         missing = missing_files(spec)
         if missing:
             raise DataFormatError(f"controller {spec!r} needs {', '.join(missing)}, which is not there (yet)")
-        return _call(load_attr(e.entry_point), spec, system)
+        made = _call(load_attr(e.entry_point), spec, system)
+        _name(made, spec)
+        return made
     if ":" in spec:
         return _call(load_attr(spec), spec)
     plugins = _plugin_entry_points()
     if spec in plugins:
         return _call(plugins[spec].load(), spec)
     raise UnknownControllerError(_unknown_message(spec))
+
+
+def _name(controller: object, name: str) -> None:
+    """Let a built-in controller show the registered name it was built under in its ``repr``."""
+    from workbench.controllers.base import BatchControllerBase
+
+    if isinstance(controller, BatchControllerBase):
+        controller.registered_as = name
 
 
 def _is_controller(obj: object) -> bool:

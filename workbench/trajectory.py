@@ -48,7 +48,7 @@ def _frozen_array(a: Any, shape: tuple[int | None, ...], name: str) -> np.ndarra
     return arr
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, repr=False)
 class Trajectory:
     """One rollout.
 
@@ -95,6 +95,14 @@ class Trajectory:
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
+    def __repr__(self) -> str:
+        span = f"t {self.t[0]:.4g}..{self.t[-1]:.4g} s" if len(self) else "empty"
+        failure = f", failed: {self.failure}" if self.failure else ""
+        label = self.metadata.get("label") or self.metadata.get("source")
+        named = f", {label}" if label else ""
+        return (f"Trajectory({len(self)} rows, {span}, x {self.x.shape[1]} states, u {self.u.shape[1]} "
+                f"controls{named}{failure})")  # fmt: skip
+
     def to_frame(self, model: PlantModel | None = None) -> pd.DataFrame:
         """The trajectory as a DataFrame with the CSV columns of ``model`` (`csv_columns`; default the
         double pendulum's official `CSV_COLUMNS`)."""
@@ -104,7 +112,7 @@ class Trajectory:
         return pd.DataFrame(np.column_stack([self.t, self.x, self.u]), columns=list(columns))
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, repr=False)
 class Rollouts:
     """A batch of B rollouts on a common time grid.
 
@@ -135,6 +143,12 @@ class Rollouts:
 
     def __len__(self) -> int:
         return int(self.x.shape[0])
+
+    def __repr__(self) -> str:
+        failed = [f for f in self.failures if f]
+        first = f" (first: {failed[0]})" if failed else ""
+        return (f"Rollouts({len(self)} rollout(s) of {self.t.shape[0]} rows, t_final {self.t_final:.4g} s, "
+                f"{len(failed)} failed{first}; rollouts[i] is a Trajectory)")  # fmt: skip
 
     def __getitem__(self, i: int) -> Trajectory:
         return Trajectory(

@@ -9,7 +9,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import click
 import typer
 from rich.console import Console
 from rich.markup import escape
@@ -55,6 +54,7 @@ def main_options(
     """Optimal-control comparison workbench for underactuated robots: the AI Olympics v2 acrobot and pendubot,
     and a cart-pole. Run a command with --help for its options."""
     _State.debug = debug
+
 
 #: Robustness seeds of `workbench compare` (and so of `make compare`): 5 seeds, see the README for the cost.
 DEFAULT_SEEDS = "0-4"
@@ -124,20 +124,20 @@ def plain(text: str | None) -> str | None:
     return None if text is None else _CODE.sub(lambda m: m[1] or m[2], text)
 
 
-def polish(command: click.Command) -> click.Command:
+def polish(command: Any) -> Any:
     """The command tree as the help shows it: plain help (no reST backticks), arguments in the usage line
     without braces."""
     command.help = plain(command.help)
     command.short_help = plain(command.short_help)
     for param in command.params:
-        if isinstance(param, click.Option | click.Argument) and getattr(param, "help", None):
-            param.help = plain(param.help)  # type: ignore[union-attr]
+        if getattr(param, "help", None):
+            param.help = plain(param.help)
     original = command.collect_usage_pieces
 
-    def usage(ctx: click.Context, _original: Any = original) -> list[str]:
+    def usage(ctx: Any, _original: Any = original) -> list[str]:
         return [piece.strip("{}") for piece in _original(ctx)]
 
-    command.collect_usage_pieces = usage  # type: ignore[method-assign]
+    command.collect_usage_pieces = usage
     if hasattr(command, "rich_markup_mode"):
         command.rich_markup_mode = None
     for sub in getattr(command, "commands", {}).values():

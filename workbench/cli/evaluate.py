@@ -16,7 +16,6 @@ from rich.markup import escape
 from rich.table import Table
 
 from workbench import api
-from workbench.cli.common import out as stdout
 from workbench.cli.common import (
     DEFAULT_SEEDS,
     AddressOpt,
@@ -35,6 +34,7 @@ from workbench.cli.common import (
     user_errors,
     write_results,
 )
+from workbench.cli.common import out as stdout
 from workbench.errors import ConfigError, WorkbenchError
 from workbench.models.systems import SYSTEMS, check_system, get_system
 from workbench.progress import entry_of
@@ -251,8 +251,10 @@ def compare_command(
     registered: Annotated[bool, typer.Option(help="rank the registered controllers (else only --controller)")] = True,
     name: Annotated[
         list[str] | None,
-        typer.Option("--name", help="row name of each --controller, in their order (default: the spec, a "
-                     "plug-in file as file.py:attr)"),
+        typer.Option(
+            "--name",
+            help="row name of each --controller, in their order (default: the spec, a plug-in file as file.py:attr)",
+        ),
     ] = None,
 ) -> None:
     """Rank every registered controller (and plug-ins) on the system's protocols (v2; the cart-pole's swing-up
@@ -270,7 +272,8 @@ def compare_command(
                               "--controller")  # fmt: skip
         registered_specs = names(get_system(system).name) if registered else []
         specs = registered_specs + plugins
-        row_names = [None] * len(registered_specs) + list(name or [None] * len(plugins))
+        row_names: list[str | None] = [None] * len(registered_specs)
+        row_names += list(name) if name else [None] * len(plugins)
         with progress_display(lines=True) as bar:
             tasks: dict[str, Any] = {}
 

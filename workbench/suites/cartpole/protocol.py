@@ -26,7 +26,6 @@ The controller keeps its own nominal model: only the plant changes.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -36,6 +35,7 @@ import numpy as np
 
 from workbench.errors import ConfigError, DataFormatError
 from workbench.models.systems import CARTPOLE_ROBUSTNESS, CARTPOLE_SWINGUP, System, get_system
+from workbench.results import ResultView, run_counts
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 from workbench.suites.cartpole.scores import CartPoleSwingupProtocol, swingup_time, tip_distance
 from workbench.suites.v2.grid import GridRun, simulate_runs
@@ -145,8 +145,8 @@ def evaluation_samples(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     return grid, states[rows]
 
 
-@dataclass(frozen=True)
-class SwingupResult:
+@dataclass(frozen=True, repr=False)
+class SwingupResult(ResultView):
     """A ``cartpole-swingup`` run: its score and trajectory.
 
     Attributes
@@ -200,14 +200,19 @@ class SwingupResult:
                 "threshold": _PROTOCOL.threshold, "horizon": _PROTOCOL.t_final, "times": self.times.tolist(),
                 "states": self.states.tolist(), "tip_distance": self.tip_distance.tolist()}  # fmt: skip
 
+    def figures(self) -> dict[str, Any]:
+        """The figures of `as_dict` but the failure."""
+        return {k: v for k, v in self.as_dict().items() if k != "failure"}
+
+    def counts(self) -> str | None:
+        failure = self.trajectory.failure
+        return f"the controller failed: {failure}" if failure else None
+
     def to_frame(self) -> pd.DataFrame:
         """One row: system and the figures of `as_dict`."""
         import pandas as pd
 
         return pd.DataFrame([{"system": self.system, **self.as_dict()}])
-
-    def _repr_html_(self) -> str:
-        return str(self.to_frame().to_html(index=False))
 
 
 def score_swingup(traj: Trajectory, params: CartPoleParameters, system: str | System = "cartpole") -> SwingupResult:
@@ -382,9 +387,10 @@ class SwingupRun:
     failure: str | None
 
 
-@dataclass(frozen=True)
-class CartPoleRobustnessResult:
-    """Sub-scores (success fraction per factor) and per-run results of our cart-pole robustness grid."""
+@dataclass(frozen=True, repr=False)
+class CartPoleRobustnessResult(ResultView):
+    """Sub-scores (success fraction per factor) and per-run results of our cart-pole robustness grid (``print``
+    shows the scores and the number of runs and failures; ``to_frame()`` one row per run)."""
 
     system: str
     seed: int
@@ -411,14 +417,21 @@ class CartPoleRobustnessResult:
         """The success fraction per factor and ``overall``."""
         return dict(self.scores)
 
+    def figures(self) -> dict[str, Any]:
+        """The success fraction per factor and ``overall``."""
+        return self.summary()
+
+    def identity(self) -> dict[str, Any]:
+        return {"system": self.system, "seed": self.seed, "force_limit": self.force_limit}
+
+    def counts(self) -> str:
+        return run_counts(self.runs)
+
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: protocol, seed, scores and the per-run results."""
         return {"protocol": ROBUSTNESS_VERSION, "system": self.system, "seed": self.seed,
                 "force_limit": self.force_limit, "scores": self.scores,
                 "runs": [{**asdict(r), "test": r.factor} for r in self.runs]}  # fmt: skip
-
-    def dumps(self) -> str:
-        return json.dumps(self.to_json(), indent=1)
 
     def to_frame(self) -> pd.DataFrame:
         """One row per run."""
@@ -431,9 +444,6 @@ class CartPoleRobustnessResult:
         import pandas as pd
 
         return pd.DataFrame([{"system": self.system, "seed": self.seed, **self.scores}])
-
-    def _repr_html_(self) -> str:
-        return str(self.scores_frame().to_html(index=False))
 
 
 def run_cartpole_robustness(

@@ -14,10 +14,9 @@ same machine gives the same result bit for bit.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,9 +24,13 @@ from workbench.models.errors import ConfigError
 from workbench.models.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.systems import COMBINED, actuated_joint, check_system, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
+from workbench.results import ResultView, run_counts
 from workbench.scores import final_state_success
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 from workbench.suites.v2.grid import MODEL_TESTS, model_parameter_values, vary_parameter
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["PROTOCOL", "CombinedConfig", "CombinedResult", "CombinedRun", "combined_runs", "run_combined"]
 
@@ -97,9 +100,10 @@ class CombinedRun:
     failure: str | None
 
 
-@dataclass(frozen=True)
-class CombinedResult:
-    """Outcome of the combined test: the success fraction and each run."""
+@dataclass(frozen=True, repr=False)
+class CombinedResult(ResultView):
+    """Outcome of the combined test: the success fraction and each run (``print`` shows the fraction and the
+    number of runs and failures; ``to_frame()`` one row per run)."""
 
     system: str
     seed: int
@@ -116,6 +120,23 @@ class CombinedResult:
         """The success fraction of the runs."""
         return {"success_fraction": self.success_fraction}
 
+    def figures(self) -> dict[str, Any]:
+        """The success fraction of the runs."""
+        return dict(self.summary())
+
+    def identity(self) -> dict[str, Any]:
+        return {"system": self.system, "seed": self.seed}
+
+    def counts(self) -> str:
+        return run_counts(self.runs)
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per run: its drawn conditions (model parameters by name), success and failure."""
+        import pandas as pd
+
+        return pd.DataFrame([{**{k: v for k, v in asdict(r).items() if k != "parameters"}, **r.parameters}
+                             for r in self.runs])  # fmt: skip
+
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: protocol, settings, success fraction, each run and its perturbation profile."""
         return {
@@ -129,9 +150,6 @@ class CombinedResult:
                 k: [getattr(p, k).tolist() for p in self.perturbations] for k in ("mu", "sigma", "amplitude")
             },
         }
-
-    def dumps(self) -> str:
-        return json.dumps(self.to_json(), indent=1)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,6 @@ The controller keeps its own nominal model; only the plant changes.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -18,6 +17,7 @@ from workbench.models.errors import ConfigError
 from workbench.models.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.systems import AI_OLYMPICS_V2, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
+from workbench.results import ResultView, run_counts
 from workbench.scores import RobustnessScores, final_state_success, free_cost
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 from workbench.trajectory import Rollouts
@@ -153,9 +153,10 @@ class RunResult:
     failure: str | None
 
 
-@dataclass(frozen=True)
-class RobustnessResult:
-    """Sub-scores and per-run results of a robustness run."""
+@dataclass(frozen=True, repr=False)
+class RobustnessResult(ResultView):
+    """Sub-scores and per-run results of a robustness run (``print`` shows the scores and the number of runs
+    and failures; ``to_frame()`` one row per run, ``scores_frame()`` the scores)."""
 
     system: str
     seed: int
@@ -166,6 +167,16 @@ class RobustnessResult:
     def summary(self) -> dict[str, float]:
         """The six sub-scores and ``overall``."""
         return self.scores.as_dict()
+
+    def figures(self) -> dict[str, Any]:
+        """The six sub-scores and ``overall``."""
+        return dict(self.summary())
+
+    def identity(self) -> dict[str, Any]:
+        return {"system": self.system, "seed": self.seed}
+
+    def counts(self) -> str:
+        return run_counts(self.runs)
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: scores, per-run results and the perturbation profiles used (to replay them)."""
@@ -180,9 +191,6 @@ class RobustnessResult:
             },
         }
 
-    def dumps(self) -> str:
-        return json.dumps(self.to_json(), indent=1)
-
     def to_frame(self) -> pd.DataFrame:
         """One row per grid run: test, parameter, value, repetition, success, free cost, failure."""
         import pandas as pd
@@ -194,9 +202,6 @@ class RobustnessResult:
         import pandas as pd
 
         return pd.DataFrame([{"system": self.system, "seed": self.seed, **self.scores.as_dict()}])
-
-    def _repr_html_(self) -> str:
-        return str(self.scores_frame().to_html(index=False))
 
 
 def sub_scores(runs: Sequence[RunResult]) -> RobustnessScores:

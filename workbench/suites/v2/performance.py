@@ -4,16 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from workbench.models.parameters import as_double_pendulum, v2_parameters
 from workbench.models.systems import AI_OLYMPICS_V2, check_system, get_system
+from workbench.results import ResultView
 from workbench.scores import PerformanceCriteria, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.trajectory import Trajectory
-
-if TYPE_CHECKING:
-    import pandas as pd
 
 __all__ = ["PROTOCOL_VERSION", "PerformanceResult", "performance_scenario", "run_performance"]
 
@@ -32,9 +30,10 @@ def performance_scenario(system: str, plant_torque: float = 6.0) -> Scenario:
     return Scenario(plant=v2_parameters(check_system(system), plant_torque), actuation="full", label="performance")
 
 
-@dataclass(frozen=True)
-class PerformanceResult:
-    """A performance run: the trajectory (5000 rows) and its criteria and score."""
+@dataclass(frozen=True, repr=False)
+class PerformanceResult(ResultView):
+    """A performance run: the trajectory (5000 rows) and its criteria and score (``print`` shows the criteria,
+    ``to_frame()`` them as one row, as the leaderboard's performance columns)."""
 
     system: str
     trajectory: Trajectory
@@ -49,14 +48,13 @@ class PerformanceResult:
         """The criteria and the score by name."""
         return self.criteria.as_dict()
 
-    def to_frame(self) -> pd.DataFrame:
-        """One row: the criteria and the score, as the leaderboard's performance columns."""
-        import pandas as pd
+    def figures(self) -> dict[str, Any]:
+        """The criteria and the score."""
+        return dict(self.criteria.as_dict())
 
-        return pd.DataFrame([{"system": self.system, **self.criteria.as_dict()}])
-
-    def _repr_html_(self) -> str:
-        return str(self.to_frame().to_html(index=False))
+    def counts(self) -> str | None:
+        failure = self.trajectory.failure
+        return f"the controller failed: {failure}" if failure else None
 
 
 def run_performance(
