@@ -483,7 +483,7 @@ def build(controller: ControllerSource, system: str) -> tuple[Any, str]:
     if isinstance(controller, str):
         made = make(controller, system)
         if not _is_controller(made):
-            raise ConfigError(f"{spec_of(controller)!r} did not give a controller: {_not_a_controller(made)}")
+            raise ConfigError(f"{spec_of(controller)!r} gave {_not_a_controller(made)}")
         return made, label(controller)
     if _is_controller(controller):
         return controller, label(controller)
@@ -491,22 +491,30 @@ def build(controller: ControllerSource, system: str) -> tuple[Any, str]:
         name = label(controller)
         made = _call(controller, name, system) if _takes_system(controller) else _call(controller, name)
         if not _is_controller(made):
-            raise ConfigError(f"factory {name!r} did not return a controller: {_not_a_controller(made)}")
+            raise ConfigError(f"factory {name!r} returned {_not_a_controller(made)}")
         return made, name
-    raise ConfigError(_not_a_controller(controller))
+    if callable(getattr(controller, "get_control_output", None)) or callable(
+        getattr(controller, "get_control_output_batch", None)
+    ):
+        raise ConfigError(f"the controller is {_not_a_controller(controller)}")
+    raise ConfigError(
+        f"a controller must be a spec string, a controller object or a factory, got {_not_a_controller(controller)}"
+    )
 
 
 def _not_a_controller(obj: object) -> str:
-    """Why ``obj`` is no controller: the method(s) it lacks when it has some of them, else what it is."""
+    """What ``obj`` is, as no controller: ``"a NoReset, which has no reset() method (...)"``, or ``"an int,
+    not a controller (...)"``."""
     kind = type(obj).__name__
     article = "an" if kind[:1].lower() in "aeiou" else "a"
+    protocol = ("a controller needs reset() and get_control_output(x, t), or reset_batch(n) and "
+                "get_control_output_batch(x, t, index)")  # fmt: skip
     scalar = [m for m in ("reset", "get_control_output") if not callable(getattr(obj, m, None))]
     batch = [m for m in ("reset_batch", "get_control_output_batch") if not callable(getattr(obj, m, None))]
     if len(scalar) == 1 or len(batch) == 1:
         missing = scalar if len(scalar) == 1 else batch
-        return (f"{kind} has no {missing[0]}() method: a controller needs reset() and get_control_output(x, t) "
-                "(or reset_batch(n) and get_control_output_batch(x, t, index))")  # fmt: skip
-    return f"a controller must be a spec string, a controller object or a factory, got {article} {kind}"
+        return f"{article} {kind}, which has no {missing[0]}() method ({protocol})"
+    return f"{article} {kind}, not a controller ({protocol})"
 
 
 def _takes_system(factory: Callable[..., Any]) -> bool:

@@ -291,8 +291,9 @@ def compare_command(
     stdout.print(terminal_board(result.to_frame(), title=f"{get_system(system).name} leaderboard"))
     for note in result.notes:
         say(f"note: {note}")
-    print(f"computed {len(result.computed)}, reused {len(result.reused)} cached result(s); the full table: "
-          f"{result.leaderboard_md} (and .csv); the site: {Path(out) / 'index.html'}")  # fmt: skip
+    print(f"computed {len(result.computed)}, reused {len(result.reused)} cached result(s)")
+    print(f"full table: {result.leaderboard_md} (and .csv)")
+    print(f"site: {Path(out) / 'index.html'}")
 
 
 @app.command("check")
