@@ -8,6 +8,7 @@ import pytest
 
 from workbench.comparison import compare, slug
 from workbench.leaderboard import COLUMNS, leaderboard_frame, to_markdown
+from workbench.registry import label
 
 PLUGINS = """
 import numpy as np
@@ -82,23 +83,24 @@ def plugins(tmp_path):
 
 def test_cache_hit_miss_failures_and_determinism(tmp_path, plugins):
     specs = [f"{plugins}:Zero", f"{plugins}:Pump", f"{plugins}:Broken"]
+    names = [label(s) for s in specs]  # a plug-in file's row is file.py:attr, whatever the path it was typed with
     out = tmp_path / "reports"
     first = compare("pendubot", specs, out=out, robustness=False, animations=False)
-    assert set(first.computed) == set(specs) and not first.reused
+    assert set(first.computed) == set(names) and not first.reused
     csv1 = first.leaderboard_csv.read_text()
     assert "no license for this controller" in csv1
-    folder = out / "pendubot" / slug(specs[0])
+    folder = out / "pendubot" / slug(names[0])
     assert (folder / "trajectory.csv.gz").is_file() and (folder / "timeseries.png").is_file()
     assert (folder / "timeseries.png").stat().st_mode & 0o044  # readable by others
     second = compare("pendubot", specs, out=out, robustness=False, animations=False)
-    assert set(second.reused) == {specs[0], specs[1]}  # cached; the failing one is retried
-    assert second.computed == (specs[2],)
+    assert set(second.reused) == {names[0], names[1]}  # cached; the failing one is retried
+    assert second.computed == (names[2],)
     assert second.leaderboard_csv.read_text() == csv1  # same seed: the same table, bit for bit
     forced = compare("pendubot", specs[:1], out=out, robustness=False, force=True, animations=False)
-    assert forced.computed == (specs[0],)
+    assert forced.computed == (names[0],)
     # a change of the plug-in's file changes its key
     plugins.write_text(PLUGINS + "\n# edited\n")
-    assert compare("pendubot", specs[:1], out=out, robustness=False, animations=False).computed == (specs[0],)
+    assert compare("pendubot", specs[:1], out=out, robustness=False, animations=False).computed == (names[0],)
     assert (out / "README.md").is_file()
 
 
@@ -119,14 +121,14 @@ def test_resume_after_an_interruption(tmp_path, plugins):
     with pytest.raises(KeyboardInterrupt):
         compare("pendubot", [f"{plugins}:Zero", f"{plugins}:Interrupt"], out=out, robustness=False, animations=False)
     resumed = compare("pendubot", [f"{plugins}:Zero", f"{plugins}:Pump"], out=out, robustness=False, animations=False)
-    assert resumed.reused == (f"{plugins}:Zero",) and resumed.computed == (f"{plugins}:Pump",)
+    assert resumed.reused == ("plugins.py:Zero",) and resumed.computed == ("plugins.py:Pump",)
 
 
 def test_robustness_columns_are_filled(tmp_path, plugins):
     result = compare("pendubot", [f"{plugins}:Zero"], out=tmp_path, robustness=True)
     row = result.records[0]
     assert row["robustness_seeds"]["0"]["overall"] == 0.0 and row["status"] == "ok" and row["seeds"] == [0]
-    folder = tmp_path / "pendubot" / slug(f"{plugins}:Zero")
+    folder = tmp_path / "pendubot" / "plugins.py_Zero"
     assert (folder / "robustness.png").is_file() and (folder / "swingup.gif").read_bytes()[:3] == b"GIF"
 
 
