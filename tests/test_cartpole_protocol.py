@@ -284,7 +284,7 @@ def test_compare_cartpole(tvlqr, tmp_path, monkeypatch):
     assert proc.returncode == 0, proc.stderr
     base = tmp_path / "cartpole"
     board = __import__("pandas").read_csv(base / "leaderboard.csv")
-    assert list(board["Controller"]) == ["time-optimal limit", spec]  # the limit ranks first
+    assert list(board["Controller"]) == ["time-optimal limit", registry.label(spec)]  # the limit ranks first
     row = board.iloc[1]
     expected = run_swingup(tvlqr).swingup_time
     assert row["Swing-up Time [s]"] == expected and row["Status"] == "ok" and row["Seeds"] == "0 1"
@@ -303,7 +303,7 @@ def test_compare_cartpole(tvlqr, tmp_path, monkeypatch):
                             data_files=("controllers/data/cartpole/no-such-policy.npz",))  # fmt: skip
     monkeypatch.setitem(registry._REGISTRY, entry.name, entry)
     result = wb.compare([spec, entry.name], "cartpole", out=tmp_path, seeds=(0, 1))
-    assert spec in result.reused and "time-optimal limit" in result.reused and not result.computed
+    assert registry.label(spec) in result.reused and "time-optimal limit" in result.reused and not result.computed
     assert result.notes == ("x-cartpole-missing: skipped (controllers/data/cartpole/no-such-policy.npz not there yet)",)
     frame = result.to_frame()
     skipped = frame[frame["Controller"] == entry.name].iloc[0]
