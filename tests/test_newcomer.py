@@ -46,6 +46,10 @@ class Raises:
 class NoReset:
     def get_control_output(self, x, t):
         return np.zeros(2)
+
+class RaisesAtOnce(Raises):
+    def get_control_output(self, x, t):
+        return self.motor(x)
 """
 RAISE_LINE = 1 + PLUGINS.splitlines().index('        raise RuntimeError("motor on fire")')
 
@@ -154,6 +158,18 @@ def test_a_controller_that_raises_keeps_its_exception_and_the_place_in_the_users
     assert isinstance(error.__cause__, RuntimeError) and "motor on fire" in str(error)
     assert 0.5 <= error.time < 0.51 and error.value is None
     assert error.location == f"{plugins}:{RAISE_LINE}" and f"my_plugins.py:{RAISE_LINE}" in str(error)
+    report = wb.check_controller(f"{plugins}:RaisesAtOnce", "pendubot")  # the contract check says where too
+    assert not report.passed and f"my_plugins.py:{RAISE_LINE}" in str(report)
+
+
+def test_named_rows_are_cached_as_their_specs(plugins, tmp_path):
+    first = wb.compare([f"{plugins}:Swing", Flat(1.0)], "pendubot", out=tmp_path, names=["swing", "flat"],
+                       robustness=False, animations=False, published=False)  # fmt: skip
+    assert sorted(first.to_frame()["Controller"]) == ["flat", "swing"] and set(first.computed) == {"swing", "flat"}
+    assert (tmp_path / "pendubot" / "swing").is_dir()
+    again = wb.compare([f"{plugins}:Swing"], "pendubot", out=tmp_path, names=["swing"], robustness=False,
+                       animations=False, published=False)  # fmt: skip
+    assert again.reused == ("swing",)
 
 
 def test_failures_as_results_when_asked_and_the_grid_keeps_them_as_failed_runs():

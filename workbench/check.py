@@ -121,7 +121,11 @@ def _torques(call: Callable[..., Any], args: tuple[Any, ...], shape: tuple[int, 
     try:
         u = call(*args)
     except Exception as exc:
-        raise _Stop("shape", f"{what} raised {type(exc).__name__}: {exc}") from exc
+        from workbench.errors import user_location
+
+        where = user_location(exc.__traceback__)
+        at = f" (in {where})" if where else ""
+        raise _Stop("shape", f"{what} raised {type(exc).__name__}: {exc}{at}") from exc
     try:
         arr = np.asarray(u, dtype=float)
     except (TypeError, ValueError) as exc:
