@@ -255,6 +255,7 @@ def compare(
     from workbench.comparison import compare as compare_system
 
     sources = named_controllers(controllers, names)
+    seeds = [check_seed(s, "seeds") for s in seeds]
     return compare_system(system, sources, out=out, seeds=seeds, plant_torque=plant_torque, robustness=robustness,
                           force=force, progress=_progress(progress), animations=animations, published=published,
                           ray=ray)  # fmt: skip

@@ -197,7 +197,7 @@ def _seed_table(title: str, summaries: dict[int, dict[str, float]]) -> Table:
         if len(seed_list) > 1:
             interval = mean_interval(values)
             cells.append(f"{interval.mean:.4f} ± {interval.half_width:.4f}")
-        table.add_row(name, *cells)
+        table.add_row(name.replace("_", " "), *cells)
     return table
 
 
