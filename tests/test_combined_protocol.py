@@ -89,4 +89,4 @@ def test_cli_runs_the_combined_protocol(tmp_path: Path) -> None:
     assert data["protocol"] == PROTOCOL and len(data["runs"]) == 200
     bad = subprocess.run([sys.executable, "-m", "workbench.cli", *args[:5], "--protocol", "v3"], capture_output=True,
                          text=True, timeout=600)  # fmt: skip
-    assert bad.returncode != 0 and "--protocol must be 'v2' or 'combined'" in bad.stderr
+    assert bad.returncode != 0 and "--protocol must be one of v2, combined" in bad.stderr
