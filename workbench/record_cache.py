@@ -66,7 +66,9 @@ NOT_DEPENDENCIES = (".venv", ".cache", ".git", "reports", "out")
 #: local ones, tested), the leaderboard, its statistics, the published rows, the site (built from the stored
 #: records every time) and the registrations (each entry's own registration is part of its key). They are
 #: neither hashed nor followed.
-NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cli.py", "workbench/comparison.py",
+NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cli/__init__.py",
+                      "workbench/cli/__main__.py", "workbench/cli/common.py", "workbench/cli/evaluate.py",
+                      "workbench/cli/training.py", "workbench/comparison.py",
                       "workbench/suites/__init__.py", "workbench/suites/base.py", "workbench/suites/v2/suite.py",
                       "workbench/suites/cartpole/suite.py", "workbench/record_cache.py", "workbench/progress.py",
                       "workbench/distributed.py", "workbench/leaderboard.py", "workbench/provenance.py",
