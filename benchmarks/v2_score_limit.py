@@ -1,0 +1,91 @@
+"""Make the shipped limit runs of the v2 performance score (``controllers/data/score_limit/``).
+
+For each system: each start (a registered entry's performance run) goes through
+`controllers.v2_score_limit.scan_score_limit` (the swing-up time scanned on the 2 ms grid, the smooth criteria
+optimised by IPOPT); the best optimiser score over the starts is recorded through the simulator
+(`workbench.v2_score_limit.record_limit_run`), replayed open loop and scored; the run and a JSON sidecar
+(score, criteria, starts, scan, wall time, this command) are written.
+
+    OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 nice -n 10 .venv/bin/python -m benchmarks.v2_score_limit \
+        --system pendubot --starts ilqr-riccati,evolsac,sac
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.v2_score_limit import V2LimitConfig, first_up_sample, scan_score_limit
+from workbench.protocols import run_performance
+from workbench.registry import make, plant_torque
+from workbench.v2_score_limit import record_limit_run, replay_open_loop, write_limit
+
+DEFAULT_STARTS = "ilqr-riccati,evolsac,sac"
+
+
+def log(line: str) -> None:
+    print(line, flush=True)
+
+
+def start_run(name: str, system: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """A registered entry's performance run as a start: states (5000, 4), torques (5000, 2), its score."""
+    result = run_performance(make(name, system), system, plant_torque=plant_torque(name))
+    return result.trajectory.x, result.trajectory.u, result.score
+
+
+def limit_for(system: str, starts: list[str], coarse: int, settle: float, out: Path | None) -> dict[str, Any]:
+    config = V2LimitConfig(system=system, settle=settle)
+    began = time.perf_counter()
+    scans: dict[str, Any] = {}
+    best = None
+    for name in starts:
+        x, u, own = start_run(name, system)
+        j0 = first_up_sample(config, x)
+        log(f"{system}: start {name} (its score {own:.6f}, up from sample {j0})")
+        scan = scan_score_limit(config, j0, x, u, coarse=coarse, log=log)
+        log(f"{system}: start {name}: best S {scan.best.score:.6f} at j {scan.best.j} ({scan.solve_time:.0f} s)")
+        scans[name] = {"start_score": own, "start_j": j0, "best_j": scan.best.j, "best_optimiser_score":
+                       scan.best.score, "solve_time_s": round(scan.solve_time, 1),
+                       "attempts": {str(k): v for k, v in sorted(scan.attempts.items())}}  # fmt: skip
+        if best is None or scan.best.score > best[1].score:
+            best = (name, scan.best)
+    assert best is not None  # at least one start (argparse)
+    optimise_time = time.perf_counter() - began
+    name, solution = best
+    recorded_result, recorded = record_limit_run(system, solution.x, solution.u)
+    replayed = replay_open_loop(system, recorded.u)
+    if not np.array_equal(replayed.trajectory.x, recorded.x):
+        log(f"{system}: warning: the open-loop replay differs from the recording")
+    meta = {
+        "system": system, "score": replayed.score, "criteria": replayed.criteria.as_dict(),
+        "recorded_score": recorded_result.score, "optimiser_score": solution.score, "best_start": name,
+        "starts": len(starts), "start_entries": starts, "coarse_steps": coarse, "settle_s": settle,
+        "margin_m": config.margin, "optimisation_wall_time_s": round(optimise_time, 1), "scans": scans,
+        "platform": f"{platform.machine()} {platform.python_version()} numpy {np.__version__}",
+        "command": "python -m benchmarks.v2_score_limit " + " ".join(sys.argv[1:]),
+    }  # fmt: skip
+    csv, _ = write_limit(system, recorded, meta, out)
+    log(f"{system}: limit S {replayed.score:.6f} {replayed.criteria} (optimisation {optimise_time:.0f} s) -> {csv}")
+    return meta
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--system", default="acrobot,pendubot", help="comma-separated systems")
+    parser.add_argument("--starts", default=DEFAULT_STARTS, help="comma-separated registered entries")
+    parser.add_argument("--coarse", type=int, default=10, help="grid steps of the coarse scan")
+    parser.add_argument("--settle", type=float, default=0.8, help="time to the upright at rest after T[j] [s]")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default: the package data)")
+    args = parser.parse_args()
+    for system in args.system.split(","):
+        limit_for(system, args.starts.split(","), args.coarse, args.settle, args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,171 @@
+"""The v2 performance score's limit as the simulator and the scorer see it: record, replay, reference row.
+
+`controllers.v2_score_limit` finds a torque sequence by optimising the score on the symbolic model. Its run
+is then **recorded** through the project's simulator under the performance protocol, with a TVLQR along the
+optimum (`record_limit_run`): the corrections are of the size of the optimiser's dynamics tolerance, and the
+recorded applied torques are what ships. Replayed open loop (`replay_open_loop`, `controllers.trajectory.
+OpenLoop`), they give the recorded run bit for bit on the same arithmetic; that replayed score is the limit
+row's figure.
+
+Why not replay the optimiser's torques directly: after the swing-up the run holds the upright for about 8 s,
+an unstable equilibrium (its unstable mode grows as e^(9.35 t), on both systems), so open loop the last bits of
+difference between two RK4 implementations grow past the 0.45 m threshold within a few seconds. For the
+same reason the open-loop replay is exact only where the arithmetic is the recording's; on another CPU (other
+SIMD paths for sin and cos) `replay_stabilised` replays the shipped run with its shipped gains instead, which
+reproduces the score to about 1e-12.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.baselines import TVLQRConfig, tvlqr_reference
+from controllers.trajectory import (
+    OpenLoop,
+    ReferenceTrajectory,
+    StoredGainController,
+    read_reference_csv,
+    write_reference_csv,
+)
+from models.errors import DataFormatError
+from models.parameters import v2_parameters
+from models.systems import check_system
+from workbench.protocols import PerformanceResult, run_performance
+
+__all__ = [
+    "LIMIT_DATA",
+    "LimitRow",
+    "limit_reference_row",
+    "read_shipped_limit",
+    "record_limit_run",
+    "replay_open_loop",
+    "replay_stabilised",
+    "write_limit",
+]
+
+#: Where the shipped limit runs live (package data of ``controllers``).
+LIMIT_DATA = ("data", "score_limit")
+#: Weights of the recording's TVLQR (any stabilising weights do: it corrects only round-off-sized errors).
+RECORDING_TVLQR = TVLQRConfig(Q=(10.0, 10.0, 1.0, 1.0), R=1.0)
+
+
+def _reference(x: np.ndarray, u: np.ndarray, dt: float) -> ReferenceTrajectory:
+    n = x.shape[0]
+    return ReferenceTrajectory(t=np.arange(n) * dt, x=x, u=u, K=np.zeros((n, 2, 4)), k=np.zeros((n, 2)))
+
+
+def record_limit_run(system: str, x: np.ndarray, u: np.ndarray, *, dt: float = 0.002
+                     ) -> tuple[PerformanceResult, ReferenceTrajectory]:  # fmt: skip
+    """Run the optimiser's solution through the performance protocol, TVLQR-stabilised.
+
+    Parameters
+    ----------
+    system : {"acrobot", "pendubot"}
+    x : ndarray, shape (5000, 4)
+        The optimiser's states at ``k dt`` [rad, rad, rad/s, rad/s].
+    u : ndarray, shape (5000, 2)
+        Its torques [Nm] on ``[k dt, (k + 1) dt)``.
+    dt : float
+        The protocol's step [s].
+
+    Returns
+    -------
+    result : PerformanceResult
+        The recorded run and its criteria.
+    recorded : ReferenceTrajectory
+        The recorded states and applied torques with the recording's gains (``u = u_rec + K (x - x_rec)``
+        reproduces ``u_rec`` on the recorded states): what ships.
+    """
+    system = check_system(system)
+    reference = tvlqr_reference(_reference(np.asarray(x, float), np.asarray(u, float), dt), system, RECORDING_TVLQR)
+    params = v2_parameters(system)
+    result = run_performance(StoredGainController(reference, params.torque_limit), system)
+    traj = result.trajectory
+    recorded = ReferenceTrajectory(t=traj.t, x=traj.x, u=traj.u, K=reference.K, k=np.zeros((traj.t.size, 2)))
+    return result, recorded
+
+
+def replay_open_loop(system: str, u: np.ndarray, *, dt: float = 0.002) -> PerformanceResult:
+    """The torques ``u`` (5000, 2) [Nm], one per step, replayed open loop under the performance protocol."""
+    return run_performance(OpenLoop(np.asarray(u, float), dt), check_system(system))
+
+
+def replay_stabilised(system: str, recorded: ReferenceTrajectory) -> PerformanceResult:
+    """``recorded`` replayed with its own gains (the same run as open loop on the recording's arithmetic)."""
+    params = v2_parameters(check_system(system))
+    return run_performance(StoredGainController(recorded, params.torque_limit), system)
+
+
+def _data_dir() -> Path:
+    path = resources.files("controllers")
+    for part in LIMIT_DATA:
+        path = path.joinpath(part)
+    with resources.as_file(path) as p:
+        return Path(p)
+
+
+def write_limit(system: str, recorded: ReferenceTrajectory, meta: dict[str, Any], directory: Path | None = None
+                ) -> tuple[Path, Path]:  # fmt: skip
+    """Write the recorded run (gzip CSV, `controllers.trajectory.REFERENCE_COLUMNS`) and its JSON sidecar."""
+    directory = directory if directory is not None else _data_dir()
+    directory.mkdir(parents=True, exist_ok=True)
+    csv = write_reference_csv(recorded, directory / f"{system}_v2_limit.csv.gz")
+    sidecar = directory / f"{system}_v2_limit.json"
+    sidecar.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    return csv, sidecar
+
+
+def read_shipped_limit(system: str, directory: Path | None = None) -> tuple[ReferenceTrajectory, dict[str, Any]]:
+    """The shipped limit run of ``system`` and its sidecar (score, criteria, how it was found).
+
+    Raises
+    ------
+    DataFormatError
+        The files are missing (regenerate them with ``python -m benchmarks.v2_score_limit``).
+    """
+    system = check_system(system)
+    directory = directory if directory is not None else _data_dir()
+    csv, sidecar = directory / f"{system}_v2_limit.csv.gz", directory / f"{system}_v2_limit.json"
+    if not (csv.is_file() and sidecar.is_file()):
+        raise DataFormatError(f"{csv}: the shipped limit run is missing; regenerate it with "
+                              f"'python -m benchmarks.v2_score_limit --system {system}'")  # fmt: skip
+    return read_reference_csv(csv), json.loads(sidecar.read_text())
+
+
+@dataclass(frozen=True)
+class LimitRow:
+    """The reference row of a v2 board: the best performance score found (a lower estimate of the limit).
+
+    Attributes
+    ----------
+    system : str
+    score : float
+        The replayed run's RealAI score.
+    criteria : dict
+        Its criteria (`workbench.scores.PerformanceCriteria.as_dict`).
+    how : str
+        How it was found, one line for the board.
+    meta : dict
+        The sidecar (starts, scan, wall time, command).
+    """
+
+    system: str
+    score: float
+    criteria: dict[str, float]
+    how: str
+    meta: dict[str, Any]
+
+
+def limit_reference_row(system: str) -> LimitRow:
+    """The reference row's data from the shipped run (the sidecar's figures, made by the replay)."""
+    _, meta = read_shipped_limit(system)
+    how = (f"direct optimisation of S (IPOPT, RK4 multiple shooting), swing-up time scanned on the 2 ms grid, "
+           f"best of {meta['starts']} starts, replayed open loop: a lower estimate of the limit")  # fmt: skip
+    return LimitRow(system=meta["system"], score=float(meta["score"]), criteria=dict(meta["criteria"]), how=how,
+                    meta=meta)  # fmt: skip
