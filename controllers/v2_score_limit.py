@@ -27,15 +27,19 @@ workbench reports is that of the run replayed through the simulator and scored b
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from models.errors import ConfigError
+from controllers.trajectory import ReferenceTrajectory, read_reference_csv
+from models.errors import ConfigError, DataFormatError
 from models.parameters import v2_parameters
 from models.symbolic import symbolic_dynamics
 from models.systems import actuated_joint, check_system
@@ -47,7 +51,9 @@ __all__ = [
     "ScoreProblem",
     "V2LimitConfig",
     "first_up_sample",
+    "limit_data_dir",
     "pendulum_problem",
+    "read_shipped_limit",
     "scan_score_limit",
     "solve_fixed_swingup",
     "solve_fixed_time",
@@ -288,11 +294,11 @@ def solve_fixed_time(problem: ScoreProblem, j: int, n: int, target: np.ndarray, 
     # saturated term has no gradient left to pull it back (a restriction: every known run has each of its
     # criteria below half its norm)
     opti.subject_to(variance >= 1e-14)
-    for value, weight, norm in ((energy, w_energy, n_energy), (torque, w_torque, n_torque),
+    for criterion, weight, norm in ((energy, w_energy, n_energy), (torque, w_torque, n_torque),
                                 (velocity, w_velocity, n_velocity)):  # fmt: skip
-        opti.subject_to(value >= 0)
+        opti.subject_to(criterion >= 0)
         if weight > 0:
-            opti.subject_to(value <= norm / weight)
+            opti.subject_to(criterion <= norm / weight)
     if w_smooth > 0:
         opti.subject_to(variance <= (n_smooth / w_smooth) ** 2)
     objective = (ca.tanh(math.pi * w_energy * energy / n_energy) + ca.tanh(math.pi * w_torque * torque / n_torque)
@@ -485,3 +491,30 @@ def scan_score_limit(config: V2LimitConfig, j_start: int, x_guess: np.ndarray, u
             if nxt.score > best.score:
                 best = nxt
     return LimitScan(best=best, attempts=attempts, solve_time=time.perf_counter() - began)
+
+
+def limit_data_dir() -> Path:
+    """The folder of the shipped limit runs (``controllers/data/score_limit``)."""
+    with resources.as_file(resources.files("controllers").joinpath("data").joinpath("score_limit")) as path:
+        return Path(path)
+
+
+def read_shipped_limit(system: str, directory: Path | None = None) -> tuple[ReferenceTrajectory, dict[str, Any]]:
+    """The shipped limit run of ``system`` and its sidecar (score, criteria, how it was found).
+
+    The run (`controllers.trajectory.REFERENCE_COLUMNS`, 5000 rows at 2 ms): the states and applied torques
+    of the recorded performance run and the recording's TVLQR gains (`workbench.v2_score_limit`).
+
+    Raises
+    ------
+    DataFormatError
+        The files are missing (regenerate them with ``python -m benchmarks.v2_score_limit``).
+    """
+    system = check_system(system)
+    directory = directory if directory is not None else limit_data_dir()
+    csv, sidecar = directory / f"{system}_v2_limit.csv.gz", directory / f"{system}_v2_limit.json"
+    if not (csv.is_file() and sidecar.is_file()):
+        raise DataFormatError(f"{csv}: the shipped limit run is missing; regenerate it with "
+                              f"'python -m benchmarks.v2_score_limit --system {system}'")  # fmt: skip
+    meta: dict[str, Any] = json.loads(sidecar.read_text())
+    return read_reference_csv(csv), meta

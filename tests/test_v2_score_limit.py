@@ -11,6 +11,7 @@ from controllers.v2_score_limit import (
     ScoreProblem,
     V2LimitConfig,
     first_up_sample,
+    read_shipped_limit,
     solve_fixed_time,
     upright_target,
 )
@@ -23,7 +24,7 @@ from workbench.scores import (
     torque_smoothness,
     velocity_cost,
 )
-from workbench.v2_score_limit import limit_reference_row, read_shipped_limit, replay_open_loop, replay_stabilised
+from workbench.v2_score_limit import limit_reference_row, replay_open_loop, replay_stabilised
 
 #: The best performance known per board when the limit was computed (ours and published, spec 6 / issue 35).
 BEST_KNOWN = {"acrobot": 0.659, "pendubot": 0.682}

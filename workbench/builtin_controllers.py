@@ -71,6 +71,16 @@ register(
     description="tvlqr-robust-catch whose delay predictor identifies the measurement delay online (issue 17)",
 )
 register(
+    "tvlqr-robust-limit",
+    "controllers.robust_limit:tvlqr_robust_limit",
+    description="tvlqr-robust-adaptive tracking the near-limit swing-up of the v2 score (issue 35)",
+    data_files=tuple(
+        f"controllers/data/score_limit/{s}_v2_limit.{ext}"
+        for s in ("acrobot", "pendubot")
+        for ext in ("csv.gz", "json")
+    ),
+)
+register(
     "evolsac-robust-kf",
     "controllers.robust:evolsac_robust_kf",
     description="evolsac-robust behind a model Kalman filter and a delay predictor, 3 Nm (issue 17)",

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -30,27 +29,22 @@ from controllers.trajectory import (
     OpenLoop,
     ReferenceTrajectory,
     StoredGainController,
-    read_reference_csv,
     write_reference_csv,
 )
-from models.errors import DataFormatError
+from controllers.v2_score_limit import limit_data_dir, read_shipped_limit
 from models.parameters import v2_parameters
 from models.systems import check_system
 from workbench.protocols import PerformanceResult, run_performance
 
 __all__ = [
-    "LIMIT_DATA",
     "LimitRow",
     "limit_reference_row",
-    "read_shipped_limit",
     "record_limit_run",
     "replay_open_loop",
     "replay_stabilised",
     "write_limit",
 ]
 
-#: Where the shipped limit runs live (package data of ``controllers``).
-LIMIT_DATA = ("data", "score_limit")
 #: Weights of the recording's TVLQR (any stabilising weights do: it corrects only round-off-sized errors).
 RECORDING_TVLQR = TVLQRConfig(Q=(10.0, 10.0, 1.0, 1.0), R=1.0)
 
@@ -102,40 +96,15 @@ def replay_stabilised(system: str, recorded: ReferenceTrajectory) -> Performance
     return run_performance(StoredGainController(recorded, params.torque_limit), system)
 
 
-def _data_dir() -> Path:
-    path = resources.files("controllers")
-    for part in LIMIT_DATA:
-        path = path.joinpath(part)
-    with resources.as_file(path) as p:
-        return Path(p)
-
-
 def write_limit(system: str, recorded: ReferenceTrajectory, meta: dict[str, Any], directory: Path | None = None
                 ) -> tuple[Path, Path]:  # fmt: skip
     """Write the recorded run (gzip CSV, `controllers.trajectory.REFERENCE_COLUMNS`) and its JSON sidecar."""
-    directory = directory if directory is not None else _data_dir()
+    directory = directory if directory is not None else limit_data_dir()
     directory.mkdir(parents=True, exist_ok=True)
     csv = write_reference_csv(recorded, directory / f"{system}_v2_limit.csv.gz")
     sidecar = directory / f"{system}_v2_limit.json"
     sidecar.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
     return csv, sidecar
-
-
-def read_shipped_limit(system: str, directory: Path | None = None) -> tuple[ReferenceTrajectory, dict[str, Any]]:
-    """The shipped limit run of ``system`` and its sidecar (score, criteria, how it was found).
-
-    Raises
-    ------
-    DataFormatError
-        The files are missing (regenerate them with ``python -m benchmarks.v2_score_limit``).
-    """
-    system = check_system(system)
-    directory = directory if directory is not None else _data_dir()
-    csv, sidecar = directory / f"{system}_v2_limit.csv.gz", directory / f"{system}_v2_limit.json"
-    if not (csv.is_file() and sidecar.is_file()):
-        raise DataFormatError(f"{csv}: the shipped limit run is missing; regenerate it with "
-                              f"'python -m benchmarks.v2_score_limit --system {system}'")  # fmt: skip
-    return read_reference_csv(csv), json.loads(sidecar.read_text())
 
 
 @dataclass(frozen=True)
