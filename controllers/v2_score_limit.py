@@ -503,7 +503,7 @@ def read_shipped_limit(system: str, directory: Path | None = None) -> tuple[Refe
     """The shipped limit run of ``system`` and its sidecar (score, criteria, how it was found).
 
     The run (`controllers.trajectory.REFERENCE_COLUMNS`, 5000 rows at 2 ms): the states and applied torques
-    of the recorded performance run and the recording's TVLQR gains (`workbench.v2_score_limit`).
+    of the recorded performance run (`workbench.v2_score_limit`), gains zero.
 
     Raises
     ------

@@ -11,8 +11,8 @@ Why not replay the optimiser's torques directly: after the swing-up the run hold
 an unstable equilibrium (its unstable mode grows as e^(9.35 t), on both systems), so open loop the last bits of
 difference between two RK4 implementations grow past the 0.45 m threshold within a few seconds. For the
 same reason the open-loop replay is exact only where the arithmetic is the recording's; on another CPU (other
-SIMD paths for sin and cos) `replay_stabilised` replays the shipped run with its shipped gains instead, which
-reproduces the score to about 1e-12.
+SIMD paths for sin and cos) `replay_stabilised` replays the shipped run under a TVLQR along it instead, which
+keeps the hold and reproduces the score to round-off.
 """
 
 from __future__ import annotations
@@ -73,15 +73,15 @@ def record_limit_run(system: str, x: np.ndarray, u: np.ndarray, *, dt: float = 0
     result : PerformanceResult
         The recorded run and its criteria.
     recorded : ReferenceTrajectory
-        The recorded states and applied torques with the recording's gains (``u = u_rec + K (x - x_rec)``
-        reproduces ``u_rec`` on the recorded states): what ships.
+        The recorded states and applied torques (gains zero: `replay_stabilised` recomputes the recording's):
+        what ships.
     """
     system = check_system(system)
     reference = tvlqr_reference(_reference(np.asarray(x, float), np.asarray(u, float), dt), system, RECORDING_TVLQR)
     params = v2_parameters(system)
     result = run_performance(StoredGainController(reference, params.torque_limit), system)
     traj = result.trajectory
-    recorded = ReferenceTrajectory(t=traj.t, x=traj.x, u=traj.u, K=reference.K, k=np.zeros((traj.t.size, 2)))
+    recorded = _reference(traj.x, traj.u, dt)
     return result, recorded
 
 
@@ -91,9 +91,11 @@ def replay_open_loop(system: str, u: np.ndarray, *, dt: float = 0.002) -> Perfor
 
 
 def replay_stabilised(system: str, recorded: ReferenceTrajectory) -> PerformanceResult:
-    """``recorded`` replayed with its own gains (the same run as open loop on the recording's arithmetic)."""
-    params = v2_parameters(check_system(system))
-    return run_performance(StoredGainController(recorded, params.torque_limit), system)
+    """``recorded`` replayed with a TVLQR along it (`RECORDING_TVLQR`): on the recorded states the feedback is
+    zero, so on the recording's arithmetic this is the open-loop replay; elsewhere it keeps the hold."""
+    system = check_system(system)
+    reference = tvlqr_reference(recorded, system, RECORDING_TVLQR)
+    return run_performance(StoredGainController(reference, v2_parameters(system).torque_limit), system)
 
 
 def write_limit(system: str, recorded: ReferenceTrajectory, meta: dict[str, Any], directory: Path | None = None
