@@ -6,6 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from controllers.robust_limit import limit_reference, tvlqr_robust_limit
 from controllers.v2_score_limit import (
     V2_NORMS,
     ScoreProblem,
@@ -16,6 +17,7 @@ from controllers.v2_score_limit import (
     upright_target,
 )
 from models.errors import ConfigError
+from workbench.protocols import run_performance
 from workbench.scores import (
     PERFORMANCE_NORMS,
     energy,
@@ -133,3 +135,18 @@ def test_shipped_limit_is_above_every_known_performance(shipped):
     row = limit_reference_row(system)
     assert row.score == meta["score"] and row.system == system and "lower estimate" in row.how
     assert np.abs(read_shipped_limit(system)[0].u).max() <= 6.0
+
+
+# -- the entry tracking the limit run ------------------------------------------------------------------------
+def test_limit_reference_ends_at_rest_at_the_upright(shipped):
+    system, recorded, _ = shipped
+    ref = limit_reference(system)
+    assert ref.t.size < recorded.t.size
+    np.testing.assert_allclose(ref.x[-1] - upright_target(ref.x[-1]), 0.0, atol=1e-6)
+    assert np.abs(recorded.u[ref.t.size :]).max() <= 1e-8
+
+
+def test_tvlqr_robust_limit_performs_within_3_percent_of_the_limit(shipped):
+    system, _, meta = shipped
+    result = run_performance(tvlqr_robust_limit(system), system)
+    assert meta["score"] >= result.score >= 0.97 * meta["score"]
