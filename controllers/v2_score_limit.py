@@ -17,7 +17,8 @@ the first ``n`` steps; the 4999 torque differences of the smoothness include the
 plus ``tanh(pi T[j] / 20)`` is the best score with the swing-up at ``T[j]`` (a later or earlier first up
 sample only changes the time term). `scan_score_limit` solves it from a start, then moves ``j`` by ``coarse``
 grid steps while the score improves and refines around the best with single grid steps, each ``j`` warm
-started from its neighbour's solution shifted in time.
+started from its neighbour's solution shifted in time. A solution that is up before its ``j`` is also the
+optimum of its own first up sample (feasible there, optimal over a larger set) and is filed under it.
 
 The problem is not convex (IPOPT returns a local optimum, and the number of swings is set by the start), so
 the best score found over several starts is an estimate of the limit **from below**. The score the
