@@ -39,8 +39,9 @@ def start_run(name: str, system: str) -> tuple[np.ndarray, np.ndarray, float]:
     return result.trajectory.x, result.trajectory.u, result.score
 
 
-def limit_for(system: str, starts: list[str], coarse: int, settle: float, out: Path | None) -> dict[str, Any]:
-    config = V2LimitConfig(system=system, settle=settle)
+def limit_for(system: str, starts: list[str], coarse: int, settle: float, max_iter: int, out: Path | None
+              ) -> dict[str, Any]:  # fmt: skip
+    config = V2LimitConfig(system=system, settle=settle, max_iter=max_iter)
     began = time.perf_counter()
     scans: dict[str, Any] = {}
     best = None
@@ -66,7 +67,8 @@ def limit_for(system: str, starts: list[str], coarse: int, settle: float, out: P
         "system": system, "score": replayed.score, "criteria": replayed.criteria.as_dict(),
         "recorded_score": recorded_result.score, "optimiser_score": solution.score, "best_start": name,
         "starts": len(starts), "start_entries": starts, "coarse_steps": coarse, "settle_s": settle,
-        "margin_m": config.margin, "optimisation_wall_time_s": round(optimise_time, 1), "scans": scans,
+        "margin_m": config.margin, "max_iter": max_iter, "optimisation_wall_time_s": round(optimise_time, 1),
+        "scans": scans,
         "platform": f"{platform.machine()} {platform.python_version()} numpy {np.__version__}",
         "command": "python -m benchmarks.v2_score_limit " + " ".join(sys.argv[1:]),
     }  # fmt: skip
@@ -81,10 +83,11 @@ def main() -> None:
     parser.add_argument("--starts", default=DEFAULT_STARTS, help="comma-separated registered entries")
     parser.add_argument("--coarse", type=int, default=10, help="grid steps of the coarse scan")
     parser.add_argument("--settle", type=float, default=0.8, help="time to the upright at rest after T[j] [s]")
+    parser.add_argument("--max-iter", type=int, default=3000, help="IPOPT iterations per solve")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: the package data)")
     args = parser.parse_args()
     for system in args.system.split(","):
-        limit_for(system, args.starts.split(","), args.coarse, args.settle, args.out)
+        limit_for(system, args.starts.split(","), args.coarse, args.settle, args.max_iter, args.out)
 
 
 if __name__ == "__main__":
