@@ -3,7 +3,8 @@
 The reference is the shipped limit run of the v2 performance score (`controllers.v2_score_limit`, made by
 ``benchmarks/v2_score_limit.py``) up to where it is at the upright at rest. The tracking weights, the catch and
 the front are those of ``tvlqr-robust-adaptive`` (`controllers.robust.tvlqr_robust_catch`, `TUNED_FRONT`
-``["tvlqr-robust-adaptive"]``); the box where the catch takes over early is smaller (`LIMIT_SWITCH_EPS`). On the
+``["tvlqr-robust-adaptive"]``), except the box where the catch takes over early (`LIMIT_SWITCH_EPS`) and, on the
+acrobot, the delay predictor's lead (`LIMIT_FRONT`). On the
 nominal plant the tracking error is round-off, so the performance is the limit run's up to the hand-over.
 """
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from controllers.baselines import tvlqr_reference
 from controllers.combined import GoalBox
+from controllers.estimation import KalmanConfig
 from controllers.robust import TUNED_FRONT, TUNED_ROBUST_GAINS, FrontConfig, robust_front
 from controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
 from controllers.trajectory import ReferenceTrajectory, StoredGainController
@@ -43,23 +45,38 @@ def limit_reference(system: str, rest: float = 1e-8) -> ReferenceTrajectory:
                                k=np.zeros((end, 2)))  # fmt: skip
 
 
-#: The box where the catch takes over before the reference ends: small, since the reference itself comes to rest at
-#: the upright (entering ``tvlqr-robust-adaptive``'s box, the LQR's torque differs from the reference's by up to
-#: 0.44 Nm, one step that costs the smoothness term 0.02 of the score on the nominal pendubot).
-LIMIT_SWITCH_EPS = (0.02, 0.02, 0.1, 0.1)
+#: The box where the catch takes over before the reference ends, per system: small, since the reference itself
+#: comes to rest at the upright (entering ``tvlqr-robust-adaptive``'s box, the LQR's torque differs from the
+#: reference's by up to 0.44 Nm, one step that costs the pendubot's smoothness term 0.02 of the score); none on
+#: the acrobot, where even a 0.02 rad box costs 0.003 (nominal performance, measured; the catch then takes over at
+#: the reference's end).
+LIMIT_SWITCH_EPS: dict[str, tuple[float, float, float, float]] = {
+    "acrobot": (0.0, 0.0, 0.0, 0.0),
+    "pendubot": (0.02, 0.02, 0.1, 0.1),
+}
+#: The front per system: ``tvlqr-robust-adaptive``'s, except that on the acrobot the predictor leads the identified
+#: delay by 0 steps instead of 2. The lead stands in the last commands for those not sent yet, and the acrobot's
+#: limit run steps its torque at once (0 -> several Nm at t = 0): with a lead of 2 the prediction is off there
+#: and the tracking's corrections cost 0.04 of the nominal score (0.674 against 0.713; lead 1: 0.690). Chosen on
+#: the nominal performance only; robustness on held-out seed 100 in the report of issue 35.
+LIMIT_FRONT: dict[str, FrontConfig] = {
+    "acrobot": FrontConfig(kalman=KalmanConfig(), delay_steps=0, identify_delay=20),
+    "pendubot": TUNED_FRONT["tvlqr-robust-adaptive"]["pendubot"],
+}
 
 
 def tvlqr_robust_limit(system: str, front: FrontConfig | None = None, catch: CatchConfig | None = None,
-                       switch_eps: tuple[float, float, float, float] = LIMIT_SWITCH_EPS) -> Any:  # fmt: skip
-    """``tvlqr-robust-adaptive`` (tracking weights `TUNED_ROBUST_GAINS`, catch and front) along `limit_reference`
-    instead of the shipped minimum-effort swing-up, handing over to the catch in the box ``switch_eps`` or at the
-    reference's end."""
+                       switch_eps: tuple[float, float, float, float] | None = None) -> Any:  # fmt: skip
+    """``tvlqr-robust-adaptive`` (tracking weights `TUNED_ROBUST_GAINS`, catch) along `limit_reference` instead of
+    the shipped minimum-effort swing-up, behind the front ``front`` (default `LIMIT_FRONT`), handing over to the
+    catch in the box ``switch_eps`` (default `LIMIT_SWITCH_EPS`) or at the reference's end."""
     system = check_system(system)
     tracking = TUNED_ROBUST_GAINS[system]
     params = v2_parameters(system)
     reference = tvlqr_reference(limit_reference(system), system, tracking)
     tracker = StoredGainController(reference, params.torque_limit, wrap_angles=True)
     deadline = float(reference.t[-1]) + reference.dt  # the catch takes what has not reached the box by then
-    inner = DeadlineSwitchingController(tracker, robust_catch(system, catch), GoalBox(eps=switch_eps), deadline)
-    config = front if front is not None else TUNED_FRONT["tvlqr-robust-adaptive"][system]
+    box = GoalBox(eps=switch_eps if switch_eps is not None else LIMIT_SWITCH_EPS[system])
+    inner = DeadlineSwitchingController(tracker, robust_catch(system, catch), box, deadline)
+    config = front if front is not None else LIMIT_FRONT[system]
     return robust_front(inner, system, config)
