@@ -149,4 +149,4 @@ def test_limit_reference_ends_at_rest_at_the_upright(shipped):
 def test_tvlqr_robust_limit_performs_within_3_percent_of_the_limit(shipped):
     system, _, meta = shipped
     result = run_performance(tvlqr_robust_limit(system), system)
-    assert meta["score"] >= result.score >= 0.97 * meta["score"]
+    assert meta["score"] + 1e-9 >= result.score >= 0.97 * meta["score"]  # the acrobot's is the limit run itself
