@@ -6,6 +6,11 @@ the front are those of ``tvlqr-robust-adaptive`` (`controllers.robust.tvlqr_robu
 ``["tvlqr-robust-adaptive"]``), except the box where the catch takes over early (`LIMIT_SWITCH_EPS`) and, on the
 acrobot, the delay predictor's lead (`LIMIT_FRONT`). On the
 nominal plant the tracking error is round-off, so the performance is the limit run's up to the hand-over.
+
+Measured (issue 35; ``benchmarks/robust_entries.py --entries tvlqr-robust-limit --seeds 100``, held-out seed 100
+only, one grid each): acrobot performance 0.7132, robustness 0.907 (model 0.681, velocity noise 0.762, the
+others 1.000), final 0.810; pendubot performance 0.6959, robustness 0.969 (model 0.814, the others 1.000),
+final 0.832. ``tvlqr-robust-adaptive`` on held-out seeds 100-109: robustness 0.929 / 0.973.
 """
 
 from __future__ import annotations
