@@ -1,9 +1,9 @@
 """Make the shipped limit runs of the v2 performance score (``controllers/data/score_limit/``).
 
 For each system: each start (a registered entry's performance run) goes through
-`controllers.v2_score_limit.scan_score_limit` (the swing-up time scanned on the 2 ms grid, the smooth criteria
+`workbench.controllers.v2_score_limit.scan_score_limit` (the swing-up time scanned on the 2 ms grid, the smooth criteria
 optimised by IPOPT); the best optimiser score over the starts is recorded through the simulator
-(`workbench.v2_score_limit.record_limit_run`), replayed open loop and scored; the run and a JSON sidecar
+(`workbench.suites.v2.score_limit.record_limit_run`), replayed open loop and scored; the run and a JSON sidecar
 (score, criteria, starts, scan, wall time, this command) are written.
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 nice -n 10 .venv/bin/python -m benchmarks.v2_score_limit \
@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from controllers.v2_score_limit import V2LimitConfig, first_up_sample, scan_score_limit
-from workbench.protocols import run_performance
+from workbench.controllers.v2_score_limit import V2LimitConfig, first_up_sample, scan_score_limit
 from workbench.registry import make, plant_torque
-from workbench.v2_score_limit import record_limit_run, replay_open_loop, write_limit
+from workbench.suites.v2.performance import run_performance
+from workbench.suites.v2.score_limit import record_limit_run, replay_open_loop, write_limit
 
 DEFAULT_STARTS = "ilqr-riccati,evolsac,sac"
 

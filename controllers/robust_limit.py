@@ -1,8 +1,8 @@
 """``tvlqr-robust-limit``: the robust front and catch of ``tvlqr-robust-adaptive`` tracking the near-limit swing-up.
 
-The reference is the shipped limit run of the v2 performance score (`controllers.v2_score_limit`, made by
+The reference is the shipped limit run of the v2 performance score (`workbench.controllers.v2_score_limit`, made by
 ``benchmarks/v2_score_limit.py``) up to where it is at the upright at rest. The tracking weights, the catch and
-the front are those of ``tvlqr-robust-adaptive`` (`controllers.robust.tvlqr_robust_catch`, `TUNED_FRONT`
+the front are those of ``tvlqr-robust-adaptive`` (`workbench.controllers.robust.tvlqr_robust_catch`, `TUNED_FRONT`
 ``["tvlqr-robust-adaptive"]``), except the box where the catch takes over early (`LIMIT_SWITCH_EPS`) and, on the
 acrobot, the delay predictor's lead (`LIMIT_FRONT`). On the
 nominal plant the tracking error is round-off, so the performance is the limit run's up to the hand-over.
@@ -19,15 +19,15 @@ from typing import Any
 
 import numpy as np
 
-from controllers.baselines import tvlqr_reference
-from controllers.combined import GoalBox
-from controllers.estimation import KalmanConfig
-from controllers.robust import TUNED_FRONT, TUNED_ROBUST_GAINS, FrontConfig, robust_front
-from controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
-from controllers.trajectory import ReferenceTrajectory, StoredGainController
-from controllers.v2_score_limit import read_shipped_limit
-from models.parameters import v2_parameters
-from models.systems import check_system
+from workbench.controllers.baselines import tvlqr_reference
+from workbench.controllers.combined import GoalBox
+from workbench.controllers.estimation import KalmanConfig
+from workbench.controllers.robust import TUNED_FRONT, TUNED_ROBUST_GAINS, FrontConfig, robust_front
+from workbench.controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
+from workbench.controllers.trajectory import ReferenceTrajectory, StoredGainController
+from workbench.controllers.v2_score_limit import read_shipped_limit
+from workbench.models.double_pendulum.parameters import v2_parameters
+from workbench.models.systems import check_system
 
 __all__ = ["limit_reference", "tvlqr_robust_limit"]
 

@@ -4,7 +4,7 @@ The score of a 5000-row run (spec 3.1) is ``S = 1 - 1/5 sum_k tanh(pi c_k / n_k)
 energy, the torque cost, the torque smoothness and the velocity cost. The swing-up time is the grid time
 ``T[j]`` from which the end effector stays above 0.45 m, a discrete criterion; the other four are smooth
 functions of the torques and states (the energy's ``|dq u|`` through slack variables, the smoothness through
-its variance). So, as `controllers.cartpole_score_limit` does for the cart-pole, each ``j`` is one problem::
+its variance). So, as `workbench.controllers.cartpole_score_limit` does for the cart-pole, each ``j`` is one problem::
 
     minimise     tanh(pi E / 60) + tanh(pi C_u / 20) + tanh(pi sqrt(V_du) / 0.1) + tanh(pi C_dq / 400)
     over         u_0 .. u_(n-1) (the actuated torque), x_0 .. x_n
@@ -23,7 +23,7 @@ optimum of its own first up sample (feasible there, optimal over a larger set) a
 The problem is not convex (IPOPT returns a local optimum, and the number of swings is set by the start), so
 the best score found over several starts is an estimate of the limit **from below**. The score the
 workbench reports is that of the run replayed through the simulator and scored by `workbench.scores`
-(`workbench.v2_score_limit`), not the optimiser's objective.
+(`workbench.suites.v2.score_limit`), not the optimiser's objective.
 """
 
 from __future__ import annotations
@@ -39,11 +39,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from controllers.trajectory import ReferenceTrajectory, read_reference_csv
-from models.errors import ConfigError, DataFormatError
-from models.parameters import v2_parameters
-from models.symbolic import symbolic_dynamics
-from models.systems import actuated_joint, check_system
+from workbench.controllers.trajectory import ReferenceTrajectory, read_reference_csv
+from workbench.models.double_pendulum.parameters import v2_parameters
+from workbench.models.double_pendulum.symbolic import symbolic_dynamics
+from workbench.models.errors import ConfigError, DataFormatError
+from workbench.models.systems import actuated_joint, check_system
 
 __all__ = [
     "V2_NORMS",
@@ -503,8 +503,8 @@ def limit_data_dir() -> Path:
 def read_shipped_limit(system: str, directory: Path | None = None) -> tuple[ReferenceTrajectory, dict[str, Any]]:
     """The shipped limit run of ``system`` and its sidecar (score, criteria, how it was found).
 
-    The run (`controllers.trajectory.REFERENCE_COLUMNS`, 5000 rows at 2 ms): the states and applied torques
-    of the recorded performance run (`workbench.v2_score_limit`), gains zero.
+    The run (`workbench.controllers.trajectory.REFERENCE_COLUMNS`, 5000 rows at 2 ms): the states and applied torques
+    of the recorded performance run (`workbench.suites.v2.score_limit`), gains zero.
 
     Raises
     ------

@@ -6,8 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from controllers.robust_limit import limit_reference, tvlqr_robust_limit
-from controllers.v2_score_limit import (
+from workbench.controllers.robust_limit import limit_reference, tvlqr_robust_limit
+from workbench.controllers.v2_score_limit import (
     V2_NORMS,
     ScoreProblem,
     V2LimitConfig,
@@ -16,8 +16,7 @@ from controllers.v2_score_limit import (
     solve_fixed_time,
     upright_target,
 )
-from models.errors import ConfigError
-from workbench.protocols import run_performance
+from workbench.models.errors import ConfigError
 from workbench.scores import (
     PERFORMANCE_NORMS,
     energy,
@@ -26,7 +25,8 @@ from workbench.scores import (
     torque_smoothness,
     velocity_cost,
 )
-from workbench.v2_score_limit import limit_reference_row, replay_open_loop, replay_stabilised
+from workbench.suites.v2.performance import run_performance
+from workbench.suites.v2.score_limit import limit_reference_row, replay_open_loop, replay_stabilised
 
 #: The best performance known per board when the limit was computed (ours and published, spec 6 / issue 35).
 BEST_KNOWN = {"acrobot": 0.659, "pendubot": 0.682}

@@ -96,8 +96,8 @@ register(
 )
 register(
     "tvlqr-robust-limit",
-    "controllers.robust_limit:tvlqr_robust_limit",
-    description="tvlqr-robust-adaptive tracking the near-limit swing-up of the v2 score (issue 35)",
+    "workbench.controllers.robust_limit:tvlqr_robust_limit",
+    description="tvlqr-robust-adaptive tracking the near-limit swing-up of the v2 score",
     data_files=tuple(
         f"controllers/data/score_limit/{s}_v2_limit.{ext}"
         for s in ("acrobot", "pendubot")

@@ -1,9 +1,9 @@
 """The v2 performance score's limit as the simulator and the scorer see it: record, replay, reference row.
 
-`controllers.v2_score_limit` finds a torque sequence by optimising the score on the symbolic model. Its run
+`workbench.controllers.v2_score_limit` finds a torque sequence by optimising the score on the symbolic model. Its run
 is then **recorded** through the project's simulator under the performance protocol, with a TVLQR along the
 optimum (`record_limit_run`): the corrections are of the size of the optimiser's dynamics tolerance, and the
-recorded applied torques are what ships. Replayed open loop (`replay_open_loop`, `controllers.trajectory.
+recorded applied torques are what ships. Replayed open loop (`replay_open_loop`, `workbench.controllers.trajectory.
 OpenLoop`), they give the recorded run bit for bit on the same arithmetic; that replayed score is the limit
 row's figure.
 
@@ -24,17 +24,17 @@ from typing import Any
 
 import numpy as np
 
-from controllers.baselines import TVLQRConfig, tvlqr_reference
-from controllers.trajectory import (
+from workbench.controllers.baselines import TVLQRConfig, tvlqr_reference
+from workbench.controllers.trajectory import (
     OpenLoop,
     ReferenceTrajectory,
     StoredGainController,
     write_reference_csv,
 )
-from controllers.v2_score_limit import limit_data_dir, read_shipped_limit
-from models.parameters import v2_parameters
-from models.systems import check_system
-from workbench.protocols import PerformanceResult, run_performance
+from workbench.controllers.v2_score_limit import limit_data_dir, read_shipped_limit
+from workbench.models.double_pendulum.parameters import v2_parameters
+from workbench.models.systems import check_system
+from workbench.suites.v2.performance import PerformanceResult, run_performance
 
 __all__ = [
     "LimitRow",
@@ -100,7 +100,7 @@ def replay_stabilised(system: str, recorded: ReferenceTrajectory) -> Performance
 
 def write_limit(system: str, recorded: ReferenceTrajectory, meta: dict[str, Any], directory: Path | None = None
                 ) -> tuple[Path, Path]:  # fmt: skip
-    """Write the recorded run (gzip CSV, `controllers.trajectory.REFERENCE_COLUMNS`) and its JSON sidecar."""
+    """Write the recorded run (gzip CSV, `workbench.controllers.trajectory.REFERENCE_COLUMNS`) and its JSON sidecar."""
     directory = directory if directory is not None else limit_data_dir()
     directory.mkdir(parents=True, exist_ok=True)
     csv = write_reference_csv(recorded, directory / f"{system}_v2_limit.csv.gz")
