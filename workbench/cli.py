@@ -570,6 +570,14 @@ def train_sac_command(
     print(f"best policy: {best}")
 
 
+def _parse_layers(text: str) -> tuple[int, ...]:
+    """``"64,64"`` -> (64, 64); `WorkbenchError` on anything else."""
+    try:
+        return tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise WorkbenchError(f"--net-arch must be comma-separated integers, got {text!r}") from None
+
+
 @train_app.command("rl")
 def train_rl_command(
     algorithm: Annotated[str, typer.Option(help="sac | td3")] = "sac",
@@ -585,16 +593,24 @@ def train_rl_command(
     learning_starts: Annotated[int, typer.Option(help="transitions before the first gradient step")] = 3000,
     eval_every: Annotated[int, typer.Option(help="transitions between swing-up evaluations")] = 7500,
     checkpoint_every: Annotated[int, typer.Option(help="transitions between checkpoints")] = 30_000,
+    plant: Annotated[
+        str | None, typer.Option(help="cart-pole parameter set to train and evaluate on (default: the nominal)")
+    ] = None,
+    reset_random: Annotated[float, typer.Option(help="fraction of episodes starting at a random state")] = 0.0,
+    gamma: Annotated[float, typer.Option(help="discount per 0.01 s step")] = 0.99,
+    net_arch: Annotated[str, typer.Option(help="hidden layers of actor and critics, e.g. 64,64")] = "64,64",
 ) -> None:
     """Train SAC or TD3 on the cart-pole swing-up (the paper's tip reward); saves the policy at --save-at."""
     with _user_errors():
         from workbench.statistics import parse_seeds
+        from workbench.training.cartpole_env import CartPoleEnvConfig
         from workbench.training.cartpole_rl import EPISODE_STEPS, RLConfig, train_rl
 
         config = RLConfig(
             algorithm=algorithm, timesteps=episodes * EPISODE_STEPS, seed=seed, n_envs=n_envs,  # type: ignore[arg-type]
             gradient_steps=gradient_steps, learning_starts=learning_starts, eval_every=eval_every,
-            checkpoint_every=checkpoint_every,
+            checkpoint_every=checkpoint_every, gamma=gamma, net_arch=_parse_layers(net_arch),
+            env=CartPoleEnvConfig(plant=plant, reset_random=reset_random),
             save_at=tuple(e * EPISODE_STEPS for e in parse_seeds(save_at, "episodes")),
         )  # fmt: skip
         run = train_rl(config, out, resume=resume, progress_bar=err.is_terminal, command=_invocation())

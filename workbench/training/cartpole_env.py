@@ -21,16 +21,25 @@ import gymnasium as gym
 import numpy as np
 
 from controllers.cartpole_policy import N_OBSERVATIONS, cartpole_observation
-from models.cartpole import CartPoleParameters
+from models.cartpole import CartPoleParameters, load_cartpole_parameters
 from models.systems import get_system
 from workbench.cartpole_scores import tip_reward
 from workbench.errors import ConfigError
 from workbench.plant import BatchPlantStep
 from workbench.training.env import BatchVecEnv
 
-__all__ = ["CartPoleEnvConfig", "CartPoleVecEnv"]
+__all__ = ["RANDOM_START_STD", "CartPoleEnvConfig", "CartPoleVecEnv", "cartpole_plant"]
 
 SYSTEM = "cartpole"
+
+#: Standard deviations of the random starts (`CartPoleEnvConfig.reset_random`) of ``[s, -, ds, dtheta]`` in
+#: [m, -, m/s, rad/s]; theta is uniform in [-pi, pi).
+RANDOM_START_STD = (0.3, 0.0, 0.5, 2.0)
+
+
+def cartpole_plant(name: str | None = None) -> CartPoleParameters:
+    """The cart-pole parameter set ``name`` (`models.cartpole.load_cartpole_parameters`); None: the nominal plant."""
+    return get_system(SYSTEM).nominal_parameters() if name is None else load_cartpole_parameters(name)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -48,12 +57,21 @@ class CartPoleEnvConfig:
     start_noise : tuple of 4 float
         Standard deviations of the Gaussian offsets of an episode's start from hanging at rest,
         ``[s, theta, ds, dtheta]`` in [m, rad, m/s, rad/s] (drawn from the environment's seed).
+    plant : str or None
+        Parameter set of the training plant (`models.cartpole.load_cartpole_parameters`, e.g.
+        ``"barto1983_seventh"``, the plant calibrated to the paper's limit); None: the system's nominal plant.
+    reset_random : float
+        Fraction of resets at a random state instead of hanging (`RANDOM_START_STD`): a lever for learning the
+        balance, whose states a policy that does not yet swing up never visits. The evaluation always starts
+        hanging.
     """
 
     dt: float = 0.01
     episode_time: float = 3.0
     force: float = 2.5
     start_noise: tuple[float, float, float, float] = (0.01, 0.01, 0.01, 0.01)
+    plant: str | None = None
+    reset_random: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.dt > 0 and self.episode_time >= self.dt and self.force > 0):
@@ -62,6 +80,12 @@ class CartPoleEnvConfig:
         if len(noise) != 4 or not all(np.isfinite(v) and v >= 0 for v in noise):
             raise ConfigError(f"start_noise must be 4 finite numbers >= 0, got {self.start_noise!r}")
         object.__setattr__(self, "start_noise", noise)
+        if not 0.0 <= self.reset_random <= 1.0:
+            raise ConfigError(f"reset_random must be in [0, 1], got {self.reset_random!r}")
+
+    def parameters(self) -> CartPoleParameters:
+        """The training plant (``plant``, or the system's nominal one)."""
+        return cartpole_plant(self.plant)
 
     @property
     def max_steps(self) -> int:
@@ -75,7 +99,7 @@ class _CartPoleCore:
     def __init__(self, config: CartPoleEnvConfig, n: int, seed: int | None) -> None:
         self.config = config
         self.n = n
-        self.params: CartPoleParameters = get_system(SYSTEM).nominal_parameters()
+        self.params: CartPoleParameters = config.parameters()
         self.plant = make_plant_step(self.params, n, config.dt)
         self.x = np.zeros((n, 4))
         self.steps = np.zeros(n, dtype=int)
@@ -83,6 +107,10 @@ class _CartPoleCore:
 
     def reset_rows(self, rows: np.ndarray) -> None:
         self.x[rows] = self.rng.normal(0.0, self.config.start_noise, size=(rows.size, 4))
+        if self.config.reset_random > 0.0 and rows.size:
+            anywhere = rows[self.rng.random(rows.size) < self.config.reset_random]
+            self.x[anywhere] = self.rng.normal(0.0, RANDOM_START_STD, size=(anywhere.size, 4))
+            self.x[anywhere, 1] = self.rng.uniform(-np.pi, np.pi, size=anywhere.size)
         self.steps[rows] = 0
 
     def observe(self) -> np.ndarray:

@@ -21,6 +21,7 @@ from models.systems import get_system
 from workbench.cartpole_scores import CartPoleSwingupProtocol, swingup_time_or_horizon, tip_distance
 from workbench.errors import ConfigError
 from workbench.simulator import Scenario, SimulationConfig, simulate
+from workbench.training.cartpole_env import cartpole_plant
 from workbench.training.fitness import FitnessResult
 from workbench.trajectory import Rollouts
 
@@ -56,24 +57,31 @@ def on_protocol_grid(t: np.ndarray, x: np.ndarray, protocol: CartPoleSwingupProt
     return times, x[..., idx, :]
 
 
-def _run(controller: Any, n: int) -> Rollouts:
+def _run(controller: Any, n: int, plant: str | None = None) -> Rollouts:
     system = get_system(SYSTEM)
-    scenario = Scenario(plant=system.nominal_parameters(), label="cartpole-swingup")
+    scenario = Scenario(plant=cartpole_plant(plant), label="cartpole-swingup")
     config = SimulationConfig(dt=system.dt, t_final=system.horizon)
     return simulate(controller, [scenario] * n, config=config)
 
 
-def swingup_times(rollouts: Rollouts, protocol: CartPoleSwingupProtocol | None = None) -> np.ndarray:
-    """`swingup_time_or_horizon` [s] of every rollout (B,) of a cart-pole batch, on the protocol's grid."""
+def swingup_times(
+    rollouts: Rollouts, protocol: CartPoleSwingupProtocol | None = None, *, plant: str | None = None
+) -> np.ndarray:
+    """`swingup_time_or_horizon` [s] of every rollout (B,) of a cart-pole batch, on the protocol's grid.
+
+    ``plant`` names the parameter set the rollouts ran on (its pole length places the upright tip); None: the
+    nominal plant.
+    """
     protocol = protocol if protocol is not None else CartPoleSwingupProtocol()
-    length = get_system(SYSTEM).nominal_parameters().L
+    length = cartpole_plant(plant).L
     times, x = on_protocol_grid(rollouts.t, rollouts.x, protocol)
     return np.array([swingup_time_or_horizon(times, xi, length, protocol=protocol) for xi in x])
 
 
-def evaluate_cartpole_actor(actor: MLPActor) -> float:
-    """Swing-up time [s] (3 s when never up) of an actor's deterministic run from hanging."""
-    return float(swingup_times(_run(CartPolePolicy(actor), 1))[0])
+def evaluate_cartpole_actor(actor: MLPActor, plant: str | None = None) -> float:
+    """Swing-up time [s] (3 s when never up) of an actor's deterministic run from hanging, on the parameter set
+    ``plant`` (`workbench.training.cartpole_env.cartpole_plant`; None: the nominal plant)."""
+    return float(swingup_times(_run(CartPolePolicy(actor), 1, plant), plant=plant)[0])
 
 
 #: Weight [s/m] of the mean tip distance in the tie-broken fitness, and the distance it is clipped at [m]: at
@@ -98,31 +106,34 @@ class CartPoleFitness:
         Maps flat parameter vectors to actors (the start actor's architecture).
     tie_break : bool
         Break ties of the swing-up time by the mean tip distance.
+    plant : str or None
+        Parameter set of the fitness runs (`workbench.training.cartpole_env.cartpole_plant`; None: nominal).
     """
 
     #: A candidate's fitness is its own noiseless score (`workbench.training.evolsac` keeps the best candidate).
     deterministic = True
 
-    def __init__(self, layout: ActorLayout, *, tie_break: bool = False) -> None:
+    def __init__(self, layout: ActorLayout, *, tie_break: bool = False, plant: str | None = None) -> None:
         self.layout = layout
         self.tie_break = bool(tie_break)
+        self.plant = plant
         self.force = float(layout.base.metadata.get("force", DEFAULT_FORCE))
 
     def _rollouts(self, flat: np.ndarray) -> Rollouts:
         flat = np.atleast_2d(np.asarray(flat, dtype=np.float32))
         population = ActorPopulation(self.layout, flat)
-        return _run(CartPolePopulationController(population, force=self.force), flat.shape[0])
+        return _run(CartPolePopulationController(population, force=self.force), flat.shape[0], self.plant)
 
     def swingup_times(self, flat: np.ndarray) -> np.ndarray:
         """Swing-up times [s] (P,) of the candidates ``flat`` (P, layout.size)."""
-        return swingup_times(self._rollouts(flat))
+        return swingup_times(self._rollouts(flat), plant=self.plant)
 
     def _times_and_fitness(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         rollouts = self._rollouts(flat)
-        times = swingup_times(rollouts)
+        times = swingup_times(rollouts, plant=self.plant)
         if not self.tie_break:
             return times, -times
-        length = get_system(SYSTEM).nominal_parameters().L
+        length = cartpole_plant(self.plant).L
         distance = np.nan_to_num(tip_distance(rollouts.x, length).mean(axis=1), nan=TIE_CLIP)
         return times, -(times + TIE_WEIGHT * np.minimum(distance, TIE_CLIP))
 

@@ -269,7 +269,7 @@ def train_rl(
         actor = export_rl_actor(model, config, transitions=n, episodes=n // EPISODE_STEPS)
         returns = [e["r"] for e in model.ep_info_buffer] if model.ep_info_buffer else [np.nan]
         row = {"transitions": n, "episodes": n / EPISODE_STEPS, "wall_time_s": wall0 + time.monotonic() - started,
-               "swingup_time": evaluate_cartpole_actor(actor),
+               "swingup_time": evaluate_cartpole_actor(actor, config.env.plant),
                "mean_episode_return": float(np.mean(returns))}  # fmt: skip
         append_row(eval_path, _EVAL_FIELDS, row)
         evaluations.append(row)
