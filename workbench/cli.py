@@ -639,6 +639,10 @@ def train_cartpole_paper_command(
     gradient_steps: Annotated[int, typer.Option(help="RL gradient steps per vector step")] = 2,
     learning_starts: Annotated[int, typer.Option(help="RL transitions before the first gradient step")] = 3000,
     eval_every: Annotated[int, typer.Option(help="RL transitions between swing-up evaluations")] = 7500,
+    plant: Annotated[
+        str | None, typer.Option(help="cart-pole parameter set of every stage (default: the nominal plant)")
+    ] = None,
+    reset_random: Annotated[float, typer.Option(help="fraction of RL episodes starting at a random state")] = 0.0,
     report: Annotated[Path | None, typer.Option(help="write table.md, table.json, figure.png here afterwards")] = None,
     ship: Annotated[
         Path | None, typer.Option(help="afterwards copy the best SNES actors and their episode-1000 actors here")
@@ -647,12 +651,13 @@ def train_cartpole_paper_command(
     """The EvolSAC paper's cart-pole experiment: RL to episode 1000, SNES from it, RL continued to 2000; the table."""
     with _user_errors():
         from workbench.statistics import parse_seeds
+        from workbench.training.cartpole_env import CartPoleEnvConfig
         from workbench.training.cartpole_paper import PaperConfig, run_experiment, ship_policies
         from workbench.training.cartpole_paper import write_report as write_paper_report
         from workbench.training.cartpole_rl import RLConfig
 
         rl = RLConfig(n_envs=n_envs, gradient_steps=gradient_steps, learning_starts=learning_starts,
-                      eval_every=eval_every)  # fmt: skip
+                      eval_every=eval_every, env=CartPoleEnvConfig(plant=plant, reset_random=reset_random))  # fmt: skip
         config = PaperConfig(seeds=parse_seeds(seeds), algorithms=tuple(a for a in algorithms.split(",") if a),
                              rl=rl, snes_episode=snes_episode, final_episode=final_episode, generations=generations,
                              popsize=popsize, sigma=sigma, objective=objective)  # fmt: skip

@@ -25,7 +25,15 @@ from workbench.training.cartpole_env import cartpole_plant
 from workbench.training.fitness import FitnessResult
 from workbench.trajectory import Rollouts
 
-__all__ = ["TIE_CLIP", "TIE_WEIGHT", "CartPoleFitness", "evaluate_cartpole_actor", "on_protocol_grid", "swingup_times"]
+__all__ = [
+    "TIE_CLIP",
+    "TIE_WEIGHT",
+    "CartPoleFitness",
+    "evaluate_cartpole_actor",
+    "on_protocol_grid",
+    "protocol_runs",
+    "swingup_times",
+]
 
 SYSTEM = "cartpole"
 
@@ -57,7 +65,9 @@ def on_protocol_grid(t: np.ndarray, x: np.ndarray, protocol: CartPoleSwingupProt
     return times, x[..., idx, :]
 
 
-def _run(controller: Any, n: int, plant: str | None = None) -> Rollouts:
+def protocol_runs(controller: Any, n: int, plant: str | None = None) -> Rollouts:
+    """``n`` runs of ``controller`` as the protocol's (from hanging at rest, 3 s at 0.01 s, no disturbance) on the
+    parameter set ``plant`` (`workbench.training.cartpole_env.cartpole_plant`; None: the nominal plant)."""
     system = get_system(SYSTEM)
     scenario = Scenario(plant=cartpole_plant(plant), label="cartpole-swingup")
     config = SimulationConfig(dt=system.dt, t_final=system.horizon)
@@ -81,7 +91,7 @@ def swingup_times(
 def evaluate_cartpole_actor(actor: MLPActor, plant: str | None = None) -> float:
     """Swing-up time [s] (3 s when never up) of an actor's deterministic run from hanging, on the parameter set
     ``plant`` (`workbench.training.cartpole_env.cartpole_plant`; None: the nominal plant)."""
-    return float(swingup_times(_run(CartPolePolicy(actor), 1, plant), plant=plant)[0])
+    return float(swingup_times(protocol_runs(CartPolePolicy(actor), 1, plant), plant=plant)[0])
 
 
 #: Weight [s/m] of the mean tip distance in the tie-broken fitness, and the distance it is clipped at [m]: at
@@ -122,7 +132,7 @@ class CartPoleFitness:
     def _rollouts(self, flat: np.ndarray) -> Rollouts:
         flat = np.atleast_2d(np.asarray(flat, dtype=np.float32))
         population = ActorPopulation(self.layout, flat)
-        return _run(CartPolePopulationController(population, force=self.force), flat.shape[0], self.plant)
+        return protocol_runs(CartPolePopulationController(population, force=self.force), flat.shape[0], self.plant)
 
     def swingup_times(self, flat: np.ndarray) -> np.ndarray:
         """Swing-up times [s] (P,) of the candidates ``flat`` (P, layout.size)."""

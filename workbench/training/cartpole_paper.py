@@ -116,6 +116,8 @@ class PaperConfig:
         from workbench.training.evolsac import EvolSACConfig
 
         settings: dict[str, Any] = {"parameters": self.parameters, "objective": self.objective}
+        if self.rl.env.plant is not None:  # a run on the nominal plant keeps the config it was made with
+            settings["plant"] = self.rl.env.plant
         return EvolSACConfig(system="cartpole", generations=self.generations, popsize=self.popsize,
                              sigma=self.sigma, action_noise=0.0, seed=seed, **settings)  # fmt: skip
 
@@ -138,13 +140,23 @@ class Bound:
     score: float
 
 
-def time_optimal_bound() -> Bound:
+def time_optimal_bound(plant: str | None = None) -> Bound:
     """The limit of the score on the nominal plant (`workbench.cartpole_protocol.score_limit_reference`, about 20
-    s) and the time-optimal swing-up's ``T*`` to the upright at rest."""
-    from workbench.cartpole_protocol import score_limit_reference
+    s) and the time-optimal swing-up's ``T*`` to the upright at rest; with ``plant``, on that parameter set
+    (`controllers.cartpole_score_limit.cartpole_score_limit`, its forces replayed through the simulator)."""
+    if plant is None:
+        from workbench.cartpole_protocol import score_limit_reference
 
-    result, limit = score_limit_reference()
-    return Bound(t_star=float(limit.t_star), score=float(result.swingup_time))
+        result, limit = score_limit_reference()
+        return Bound(t_star=float(limit.t_star), score=float(result.swingup_time))
+    from controllers.cartpole_score_limit import cartpole_score_limit
+    from controllers.trajectory import OpenLoop
+    from workbench.training.cartpole_env import cartpole_plant
+    from workbench.training.cartpole_fitness import protocol_runs, swingup_times
+
+    found = cartpole_score_limit(cartpole_plant(plant))
+    replayed = swingup_times(protocol_runs(OpenLoop(found.u, 0.01), 1, plant), plant=plant)
+    return Bound(t_star=float(found.t_star), score=float(replayed[0]))
 
 
 def agent_dir(out: str | os.PathLike[str], algorithm: str, seed: int) -> Path:
@@ -248,10 +260,10 @@ def _report(result: Callable[[], str], job: tuple[Any, ...], log: Callable[[str]
 
 
 # -- results ---------------------------------------------------------------------------------------------------
-def _policy_time(path: Path) -> float:
+def _policy_time(path: Path, plant: str | None = None) -> float:
     from workbench.training.cartpole_fitness import evaluate_cartpole_actor
 
-    return evaluate_cartpole_actor(load_actor(path)) if path.is_file() else float("nan")
+    return evaluate_cartpole_actor(load_actor(path), plant) if path.is_file() else float("nan")
 
 
 def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[str, dict[str, Any]]:
@@ -263,6 +275,7 @@ def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[st
     swing-up time of the best actor so far, centre or candidate: the one `finetune_evolsac` keeps).
     """
     results: dict[str, dict[str, Any]] = {}
+    plant = config.rl.env.plant
     for seed in config.seeds:
         for algorithm in config.algorithms:
             agent = agent_dir(out, algorithm, seed)
@@ -270,9 +283,9 @@ def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[st
             gens = read_rows(agent / "snes" / "generations.csv")
             results[agent.name] = {
                 "algorithm": algorithm, "seed": seed, "episodes": (config.snes_episode, config.final_episode),
-                "rl": _policy_time(policy_path(agent / "rl", config.snes_episode * EPISODE_STEPS)),
-                "snes": _policy_time(agent / "snes" / "best" / "actor.npz") if gens else float("nan"),
-                "continued": _policy_time(policy_path(agent / "rl", config.final_episode * EPISODE_STEPS)),
+                "rl": _policy_time(policy_path(agent / "rl", config.snes_episode * EPISODE_STEPS), plant),
+                "snes": _policy_time(agent / "snes" / "best" / "actor.npz", plant) if gens else float("nan"),
+                "continued": _policy_time(policy_path(agent / "rl", config.final_episode * EPISODE_STEPS), plant),
                 "curve": ([r["episodes"] for r in rows], [r["swingup_time"] for r in rows]),
                 "snes_curve": ([r["generation"] for r in gens],
                                list(np.minimum.accumulate([-max(r["centre_fitness"], r["best"]) for r in gens]))),
@@ -390,7 +403,7 @@ def write_report(out: str | os.PathLike[str], report_dir: str | os.PathLike[str]
     if bound is None:
         bound_path = out / "bound.json"
         if not bound_path.is_file():
-            bound_path.write_text(json.dumps(asdict(time_optimal_bound())))
+            bound_path.write_text(json.dumps(asdict(time_optimal_bound(config.rl.env.plant))))
         bound = Bound(**json.loads(bound_path.read_text()))
     results = collect_results(out, config)
     table = build_table(results, bound)

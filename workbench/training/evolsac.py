@@ -99,6 +99,9 @@ class EvolSACConfig:
         Plant torque limit on the actuated joint [Nm]: 3, the leaderboard's for the learned entries (their
         action scale). Runs made before this default ran under 6 Nm, which differs only where torque noise or a
         perturbation pushes the applied torque past 3 Nm.
+    plant : str or None
+        The cart-pole's parameter set of the fitness runs (`workbench.training.cartpole_env.cartpole_plant`;
+        None: the nominal plant); the double pendulum's must be None.
     """
 
     system: str
@@ -114,12 +117,15 @@ class EvolSACConfig:
     stdev_learning_rate: float | None = None
     seed: int = 0
     plant_torque: float = DEFAULT_TORQUE
+    plant: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "system", _fine_tunable(self.system))
         if self.objective not in ("performance", "robust", "tiebreak"):
             raise ConfigError(f"objective must be 'performance', 'robust' or 'tiebreak', got {self.objective!r}")
         cartpole = CARTPOLE_SWINGUP in get_system(self.system).protocols
+        if self.plant is not None and not cartpole:
+            raise ConfigError(f"plant is the cart-pole's parameter set; the {self.system} takes plant_torque")
         if self.objective == "tiebreak" and not cartpole:
             raise ConfigError("objective 'tiebreak' is the cart-pole's (swing-up time, ties broken by distance)")
         if self.parameters not in ("hidden", "all"):
@@ -155,9 +161,7 @@ def population_fitness(layout: ActorLayout, config: EvolSACConfig, *, threads: i
     if CARTPOLE_SWINGUP in get_system(config.system).protocols:
         from workbench.training.cartpole_fitness import CartPoleFitness
 
-        if config.objective == "tiebreak":
-            return CartPoleFitness(layout, tie_break=True)
-        return CartPoleFitness(layout)
+        return CartPoleFitness(layout, tie_break=config.objective == "tiebreak", plant=config.plant)
     return PopulationFitness(layout, config, threads=threads)
 
 
