@@ -9,7 +9,7 @@ from controllers.cartpole_score_limit import cartpole_score_limit
 from controllers.trajectory import OpenLoop
 from models.cartpole import load_cartpole_parameters
 from workbench.training.cartpole_env import CartPoleEnvConfig, CartPoleVecEnv
-from workbench.training.cartpole_fitness import _run, swingup_times
+from workbench.training.cartpole_fitness import protocol_runs, swingup_times
 
 CALIBRATED = "barto1983_seventh"
 
@@ -29,7 +29,7 @@ def test_calibrated_plant_limit_is_the_papers_and_is_a_run_of_the_simulator():
     1.10 s), and its forces replayed open loop through the common simulator on that plant score it."""
     limit = cartpole_score_limit(load_cartpole_parameters(CALIBRATED))
     assert abs(limit.score - TARGET) <= TOLERANCE + 1e-9
-    replayed = swingup_times(_run(OpenLoop(limit.u, 0.01), 1, CALIBRATED), plant=CALIBRATED)
+    replayed = swingup_times(protocol_runs(OpenLoop(limit.u, 0.01), 1, CALIBRATED), plant=CALIBRATED)
     assert replayed[0] == pytest.approx(limit.score, abs=1e-9)
     assert np.abs(limit.u).max() <= 2.5 + 1e-6
 
