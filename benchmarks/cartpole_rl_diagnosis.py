@@ -107,8 +107,8 @@ def main(argv: list[str] | None = None) -> None:
                 writer.writerows(rows)
     if curves:
         _plot(curves, args.out / "curves.png", args.limit)
-    for row in probes:
-        print(row)
+    for probe in probes:
+        print(probe)
 
 
 if __name__ == "__main__":
