@@ -10,7 +10,7 @@ Reads diagnostic runs of ``workbench train rl`` (each an output directory with `
   over the origin (0.0: it holds the tip in the ball from the start; 3.0: it does not), with that run's largest
   pole angle error [rad] (small: it balances the pole) and cart excursion [m] (large: the cart drifts out of the
   ball while balancing); from hanging, the closest the tip came to the upright tip [m] and the cart's largest
-  excursion [m].
+  excursion [m]. A run without that policy yet (still going) is probed at its last checkpoint.
 
 Usage: ``python -m benchmarks.cartpole_rl_diagnosis --plant barto1983_seventh --out reports/cartpole/rl-diagnosis
 LABEL=RUN_DIR ...``.
@@ -52,6 +52,22 @@ def probe_policy(path: Path, plant: str | None) -> dict[str, float]:
             "upright_cart_excursion": float(np.nanmax(np.abs(upright[:, 0]))),
             "closest_tip_distance": float(np.nanmin(tip_distance(hanging, params.L))),
             "largest_cart_excursion": float(np.nanmax(np.abs(hanging[:, 0])))}  # fmt: skip
+
+
+def _probe_latest(run: Path, plant: str | None) -> tuple[int, dict[str, float]]:
+    """The episode and the probes of a run's last checkpoint (a run still going)."""
+    import json
+    import shutil
+    import tempfile
+
+    from workbench.training.cartpole_rl import EPISODE_STEPS, RLConfig, export_rl_actor, load_rl
+
+    config = RLConfig.from_json(json.loads((run / "config.json").read_text()))
+    with tempfile.TemporaryDirectory() as tmp:  # a copy: the running job replaces the file atomically
+        shutil.copy(run / "checkpoints" / "latest.zip", Path(tmp) / "latest.zip")
+        model = load_rl(Path(tmp) / "latest.zip", config.algorithm)
+        export_rl_actor(model, config).save(Path(tmp) / "actor.npz")
+        return int(model.num_timesteps // EPISODE_STEPS), probe_policy(Path(tmp) / "actor.npz", plant)
 
 
 def _plot(rows: list[dict[str, object]], path: Path, limit: float) -> None:
@@ -99,6 +115,9 @@ def main(argv: list[str] | None = None) -> None:
         policy = run / "policies" / f"e{args.episode:05d}.npz"
         if policy.is_file():
             probes.append({"run": label, "episode": args.episode, **probe_policy(policy, args.plant)})
+        elif (run / "checkpoints" / "latest.zip").is_file():  # a run still going: its last checkpoint
+            episode, probed = _probe_latest(run, args.plant)
+            probes.append({"run": label, "episode": episode, **probed})
     for name, rows in (("curves.csv", curves), ("probes.csv", probes)):
         if rows:
             with (args.out / name).open("w", newline="") as fh:
