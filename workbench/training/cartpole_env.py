@@ -3,9 +3,11 @@
 The dynamics are the evaluation's: one step of the simulator's compiled cart-pole plant
 (`workbench.plant.BatchPlantStep` on `models.systems.CARTPOLE`, RK4, the force held over ``dt`` and clipped to
 the plant's bound), on the system's nominal plant (`models.systems.get_system("cartpole")`, Barto et al. 1983
-with the masses divided by 4, 2.5 N). Episodes of ``T = 3 s`` at ``dt = 0.01 s`` (300 steps) start from hanging
-at rest over the rail's origin plus a small seeded Gaussian noise (`CartPoleEnvConfig.start_noise`); they never
-terminate, they are truncated at ``T`` (SAC and TD3 bootstrap through it).
+with the masses divided by 4, 2.5 N) or the parameter set `CartPoleEnvConfig.plant` (e.g. ``barto1983_seventh``,
+calibrated to the paper's limit). Episodes of ``T = 3 s`` at ``dt = 0.01 s`` (300 steps) start from hanging at
+rest over the rail's origin plus a small seeded Gaussian noise (`CartPoleEnvConfig.start_noise`), or, for the
+share `CartPoleEnvConfig.reset_random`, at a random state; they never terminate, they are truncated at ``T``
+(SAC and TD3 bootstrap through it).
 
 Observation `controllers.cartpole_policy.cartpole_observation`, shape (5,):
 ``[s / 2 m, cos theta, sin theta, ds / 5 m/s, dtheta / 10 rad/s]``. Action: one number in [-1, 1], scaled to
