@@ -10,7 +10,8 @@ Reads diagnostic runs of ``workbench train rl`` (each an output directory with `
   over the origin (0.0: it holds the tip in the ball from the start; 3.0: it does not), with that run's largest
   pole angle error [rad] (small: it balances the pole) and cart excursion [m] (large: the cart drifts out of the
   ball while balancing); from hanging, the closest the tip came to the upright tip [m] and the cart's largest
-  excursion [m]. A run without that policy yet (still going) is probed at its last checkpoint.
+  excursion [m]. A run without that policy yet (still going) is probed at its last checkpoint;
+- ``provenance.json``: this command, each run's training command, package versions and git commit.
 
 Usage: ``python -m benchmarks.cartpole_rl_diagnosis --plant barto1983_seventh --out reports/cartpole/rl-diagnosis
 LABEL=RUN_DIR ...``.
@@ -20,6 +21,9 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
+import shlex
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +32,7 @@ from controllers.cartpole_policy import CartPolePolicy
 from controllers.sac import load_actor
 from models.systems import get_system
 from workbench.cartpole_scores import tip_distance
+from workbench.provenance import provenance
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.training.cartpole_env import cartpole_plant
 from workbench.training.cartpole_fitness import swingup_times
@@ -56,7 +61,6 @@ def probe_policy(path: Path, plant: str | None) -> dict[str, float]:
 
 def _probe_latest(run: Path, plant: str | None) -> tuple[int, dict[str, float]]:
     """The episode and the probes of a run's last checkpoint (a run still going)."""
-    import json
     import shutil
     import tempfile
 
@@ -126,6 +130,11 @@ def main(argv: list[str] | None = None) -> None:
                 writer.writerows(rows)
     if curves:
         _plot(curves, args.out / "curves.png", args.limit)
+    runs = {label: (Path(folder) / "command.txt").read_text().strip() if (Path(folder) / "command.txt").is_file()
+            else None for label, _, folder in (item.partition("=") for item in args.runs)}  # fmt: skip
+    record = {"command": "python -m benchmarks.cartpole_rl_diagnosis " + shlex.join(argv or sys.argv[1:]),
+              "runs": runs, "provenance": provenance()}  # fmt: skip
+    (args.out / "provenance.json").write_text(json.dumps(record, indent=1))
     for probe in probes:
         print(probe)
 
