@@ -31,6 +31,8 @@ nav:
       - The v2 boards: results/v2-boards.md
       - Robust entries: results/robust-entries.md
       - Cart-pole and EvolSAC: results/cartpole.md
+      - Cart-pole plant calibration: cartpole-calibration.md
+      - Cart-pole RL diagnosis: cartpole-rl-diagnosis.md
       - Conformance with the official protocol: results/conformance.md
       - Performance and timing: results/performance.md
   - Design: design.md

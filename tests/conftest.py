@@ -55,6 +55,11 @@ SLOW: dict[str, tuple[str, ...] | None] = {
         "test_a_tvlqr_swings_up_and_stays_above_the_time_optimal_score",
     ),
     "test_combined_protocol.py": ("test_cli_runs_the_combined_protocol",),
+    "test_cartpole_calibration.py": ("test_calibrated_plant_limit_is_the_papers_and_is_a_run_of_the_simulator",),
+    "test_cartpole_recipe.py": (
+        "test_rl_recipe_options_reach_the_run_through_the_cli",
+        "test_paper_experiment_on_the_calibrated_plant_through_the_cli",
+    ),
 }
 #: Files whose tests share one expensive fixture (the Ray test cluster): one xdist worker runs them all.
 GROUPED = {"test_distributed.py": "ray"}
