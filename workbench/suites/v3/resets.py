@@ -24,9 +24,9 @@ Reset PID
 over every error since the start of the run (never cleared), a derivative over ``dt_pid = 0.001`` s although a
 step is 0.002 s (so ``D ~ -2 dq``), zero on the first two calls of the run, with a kick at the first step of each
 later reset; its output clipped to +-6 Nm on both joints, then the gravity hold torque (`gravity_torque`, B = I)
-added. `CleanResetPID` is ours: its history cleared at each reset, the real step as ``dt``, no derivative on a
-reset's first step (``D = -kd dq``), wrapped errors. The only difference from the official integral: a running sum instead of
-numpy's pairwise sum of the history (rounding only, about 1e-16 relative).
+added. `CleanResetPID` is ours: its history cleared at each reset, the real step as ``dt``, no derivative kick
+(``D = -kd dq``), wrapped errors. The only difference from the official integral: a running sum instead of numpy's
+pairwise sum of the history (rounding only, about 1e-16 relative).
 """
 
 from __future__ import annotations

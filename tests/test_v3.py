@@ -1,0 +1,295 @@
+"""The v3 suite (issue 36): schedules against numpy's legacy generator drawn by hand, the reset PID against its
+formula, the window lengths against the spec's verified table, the uptime score on hand-made trajectories."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from workbench.controllers.base import BatchControllerBase
+from workbench.errors import ConfigError
+from workbench.models.parameters import v2_parameters
+from workbench.simulator import time_grid
+from workbench.suites.v3.protocol import v3_config
+from workbench.suites.v3.resets import (
+    ResetSchedule,
+    gravity_torque,
+    official_schedule,
+    seeded_schedule,
+)
+from workbench.suites.v3.score import is_up, number_of_swingups, uptime, v3_criteria, v3_score
+from workbench.suites.v3.supervisor import ResetSupervisor
+from workbench.trajectory import Trajectory
+
+DELTA = 60.0 / 16
+
+
+# -- the schedule (spec §2.1, §4.4) ------------------------------------------------------------------------------
+
+
+def _hand_april(seed: int, skipped_doubles: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rs = np.random.RandomState(seed)
+    rs.random_sample(skipped_doubles)
+    table = 2 * np.pi * rs.random_sample(60).reshape(15, 4) - np.pi
+    table[:, 2:] *= 4.0
+    times = np.array([(j + 1) * 3.75 for j in range(15)]) + 2.0 * (rs.random_sample(15) - 0.5)
+    return times, table
+
+
+def test_april_schedule_is_the_legacy_draw_by_hand() -> None:
+    for seed in (0, 333, 777):
+        times, table = _hand_april(seed)
+        schedule = official_schedule(seed)
+        np.testing.assert_array_equal(schedule.times, times)
+        np.testing.assert_array_equal(schedule.targets, table)
+        np.testing.assert_array_equal(schedule.positions, table[:, :2])
+
+
+def test_april_schedule_matches_the_published_schedules() -> None:
+    # spec §4.4, read from the published plots and matched to seed 333 (acrobot) / 777 (pendubot), 0 prior words
+    s333 = official_schedule(333)
+    np.testing.assert_allclose(s333.times, [3.4035, 6.8570, 11.0847, 14.7531, 18.6623, 21.9897, 26.6599, 29.2397,
+                                            33.3879, 38.0553, 40.3788, 45.9899, 47.9368, 53.0290, 55.5594],
+                               atol=5e-5)  # fmt: skip
+    q1 = [0.272, -0.825, -1.600, -1.642, 2.776, 1.422, -2.876, -1.877, 0.579, -3.118, -1.478, 2.994, 0.113, 0.293,
+          -1.999]  # fmt: skip
+    q2 = [1.439, -2.838, 2.347, -1.862, -0.208, -0.099, -1.608, 2.403, 1.309, 0.436, -0.957, -2.873, 1.353, 0.374,
+          0.738]  # fmt: skip
+    np.testing.assert_allclose(s333.positions, np.column_stack([q1, q2]), atol=5e-4)
+    s777 = official_schedule(777)
+    np.testing.assert_allclose(s777.times[:5], [3.8060, 7.1561, 11.1478, 14.0327, 17.9441], atol=5e-5)
+    np.testing.assert_allclose(s777.positions[:5, 0], [-2.182, 2.106, -1.450, 0.563, 1.142], atol=5e-4)
+    np.testing.assert_allclose(s777.positions[:5, 1], [-1.242, 2.683, 0.905, -0.984, 0.328], atol=5e-4)
+
+
+def test_head_schedule_draws_604_targets_first() -> None:
+    rs = np.random.RandomState(333)
+    table = 2 * np.pi * rs.random_sample(604).reshape(151, 4) - np.pi
+    times = np.array([(j + 1) * 3.75 for j in range(15)]) + 2.0 * (rs.random_sample(15) - 0.5)
+    head = official_schedule(333, version="head")
+    np.testing.assert_array_equal(head.times, times)
+    np.testing.assert_array_equal(head.positions, table[:15, :2])
+    np.testing.assert_array_equal(head.targets[:, 2:], 0.0)  # velocity columns times 0
+    np.testing.assert_allclose(head.times[:3], [3.99, 8.26, 11.36], atol=5e-3)  # spec §4.4
+    np.testing.assert_array_equal(head.positions, official_schedule(333).positions)  # same targets, other times
+    assert not np.allclose(head.times, official_schedule(333).times)
+
+
+def test_prior_words_advance_the_stream() -> None:
+    times, table = _hand_april(333, skipped_doubles=5)  # a double is two 32-bit words
+    schedule = official_schedule(333, prior_words=10)
+    np.testing.assert_array_equal(schedule.times, times)
+    np.testing.assert_array_equal(schedule.targets, table)
+    assert schedule.as_dict()["prior_words"] == 10
+
+
+def test_every_reset_falls_inside_the_run() -> None:
+    for seed in range(50):
+        times = official_schedule(seed).times
+        assert times.size == 15 and times.min() >= 2.75 and times.max() < 57.25
+        assert np.all(np.abs(times - DELTA * np.arange(1, 16)) <= 1.0)
+
+
+def test_seeded_schedule_is_the_april_draw_of_its_own_generator() -> None:
+    first = seeded_schedule(7)
+    np.random.random_sample(100)  # noqa: NPY002 - the global generator does not matter
+    again = seeded_schedule(7)
+    np.testing.assert_array_equal(first.times, official_schedule(7).times)
+    np.testing.assert_array_equal(first.targets, again.targets)
+    assert "ours" in first.label
+
+
+def test_schedule_validation() -> None:
+    with pytest.raises(ConfigError):
+        official_schedule(1, version="may")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError):
+        official_schedule(1, prior_words=-1)
+    with pytest.raises(ConfigError):
+        ResetSchedule(times=np.array([2.0, 1.0]), targets=np.zeros((2, 4)), seed=0)
+
+
+# -- the supervisor and the PID (spec §2.2-§2.4) -----------------------------------------------------------------
+
+
+class _Constant(BatchControllerBase):
+    """Returns 1 Nm on both joints and counts its calls per rollout."""
+
+    def reset_batch(self, n: int) -> None:
+        self.calls = np.zeros(n, dtype=int)
+
+    def get_control_output_batch(self, x: np.ndarray, t: float, index: np.ndarray) -> np.ndarray:
+        self.calls[index] += 1
+        return np.ones((len(index), 2))
+
+
+def _drive(supervisor: ResetSupervisor, n: int, x: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Call the supervisor over the 60 s time grid at fixed states; the torques (N, n, 2) and in-reset flags."""
+    times, _ = time_grid(v3_config())
+    supervisor.reset_batch(n)
+    states = np.zeros((n, 4)) if x is None else x
+    u = np.empty((times.size, n, 2))
+    inside = np.empty((times.size, n), dtype=bool)
+    for k, t in enumerate(times):
+        u[k] = supervisor.get_control_output_batch(states, float(t), np.arange(n))
+        inside[k] = supervisor.in_reset()
+    return u, inside
+
+
+def _one_reset_at(step: int) -> ResetSchedule:
+    times, _ = time_grid(v3_config())
+    return ResetSchedule(times=np.array([times[step]]), targets=np.zeros((1, 4)), seed=0)
+
+
+def test_official_windows_last_100_or_101_steps_as_the_float_timer_says() -> None:
+    # spec §2.2 [VERIFIED]: 100 steps for a start at s <= 900, 101 for 901-3925, 100 for 3926-7937, 101 for
+    # 7938-15932, 100 from 15933 on
+    expected = {900: 100, 901: 101, 3925: 101, 3926: 100, 7937: 100, 7938: 101, 15932: 101, 15933: 100}
+    steps = list(expected)
+    supervisor = ResetSupervisor(_Constant(), "acrobot", [_one_reset_at(s) for s in steps], mode="official")
+    _, inside = _drive(supervisor, len(steps))
+    for col, s in enumerate(steps):
+        window = np.flatnonzero(inside[:, col])
+        assert window[0] == s and window.size == expected[s], (s, window[0], window.size)
+        assert np.all(np.diff(window) == 1)
+
+
+def test_seeded_windows_are_100_steps_from_ceil() -> None:
+    schedule = seeded_schedule(3)
+    supervisor = ResetSupervisor(_Constant(), "pendubot", [schedule], mode="seeded")
+    _, inside = _drive(supervisor, 1)
+    rising = np.flatnonzero(inside[1:, 0] & ~inside[:-1, 0]) + 1
+    np.testing.assert_array_equal(rising, np.ceil(schedule.times / 0.002).astype(int))
+    assert inside[:, 0].sum() == 15 * 100
+
+
+@pytest.mark.parametrize("system,passive", [("acrobot", 0), ("pendubot", 1)])
+def test_entry_is_not_called_in_resets_and_its_passive_torque_is_zero(system: str, passive: int) -> None:
+    entry = _Constant()
+    supervisor = ResetSupervisor(entry, system, [official_schedule(333)], mode="official")
+    u, inside = _drive(supervisor, 1, x=np.array([[0.3, -0.2, 0.0, 0.0]]))
+    out = ~inside[:, 0]
+    assert entry.calls[0] == out.sum() and inside.sum() in range(1500, 1516)
+    np.testing.assert_array_equal(u[out, 0, passive], 0.0)
+    np.testing.assert_array_equal(u[out, 0, 1 - passive], 1.0)
+    assert np.any(u[inside[:, 0], 0, passive] != 0.0)  # the reset does torque the passive joint
+
+
+def test_gravity_torque_is_the_models_static_torque() -> None:
+    from workbench.models.pinocchio_model import PinocchioDynamics
+
+    params = v2_parameters("acrobot")
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-4, 4, (5, 2))
+    model = PinocchioDynamics(params)
+    np.testing.assert_allclose(gravity_torque(params, q), [model.bias(qi, np.zeros(2)) for qi in q], atol=1e-12)
+    # the spec's coefficients (§2.4)
+    s1, s12 = np.sin(q[:, 0]), np.sin(q[:, 0] + q[:, 1])
+    np.testing.assert_allclose(gravity_torque(params, q)[:, 0], 2.2543928450583 * s1 + 1.5691420879367979 * s12,
+                               rtol=1e-13)  # fmt: skip
+
+
+def test_official_pid_torques_by_hand() -> None:
+    """Two resets; the history spans both, D over 0.001 s from the third call on, a kick at the second reset."""
+    times, _ = time_grid(v3_config())
+    targets = np.array([[0.2, -0.1, 0, 0], [-0.3, 0.25, 0, 0]])
+    schedule = ResetSchedule(times=np.array([times[10], times[500]]), targets=targets, seed=0)
+    supervisor = ResetSupervisor(_Constant(), "acrobot", [schedule], mode="official")
+    supervisor.reset_batch(1)
+    params = v2_parameters("acrobot")
+    rng = np.random.default_rng(1)
+    history: list[np.ndarray] = []
+    checked = 0
+    for k in range(620):
+        x = np.concatenate([0.01 * rng.standard_normal(2) + 0.001 * k, [0.0, 0.0]])[None, :]
+        u = supervisor.get_control_output_batch(x, float(times[k]), np.arange(1))[0]
+        if not supervisor.in_reset()[0]:
+            continue
+        target = targets[0 if k < 500 else 1, :2]
+        e = target - x[0, :2]
+        history.append(e)
+        d = 1.0 * (history[-1] - history[-2]) / 0.001 if len(history) > 2 else np.zeros(2)
+        pid = np.clip(10.0 * e + 0.1 * np.sum(history, axis=0) * 0.001 + d, -6.0, 6.0)
+        np.testing.assert_allclose(u, pid + gravity_torque(params, x[:, :2])[0], rtol=1e-12, atol=1e-12)
+        checked += 1
+        if k == 500:  # the derivative kick saturates
+            assert np.all(np.abs(pid) == 6.0)
+    assert checked == 2 * 100  # both windows start before step 901: 100 steps each (spec §2.2)
+
+
+def test_clean_pid_torques_by_hand() -> None:
+    """Ours: the history cleared at each reset, dt 0.002, wrapped errors, D = -kd dq (no kick). The first
+    target, 3.0 rad from q1 = -3.0 rad, is 0.28 rad away the short way round (unwrapped: 6 rad, saturated)."""
+    times, _ = time_grid(v3_config())
+    targets = np.array([[3.0, -0.1, 0, 0], [-0.3, 0.25, 0, 0]])
+    schedule = ResetSchedule(times=np.array([0.0201, 1.0001]), targets=targets, seed=0)
+    supervisor = ResetSupervisor(_Constant(), "pendubot", [schedule], mode="seeded")
+    supervisor.reset_batch(1)
+    params = v2_parameters("pendubot")
+    rng = np.random.default_rng(2)
+    sums = {0: np.zeros(2), 1: np.zeros(2)}
+    seen = {0: 0, 1: 0}
+    first: dict[int, int] = {}
+    for k in range(620):
+        x = np.concatenate([[-3.0, 0.0] + 0.01 * rng.standard_normal(2), 0.1 * rng.standard_normal(2)])[None, :]
+        u = supervisor.get_control_output_batch(x, float(times[k]), np.arange(1))[0]
+        if not supervisor.in_reset()[0]:
+            continue
+        c = 0 if k < 500 else 1
+        first.setdefault(c, k)
+        e = np.mod(targets[c, :2] - x[0, :2] + np.pi, 2 * np.pi) - np.pi
+        sums[c] += e
+        seen[c] += 1
+        pid = np.clip(10.0 * e + 0.1 * sums[c] * 0.002 - 1.0 * x[0, 2:], -6.0, 6.0)
+        np.testing.assert_allclose(u, pid + gravity_torque(params, x[:, :2])[0], rtol=1e-12, atol=1e-12)
+    assert seen == {0: 100, 1: 100} and first == {0: 11, 1: 501}  # windows of 100 steps from ceil(tau / dt)
+
+
+# -- the score (spec §3.1) ------------------------------------------------------------------------------------------
+
+UP = [np.pi, 0.0, 0.0, 0.0]  # height 0.5 m
+DOWN = [0.0, 0.0, 0.0, 0.0]  # height -0.5 m
+
+
+def _traj(t: list[float], states: list[list[float]]) -> Trajectory:
+    return Trajectory(t=np.array(t), x=np.array(states), u=np.zeros((len(t), 2)))
+
+
+def test_uptime_counts_the_interval_before_each_up_sample() -> None:
+    t = [0.0, 0.5, 1.0, 1.25, 2.0, 3.0]
+    x = [UP, UP, DOWN, UP, UP, DOWN]
+    # sample 0 counts T0 - 0 = 0; samples 1, 3, 4 count 0.5, 0.25, 0.75
+    assert uptime(np.array(t), np.array(x), 0.2, 0.3) == pytest.approx(1.5, abs=1e-15)
+    crit = v3_criteria(_traj(t, x))
+    assert crit.uptime == pytest.approx(1.5) and crit.score == pytest.approx(1.5 / 60) and crit.swingups == 1
+    assert v3_score(30.0) == 0.5  # normalised by 60, not by the last time
+
+
+def test_up_is_strict_and_nan_is_down() -> None:
+    x = np.array([UP, [np.nan, 0.0, 0.0, 0.0], [np.pi, 0.3, 0.0, 0.0]])
+    np.testing.assert_array_equal(is_up(x, 0.2, 0.3), [True, False, True])
+    np.testing.assert_array_equal(is_up(x[:1], 0.2, 0.3, height=1.0), [False])  # 0.5 > 0.5 is false
+    # threshold 0.45 m: q2 = 0, height 0.5 |cos q1|; just above and below
+    q1 = np.arccos(-0.9)
+    np.testing.assert_array_equal(is_up(np.array([[q1 + 1e-6, 0, 0, 0], [q1 - 1e-6, 0, 0, 0]]), 0.2, 0.3),
+                                  [True, False])  # fmt: skip
+
+
+def test_reset_windows_are_counted() -> None:
+    # a controller that is up all the time gets the whole run, resets included: 30 000 rows, max about 59.998
+    times, _ = time_grid(v3_config())
+    traj = Trajectory(t=times, x=np.tile(UP, (times.size, 1)), u=np.zeros((times.size, 2)))
+    crit = v3_criteria(traj)
+    assert times.size == 30_000 and crit.uptime == pytest.approx(59.998, abs=1e-9) and crit.swingups == 0
+    assert crit.score == pytest.approx(59.998 / 60, abs=1e-12)
+
+
+def test_swingups_have_a_dead_time_from_the_last_counted_edge() -> None:
+    t = [0.0, 0.5, 0.7, 1.2, 1.4, 1.6, 1.7, 2.8, 2.9, 3.2]
+    x = [DOWN, UP, DOWN, UP, DOWN, UP, DOWN, DOWN, UP, UP]
+    # edges at 0.5 (counted: > -1 + 1), 1.2 (0.7 after 0.5: not counted), 1.6 (1.1 after 0.5: counted although
+    # 0.4 after the uncounted edge), 2.9 (1.3 after 1.6: counted)
+    assert number_of_swingups(np.array(t), np.array(x), 0.2, 0.3) == 3
+    assert number_of_swingups(np.array(t), np.array(x), 0.2, 0.3, dead_time=0.0) == 4
+    # an edge at the second sample of a run counts (last = -1 s)
+    assert number_of_swingups(np.array([0.0, 0.002]), np.array([DOWN, UP]), 0.2, 0.3) == 1
+    assert number_of_swingups(np.array([0.0, 0.002]), np.array([UP, UP]), 0.2, 0.3) == 0  # no edge at sample 0
