@@ -293,3 +293,70 @@ def test_swingups_have_a_dead_time_from_the_last_counted_edge() -> None:
     # an edge at the second sample of a run counts (last = -1 s)
     assert number_of_swingups(np.array([0.0, 0.002]), np.array([DOWN, UP]), 0.2, 0.3) == 1
     assert number_of_swingups(np.array([0.0, 0.002]), np.array([UP, UP]), 0.2, 0.3) == 0  # no edge at sample 0
+
+
+# -- the 60 s run (protocol) ------------------------------------------------------------------------------------------
+
+
+def test_a_60_s_run_in_both_modes() -> None:
+    from workbench.controllers.factories import lqr
+    from workbench.suites.v3.protocol import run_official, run_seeded
+
+    official = run_official(lqr("acrobot"), "acrobot")
+    assert len(official.trajectory) == 30_000 and official.trajectory.t[-1] == pytest.approx(59.998)
+    np.testing.assert_allclose(official.starts, official.schedule.times, atol=0.002)  # all 15 resets happen
+    assert np.all(np.isin(np.round((official.ends - official.starts) / 0.002), [100, 101]))
+    assert official.score == official.criteria.uptime / 60
+    # the applied torque: passive joint 0 outside the resets, the plant's clip at 6 Nm on both joints
+    u, t = official.trajectory.u, official.trajectory.t
+    inside = np.zeros(t.size, dtype=bool)
+    for a, b in zip(official.starts, official.ends, strict=True):
+        inside |= (t >= a - 1e-9) & (t < b - 1e-9)
+    np.testing.assert_array_equal(u[~inside, 0], 0.0)
+    assert np.abs(u).max() <= 6.0 and np.abs(u[inside, 0]).max() > 0
+    seeded = run_seeded(lqr("acrobot"), "acrobot", [2, 5])
+    alone = run_seeded(lqr("acrobot"), "acrobot", [5])
+    np.testing.assert_array_equal(seeded.runs[1].trajectory.x, alone.runs[0].trajectory.x)  # batch-independent
+    assert seeded.seeds == (2, 5) and np.all(np.round((seeded.runs[0].ends - seeded.runs[0].starts) / 0.002) == 100)
+    assert seeded.to_json()["summary"]["seeds"] == 2
+
+
+# -- the published rows and the board ---------------------------------------------------------------------------------
+
+
+def test_published_rows_are_the_spec_figures() -> None:
+    from workbench.suites.v3.published import published_records, published_rows
+
+    for system, best in (("acrobot", ("AR-EAPO", 0.6580666666669654)), ("pendubot", ("VIMPPI", 0.7987666666670521))):
+        rows = published_rows(system)
+        assert len(rows) == 5 and (rows[0]["controller"], rows[0]["score"]) == best
+        for r in rows:
+            assert r["score"] == pytest.approx(r["uptime"] / 60, rel=1e-12)  # score = uptime / 60 (spec §4.1)
+        assert all(r["source"] == "published" for r in published_records(system))
+    assert published_rows("acrobot")[2]["uptime"] == 37.798000000019755
+
+
+def test_board_ranks_ours_among_the_published_rows() -> None:
+    from workbench.suites.v3.published import published_records
+    from workbench.suites.v3.suite import SUITE
+
+    ours = {
+        "controller": "v3-global",
+        "source": "workbench",
+        "status": "ok",
+        "seeds": [100, 101, 102],
+        "official": {"uptime": 42.0, "score": 0.7, "swingups": 16},
+        "seeded": {"scores": [0.6, 0.7, 0.8]},
+    }
+    failed = {"controller": "broken", "source": "workbench", "status": "failed", "seeds": []}
+    frame = SUITE.board([ours, failed], published_records("acrobot"))
+    assert list(frame["Controller"][:2]) == ["v3-global", "AR-EAPO (published)"]
+    assert list(frame["Rank"][:6]) == [1, 2, 3, 4, 5, 6] and frame["Controller"].iloc[-1] == "broken"
+    row = frame.iloc[0]
+    assert row["Score v3-seeded (ours)"] == pytest.approx(0.7)
+    assert row["Score v3-seeded CI"] == pytest.approx(4.302652729911275 * 0.1 / np.sqrt(3))  # t(0.975, 2) s/sqrt(n)
+    assert row["Seeds"] == "100-102" and np.isnan(frame.iloc[1]["Score v3-seeded (ours)"])
+    from workbench.suites.v3.suite import v3_markdown
+
+    table = v3_markdown(frame)
+    assert "0.700 ± 0.248" in table and "| published |" in table.replace("  ", " ")

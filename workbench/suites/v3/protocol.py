@@ -44,7 +44,7 @@ if TYPE_CHECKING:
     from workbench.trajectory import Trajectory
 
 __all__ = ["OFFICIAL_SEEDS", "PROTOCOL_VERSION", "SEEDED_PROTOCOL", "V3Result", "V3Run", "run_official", "run_seeded",
-           "run_v3", "v3_config", "v3_scenario"]  # fmt: skip
+           "run_v3", "score_run", "v3_config", "v3_scenario"]  # fmt: skip
 
 PROTOCOL_VERSION = "ai-olympics-v3"
 SEEDED_PROTOCOL = "workbench-v3-seeded-v1"
@@ -71,7 +71,8 @@ class V3Run:
     ----------
     system : str
     mode : {"official", "seeded"}
-    schedule : ResetSchedule
+    schedule : ResetSchedule or None
+        None for a trajectory scored as it is (`score_run`).
     trajectory : Trajectory
         30 000 rows; row ``i`` the true state at ``t_i`` and the applied torques (reset torques included).
     criteria : V3Criteria
@@ -81,7 +82,7 @@ class V3Run:
 
     system: str
     mode: Mode
-    schedule: ResetSchedule
+    schedule: ResetSchedule | None
     trajectory: Trajectory
     criteria: V3Criteria
     starts: np.ndarray
@@ -94,9 +95,27 @@ class V3Run:
 
     def as_dict(self) -> dict[str, Any]:
         """Criteria, mode, schedule and reset windows (JSON-ready)."""
-        return {**self.criteria.as_dict(), "mode": self.mode, "schedule": self.schedule.as_dict(),
+        return {**self.criteria.as_dict(), "mode": self.mode,
+                "schedule": None if self.schedule is None else self.schedule.as_dict(),
                 "reset_starts": self.starts.tolist(), "reset_ends": self.ends.tolist(),
                 "failure": self.trajectory.failure}  # fmt: skip
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row: system, mode, seed, swing-ups, uptime [s], score."""
+        import pandas as pd
+
+        seed = None if self.schedule is None else self.schedule.seed
+        return pd.DataFrame([{"system": self.system, "mode": self.mode, "seed": seed, **self.criteria.as_dict()}])
+
+    def _repr_html_(self) -> str:
+        return str(self.to_frame().to_html(index=False))
+
+
+def score_run(trajectory: Trajectory, system: str) -> V3Run:
+    """A given trajectory scored under the v3 rules (no schedule, no reset windows known)."""
+    params = v2_parameters(check_system(system))
+    return V3Run(system, "official", None, trajectory, v3_criteria(trajectory, l1=params.l1, l2=params.l2),
+                 np.empty(0), np.empty(0))  # fmt: skip
 
 
 def run_v3(controller: Any, system: str, schedules: Sequence[ResetSchedule], *, mode: Mode,
@@ -149,19 +168,32 @@ class V3Result:
 
     @property
     def seeds(self) -> tuple[int, ...]:
-        return tuple(r.schedule.seed for r in self.runs)
+        """The seed of each run."""
+        return tuple(-1 if r.schedule is None else r.schedule.seed for r in self.runs)
 
     @property
     def interval(self) -> Interval:
         """Mean score over the seeds with its 95 % Student t interval (a seed is one sample of the schedule)."""
         return mean_interval([r.score for r in self.runs])
 
+    def summary(self) -> dict[str, float]:
+        """Mean score with its interval bounds, mean uptime [s] and swing-ups, and the number of seeds."""
+        iv = self.interval
+        return {"score": iv.mean, "low": iv.low, "high": iv.high, "seeds": len(self.runs),
+                "uptime": float(np.mean([r.criteria.uptime for r in self.runs])),
+                "swingups": float(np.mean([r.criteria.swingups for r in self.runs]))}  # fmt: skip
+
+    def to_json(self) -> dict[str, Any]:
+        """Protocol, summary and every run (criteria, schedule, reset windows)."""
+        return {"protocol": SEEDED_PROTOCOL, "system": self.system, "summary": self.summary(),
+                "runs": [r.as_dict() for r in self.runs]}  # fmt: skip
+
     def to_frame(self) -> pd.DataFrame:
         """One row per seed: seed, swing-ups, uptime [s], score."""
         import pandas as pd
 
-        return pd.DataFrame([{"system": self.system, "seed": r.schedule.seed, **r.criteria.as_dict()}
-                             for r in self.runs])  # fmt: skip
+        return pd.DataFrame([{"system": self.system, "seed": s, **r.criteria.as_dict()}
+                             for s, r in zip(self.seeds, self.runs, strict=True)])  # fmt: skip
 
 
 def run_seeded(controller: Any, system: str, seeds: Sequence[int],
