@@ -360,3 +360,42 @@ def test_board_ranks_ours_among_the_published_rows() -> None:
 
     table = v3_markdown(frame)
     assert "0.700 ± 0.248" in table and "| published |" in table.replace("  ", " ")
+
+
+# -- our global controller ------------------------------------------------------------------------------------------
+
+
+def test_global_controller_model_is_the_project_model() -> None:
+    from workbench.controllers.v3_global import pendulum_rhs
+    from workbench.models.pinocchio_model import PinocchioDynamics
+
+    params = v2_parameters("pendubot")
+    rng = np.random.default_rng(3)
+    x, u = rng.normal(size=(6, 4)) * [3, 3, 8, 8], rng.normal(size=(6, 2)) * 4
+    model = PinocchioDynamics(params)
+    np.testing.assert_allclose(pendulum_rhs(params, x, u), [model.rhs(a, b) for a, b in zip(x, u, strict=True)],
+                               rtol=1e-10, atol=1e-10)  # fmt: skip
+
+
+@pytest.mark.parametrize("system", ["acrobot", "pendubot"])
+def test_global_controller_contract(system: str) -> None:
+    from workbench.controllers.v3_global import GlobalConfig, GlobalController
+
+    controller = GlobalController(system, GlobalConfig(samples=16, horizon=8))
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-4, 4, (5, 4))
+    x[0] = [np.pi, 0.0, 0.0, 0.0]  # held by the LQR
+    first = []
+    controller.reset_batch(5)
+    for k in range(30):
+        u = controller.get_control_output_batch(x, k * 0.002, np.arange(5))
+        assert u.shape == (5, 2) and np.isfinite(u).all() and np.abs(u).max() <= 6.0
+        assert np.all(u[:, 1 - (1 if system == "acrobot" else 0)] == 0.0)  # nothing on the passive joint
+        first.append(u)
+    controller.reset_batch(5)
+    again = [controller.get_control_output_batch(x, k * 0.002, np.arange(5)) for k in range(30)]
+    np.testing.assert_array_equal(np.array(first), np.array(again))  # reset, rollout: identical
+    controller.reset_batch(5)
+    rows = np.array([1, 3])
+    part = [controller.get_control_output_batch(x[rows], k * 0.002, rows) for k in range(30)]
+    np.testing.assert_array_equal(np.array(part), np.array(first)[:, rows])  # a rollout's noise is its own
