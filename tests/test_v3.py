@@ -399,3 +399,33 @@ def test_global_controller_contract(system: str) -> None:
     rows = np.array([1, 3])
     part = [controller.get_control_output_batch(x[rows], k * 0.002, rows) for k in range(30)]
     np.testing.assert_array_equal(np.array(part), np.array(first)[:, rows])  # a rollout's noise is its own
+
+
+# -- the suite ------------------------------------------------------------------------------------------------------
+
+
+def test_suite_verbs_and_compare_entry(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from workbench.controllers.factories import lqr
+    from workbench.models.systems import get_system
+    from workbench.suites.base import CompareJob
+    from workbench.suites.v3.suite import SUITE
+
+    acrobot = get_system("acrobot")
+    with pytest.raises(ConfigError):
+        SUITE.robustness(lqr("acrobot"), acrobot, protocol="v2", seed=0, bound=6.0)
+    with pytest.raises(ConfigError):
+        SUITE.check_robustness("v3-seeded", perturbations=True, ray=False)
+    seeded = SUITE.robustness(lqr("acrobot"), acrobot, protocol="v3-seeded", seed=3, bound=6.0)
+    assert seeded.seeds == (3,) and seeded.summary()["seeds"] == 1
+    job = CompareJob(target=acrobot, seeds=(1,), bound=None, robustness=True, base=tmp_path, out=tmp_path,
+                     force=False, progress=None, animations=False)  # fmt: skip
+    record, fresh = SUITE.entry("lqr", "lqr", 6.0, job, {})
+    assert fresh and record["status"] == "ok" and record["seeds"] == [1] and len(record["seeded"]["scores"]) == 1
+    assert (tmp_path / "lqr" / "trajectory.csv.gz").is_file() and (tmp_path / "lqr" / "seeded.json.gz").is_file()
+    rescored = SUITE.score_trajectory(SUITE.read_trajectory(tmp_path / "lqr" / "trajectory.csv.gz", acrobot),
+                                      acrobot, None)  # fmt: skip
+    assert rescored.criteria.uptime == pytest.approx(record["official"]["uptime"], abs=1e-12)
+    again, fresh_again = SUITE.entry("lqr", "lqr", 6.0, job, {})
+    assert not fresh_again and again["official"] == record["official"]
+    frame = SUITE.board([record], SUITE.published(job))
+    assert frame.iloc[-1]["Controller"] == "lqr" and len(frame) == 6  # the LQR alone does not swing up
