@@ -304,6 +304,7 @@ def test_a_60_s_run_in_both_modes() -> None:
 
     official = run_official(lqr("acrobot"), "acrobot")
     assert len(official.trajectory) == 30_000 and official.trajectory.t[-1] == pytest.approx(59.998)
+    assert official.schedule is not None
     np.testing.assert_allclose(official.starts, official.schedule.times, atol=0.002)  # all 15 resets happen
     assert np.all(np.isin(np.round((official.ends - official.starts) / 0.002), [100, 101]))
     assert official.score == official.criteria.uptime / 60
