@@ -89,11 +89,6 @@ class GlobalConfig:
         Torque bound of the actuated joint [Nm].
     enter, leave : float
         LQR cost-to-go below which the LQR holds, and above which MPPI takes over again.
-    bang_samples : bool
-        Replace the first samples by bang-bang sequences (``+-torque`` switching sign once, at each of
-        ``horizon / 4`` switch points, or never): a fresh plan then starts from a full swing.
-    down_weight : float
-        Weight of the time spent below the "up" height (0.45 m) in the horizon [1/s].
     seed : int
         Seed of the MPPI noise.
     """
@@ -104,14 +99,12 @@ class GlobalConfig:
     replan_every: int = 10
     sigma: float = 3.0
     temperature: float = 0.1
-    height_weight: float = 10.0
+    height_weight: float = 300.0
     terminal_weight: float = 0.05
     terminal_cap: float = 200.0
     torque: float = 6.0
     enter: float = 2.0
     leave: float = 8.0
-    bang_samples: bool = False
-    down_weight: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -174,16 +167,9 @@ class GlobalController(BatchControllerBase):
             torque[:, self.joint] = np.where(caught, np.clip(-y @ gain, -c.torque, c.torque), flat[:, step])
             x = _rk4(p, x, torque, c.plan_dt)
             height = -p.l1 * np.cos(x[:, 0]) - p.l2 * np.cos(x[:, 0] + x[:, 1])
-            cost += (0.5 - height) * (c.height_weight * c.plan_dt) + (height <= 0.45) * (c.down_weight * c.plan_dt)
+            cost += (0.5 - height) * (c.height_weight * c.plan_dt)
         cost += c.terminal_weight * np.minimum(self.cost_to_go(x), c.terminal_cap)
         return cost.reshape(r, k)
-
-    def _bangs(self) -> np.ndarray:
-        """Bang-bang sequences (M, H): +-torque with one sign change at every 4th step, or none."""
-        c = self.config
-        switches = [*range(4, c.horizon, 4), c.horizon]
-        seqs = [np.where(np.arange(c.horizon) < k, sign, -sign) * c.torque for k in switches for sign in (1, -1)]
-        return np.array(seqs)[: c.samples - 1]
 
     def _replan(self, x: np.ndarray, rows: np.ndarray, fresh: np.ndarray) -> None:
         c = self.config
@@ -192,13 +178,17 @@ class GlobalController(BatchControllerBase):
         noise = np.stack([self._rngs[i].standard_normal((c.samples, c.horizon)) for i in rows]) * c.sigma
         noise[:, 0] = 0.0  # the previous plan itself is a sample
         u = np.clip(mean[:, None, :] + noise, -c.torque, c.torque)
-        if c.bang_samples:
-            bangs = self._bangs()
-            u[:, 1 : 1 + bangs.shape[0]] = bangs
-        cost = self._costs(x, u)
-        low = cost.min(axis=1, keepdims=True)
-        spread = np.maximum(cost.mean(axis=1, keepdims=True) - low, 1e-9)
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging sample: its cost is inf, its weight 0
+            cost = self._costs(x, u)
+        cost[~np.isfinite(cost)] = np.inf
+        low = np.minimum(cost.min(axis=1, keepdims=True), 1e300)
+        finite = np.isfinite(cost)
+        mean_cost = np.where(finite, cost, 0.0).sum(axis=1, keepdims=True) / np.maximum(
+            finite.sum(axis=1, keepdims=True), 1
+        )
+        spread = np.maximum(mean_cost - low, 1e-9)
         w = np.exp(-(cost - low) / (c.temperature * spread))
+        w[~finite.any(axis=1)] = 1.0  # every sample diverged: their plain mean
         w /= w.sum(axis=1, keepdims=True)
         self._plan[rows] = np.einsum("rk,rkh->rh", w, u)
 
