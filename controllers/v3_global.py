@@ -98,7 +98,7 @@ class GlobalConfig:
     plan_dt: float = 0.02
     replan_every: int = 10
     sigma: float = 3.0
-    temperature: float = 0.1
+    temperature: float = 0.01
     height_weight: float = 300.0
     terminal_weight: float = 0.05
     terminal_cap: float = 200.0
