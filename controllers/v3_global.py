@@ -93,7 +93,7 @@ class GlobalConfig:
         Seed of the MPPI noise.
     """
 
-    samples: int = 256
+    samples: int = 512
     horizon: int = 40
     plan_dt: float = 0.02
     replan_every: int = 10
