@@ -13,6 +13,11 @@ The whole batch plans at once (rows of all rollouts in MPPI mode stacked); each 
 its own generator (``SeedSequence(seed, spawn_key=(rollout,))``), so a rollout's torques do not depend on the
 batch around it. A plan is held for ``replan_every`` simulation steps; a rollout that comes back after a gap
 in its calls (a v3 reset) starts from a fresh plan.
+
+Measured (``benchmarks/v3_uptime.py``; tuned on the seeded variant's seeds 0-4 only: height weight, temperature,
+samples, horizon): official mode (legacy seed 333 / 777) acrobot 0.827, pendubot 0.838; v3-seeded over the
+held-out seeds 100-104 acrobot 0.803 [0.796, 0.811], pendubot 0.836 [0.826, 0.845] (95 %). Best published:
+0.658 and 0.799. A 60 s run costs about 15 s alone, 70-80 s for five seeds in one batch (2 shared cores).
 """
 
 from __future__ import annotations
