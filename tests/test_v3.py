@@ -430,3 +430,14 @@ def test_suite_verbs_and_compare_entry(tmp_path) -> None:  # type: ignore[no-unt
     assert not fresh_again and again["official"] == record["official"]
     frame = SUITE.board([record], SUITE.published(job))
     assert frame.iloc[-1]["Controller"] == "lqr" and len(frame) == 6  # the LQR alone does not swing up
+
+
+@pytest.mark.parametrize("system", ["acrobot", "pendubot"])
+def test_global_controller_comes_back_after_every_reset(system: str) -> None:
+    """A cheap version (64 samples instead of 512) still recovers from all 15 resets of a v3-seeded run: it
+    scores far above the LQR alone (0.002-0.10 on seeds 0-4) and above 0.7 (measured 0.78 / 0.83 at seed 7)."""
+    from workbench.controllers.v3_global import GlobalConfig, GlobalController
+    from workbench.suites.v3.protocol import run_seeded
+
+    run = run_seeded(GlobalController(system, GlobalConfig(samples=64)), system, [7]).runs[0]
+    assert run.score > 0.7 and run.criteria.swingups >= 15
