@@ -12,6 +12,10 @@
    best possible uptime is below ``(60 - in-window down) / 60`` (a swing-up from hanging and every recovery
    instantaneous; the in-window loss measured from our held upright); our estimate of what is reachable takes
    our first swing-up and the 10th percentile of our recoveries for every reset.
+4. With ``--official-extra``: the official rules under the legacy seeds of the seeded runs (one batch), and
+   under the schedules the published ``vimppi`` and ``ar_eapo`` runs got (the legacy seed after the prior words
+   inferred in spec §4.4), in one batch of two: the noise of our MPPI is keyed by the rollout's place in the
+   batch, so a schedule's figure depends on the batch it ran in (a measure of the run-to-run spread).
 """
 
 from __future__ import annotations
@@ -22,8 +26,14 @@ import time
 import numpy as np
 
 from workbench.controllers.v3_global import make
-from workbench.suites.v3.protocol import run_official, run_seeded
+from workbench.statistics import mean_interval
+from workbench.suites.v3.protocol import OFFICIAL_SEEDS, run_official, run_seeded, run_v3
+from workbench.suites.v3.resets import official_schedule
 from workbench.suites.v3.score import is_up
+
+#: 32-bit words drawn before the wrapper of the published ``vimppi`` and ``ar_eapo`` runs (spec §4.4, inferred).
+_PRIOR_WORDS = {"acrobot": {"vimppi": 763_706, "ar_eapo": 2_293_134},
+                "pendubot": {"vimppi": 764_086, "ar_eapo": 2_291_318}}  # fmt: skip
 
 
 def _breakdown(runs: tuple) -> tuple[float, float, np.ndarray]:  # type: ignore[type-arg]
@@ -45,6 +55,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--system", choices=("acrobot", "pendubot"), required=True)
     parser.add_argument("--seeds", default="100,101,102,103,104", help="held-out seeds of the seeded variant")
+    parser.add_argument("--official-extra", action="store_true", help="also the official rules over the seeds and "
+                        "the published entries' schedules")  # fmt: skip
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     start = time.perf_counter()
@@ -71,6 +83,22 @@ def main() -> None:
         f"{np.median(rec):.2f} s, 10th percentile {np.percentile(rec, 10):.2f} s, max {rec.max():.2f} s"
     )
     print(f"  best possible uptime < {bound:.3f} (instant swing-ups); reachable estimate {estimate:.3f}")
+    if args.official_extra:
+        runs = run_v3(make(args.system), args.system, [official_schedule(s) for s in seeds], mode="official")
+        iv = mean_interval([r.score for r in runs])
+        print(
+            f"{args.system} official rules, legacy seeds {args.seeds}: "
+            + ", ".join(f"{r.score:.4f}" for r in runs)
+            + f"; mean {iv.mean:.4f} [{iv.low:.4f}, {iv.high:.4f}]"
+        )
+        words = _PRIOR_WORDS[args.system]
+        runs = run_v3(make(args.system), args.system,
+                      [official_schedule(OFFICIAL_SEEDS[args.system], prior_words=w) for w in words.values()],
+                      mode="official")  # fmt: skip
+        print(
+            f"{args.system} official rules, the published entries' schedules: "
+            + ", ".join(f"{name} {r.score:.4f}" for name, r in zip(words, runs, strict=True))
+        )
 
 
 if __name__ == "__main__":
