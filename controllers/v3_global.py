@@ -28,8 +28,8 @@ import numpy as np
 
 from workbench.controllers.base import BatchControllerBase
 from workbench.controllers.lqr import LQRConfig, LQRController
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.systems import actuated_joint
 
 __all__ = ["GlobalConfig", "GlobalController", "make", "pendulum_rhs"]

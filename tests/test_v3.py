@@ -8,7 +8,7 @@ import pytest
 
 from workbench.controllers.base import BatchControllerBase
 from workbench.errors import ConfigError
-from workbench.models.parameters import v2_parameters
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.simulator import time_grid
 from workbench.suites.v3.protocol import v3_config
 from workbench.suites.v3.resets import (
@@ -175,7 +175,7 @@ def test_entry_is_not_called_in_resets_and_its_passive_torque_is_zero(system: st
 
 
 def test_gravity_torque_is_the_models_static_torque() -> None:
-    from workbench.models.pinocchio_model import PinocchioDynamics
+    from workbench.models.double_pendulum.pinocchio_model import PinocchioDynamics
 
     params = v2_parameters("acrobot")
     rng = np.random.default_rng(0)
@@ -368,7 +368,7 @@ def test_board_ranks_ours_among_the_published_rows() -> None:
 
 def test_global_controller_model_is_the_project_model() -> None:
     from workbench.controllers.v3_global import pendulum_rhs
-    from workbench.models.pinocchio_model import PinocchioDynamics
+    from workbench.models.double_pendulum.pinocchio_model import PinocchioDynamics
 
     params = v2_parameters("pendubot")
     rng = np.random.default_rng(3)

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from workbench.errors import ConfigError
-from workbench.models.parameters import v2_parameters
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.systems import check_system
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.statistics import Interval, mean_interval

@@ -38,7 +38,7 @@ from typing import Literal
 import numpy as np
 
 from workbench.errors import ConfigError
-from workbench.models.parameters import DoublePendulumParameters
+from workbench.models.double_pendulum.parameters import DoublePendulumParameters
 
 __all__ = [
     "N_RESETS",

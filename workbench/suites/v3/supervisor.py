@@ -35,7 +35,7 @@ import numpy as np
 
 from workbench.controllers.base import BatchControllerBase, is_batch_controller, is_scalar_controller
 from workbench.errors import ConfigError
-from workbench.models.parameters import v2_parameters
+from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.systems import check_system, get_system
 from workbench.suites.v3.resets import (
     RESET_LENGTH,
