@@ -33,6 +33,7 @@ nav:
       - Cart-pole and EvolSAC: results/cartpole.md
       - Cart-pole plant calibration: cartpole-calibration.md
       - Cart-pole RL diagnosis: cartpole-rl-diagnosis.md
+      - The v3 protocol (ICRA 2025): results/v3.md
       - Conformance with the official protocol: results/conformance.md
       - Performance and timing: results/performance.md
   - Design: design.md
