@@ -9,6 +9,9 @@ from pathlib import Path
 os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 # and without a token: Ray 2.61 may turn token authentication on, and reads the mode once per process
 os.environ["RAY_AUTH_MODE"] = "disabled"  # the tests start and stop their own loopback cluster
+# a compare in a test starts from nothing, not from the committed boards' cached parts (a test that wants them
+# names the folder)
+os.environ["WORKBENCH_COMMITTED_REPORTS"] = ""
 
 import pytest
 

@@ -49,13 +49,30 @@ if TYPE_CHECKING:
 
     from workbench.registry import ControllerSource
 
-__all__ = ["COMMITTED", "CompareResult", "Progress", "compare", "load_robustness_runs", "named_sources", "slug",
-           "write_index"]  # fmt: skip
+__all__ = [
+    "COMMITTED",
+    "CompareResult",
+    "Progress",
+    "committed_reports",
+    "compare",
+    "load_robustness_runs",
+    "named_sources",
+    "slug",
+    "write_index",
+]  # fmt: skip
 
 #: The committed boards (written by `make compare` only): a compare into another folder starts from their cached
 #: parts, so the registered entries are reused (while their keys and dependencies hold) and a plug-in is ranked
-#: beside all of them.
+#: beside all of them. ``WORKBENCH_COMMITTED_REPORTS`` names another folder (empty: none; the tests' setting).
 COMMITTED = Path(__file__).resolve().parents[1] / "reports"
+
+
+def committed_reports() -> Path | None:
+    """The folder a compare starts from (`COMMITTED`, or ``WORKBENCH_COMMITTED_REPORTS``; None when empty)."""
+    value = os.environ.get("WORKBENCH_COMMITTED_REPORTS")
+    if value is None:
+        return COMMITTED
+    return Path(value) if value else None
 
 
 @dataclass(frozen=True)
@@ -205,8 +222,10 @@ def compare(
                      published)  # fmt: skip
     suite.check_compare(job, ray)
     named = named_sources(specs)
-    if not force:
-        _start_from_committed(base, [*(s for s, v in named.items() if isinstance(v, str)), *suite.reference_names])
+    committed = committed_reports()
+    if not force and committed is not None:
+        names = [*(s for s, v in named.items() if isinstance(v, str)), *suite.reference_names]
+        _start_from_committed(base, names, committed)
     with ray_session(ray) if ray is not None else nullcontext():
         remote = suite.submit(named, job, ray) if ray is not None else {}
         records, computed, reused, notes = _entries(suite, named, job, remote)
