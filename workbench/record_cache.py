@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from workbench import registry
+from workbench.models.systems import PLANT_MODELS
 from workbench.models.tables import atomic_write
 from workbench.provenance import provenance
 from workbench.registry import slug
@@ -81,6 +82,10 @@ NOT_RESULT_MODULES = ("workbench/__init__.py", "workbench/api.py", "workbench/cl
 TOP_LEVEL_ONLY = ("workbench/registry.py",)
 #: A ``"package.module"`` or ``"package.module:attr"`` string naming a project module (a lazy reference).
 _REFERENCE = re.compile(rf"^(?:{'|'.join(PACKAGES)})(?:\.\w+)*(?::\w+)?$")
+#: References that are not followed: the plant models' policy-file loaders
+#: (`workbench.models.systems.PlantModel.policy_loader`), which only a policy-file spec uses; that spec's own start
+#: names its loader (`workbench.registry.source_modules`).
+NOT_FOLLOWED = frozenset(model.policy_loader for model in PLANT_MODELS)
 
 
 # -- the import closure ----------------------------------------------------------------------------------------
@@ -119,7 +124,8 @@ def _references(path: Path, stamp: tuple[int, int]) -> tuple[tuple[str, ...], tu
         elif isinstance(node, ast.ImportFrom):
             base = _absolute(node.module, node.level, package)
             names = [base, *(f"{base}.{alias.name}" for alias in node.names)]  # submodules imported by name
-        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and _REFERENCE.match(node.value):
+        elif (isinstance(node, ast.Constant) and isinstance(node.value, str) and _REFERENCE.match(node.value)
+              and node.value not in NOT_FOLLOWED):  # fmt: skip
             module, _, attr = node.value.partition(":")
             later.append(module)
             if attr:
