@@ -529,7 +529,8 @@ def test_shipped_sb3_zips_load_without_warnings_and_give_the_shipped_actor(tmp_p
 
 
 def test_the_feature_extractor_lives_in_the_training_code():
-    """No module of controllers/ imports stable-baselines3 (nor workbench/): the old module is gone."""
+    """No module of controllers/ imports stable-baselines3 (nor the workbench beyond its models and controllers):
+    the old module is gone."""
     import ast
     import importlib.util
 
@@ -542,7 +543,18 @@ def test_the_feature_extractor_lives_in_the_training_code():
     for path in (ROOT / "controllers").glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
-                imported |= {alias.name.split(".")[0] for alias in node.names}
+                imported |= {_package(alias.name) for alias in node.names}
             elif isinstance(node, ast.ImportFrom) and node.module:
-                imported.add(node.module.split(".")[0])
+                imported.add(_package(node.module))
     assert not imported & {"workbench", "stable_baselines3"}
+
+
+def _package(module: str) -> str:
+    """The top-level package of ``module``, where ``workbench.models``, ``workbench.controllers`` and
+    ``workbench.errors`` (the layers a controller may import) count as their own."""
+    parts = module.split(".")
+    return (
+        module
+        if parts[0] == "workbench" and len(parts) > 1 and parts[1] in ("models", "controllers", "errors")
+        else parts[0]
+    )
