@@ -52,6 +52,7 @@ __all__ = [
     "PLANT_MODELS",
     "SYSTEMS",
     "V2_SUITE",
+    "V3_SUITE",
     "PlantModel",
     "SymbolicModel",
     "System",
@@ -73,6 +74,7 @@ CARTPOLE_SWINGUP = "cartpole-swingup-v1"
 CARTPOLE_ROBUSTNESS = "workbench-cartpole-robustness-v1"
 #: The suites (`workbench.suites.base.Suite`) the systems name, as lazy references.
 V2_SUITE, CARTPOLE_SUITE = "workbench.suites.v2.suite:SUITE", "workbench.suites.cartpole.suite:SUITE"
+V3_SUITE = "workbench.suites.v3.suite:SUITE"
 
 
 class SymbolicModel(Protocol):
@@ -313,6 +315,8 @@ class System:
     suite : str
         ``"module:attr"`` of its protocol suite (`workbench.suites.base.Suite`: the API's verbs, the parts of a
         compare, the board), resolved by `workbench.suites.base.suite_of`.
+    other_suites : tuple of str
+        Further suites of the system (the double pendulum's v3), chosen by name (``workbench compare --suite``).
     """
 
     name: str
@@ -323,6 +327,7 @@ class System:
     horizon: float
     protocols: tuple[str, ...]
     suite: str
+    other_suites: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.actuated or not all(0 <= j < self.model.nu for j in self.actuated):
@@ -359,7 +364,7 @@ def _double_pendulum_system(name: str, actuated: int) -> System:
 
     return System(
         name=name, model=DOUBLE_PENDULUM, actuated=(actuated,), nominal=nominal, dt=0.002,
-        horizon=10.0, protocols=(AI_OLYMPICS_V2, COMBINED), suite=V2_SUITE,
+        horizon=10.0, protocols=(AI_OLYMPICS_V2, COMBINED), suite=V2_SUITE, other_suites=(V3_SUITE,),
     )  # fmt: skip
 
 

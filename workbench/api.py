@@ -226,6 +226,7 @@ def compare(
     progress: Progress | bool | None = None,
     published: bool = True,
     ray: RayBackend | None = None,
+    suite: str | None = None,
 ) -> CompareResult:
     """Rank ``controllers`` on the system's protocols and write the leaderboard under ``out/<system>/`` (default
     ``./workbench-runs/<system>/``; the committed boards in ``reports/`` are `make compare`'s): both v2
@@ -238,6 +239,9 @@ def compare(
     ``published``: add the official leaderboard's rows; ``ray``: a `workbench.distributed.RayBackend` to run the
     grids on; ``progress``: ``progress(task, done, total)`` or True for bars (tqdm). See
     `workbench.comparison.compare` for the rest.
+
+    ``suite``: another of the system's suites by name (``"v3"``: the ICRA 2025 protocol, its board under
+    ``out/<system>-v3/``).
 
     ``names``: the row name of each controller (None: its default, `workbench.registry.label`: a spec itself,
     a plug-in file's ``file.py:attr``, an object's class and a digest of its settings).
@@ -258,7 +262,7 @@ def compare(
     seeds = [check_seed(s, "seeds") for s in seeds]
     return compare_system(system, sources, out=out, seeds=seeds, plant_torque=plant_torque, robustness=robustness,
                           force=force, progress=_progress(progress), animations=animations, published=published,
-                          ray=ray)  # fmt: skip
+                          ray=ray, suite=suite)  # fmt: skip
 
 
 def named_controllers(

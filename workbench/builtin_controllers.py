@@ -22,10 +22,11 @@ def register(
     description: str = "",
     plant_torque: float | None = None,
     data_files: tuple[str, ...] = (),
+    suites: tuple[str, ...] = (),
 ) -> None:
     """Add a built-in entry to `BUILTINS`; the registry's defaults where an option is None (`systems`: the
     acrobot and the pendubot; `plant_torque`: 6 Nm). Checked when the registry registers it."""
-    options: dict[str, Any] = {"description": description, "data_files": data_files}
+    options: dict[str, Any] = {"description": description, "data_files": data_files, "suites": suites}
     options |= {k: v for k, v in (("systems", systems), ("plant_torque", plant_torque)) if v is not None}
     BUILTINS.append(((name, entry_point), options))
 
@@ -93,6 +94,12 @@ register(
     "tvlqr-robust-adaptive",
     "workbench.controllers.robust:tvlqr_robust_adaptive",
     description="tvlqr-robust-catch whose delay predictor identifies the measurement delay online",
+)
+register(
+    "v3-global",
+    "workbench.controllers.v3_global:make",
+    description="a global policy for the v3 resets: MPPI (512 samples, 0.8 s) into the LQR's basin, then the LQR",
+    suites=("v3",),
 )
 register(
     "tvlqr-robust-limit",

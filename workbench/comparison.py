@@ -40,6 +40,7 @@ from workbench.suites.base import (
     Record,
     Remote,
     Suite,
+    board_folder,
     load_robustness_runs,
     suite_of,
 )
@@ -182,6 +183,7 @@ def compare(
     animations: bool = True,
     published: bool = True,
     ray: RayBackend | None = None,
+    suite: str | None = None,
 ) -> CompareResult:
     """Run (or reuse) every entry of ``specs`` on the system's suite and write its leaderboard.
 
@@ -209,41 +211,44 @@ def compare(
     ray : RayBackend, optional
         Run the robustness grids on Ray where the suite can (every uncached grid sent at once, in chunks;
         `workbench.distributed`); the rest runs here meanwhile. Same results.
+    suite : str, optional
+        One of the system's suites by its short name (``"v3"``: the ICRA 2025 protocol of the acrobot and the
+        pendubot); its board goes to ``out/<system>-<suite>/``. None: the system's own suite, ``out/<system>/``.
     """
     target = get_system(system)
-    suite = suite_of(target)
+    chosen = suite_of(target, suite)
     if not specs:
         raise ConfigError("compare needs at least one controller")
     seeds = tuple(dict.fromkeys(int(s) for s in seeds))
     if robustness and not seeds:
         raise ConfigError("compare with robustness needs at least one seed")
-    base = Path(out) / target.name
+    base = board_folder(Path(out), target, chosen)
     job = CompareJob(target, seeds, plant_torque, robustness, base, Path(out), force, progress, animations,
                      published)  # fmt: skip
-    suite.check_compare(job, ray)
+    chosen.check_compare(job, ray)
     named = named_sources(specs)
     committed = committed_reports()
     if not force and committed is not None:
-        names = [*(s for s, v in named.items() if isinstance(v, str)), *suite.reference_names]
+        names = [*(s for s, v in named.items() if isinstance(v, str)), *chosen.reference_names]
         _start_from_committed(base, names, committed)
     with ray_session(ray) if ray is not None else nullcontext():
-        remote = suite.submit(named, job, ray) if ray is not None else {}
-        records, computed, reused, notes = _entries(suite, named, job, remote)
-    for record, fresh in suite.references(job):
+        remote = chosen.submit(named, job, ray) if ray is not None else {}
+        records, computed, reused, notes = _entries(chosen, named, job, remote)
+    for record, fresh in chosen.references(job):
         records.append(record)
         (computed if fresh else reused).append(record["controller"])
-    official = suite.published(job)
-    frame = suite.board(records, official)
-    suite.finish(frame, job, computed)
+    official = chosen.published(job)
+    frame = chosen.board(records, official)
+    chosen.finish(frame, job, computed)
     csv_path, md_path = base / "leaderboard.csv", base / "leaderboard.md"
     atomic_write(csv_path, frame.to_csv(index=False))
-    atomic_write(md_path, suite.markdown(frame, job, notes))
+    atomic_write(md_path, chosen.markdown(frame, job, notes))
     shown = [{k: v for k, v in r.items() if k != "dependencies"} for r in records]
     atomic_write(base / "records.json", json.dumps(shown, indent=1))
     write_index(Path(out))
     write_site(Path(out))
     return CompareResult(tuple(records), csv_path, md_path, tuple(computed), tuple(reused), official, tuple(notes),
-                         suite)  # fmt: skip
+                         chosen)  # fmt: skip
 
 
 def write_index(out: Path) -> None:

@@ -277,6 +277,13 @@ _CARTPOLE_CAPTION = (
     "Swing-up: the paper's swing-up time (none: no swing-up); Robust.: our robustness grid, ± its "
     "95 % interval over the seeds; Tip: final distance of the pole tip to upright"
 )
+_V3_KEY = (("Official", "Score official", None, 3),
+           ("Seeded (ours)", "Score v3-seeded (ours)", "Score v3-seeded CI", 3),
+           ("Swing-ups", "#swingups official", None, 0))  # fmt: skip
+_V3_CAPTION = (
+    "Official: the uptime share of the official-mode run; Seeded: our seeded variant's mean over the seeds, ± its "
+    "95 % interval; Swing-ups: in the official-mode run"
+)
 
 
 def terminal_board(frame: pd.DataFrame, title: str | None = None) -> Table:
@@ -288,10 +295,11 @@ def terminal_board(frame: pd.DataFrame, title: str | None = None) -> Table:
     from rich.markup import escape
     from rich.table import Table
 
-    v2 = "Final Score" in frame.columns
-    key = _V2_KEY if v2 else _CARTPOLE_KEY
+    key, caption = ((_V2_KEY, _V2_CAPTION) if "Final Score" in frame.columns
+                    else (_V3_KEY, _V3_CAPTION) if "Score official" in frame.columns
+                    else (_CARTPOLE_KEY, _CARTPOLE_CAPTION))  # fmt: skip
     table = Table(title=title, title_justify="left", header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False,
-                  caption=_V2_CAPTION if v2 else _CARTPOLE_CAPTION, caption_justify="left")  # fmt: skip
+                  caption=caption, caption_justify="left")  # fmt: skip
     table.add_column("#", justify="right", no_wrap=True)
     table.add_column("Controller", overflow="fold", min_width=12, ratio=1)
     table.add_column("Source", no_wrap=True)

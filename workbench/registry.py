@@ -117,6 +117,8 @@ class ControllerEntry:
     data_files : tuple of str
         Files the factory loads (e.g. a learned policy), relative to the project root: while one is missing
         the entry cannot be built, and `workbench compare` and the contract test skip it (`missing_files`).
+    suites : tuple of str
+        The suites (`workbench.suites.base.Suite.key`) whose boards rank it; empty: its systems' own suites.
     """
 
     name: str
@@ -125,6 +127,11 @@ class ControllerEntry:
     description: str = ""
     plant_torque: float = DEFAULT_PLANT_TORQUE
     data_files: tuple[str, ...] = ()
+    suites: tuple[str, ...] = ()
+
+    def ranked_on(self, suite: str, own: bool) -> bool:
+        """Whether a board of suite ``suite`` ranks it (``own``: the suite is the system's own)."""
+        return suite in self.suites if self.suites else own
 
 
 _REGISTRY: dict[str, ControllerEntry] = {}
@@ -138,6 +145,7 @@ def register(
     description: str = "",
     plant_torque: float = DEFAULT_PLANT_TORQUE,
     data_files: tuple[str, ...] = (),
+    suites: tuple[str, ...] = (),
 ) -> None:
     """Register a built-in controller under ``name`` (an error if the name is taken).
 
@@ -155,7 +163,8 @@ def register(
     if not plant_torque > 0:
         raise ConfigError(f"plant_torque must be > 0 Nm, got {plant_torque!r}")
     _REGISTRY[name] = ControllerEntry(name=name, entry_point=entry_point, systems=systems, description=description,
-                                      plant_torque=float(plant_torque), data_files=tuple(data_files))  # fmt: skip
+                                      plant_torque=float(plant_torque), data_files=tuple(data_files),
+                                      suites=tuple(suites))  # fmt: skip
 
 
 _ROOT = Path(__file__).resolve().parents[1]
@@ -219,8 +228,9 @@ def registration(spec: str) -> dict[str, Any] | None:
     e = _REGISTRY.get(spec_of(spec))
     if e is None:
         return None
-    return {"entry_point": e.entry_point, "systems": list(e.systems), "plant_torque": e.plant_torque,
-            "data_files": list(e.data_files)}  # fmt: skip
+    found = {"entry_point": e.entry_point, "systems": list(e.systems), "plant_torque": e.plant_torque,
+             "data_files": list(e.data_files)}  # fmt: skip
+    return found | ({"suites": list(e.suites)} if e.suites else {})
 
 
 def source_modules(spec: str, system: str) -> tuple[str | Path, ...]:

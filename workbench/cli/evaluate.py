@@ -249,6 +249,9 @@ def compare_command(
     ] = Path(api.USER_RUNS),
     force: Annotated[bool, typer.Option("--force", help="recompute cached results")] = False,
     registered: Annotated[bool, typer.Option(help="rank the registered controllers (else only --controller)")] = True,
+    suite: Annotated[
+        str | None, typer.Option(help="another of the system's suites: v3 (the ICRA 2025 resets; board <system>-v3)")
+    ] = None,
     name: Annotated[
         list[str] | None,
         typer.Option(
@@ -260,7 +263,7 @@ def compare_command(
     """Rank every registered controller (and plug-ins) on the system's protocols (v2; the cart-pole's swing-up
     and our robustness grid); write the leaderboard and reports under --out (default ./workbench-runs) and
     print its key columns."""
-    from workbench.registry import names
+    from workbench.registry import entry, names
     from workbench.statistics import parse_seeds
 
     with user_errors():
@@ -270,7 +273,11 @@ def compare_command(
         if name and len(name) != len(plugins):
             raise ConfigError(f"give one --name per --controller: {len(name)} --name for {len(plugins)} "
                               "--controller")  # fmt: skip
-        registered_specs = names(get_system(system).name) if registered else []
+        target = get_system(system)
+        chosen = suite_of(target, suite)
+        own = chosen is suite_of(target)
+        ranked = [n for n in names(target.name) if entry(n).ranked_on(chosen.key, own)]
+        registered_specs = ranked if registered else []
         specs = registered_specs + plugins
         row_names: list[str | None] = [None] * len(registered_specs)
         row_names += list(name) if name else [None] * len(plugins)
@@ -285,10 +292,10 @@ def compare_command(
 
             result = api.compare(specs, system, out=out, names=row_names, seeds=seed_list,
                                  robustness=not only_performance, force=force, progress=report, published=published,
-                                 ray=ray)  # fmt: skip
+                                 ray=ray, suite=suite)  # fmt: skip
     from workbench.leaderboard import terminal_board
 
-    stdout.print(terminal_board(result.to_frame(), title=f"{get_system(system).name} leaderboard"))
+    stdout.print(terminal_board(result.to_frame(), title=f"{result.leaderboard_md.parent.name} leaderboard"))
     for note in result.notes:
         say(f"note: {note}")
     print(f"computed {len(result.computed)}, reused {len(result.reused)} cached result(s)")

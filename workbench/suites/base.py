@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from workbench.simulator import Scenario
     from workbench.trajectory import Trajectory
 
-__all__ = ["CompareJob", "Part", "Progress", "Record", "Remote", "Suite", "load_robustness_runs",
+__all__ = ["CompareJob", "Part", "Progress", "Record", "Remote", "Suite", "board_folder", "load_robustness_runs",
            "robustness_runs_path", "seed_text", "suite_of"]  # fmt: skip
 
 #: ``progress(task, done, total)`` (`workbench.progress.ProgressCallback`); a compare's tasks are
@@ -121,6 +121,8 @@ class Suite(ABC):
     """
 
     name: str = ""
+    #: Its short name (``workbench compare --suite``).
+    key: str = ""
     bound_label: str = ""
     robustness_protocols: tuple[str, ...] = ()
     #: Names of the reference rows (`references`): their cached parts are files like an entry's.
@@ -229,15 +231,32 @@ def _load(reference: str) -> Suite:
     return suite
 
 
-def suite_of(system: str | System) -> Suite:
-    """The suite a system names (``System.suite``), imported once.
+def suite_of(system: str | System, name: str | None = None) -> Suite:
+    """The suite a system names (``System.suite``; with ``name``, the one of its suites of that short name or
+    protocol name, ``System.other_suites`` included), imported once.
 
     Raises
     ------
     UnknownSystemError
         ``system`` is a name no system has.
+    ConfigError
+        The system has no suite called ``name``; the message lists its suites.
     """
-    return _load(get_system(system).suite)
+    target = get_system(system)
+    if name is None:
+        return _load(target.suite)
+    suites = [_load(reference) for reference in (target.suite, *target.other_suites)]
+    for suite in suites:
+        if name in (suite.key, suite.name):
+            return suite
+    known = ", ".join(suite.key for suite in suites)
+    raise ConfigError(f"the {target.name} has no suite {name!r}; its suites: {known}")
+
+
+def board_folder(out: Path, target: System, suite: Suite) -> Path:
+    """Where a board of ``suite`` goes under ``out``: ``out/<system>`` for the system's own suite,
+    ``out/<system>-<suite key>`` for another (the v3 boards: ``reports/acrobot-v3``)."""
+    return out / (target.name if suite is _load(target.suite) else f"{target.name}-{suite.key}")
 
 
 def robustness_runs_path(folder: Path, seed: int) -> Path:

@@ -114,6 +114,7 @@ class CartPoleSuite(Suite):
     runs, one factor at a time; not the paper's), with the score's limit as a reference row."""
 
     name = SWINGUP_VERSION
+    key = "cartpole"
     bound_label = "force limit [N]"
     robustness_protocols = ("v2", ROBUSTNESS_VERSION)  # "v2": the CLI's default name, our grid here
     reference_names = (REFERENCE,)

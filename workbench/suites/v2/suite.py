@@ -172,6 +172,7 @@ class V2Suite(Suite):
     combined test (``combined``) and the published rows."""
 
     name = PROTOCOL_VERSION
+    key = "v2"
     bound_label = "plant torque [Nm]"
     robustness_protocols = ("v2", "combined")
 

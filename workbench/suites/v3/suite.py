@@ -86,6 +86,7 @@ class V3Suite(Suite):
     published rows."""
 
     name = PROTOCOL_VERSION
+    key = "v3"
     bound_label = "plant torque [Nm]"
     robustness_protocols = ("v3-seeded",)
 
