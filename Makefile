@@ -10,8 +10,7 @@ export OMP_NUM_THREADS ?= 1
 # the tests across both cores (a group of tests that shares one Ray cluster stays on one worker)
 PYTEST := $(PY) -m pytest -q -n 2 --dist loadgroup
 
-.PHONY: setup test test-fast lint docs demo compare compare-acrobot compare-pendubot compare-cartpole \
-	compare-acrobot-v3 compare-pendubot-v3 clean
+.PHONY: setup test test-fast lint docs demo compare compare-acrobot compare-pendubot compare-cartpole clean
 
 setup: $(STAMP)
 
@@ -49,16 +48,11 @@ demo: $(STAMP)
 # the main job: rank every registered controller on both v2 protocols (reports/<system>/), and the
 # cart-pole's entries on its swing-up protocol and our robustness grid (reports/cartpole/)
 compare: $(STAMP)
-	$(MAKE) -j2 compare-acrobot compare-pendubot compare-cartpole compare-acrobot-v3 compare-pendubot-v3
+	$(MAKE) -j2 compare-acrobot compare-pendubot compare-cartpole
 	$(VENV)/bin/python -m workbench.site reports
 
 compare-acrobot compare-pendubot compare-cartpole: $(STAMP)
 	$(VENV)/bin/workbench compare --system $(@:compare-%=%) --out reports
-
-# the v3 protocol (ICRA 2025) of the double pendulum: the official-mode run and our seeded variant over the
-# held-out seeds 100-104 (reports/<system>-v3/)
-compare-acrobot-v3 compare-pendubot-v3: $(STAMP)
-	$(VENV)/bin/workbench compare --system $(@:compare-%-v3=%) --suite v3 --seeds 100-104 --out reports
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache
