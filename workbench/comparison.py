@@ -86,21 +86,17 @@ class CompareResult:
     leaderboard_md: Path
     computed: tuple[str, ...]
     reused: tuple[str, ...]
+    suite: Suite = field(repr=False)
     published: tuple[Record, ...] = ()
     notes: tuple[str, ...] = ()
-    suite: Suite | None = field(default=None, repr=False)
 
     def to_frame(self) -> pd.DataFrame:
         """The leaderboard (the rows of ``leaderboard.csv``), ranked, published rows included."""
-        if self.suite is None:
-            import pandas as pd
-
-            return pd.read_csv(self.leaderboard_csv)
         return self.suite.board(list(self.records), self.published)
 
     def _repr_html_(self) -> str:
         frame = self.to_frame()
-        columns = self.suite.summary_columns() if self.suite is not None else tuple(frame.columns[:8])
+        columns = self.suite.summary_columns()
         return str(frame[[c for c in columns if c in frame.columns]].to_html(index=False))
 
 
@@ -247,8 +243,8 @@ def compare(
     atomic_write(base / "records.json", json.dumps(shown, indent=1))
     write_index(Path(out))
     write_site(Path(out))
-    return CompareResult(tuple(records), csv_path, md_path, tuple(computed), tuple(reused), official, tuple(notes),
-                         chosen)  # fmt: skip
+    return CompareResult(tuple(records), csv_path, md_path, tuple(computed), tuple(reused), chosen, official,
+                         tuple(notes))  # fmt: skip
 
 
 def write_index(out: Path) -> None:

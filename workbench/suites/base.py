@@ -152,9 +152,11 @@ class Suite(ABC):
     def read_trajectory(self, path: Path, target: System) -> Trajectory:
         """A trajectory CSV in the suite's format."""
 
-    @abstractmethod
     def plot_trajectory(self, result: Any, path: Path, title: str) -> None:
-        """The time-series plot of a `score` result (PNG)."""
+        """The time-series plot of a `score` result (PNG): the double pendulum's by default."""
+        from workbench.plotting import plot_trajectory
+
+        plot_trajectory(result.trajectory, path, title=title)
 
     @abstractmethod
     def robustness(self, controller: Any, target: System, *, protocol: str, seed: int, bound: float,

@@ -206,11 +206,6 @@ class V2Suite(Suite):
 
         return read_trajectory_csv(path)
 
-    def plot_trajectory(self, result: Any, path: Path, title: str) -> None:
-        from workbench.plotting import plot_trajectory
-
-        plot_trajectory(result.trajectory, path, title=title)
-
     def robustness(self, controller: Any, target: System, *, protocol: str, seed: int, bound: float,
                    perturbations: Any = None, progress: Callable[[str, int, int], None] | None = None
                    ) -> Any:  # fmt: skip

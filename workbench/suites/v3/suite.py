@@ -118,11 +118,6 @@ class V3Suite(Suite):
 
         return read_trajectory_csv(path, n_rows=30_000)
 
-    def plot_trajectory(self, result: Any, path: Path, title: str) -> None:
-        from workbench.plotting import plot_trajectory
-
-        plot_trajectory(result.trajectory, path, title=title)
-
     def robustness(self, controller: Any, target: System, *, protocol: str, seed: int, bound: float,
                    perturbations: Any = None, progress: Callable[[str, int, int], None] | None = None
                    ) -> V3Result:  # fmt: skip
