@@ -4,6 +4,7 @@ formula, the window lengths against the spec's verified table, the uptime score 
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from workbench.controllers.base import BatchControllerBase
@@ -409,7 +410,9 @@ def test_suite_verbs_and_compare_entry(tmp_path) -> None:  # type: ignore[no-unt
     from workbench.controllers.factories import lqr
     from workbench.models.systems import get_system
     from workbench.suites.base import CompareJob
-    from workbench.suites.v3.suite import SUITE
+    from workbench.suites.v3.protocol import run_official
+    from workbench.suites.v3.suite import SUITE, TRAJECTORY_FILE
+    from workbench.trajectory import CSV_COLUMNS
 
     acrobot = get_system("acrobot")
     with pytest.raises(ConfigError):
@@ -422,9 +425,17 @@ def test_suite_verbs_and_compare_entry(tmp_path) -> None:  # type: ignore[no-unt
                      force=False, progress=None, animations=False)  # fmt: skip
     record, fresh = SUITE.entry("lqr", "lqr", 6.0, job, {})
     assert fresh and record["status"] == "ok" and record["seeds"] == [1] and len(record["seeded"]["scores"]) == 1
-    assert (tmp_path / "lqr" / "trajectory.csv.gz").is_file() and (tmp_path / "lqr" / "seeded.json.gz").is_file()
-    rescored = SUITE.score_trajectory(SUITE.read_trajectory(tmp_path / "lqr" / "trajectory.csv.gz", acrobot),
-                                      acrobot, None)  # fmt: skip
+    folder = tmp_path / "lqr"
+    assert (folder / "seeded.json.gz").is_file() and not (folder / "trajectory.csv.gz").exists()
+    # the board keeps a thinned run (50 Hz, rounded) and a small plot; the full run is recomputed bit for bit
+    assert (folder / TRAJECTORY_FILE).stat().st_size < 60_000 and (folder / "timeseries.png").stat().st_size < 40_000
+    short = pd.read_csv(folder / TRAJECTORY_FILE, comment="#")
+    assert list(short.columns) == list(CSV_COLUMNS) and len(short) == 3000
+    full = run_official(lqr("acrobot"), "acrobot")
+    assert full.criteria.as_dict() == {k: record["official"][k] for k in full.criteria.as_dict()}
+    table = np.column_stack([full.trajectory.t, full.trajectory.x, full.trajectory.u])[::10]
+    np.testing.assert_allclose(short.to_numpy(), table, rtol=0, atol=5.01e-5)
+    rescored = SUITE.score_trajectory(full.trajectory, acrobot, None)
     assert rescored.criteria.uptime == pytest.approx(record["official"]["uptime"], abs=1e-12)
     again, fresh_again = SUITE.entry("lqr", "lqr", 6.0, job, {})
     assert not fresh_again and again["official"] == record["official"]

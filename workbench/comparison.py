@@ -255,8 +255,8 @@ def write_index(out: Path) -> None:
         lines.append("")
         lines.append(f"- [leaderboard]({system_dir.name}/leaderboard.md) ([csv]({system_dir.name}/leaderboard.csv))")
         for folder in sorted(p for p in system_dir.iterdir() if p.is_dir() and p.name != "cache"):
-            files = [f for f in ("timeseries.png", "robustness.png", "swingup.gif", "trajectory.csv.gz")
-                     if (folder / f).is_file()]  # fmt: skip
+            files = [f for f in ("timeseries.png", "robustness.png", "swingup.gif", "trajectory.csv.gz",
+                                 "trajectory-50hz.csv.gz", "seeded.json.gz") if (folder / f).is_file()]  # fmt: skip
             links = ", ".join(f"[{f}]({system_dir.name}/{folder.name}/{f})" for f in files)
             lines.append(f"- {folder.name}: {links}")
         lines.append("")

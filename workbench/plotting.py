@@ -36,11 +36,19 @@ def _save(fig: plt.Figure, path: str | os.PathLike[str], *, dpi: int) -> Path:
 
 
 def plot_trajectory(
-    traj: Trajectory, path: str | os.PathLike[str], *, title: str = "", l1: float = 0.2, l2: float = 0.3
+    traj: Trajectory,
+    path: str | os.PathLike[str],
+    *,
+    title: str = "",
+    l1: float = 0.2,
+    l2: float = 0.3,
+    dpi: int = 110,
+    size: tuple[float, float] = (9, 9),
 ) -> Path:
-    """Angles, velocities, torques and end-effector height against time, with the goal and threshold lines."""
+    """Angles, velocities, torques and end-effector height against time, with the goal and threshold lines;
+    ``size`` [in] and ``dpi`` set the PNG's pixels."""
     t = traj.t
-    fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
+    fig, axes = plt.subplots(4, 1, figsize=size, sharex=True)
     axes[0].plot(t, traj.x[:, 0], label="q1")
     axes[0].plot(t, traj.x[:, 1], label="q2")
     for level in (np.pi, -np.pi):
@@ -62,7 +70,7 @@ def plot_trajectory(
         ax.legend(loc="upper right", fontsize=8)
     if title:
         axes[0].set_title(title)
-    return _save(fig, path, dpi=110)
+    return _save(fig, path, dpi=dpi)
 
 
 def _rates(runs: list[dict[str, Any]], test: str) -> tuple[list[float], list[float]]:
