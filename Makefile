@@ -1,4 +1,5 @@
 # make compare | make test | make lint | make docs | make demo | make setup
+# make compare-acrobot | compare-pendubot | compare-cartpole | compare-acrobot-v3 | compare-pendubot-v3: one board
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
@@ -10,7 +11,8 @@ export OMP_NUM_THREADS ?= 1
 # the tests across both cores (a group of tests that shares one Ray cluster stays on one worker)
 PYTEST := $(PY) -m pytest -q -n 2 --dist loadgroup
 
-.PHONY: setup test test-fast lint docs demo compare compare-acrobot compare-pendubot compare-cartpole clean
+.PHONY: setup test test-fast lint docs demo compare compare-acrobot compare-pendubot compare-cartpole \
+	compare-acrobot-v3 compare-pendubot-v3 clean
 
 setup: $(STAMP)
 
@@ -45,14 +47,21 @@ demo: $(STAMP)
 	$(VENV)/bin/workbench simulate --system pendubot --controller ref-ilqr-riccati --csv out/demo.csv --plot out/demo.png
 	$(VENV)/bin/workbench score out/demo.csv --system pendubot
 
-# the main job: rank every registered controller on both v2 protocols (reports/<system>/), and the
-# cart-pole's entries on its swing-up protocol and our robustness grid (reports/cartpole/)
+# the main job: rank every registered controller on both v2 protocols (reports/<system>/), the cart-pole's
+# entries on its swing-up protocol and our robustness grid (reports/cartpole/), and the v3 entries on the v3
+# protocol (reports/<system>-v3/); two at a time, the v2 boards of both systems first (the longest), the v3 boards
+# (about 2 min each when nothing is cached) last
 compare: $(STAMP)
-	$(MAKE) -j2 compare-acrobot compare-pendubot compare-cartpole
+	$(MAKE) -j2 compare-acrobot compare-pendubot compare-cartpole compare-acrobot-v3 compare-pendubot-v3
 	$(VENV)/bin/python -m workbench.site reports
 
 compare-acrobot compare-pendubot compare-cartpole: $(STAMP)
 	$(VENV)/bin/workbench compare --system $(@:compare-%=%) --out reports
+
+# the v3 protocol (ICRA 2025) of the double pendulum: the official-mode run and our seeded variant over the
+# held-out seeds 100-104 (reports/<system>-v3/; about 80 KB a board)
+compare-acrobot-v3 compare-pendubot-v3: $(STAMP)
+	$(VENV)/bin/workbench compare --system $(@:compare-%-v3=%) --suite v3 --seeds 100-104 --out reports
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

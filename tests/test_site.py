@@ -148,3 +148,39 @@ def test_a_broken_image_and_link_are_reported(site, tmp_path):
     report = browse(broken / "index.html")
     assert any("final_scores.png" in b for b in report["broken_images"])
     assert any("leaderboard.md" in b for b in report["broken_links"])
+
+
+@pytest.fixture(scope="module")
+def v3_site(site, tmp_path_factory):
+    """The v2 site with a tiny v3 board beside it (the LQR alone, two seeds: about 5 s)."""
+    out = tmp_path_factory.mktemp("v3") / "reports"
+    shutil.copytree(site, out)
+    compare("pendubot", ["lqr"], out=out, seeds=(1, 2), suite="v3")
+    return out
+
+
+def test_the_v3_board_has_its_panel(v3_site):
+    text = (v3_site / "index.html").read_text()
+    panel = text[text.index('<h2 id="pendubot-v3">') :]
+    assert "older version" not in panel  # not the fallback of a board the site does not know
+    table = panel[panel.index('<table class="leaderboard v3" id="table-pendubot-v3"') : panel.index("</table>")]
+    head = re.findall(r"<th[^>]*>([^<]*)</th>", table)
+    assert head[:4] == ["Rank", "Controller", "Source", "Score official"] and "Score v3-seeded (ours)" in head
+    assert re.search(r'<th class="official"[^>]*>Score official</th>', table)  # which figures are official ...
+    assert re.search(r'<th class="ours"[^>]*>Score v3-seeded \(ours\)</th>', table)  # ... and which ours
+    rows = re.findall(r'<tr data-source="(\w+)"', table)
+    assert rows.count("published") == 5 and rows.count("workbench") == 1
+    assert "VIMPPI (published)" in table and 'href="pendubot-v3/lqr/index.html"' in table
+    assert re.search(r"\d\.\d{3} ± \d\.\d{3}<svg", table)  # the seeded mean with its interval and whisker
+    assert 'src="pendubot-v3/lqr/timeseries.png"' in panel
+    page = (v3_site / "pendubot-v3" / "lqr" / "index.html").read_text()
+    assert page.count("<tr><td>1</td>") == 1 and page.count("<tr><td>2</td>") == 1 and "mean ± 95 %" in page
+    assert 'href="trajectory-50hz.csv.gz"' in page and 'src="timeseries.png"' in page
+    assert 'id="pendubot"' in text  # the v2 board stays
+
+
+@needs_chromium
+def test_the_v3_panel_in_headless_chromium(v3_site):
+    report = browse(v3_site / "index.html")
+    assert report["console_errors"] == [] and report["broken_links"] == [] and report["broken_images"] == []
+    assert report["page_width"] <= 1400 and any(p.endswith("pendubot-v3/lqr/index.html") for p in report["pages"])

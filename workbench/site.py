@@ -10,6 +10,7 @@ opens it in headless Chromium and checks it (`browse`).
 from __future__ import annotations
 
 import argparse
+import gzip
 import html
 import http.server
 import json
@@ -391,6 +392,197 @@ def _pages(out: Path, system: str, frame: pd.DataFrame) -> set[str]:
     return pages
 
 
+# -- the v3 boards (`workbench.suites.v3.suite`: ``<system>-v3/``) ---------------------------------------------------
+
+#: The v3 board's columns on the site, each with who it belongs to: the official rules' figures, ours (the seeded
+#: variant, not official) or neither; `_V3_MORE` behind the "all columns" switch.
+_V3_COLUMNS = {"Rank": "", "Controller": "", "Source": "", "Score official": "official",
+               "Uptime official [s]": "official", "#swingups official": "official",
+               "Score v3-seeded (ours)": "ours", "Seeds": "ours", "Status": ""}  # fmt: skip
+_V3_MORE = ("Status",)
+_V3_DIGITS = {"Score official": 3, "Uptime official [s]": 2, "Score v3-seeded (ours)": 3}
+_V3_TITLES = {
+    "official": "the official rules under the legacy schedule of the system's seed (one 60 s run)",
+    "ours": "ours, not official: one 60 s run per seed with its own schedule; mean ± 95 % interval (Student t)",
+}
+
+
+def _is_v3_board(frame: pd.DataFrame) -> bool:
+    from workbench.suites.v3.suite import COLUMNS
+
+    return set(COLUMNS) <= set(frame.columns)
+
+
+def _v3_cell(column: str, row: pd.Series, folder: str, pages: set[str], css: str) -> str:
+    value = row.get(column)
+    attr = f' class="{css}"' if css else ""
+    if column == "Controller":
+        return _cell(column, row, folder, pages, css)
+    if column == "Score v3-seeded (ours)":
+        half = row.get("Score v3-seeded CI", math.nan)
+        text, title = _v3_seeded_text(value, half)
+        tip = f' title="{_esc(title)}"' if title else ""
+        return f'<td{attr} data-value="{_esc(value)}"{tip}>{text}{_whisker(value, half)}</td>'
+    if column in _V3_DIGITS:
+        return f'<td{attr} data-value="{_esc(value)}">{_number(value, _V3_DIGITS[column])}</td>'
+    if column == "#swingups official":
+        shown = f"{int(value)}" if _finite(value) else "-"
+        return f'<td{attr} data-value="{_esc(value)}">{shown}</td>'
+    if column == "Rank":
+        return f'<td{attr} data-value="{_esc(value)}">{int(value) if _finite(value) else "-"}</td>'
+    return f'<td class="name {css}">{_esc(format_value(column, value))}</td>'
+
+
+def _v3_seeded_text(mean: Any, half: Any) -> tuple[str, str]:
+    """``(text, title)`` of the seeded mean: ``"mean ± half"`` at the board's 3 decimals, or the mean alone
+    (one seed)."""
+    if not _finite(mean):
+        return "-", ""
+    if _finite(half) and half > 0:
+        return f"{mean:.3f} ± {half:.3f}", "mean ± half-width of the 95 % interval (Student t) over the seeds"
+    return f"{mean:.3f}", "one seed: no interval"
+
+
+def _v3_table(folder: str, frame: pd.DataFrame, pages: set[str]) -> str:
+    """The v3 board as a sortable, filterable table: the official figures and ours told apart by their headings
+    (a class and a tooltip each), the seeded mean with its interval as a whisker."""
+
+    def css(c: str) -> str:
+        return " ".join(x for x in (_V3_COLUMNS[c], "more" if c in _V3_MORE else "") if x)
+
+    head = "".join(
+        f'<th class="{"name " if c in _TEXT_COLUMNS else ""}{css(c)}"'
+        + (f' title="{_esc(_V3_TITLES[_V3_COLUMNS[c]])}"' if _V3_COLUMNS[c] else "")
+        + f">{_esc(c)}</th>"
+        for c in _V3_COLUMNS
+    )
+    rows = []
+    for _, row in frame.iterrows():
+        failed = ' class="failed"' if not str(row["Status"]).startswith("ok") else ""
+        cells = "".join(_v3_cell(c, row, folder, pages, css(c)) for c in _V3_COLUMNS)
+        rows.append(f'<tr data-source="{_esc(row["Source"])}"{failed}>{cells}</tr>')
+    return (
+        f'<div class="filters" id="filter-{folder}"><label>filter <input type="search" placeholder="name, status">'
+        '</label><label><input type="checkbox" class="published" checked> published rows</label>'
+        '<label><input type="checkbox" class="more"> all columns (status)</label>'
+        f'<span><a href="{folder}/leaderboard.md">leaderboard.md</a> · <a href="{folder}/leaderboard.csv">'
+        "leaderboard.csv</a></span></div>"
+        f'<table class="leaderboard v3" id="table-{folder}" data-filter="filter-{folder}"><thead><tr>{head}</tr>'
+        f"</thead><tbody>{''.join(rows)}</tbody></table>"
+    )
+
+
+def _v3_section(folder: str, frame: pd.DataFrame, out: Path) -> str:
+    """A v3 board (``<system>-v3``): what its columns mean, its table and each computed entry's page."""
+    from workbench.suites.base import seed_text
+    from workbench.suites.v3.protocol import OFFICIAL_SEEDS
+
+    system = folder.removesuffix("-v3")
+    records = _records(out, folder)
+    pages = _v3_pages(out, folder, frame, records)
+    seeds = sorted({s for r in records for s in r.get("seeds") or []})
+    shown = f"seeds {_esc(seed_text(seeds))}" if seeds else "no seeded runs"
+    figures = "".join(
+        f'<figure><img src="{folder}/{page}/timeseries.png" alt="{_esc(page)}: the official-mode run" loading="lazy">'
+        f"<figcaption>{_esc(page)}: the official-mode run (60 s, 50 Hz samples)</figcaption></figure>"
+        for page in sorted(pages)
+        if (out / folder / page / "timeseries.png").is_file()
+    )
+    return (
+        f'<h2 id="{folder}">{_esc(system)}: AI Olympics v3 (ICRA 2025) <small>({shown})</small></h2>'
+        '<p class="note">One 60 s run from hanging at rest under 15 resets (a PID drives the links for 0.2 s towards '
+        "a random configuration); score = time with the end effector above 90 % of its reach / 60 s, higher is "
+        "better. Ranked by the official-mode score. <b>official</b> columns: the official rules under the legacy "
+        f"schedule of seed {OFFICIAL_SEEDS.get(system, '-')} (one draw of a chaotic run: comparable to a published "
+        "figure statistically, not bit for bit). <b>ours</b> (v3-seeded, not official): one run per seed with its "
+        "own schedule, mean ± 95 % interval (Student t) over the seeds. Grey rows: the official leaderboard's "
+        "published figures (official columns only, not recomputed).</p>"
+        f'{_v3_table(folder, frame, pages)}<div class="figures">{figures}</div>'
+    )
+
+
+def _records(out: Path, folder: str) -> list[dict[str, Any]]:
+    path = out / folder / "records.json"
+    return json.loads(path.read_text()) if path.is_file() else []
+
+
+def _v3_pages(out: Path, folder: str, frame: pd.DataFrame, records: Sequence[dict[str, Any]]) -> set[str]:
+    """Write a page for each v3 record that has a folder; their folder names."""
+    rows = {str(r["Controller"]): r for _, r in frame.iterrows()}
+    pages = set()
+    for record in records:
+        entry = out / folder / _slug(record["controller"])
+        if entry.is_dir():
+            atomic_write(entry / "index.html", _v3_page(folder, record, entry, rows.get(record["controller"])))
+            pages.add(entry.name)
+    return pages
+
+
+def _v3_seed_rows(record: dict[str, Any], entry: Path) -> list[tuple[int, dict[str, Any]]]:
+    """Each seed's criteria: from ``seeded.json.gz`` when it is there, else the record's scores alone."""
+    seeded = record.get("seeded") or {}
+    seeds, scores = list(seeded.get("seeds") or []), list(seeded.get("scores") or [])
+    path = entry / "seeded.json.gz"
+    if path.is_file():
+        runs = json.loads(gzip.decompress(path.read_bytes())).get("runs") or []
+        if len(runs) == len(seeds):
+            return list(zip(seeds, runs, strict=True))
+    return [(s, {"score": v}) for s, v in zip(seeds, scores, strict=True)]
+
+
+def _v3_page(folder: str, record: dict[str, Any], entry: Path, row: pd.Series | None) -> str:
+    """A v3 entry's page: the official-mode figures, each seed's run and the seeded mean, the plot, its
+    configuration and what computed it."""
+    name = record["controller"]
+    official = record.get("official") or {}
+    info = _registry_info(name)
+    description = f'<p class="description">{_esc(info["description"])}</p>' if info.get("description") else ""
+    status = record.get("status")
+    status_line = "" if status == "ok" else f'<p class="failed">{_esc(status)}: {_esc(record.get("error", ""))}</p>'
+    head = "<tr><th>score</th><th>uptime [s]</th><th>#swingups</th></tr>"
+    main = (
+        f'<h2>Official mode (the official rules, legacy schedule)</h2><table class="leaderboard"><thead>{head}'
+        f"</thead><tbody><tr><td>{_number(official.get('score'), 3)}</td><td>{_number(official.get('uptime'), 2)}"
+        f"</td><td>{_esc(official.get('swingups', '-'))}</td></tr></tbody></table>"
+    )
+    seed_rows = "".join(
+        f"<tr><td>{_esc(seed)}</td><td>{_number(run.get('score'), 3)}</td><td>{_number(run.get('uptime'), 2)}</td>"
+        f"<td>{_esc(run.get('swingups', '-'))}</td></tr>"
+        for seed, run in _v3_seed_rows(record, entry)
+    )
+    if row is not None and _finite(row.get("Score v3-seeded (ours)")):
+        text, title = _v3_seeded_text(row["Score v3-seeded (ours)"], row.get("Score v3-seeded CI", math.nan))
+        seed_rows += (
+            f'<tr class="mean"><td>mean ± 95 %</td><td title="{_esc(title)}">{_esc(text)}</td><td></td><td></td></tr>'
+        )
+    seeded = (
+        '<h2>v3-seeded (ours, not official): one run per seed</h2><table class="leaderboard"><thead><tr><th>seed</th>'
+        f"<th>score</th><th>uptime [s]</th><th>#swingups</th></tr></thead><tbody>{seed_rows}</tbody></table>"
+        if seed_rows
+        else "<p>no seeded run</p>"
+    )
+    figure = (
+        '<div class="figures"><figure><img src="timeseries.png" alt="the official-mode run"><figcaption>the '
+        "official-mode run (60 s; every 10th step of the 2 ms run)</figcaption></figure></div>"
+        if (entry / "timeseries.png").is_file()
+        else ""
+    )
+    config = {"spec": name, "plant torque [Nm]": record.get("plant_torque"), "protocol": record.get("protocol"),
+              "config hash": record.get("key", "")[:12], **info}  # fmt: skip
+    files = [f for f in ("trajectory-50hz.csv.gz", "seeded.json.gz") if (entry / f).is_file()]
+    links = " · ".join(f'<a href="{_esc(f)}">{_esc(f)}</a>' for f in files)
+    body = (
+        f'<p><a href="../../index.html#{folder}">← all leaderboards</a></p><h1>{_esc(name)} <small>({_esc(folder)})'
+        f"</small></h1>{description}{status_line}{main}{seeded}{figure}<h2>Configuration</h2><dl>"
+        + "".join(f"<dt>{_esc(k)}</dt><dd><code>{_esc(v)}</code></dd>" for k, v in config.items())
+        + "</dl><h2>Provenance</h2><dl>"
+        + "".join(f"<dt>{_esc(k)}</dt><dd>{_esc(v)}</dd>" for k, v in _provenance(record).items())
+        + f'</dl><h2>Files</h2><p>{links}</p><p class="note">trajectory-50hz.csv.gz: every 10th step of the '
+        "official-mode run, rounded to 1e-4 (for plots; not the full run).</p>"
+    )
+    return _page(f"{name} on the {folder}", body, depth=2)
+
+
 def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
     """Write ``out/index.html`` (every system's leaderboard), the bar charts and the controller pages."""
     out = Path(out)
@@ -400,6 +592,9 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
     sections = []
     for system in systems:
         frame = pd.read_csv(out / system / "leaderboard.csv", keep_default_na=True)
+        if _is_v3_board(frame):
+            sections.append(_v3_section(system, frame, out))
+            continue
         if set(CARTPOLE_COLUMNS) <= set(frame.columns):
             sections.append(_cartpole_section(system, frame, out, _pages(out, system, frame)))
             continue
