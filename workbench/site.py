@@ -414,7 +414,7 @@ def _is_v3_board(frame: pd.DataFrame) -> bool:
 
 
 def _v3_cell(column: str, row: pd.Series, folder: str, pages: set[str], css: str) -> str:
-    value = row.get(column)
+    value: Any = row.get(column)
     attr = f' class="{css}"' if css else ""
     if column == "Controller":
         return _cell(column, row, folder, pages, css)
@@ -425,10 +425,7 @@ def _v3_cell(column: str, row: pd.Series, folder: str, pages: set[str], css: str
         return f'<td{attr} data-value="{_esc(value)}"{tip}>{text}{_whisker(value, half)}</td>'
     if column in _V3_DIGITS:
         return f'<td{attr} data-value="{_esc(value)}">{_number(value, _V3_DIGITS[column])}</td>'
-    if column == "#swingups official":
-        shown = f"{int(value)}" if _finite(value) else "-"
-        return f'<td{attr} data-value="{_esc(value)}">{shown}</td>'
-    if column == "Rank":
+    if column in ("Rank", "#swingups official"):
         return f'<td{attr} data-value="{_esc(value)}">{int(value) if _finite(value) else "-"}</td>'
     return f'<td class="name {css}">{_esc(format_value(column, value))}</td>'
 
@@ -735,8 +732,11 @@ def _click_reorders(page: Any) -> bool:
     """Click the first table's "RealAI Score" header: do the rows come in another order, sorted by it?"""
     table = "table.leaderboard"
     names = f"Array.from(document.querySelector('{table}').tBodies[0].rows).map(r => r.cells[1].textContent)"
+    header = page.locator(f"{table} th:text-is('RealAI Score')")
+    if header.count() == 0:  # the first table is not a v2 board (a folder of v3 boards only)
+        return False
     before = page.evaluate(names)
-    page.click(f"{table} th:text-is('RealAI Score')")
+    header.first.click()
     after = page.evaluate(names)
     column = _TABLE_COLUMNS.index("RealAI Score")  # the first table is a v2 board
     values = page.evaluate(f"Array.from(document.querySelector('{table}').tBodies[0].rows)"
