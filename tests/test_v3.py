@@ -410,8 +410,9 @@ def test_suite_verbs_and_compare_entry(tmp_path) -> None:  # type: ignore[no-unt
     from workbench.controllers.factories import lqr
     from workbench.models.systems import get_system
     from workbench.suites.base import CompareJob
+    from workbench.suites.v3.artefacts import TRAJECTORY_FILE
     from workbench.suites.v3.protocol import run_official
-    from workbench.suites.v3.suite import SUITE, TRAJECTORY_FILE
+    from workbench.suites.v3.suite import SUITE
     from workbench.trajectory import CSV_COLUMNS
 
     acrobot = get_system("acrobot")

@@ -15,10 +15,7 @@ Layout of an entry under ``out/<system>/`` (written by `workbench.comparison.com
     cache/<controller>.json                the official-mode part and its key
     cache/<controller>/v3-seeded.json      the seeded part (the compare's seeds) and its key
 
-The full run (30 000 rows at 2 ms, 1.8 MB gzipped) is not kept: the committed boards have no room for it, and
-nothing on a board reads it (the record holds its criteria, schedule and reset windows). It is recomputed bit for
-bit by ``run_official(make(spec, system), system).trajectory`` (`workbench.suites.v3.protocol.run_official`) and
-written in the official format by `workbench.trajectory.write_trajectory_csv`.
+The full run is not kept (`workbench.suites.v3.artefacts` says why and how to recompute it).
 
 The board (`v3_board`): rank (by the official-mode score), controller, source (``published`` or ``workbench``),
 official-mode uptime [s], score and #swingups, and the seeded mean score with its 95 % Student t interval over
@@ -28,11 +25,9 @@ the compare's seeds (ours, not official). Published rows have the official figur
 from __future__ import annotations
 
 import gzip
-import io
 import json
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import replace
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -43,6 +38,7 @@ from workbench.models.tables import atomic_write
 from workbench.record_cache import Built
 from workbench.registry import slug
 from workbench.suites.base import CompareJob, Part, Record, Remote, Suite, seed_text
+from workbench.suites.v3.artefacts import TRAJECTORY_FILE
 from workbench.suites.v3.protocol import OFFICIAL_SEEDS, PROTOCOL_VERSION, SEEDED_PROTOCOL
 
 if TYPE_CHECKING:
@@ -53,59 +49,24 @@ if TYPE_CHECKING:
     from workbench.suites.v3.protocol import V3Result, V3Run
     from workbench.trajectory import Trajectory
 
-__all__ = ["SUITE", "TRAJECTORY_FILE", "V3Suite", "thinned", "v3_board", "write_compact_plot", "write_thinned_csv"]
+__all__ = ["SUITE", "V3Suite", "v3_board"]
 
-_OFFICIAL_CODE = ("workbench.suites.v3.protocol", "workbench.trajectory", "workbench.plotting")
+_OFFICIAL_CODE = (
+    "workbench.suites.v3.protocol",
+    "workbench.suites.v3.artefacts",
+    "workbench.trajectory",
+    "workbench.plotting",
+)
 _SEEDED_CODE = ("workbench.suites.v3.protocol",)
 Report = Callable[[str, int, int], None] | None
-#: An entry's official-mode run on the board is every `THIN`-th step of it (50 Hz), in `TRAJECTORY_FILE`.
-THIN = 10
-TRAJECTORY_FILE = "trajectory-50hz.csv.gz"
 
 #: The board's columns, in order.
 COLUMNS = ("Rank", "Controller", "Source", "Uptime official [s]", "Score official", "#swingups official",
            "Score v3-seeded (ours)", "Score v3-seeded CI", "Seeds", "Status")  # fmt: skip
 
 
-def thinned(trajectory: Trajectory, every: int = THIN) -> Trajectory:
-    """Every ``every``-th sample of ``trajectory`` (the first one included), for a plot."""
-    return replace(trajectory, t=trajectory.t[::every], x=trajectory.x[::every], u=trajectory.u[::every])
-
-
-def write_thinned_csv(trajectory: Trajectory, path: Path, every: int = THIN) -> Path:
-    """Write every ``every``-th sample of a 2 ms run in the official columns, rounded to 1e-4, behind a first
-    line (``#``) that says so; ``.gz`` compresses. Read it with ``pandas.read_csv(path, comment="#")``."""
-    import numpy as np
-
-    from workbench.trajectory import CSV_COLUMNS
-
-    short = thinned(trajectory, every)
-    buf = io.StringIO()
-    hz = 1 / (every * float(trajectory.t[1] - trajectory.t[0])) if len(trajectory.t) > 1 else math.nan
-    buf.write(f"# one sample in {every} of the run ({hz:.0f} Hz), rounded to 1e-4, for plots; not the full run "
-              "(workbench.suites.v3.suite says how to recompute it)\n")  # fmt: skip
-    np.savetxt(buf, np.column_stack([short.t, short.x, short.u]), delimiter=",", header=",".join(CSV_COLUMNS),
-               comments="", fmt="%.4f")  # fmt: skip
-    data = buf.getvalue().encode()
-    return atomic_write(path, gzip.compress(data, mtime=0) if path.suffix == ".gz" else data)
-
-
-def write_compact_plot(trajectory: Trajectory, path: Path, title: str) -> Path:
-    """The run's time series (`workbench.plotting.plot_trajectory`) from its thinned samples, 630 x 490 px in 64
-    colours (about 25 KB instead of 160 KB)."""
-    from PIL import Image
-
-    from workbench.plotting import plot_trajectory
-
-    plot_trajectory(thinned(trajectory), path, title=title, dpi=70, size=(9, 7))
-    with Image.open(path) as image:
-        small = image.convert("RGB").quantize(colors=64, method=Image.Quantize.MEDIANCUT)
-    buf = io.BytesIO()
-    small.save(buf, format="PNG", optimize=True)
-    return atomic_write(path, buf.getvalue())
-
-
 def _official_part(built: Built, spec: str, system: str, folder: Path, report: Report) -> dict[str, Any]:
+    from workbench.suites.v3.artefacts import write_compact_plot, write_thinned_csv
     from workbench.suites.v3.protocol import run_official
 
     run = run_official(built.get(), system, progress=(lambda d, t: report("v3 official", d, t)) if report else None)
