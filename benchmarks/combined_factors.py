@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 import workbench as wb
-from workbench.registry import plant_torque
+from workbench.registry import bound_of
 from workbench.suites.v2.combined import CombinedConfig, run_combined
 
 #: Each part of the test and the settings that switch it off.
@@ -37,16 +37,16 @@ def main() -> None:
     parser.add_argument("--entry", default="tvlqr-robust-adaptive")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    torque = plant_torque(args.entry)
+    torque = bound_of(args.entry)
     ctrl = wb.make(args.entry, args.system)
     base = CombinedConfig()
     start = time.perf_counter()
-    full = run_combined(ctrl, args.system, seed=args.seed, config=base, plant_torque=torque)
+    full = run_combined(ctrl, args.system, seed=args.seed, config=base, bound=torque)
     print(f"{args.entry} on the {args.system}, seed {args.seed}: full test {full.success_fraction:.3f} "
           f"({time.perf_counter() - start:.0f} s)", flush=True)  # fmt: skip
     for part, off in PARTS.items():
         result = run_combined(ctrl, args.system, seed=args.seed, config=dataclasses.replace(base, **off),
-                              plant_torque=torque)  # fmt: skip
+                              bound=torque)  # fmt: skip
         print(f"  without {part:15s}: {result.success_fraction:.3f}", flush=True)
     print(
         "  success by each parameter's draw (full test's runs), split at its median (the nominal value's "

@@ -109,10 +109,10 @@ def hold_test(system: str, coulomb: np.ndarray, offset: float = 0.05, t_final: f
 def combined_by_coulomb(system: str, entry: str, seed: int) -> None:
     """The combined test of ``entry`` at ``seed``, its success per bin of the passive Coulomb coefficient."""
     import workbench as wb
-    from workbench.registry import plant_torque
+    from workbench.registry import bound_of
     from workbench.suites.v2.combined import run_combined
 
-    result = run_combined(wb.make(entry, system), system, seed=seed, plant_torque=plant_torque(entry))
+    result = run_combined(wb.make(entry, system), system, seed=seed, bound=bound_of(entry))
     name = f"cf{passive_joint(system) + 1}"
     cf = np.array([r.parameters[name] for r in result.runs])
     ok = np.array([r.success for r in result.runs])

@@ -105,7 +105,7 @@ def main() -> None:
         backend = RayBackend(address=args.address, chunk_size=args.chunk_size, keep_workers=args.keep_workers)
         with ray_session(backend):
             start = time.perf_counter()
-            result = submit_grid(spec, "pendubot", seed=0, plant_torque=6.0, backend=backend)()
+            result = submit_grid(spec, "pendubot", seed=0, bound=6.0, backend=backend)()
     elapsed = time.perf_counter() - start
     print(f"{args.controller} {args.backend}: grid {elapsed:.2f} s, overall {result.scores.overall:.6f}")
 

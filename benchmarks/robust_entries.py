@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 import workbench as wb
-from workbench.registry import plant_torque
+from workbench.registry import bound_of
 from workbench.statistics import parse_seeds
 from workbench.suites.v2.combined import run_combined
 from workbench.suites.v2.grid import TESTS, assemble, run_robustness
@@ -42,10 +42,10 @@ def main() -> None:
     seeds = parse_seeds(args.seeds)
     combined_seeds = set(parse_seeds(args.combined_seeds) if args.combined_seeds else seeds)
     for name in args.entries.split(","):
-        torque = plant_torque(name)
+        torque = bound_of(name)
         ctrl = wb.make(name, args.system)
         start = time.perf_counter()
-        perf = wb.score(ctrl, args.system, plant_torque=torque).score
+        perf = wb.score(ctrl, args.system, bound=torque).score
         print(f"{name} on the {args.system}: performance {perf:.4f} ({time.perf_counter() - start:.1f} s)", flush=True)
         rows = {}
         unseeded: list = []
@@ -53,14 +53,14 @@ def main() -> None:
             start = time.perf_counter()
             if args.reuse_unseeded and unseeded:
                 seeded = [t for t in TESTS if t not in UNSEEDED]
-                result = run_robustness(ctrl, args.system, seed=seed, plant_torque=torque, tests=seeded)
+                result = run_robustness(ctrl, args.system, seed=seed, bound=torque, tests=seeded)
                 result = assemble(args.system, seed, [*unseeded, *result.runs], result.perturbations)
             else:
-                result = run_robustness(ctrl, args.system, seed=seed, plant_torque=torque)
+                result = run_robustness(ctrl, args.system, seed=seed, bound=torque)
                 unseeded = [r for r in result.runs if r.test in UNSEEDED]
             scores = result.scores.as_dict()
             grid_seconds = time.perf_counter() - start
-            combined = (run_combined(ctrl, args.system, seed=seed, plant_torque=torque).success_fraction
+            combined = (run_combined(ctrl, args.system, seed=seed, bound=torque).success_fraction
                         if seed in combined_seeds else float("nan"))  # fmt: skip
             rows[seed] = {**scores, "final": (perf + scores["overall"]) / 2, "combined": combined}
             cells = " ".join(f"{k} {v:.3f}" for k, v in rows[seed].items())

@@ -12,7 +12,7 @@ import argparse
 import time
 
 from workbench.controllers.sac import SACController, load_policy
-from workbench.registry import plant_torque
+from workbench.registry import bound_of
 from workbench.suites.v2.grid import run_robustness
 
 
@@ -25,8 +25,8 @@ def main() -> None:
     system = args.system or actor.metadata.get("system", "acrobot")
     controller = SACController(actor, system)
     t0 = time.perf_counter()
-    torque = plant_torque(args.actor)  # the leaderboard's plant for a policy file: its action scale
-    result = run_robustness(controller, system, seed=0, plant_torque=torque)
+    torque = bound_of(args.actor)  # the leaderboard's plant for a policy file: its action scale
+    result = run_robustness(controller, system, seed=0, bound=torque)
     elapsed = time.perf_counter() - t0
     layers = [w.shape for w in actor.weights]
     print(f"{system} SAC actor {layers} ({actor.n_parameters} parameters): 722-run grid {elapsed:.1f} s "

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from workbench.controllers.v2_score_limit import V2LimitConfig, first_up_sample, scan_score_limit
-from workbench.registry import make, plant_torque
+from workbench.registry import bound_of, make
 from workbench.suites.v2.performance import run_performance
 from workbench.suites.v2.score_limit import record_limit_run, replay_open_loop, write_limit
 
@@ -35,7 +35,7 @@ def log(line: str) -> None:
 
 def start_run(name: str, system: str) -> tuple[np.ndarray, np.ndarray, float]:
     """A registered entry's performance run as a start: states (5000, 4), torques (5000, 2), its score."""
-    result = run_performance(make(name, system), system, plant_torque=plant_torque(name))
+    result = run_performance(make(name, system), system, bound=bound_of(name))
     return result.trajectory.x, result.trajectory.u, result.score
 
 

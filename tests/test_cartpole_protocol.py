@@ -288,7 +288,7 @@ def test_compare_cartpole(tvlqr, tmp_path, monkeypatch):
     row = board.iloc[1]
     expected = run_swingup(tvlqr).swingup_time
     assert row["Swing-up Time [s]"] == expected and row["Status"] == "ok" and row["Seeds"] == "0 1"
-    assert 0.0 <= row["Overall Robustness"] <= 1.0 and row["Force Limit [N]"] == 2.5
+    assert 0.0 <= row["Overall Robustness"] <= 1.0 and row["Bound [N]"] == 2.5
     assert board.iloc[0]["Source"] == "reference" and board.iloc[0]["Swing-up Time [s]"] == pytest.approx(
         1.45, abs=0.051
     )

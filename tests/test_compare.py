@@ -48,7 +48,7 @@ def record(name, score, overall, status="ok", seeds=(0,)):
         "delay": 0.5,
         "perturbation": 0.75,
     }
-    return {"controller": name, "status": status, "protocol": "ai-olympics-v2", "plant_torque": 6.0,
+    return {"controller": name, "status": status, "protocol": "ai-olympics-v2", "bound": 6.0,
             "key": "k" * 64, "provenance": {"versions": {"numpy": "x"}, "git_commit": "abc", "platform": "cpu"},
             "performance": {"success": 1, "swingup_time": 1.0, "energy": 8.0, "torque_cost": 2.0,
                             "torque_smoothness": 0.01, "velocity_cost": 60.0, "score": score},
@@ -181,7 +181,7 @@ def test_a_record_depends_on_its_own_entry_s_import_closure_only(tmp_path):
                       "    import workbench.controllers.tvlqr\n\n"
                       "LATER = 'workbench.controllers.mpc:ILQRMPC'\n")  # fmt: skip
     assert {"controllers/base.py", "controllers/tvlqr.py", "controllers/mpc.py"} <= closure(plugin)  # lazy, str
-    keys = {controller_key(n, system="acrobot", seed=None, plant_torque=6.0, robustness=False, protocol="v")
+    keys = {controller_key(n, system="acrobot", seed=None, bound=6.0, robustness=False, protocol="v")
             for n in ("tvlqr", "ilqr-riccati")}  # fmt: skip
     assert len(keys) == 2
 

@@ -122,7 +122,7 @@ def test_a_killed_worker_is_retried_and_nothing_is_lost(cluster, plugins):
     address, pid_file = cluster
     spec = f"{plugins}:Sleepy"
     backend = RayBackend(address=address, chunk_size=23)
-    pending = submit_grid(spec, "pendubot", seed=3, plant_torque=6.0, backend=backend, tests=TESTS)
+    pending = submit_grid(spec, "pendubot", seed=3, bound=6.0, backend=backend, tests=TESTS)
     deadline = time.monotonic() + 120
     while not pid_file.is_file():
         assert time.monotonic() < deadline, "no worker started the grid"
@@ -261,7 +261,7 @@ def test_kept_workers_give_the_local_results_and_are_reused_rebuilt_and_retried(
     assert before.dumps() == local and after.dumps() == fresh.dumps() != local
     pid_file.unlink(missing_ok=True)  # a kept worker killed in the middle of a chunk: restarted, the chunk retried
     Path(f"{pid_file}.claim").unlink(missing_ok=True)
-    pending = submit_grid(f"{plugins}:Sleepy", "pendubot", seed=3, plant_torque=6.0, backend=backend, tests=TESTS)
+    pending = submit_grid(f"{plugins}:Sleepy", "pendubot", seed=3, bound=6.0, backend=backend, tests=TESTS)
     deadline = time.monotonic() + 120
     while not pid_file.is_file():
         assert time.monotonic() < deadline, "no kept worker started the grid"

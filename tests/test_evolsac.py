@@ -216,10 +216,10 @@ def test_smoke_finetuning_through_the_cli(tmp_path):
     proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert len((out / "generations.csv").read_text().splitlines()) == 3
-    from workbench.registry import plant_torque
+    from workbench.registry import bound_of
 
     config = json.loads((out / "config.json").read_text())
-    assert config["plant_torque"] == plant_torque("evolsac") == 3.0  # the fitness' plant is the leaderboard's
+    assert config["plant_torque"] == bound_of("evolsac") == 3.0  # the fitness' plant is the leaderboard's
     best = load_actor(out / "best" / "actor.npz")
     assert best.metadata["finetuned"] == "evolsac" and best.metadata["system"] == "pendubot"
     again = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=600)
@@ -294,8 +294,8 @@ def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generati
     rows = {int(r["generation"]): r for r in read_rows(run / "selection.csv")}
     assert set(rows) == {0, 1} and (run / "selection.png").stat().st_size > 0
     actor = load_actor(centre_path(run, 1))
-    perf = run_performance(SACController(actor, "pendubot"), "pendubot", plant_torque=3.0).criteria.score
-    rob = run_robustness(SACController(actor, "pendubot"), "pendubot", plant_torque=3.0).scores.overall
+    perf = run_performance(SACController(actor, "pendubot"), "pendubot", bound=3.0).criteria.score
+    rob = run_robustness(SACController(actor, "pendubot"), "pendubot", bound=3.0).scores.overall
     assert rows[1]["performance"] == pytest.approx(perf, abs=1e-12)
     assert rows[1]["robustness"] == pytest.approx(rob, abs=1e-12)
     assert rows[1]["final"] == pytest.approx((perf + rob) / 2, abs=1e-12)
@@ -318,7 +318,7 @@ def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generati
     assert "seed" not in log.read_text().splitlines()[0]
     assert [int(r["generation"]) for r in selection.select_centres(run)] == sorted(rows)  # nothing re-scored
     assert log.read_text().splitlines()[0].startswith("generation,seed,plant_torque,")
-    other = {**rows[1], "seed": 0, "plant_torque": 6.0, "performance": 0.999}  # as if `--plant-torque 6`
+    other = {**rows[1], "seed": 0, "plant_torque": 6.0, "performance": 0.999}  # as if `--bound 6`
     append_row(log, selection.SELECTION_FIELDS, other)
     assert all(r["plant_torque"] == 3.0 for r in selection.select_centres(run))
 

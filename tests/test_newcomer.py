@@ -228,7 +228,7 @@ def test_two_configurations_of_one_class_are_two_rows_and_names_can_be_given(plu
     named = api.named_controllers([f"{plugins}:Swing", Flat(1.0), "lqr"], ["swing", "flat", None])
     assert [registry.label(s) for s in named] == ["swing", "flat", "lqr"]
     assert registry.spec_of(named[0]) == f"{plugins}:Swing"
-    assert registry.plant_torque(named[0]) == registry.plant_torque(f"{plugins}:Swing")
+    assert registry.bound_of(named[0]) == registry.bound_of(f"{plugins}:Swing")
     assert wb.make(named[0], "pendubot").__class__.__name__ == "Swing"
     with pytest.raises(ConfigError, match="one entry per controller"):
         api.named_controllers(["lqr", "tvlqr"], ["a"])

@@ -37,16 +37,16 @@ def test_register_is_strict():
         registry.register("lqr", "workbench.controllers.factories:lqr")
     with pytest.raises(ConfigError, match="module:attr"):
         registry.register("new-one", "workbench.controllers.factories")
-    with pytest.raises(ConfigError, match="plant_torque"):
-        registry.register("new-one", "workbench.controllers.factories:lqr", plant_torque=0.0)
+    with pytest.raises(ConfigError, match="bound"):
+        registry.register("new-one", "workbench.controllers.factories:lqr", bound=0.0)
     assert "new-one" not in registry.names()
 
 
-def test_plant_torque_per_entry():
+def test_bound_per_entry():
     """The learned 3 Nm policies run under a 3 Nm plant, as the published EvolSAC entries (spec 1.5)."""
-    assert registry.plant_torque("sac") == registry.plant_torque("evolsac") == 3.0
-    assert registry.plant_torque("tvlqr") == registry.plant_torque("lqr") == 6.0
-    assert registry.plant_torque("workbench.controllers.lqr:LQRConfig") == 6.0  # plug-ins: the v2 default
+    assert registry.bound_of("sac") == registry.bound_of("evolsac") == 3.0
+    assert registry.bound_of("tvlqr") == registry.bound_of("lqr") == 6.0
+    assert registry.bound_of("workbench.controllers.lqr:LQRConfig") == 6.0  # plug-ins: the v2 default
 
 
 def test_import_workbench_is_light():
@@ -111,7 +111,7 @@ def test_policy_files_are_controller_specs(tmp_path):
     npz = shipped_policy_path("pendubot", "sac")
     ctrl = registry.make(str(npz), "pendubot")
     assert isinstance(ctrl, SACController) and ctrl.torque == 3.0
-    assert registry.plant_torque(str(npz)) == 3.0
+    assert registry.bound_of(str(npz)) == 3.0
     shipped = registry.make("sac", "pendubot")
     x = np.array([0.3, -0.2, 1.0, 0.5])
     np.testing.assert_array_equal(ctrl.get_control_output(x, 0.0), shipped.get_control_output(x, 0.0))

@@ -205,7 +205,7 @@ def test_wb_simulate_runs_the_cartpole_on_its_nominal_plant_over_its_horizon():
     roll = wb.simulate(SineForce(amplitude=4.0), "cartpole")
     assert roll.t[1] == 0.01 and abs(roll.t[-1] - 2.99) < 0.011 and roll.failures == (None,)
     assert roll.u.shape == (1, len(roll.t), 1) and np.max(np.abs(roll.u)) == 2.5  # the nominal 2.5 N bound
-    weaker = wb.simulate(SineForce(amplitude=4.0), "cartpole", plant_torque=1.0)
+    weaker = wb.simulate(SineForce(amplitude=4.0), "cartpole", bound=1.0)
     assert np.max(np.abs(weaker.u)) == 1.0
 
 

@@ -232,8 +232,8 @@ def test_a_sac_run_is_selected_on_the_full_protocols_and_shipped_by_transitions(
     assert (out / "selection.csv").read_text().startswith("transitions,seed,plant_torque,")
     actor = load_actor(kept_path(out, 64))
     ctrl = SACController(actor, "acrobot")
-    perf = run_performance(ctrl, "acrobot", plant_torque=3.0).criteria.score
-    rob = run_robustness(ctrl, "acrobot", plant_torque=3.0).scores.overall
+    perf = run_performance(ctrl, "acrobot", bound=3.0).criteria.score
+    rob = run_robustness(ctrl, "acrobot", bound=3.0).scores.overall
     assert rows[0]["performance"] == pytest.approx(perf, abs=1e-12)
     assert rows[0]["robustness"] == pytest.approx(rob, abs=1e-12)
     assert best_selected(rows, "transitions") in rows

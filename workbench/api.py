@@ -51,7 +51,7 @@ def simulate(
     config: SimulationConfig | None = None,
     seed: int = 0,
     x0: ArrayLike | None = None,
-    plant_torque: float | None = None,
+    bound: float | None = None,
     failures: Failures = "raise",
 ) -> Rollouts:
     """Simulate ``controller`` on ``system``: by default one rollout of its nominal plant.
@@ -63,8 +63,8 @@ def simulate(
     system : {"acrobot", "pendubot", "cartpole"}
     scenarios : Scenario or sequence of Scenario, optional
         One per rollout (plant, actuation, disturbances); default: the v2 performance scenario under
-        ``plant_torque`` (default: the controller's own, `workbench.registry.plant_torque`), the cart-pole's
-        nominal plant (`workbench.models.systems.System.nominal_parameters`) under the force bound ``plant_torque`` [N]
+        ``bound`` (default: the controller's own, `workbench.registry.bound_of`), the cart-pole's
+        nominal plant (`workbench.models.systems.System.nominal_parameters`) under the force bound ``bound`` [N]
         (default 2.5).
     config : SimulationConfig, optional
         Time grid, initial state and integrator (default: the system's ``dt`` and ``horizon``, RK4, hanging:
@@ -96,7 +96,7 @@ def simulate(
     check_seed(seed)
     ctrl, name = registry.build(controller, target.name)
     if scenarios is None:
-        scenarios = default_scenario(target, controller, plant_torque)
+        scenarios = default_scenario(target, controller, bound)
     if config is None:
         config = SimulationConfig(dt=target.dt, t_final=target.horizon)
     watched = _watch(ctrl, failures)
@@ -114,7 +114,7 @@ def score(
     controller: ControllerSource | Trajectory,
     system: str,
     *,
-    plant_torque: float | None = None,
+    bound: float | None = None,
     progress: Callable[[str, int, int], None] | bool | None = None,
     failures: Failures = "raise",
 ) -> PerformanceResult | SwingupResult:
@@ -128,7 +128,7 @@ def score(
     controller : str, controller, factory or Trajectory
         A trajectory (e.g. `workbench.trajectory.read_trajectory_csv` of an official CSV) is scored as it is.
     system : {"acrobot", "pendubot", "cartpole"}
-    plant_torque : float, optional
+    bound : float, optional
         Plant torque limit on the actuated joint [Nm] (default: the controller's own); for the cart-pole the
         force bound [N] (default 2.5).
     progress : callable or bool, optional
@@ -156,12 +156,12 @@ def score(
     target = get_system(system)
     suite = suite_of(target)
     if isinstance(controller, Trajectory):
-        return suite.score_trajectory(controller, target, plant_torque)
+        return suite.score_trajectory(controller, target, bound)
     ctrl, name = registry.build(controller, target.name)
     report = _progress(progress)
     shown = (lambda done, total: report("performance", done, total)) if report else None
     watched = _watch(ctrl, failures)
-    result = suite.score(watched, target, suite.bound(controller, target, plant_torque), progress=shown)
+    result = suite.score(watched, target, suite.bound(controller, target, bound), progress=shown)
     _raise_first((result.trajectory.failure,), watched, name)
     return result
 
@@ -171,7 +171,7 @@ def robustness(
     system: str,
     *,
     seed: int = 0,
-    plant_torque: float | None = None,
+    bound: float | None = None,
     perturbations: Sequence[PerturbationProfile] | None = None,
     progress: Callable[[str, int, int], None] | bool | None = None,
     protocol: str = "v2",
@@ -185,7 +185,7 @@ def robustness(
     system : {"acrobot", "pendubot"}
     seed : int
         Seed of the noise and of the perturbation profiles (an integer >= 0).
-    plant_torque : float, optional
+    bound : float, optional
         Plant torque limit on the actuated joint [Nm] (default: the controller's own).
     perturbations : sequence of 50 PerturbationProfile, optional
         Replay given profiles (e.g. the published ones).
@@ -207,7 +207,7 @@ def robustness(
     check_seed(seed)
     suite.check_robustness(protocol, perturbations=perturbations is not None, ray=False)
     ctrl, _ = registry.build(controller, target.name)
-    bound = suite.bound(controller, target, plant_torque)
+    bound = suite.bound(controller, target, bound)
     return suite.robustness(ctrl, target, protocol=protocol, seed=seed, bound=bound, perturbations=perturbations,
                             progress=_progress(progress))  # fmt: skip
 
@@ -219,7 +219,7 @@ def compare(
     out: str | os.PathLike[str] = USER_RUNS,
     names: Sequence[str | None] | None = None,
     seeds: Sequence[int] = (0,),
-    plant_torque: float | None = None,
+    bound: float | None = None,
     robustness: bool = True,
     force: bool = False,
     animations: bool = True,
@@ -231,7 +231,7 @@ def compare(
     """Rank ``controllers`` on the system's protocols and write the leaderboard under ``out/<system>/`` (default
     ``./workbench-runs/<system>/``; the committed boards in ``reports/`` are `make compare`'s): both v2
     protocols; for the cart-pole its swing-up and our robustness grid, beside the time-optimal bound
-    (`workbench.suites.cartpole.suite`; ``plant_torque`` is then the force bound [N], ``published`` and ``ray``
+    (`workbench.suites.cartpole.suite`; ``bound`` is then the force bound [N], ``published`` and ``ray``
     do not apply).
 
     Specs are cached (an unchanged spec or seed is not recomputed); objects and factories are computed every
@@ -260,7 +260,7 @@ def compare(
 
     sources = named_controllers(controllers, names)
     seeds = [check_seed(s, "seeds") for s in seeds]
-    return compare_system(system, sources, out=out, seeds=seeds, plant_torque=plant_torque, robustness=robustness,
+    return compare_system(system, sources, out=out, seeds=seeds, bound=bound, robustness=robustness,
                           force=force, progress=_progress(progress), animations=animations, published=published,
                           ray=ray, suite=suite)  # fmt: skip
 

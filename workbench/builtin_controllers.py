@@ -20,14 +20,14 @@ def register(
     *,
     systems: tuple[str, ...] | None = None,
     description: str = "",
-    plant_torque: float | None = None,
+    bound: float | None = None,
     data_files: tuple[str, ...] = (),
     suites: tuple[str, ...] = (),
 ) -> None:
     """Add a built-in entry to `BUILTINS`; the registry's defaults where an option is None (`systems`: the
-    acrobot and the pendubot; `plant_torque`: 6 Nm). Checked when the registry registers it."""
+    acrobot and the pendubot; `bound`: 6 Nm). Checked when the registry registers it."""
     options: dict[str, Any] = {"description": description, "data_files": data_files, "suites": suites}
-    options |= {k: v for k, v in (("systems", systems), ("plant_torque", plant_torque)) if v is not None}
+    options |= {k: v for k, v in (("systems", systems), ("bound", bound)) if v is not None}
     BUILTINS.append(((name, entry_point), options))
 
 
@@ -61,19 +61,19 @@ register(
     "sac",
     "workbench.controllers.sac:shipped_sac",
     description="SAC (stable-baselines3) on the paper's surrogate reward, 3 Nm (controllers/data/policies)",
-    plant_torque=3.0,
+    bound=3.0,
 )
 register(
     "evolsac",
     "workbench.controllers.sac:shipped_evolsac",
     description="EvolSAC: the SAC policy fine-tuned by SNES on the v2 score, 3 Nm (controllers/data/policies)",
-    plant_torque=3.0,
+    bound=3.0,
 )
 register(
     "evolsac-robust",
     "workbench.controllers.sac:shipped_evolsac_robust",
     description="EvolSAC fine-tuned further on the robust objective (v2 score and grid successes), 3 Nm",
-    plant_torque=3.0,
+    bound=3.0,
 )
 register(
     "tvlqr-robust",
@@ -115,7 +115,7 @@ register(
     "evolsac-robust-kf",
     "workbench.controllers.robust:evolsac_robust_kf",
     description="evolsac-robust behind a model Kalman filter and a delay predictor, 3 Nm",
-    plant_torque=3.0,
+    bound=3.0,
 )
 
 # -- the cart-pole: its protocols run every entry under the nominal 2.5 N force bound --------------

@@ -190,7 +190,7 @@ def check_controller(
     controller: ControllerSource,
     system: str,
     *,
-    plant_torque: float | None = None,
+    bound: float | None = None,
     n_states: int = 50,
     batch_rows: int = 5,
     rollout_seconds: float = 1.0,
@@ -206,9 +206,9 @@ def check_controller(
         system name if it takes one argument, else with none).
     system : str
         A registered system (``"acrobot"``, ``"pendubot"``, ``"cartpole"``).
-    plant_torque : float, optional
+    bound : float, optional
         Control bound of the actuated component: the double pendulum's torque [Nm], default a spec's own
-        (`workbench.registry.plant_torque`), 6 for objects; the cart-pole's force [N], default 2.5.
+        (`workbench.registry.bound_of`), 6 for objects; the cart-pole's force [N], default 2.5.
     n_states : int
         States drawn uniformly from the model's box (`workbench.models.systems.PlantModel.state_box`; ``seed``), fed
         as a sequence at the
@@ -239,7 +239,7 @@ def check_controller(
         ctrl, label = build(controller, system)
     else:  # an object that may not be a controller: the interface check says what it lacks
         ctrl, label = controller, type(controller).__name__
-    scenario = default_scenario(target, controller, plant_torque)
+    scenario = default_scenario(target, controller, bound)
     high = np.array(target.model.state_box)
     xs = np.random.default_rng(seed).uniform(-high, high, size=(n_states, target.nx))
     calls = _Calls(nu=target.nu, dt=target.dt, unit=target.model.control_units[0])

@@ -172,7 +172,7 @@ def compare(
     *,
     out: str | os.PathLike[str] = "reports",
     seeds: Sequence[int] = (0,),
-    plant_torque: float | None = None,
+    bound: float | None = None,
     robustness: bool = True,
     force: bool = False,
     progress: Progress | None = None,
@@ -192,9 +192,9 @@ def compare(
         time, so it is computed on every call and its record is not cached.
     seeds : sequence of int
         Seeds of the robustness protocol; each is cached on its own, so adding seeds computes only the new ones.
-    plant_torque : float, optional
+    bound : float, optional
         The control bound of every entry (the double pendulum's plant torque [Nm], the cart-pole's force bound
-        [N]); None: each entry's own (`workbench.registry.plant_torque`) or the system's.
+        [N]); None: each entry's own (`workbench.registry.bound_of`) or the system's.
     robustness : bool
         Run the suite's robustness protocols under ``seeds``; False: the performance protocol only.
     progress : callable, optional
@@ -219,7 +219,7 @@ def compare(
     if robustness and not seeds:
         raise ConfigError("compare with robustness needs at least one seed")
     base = board_folder(Path(out), target, chosen)
-    job = CompareJob(target, seeds, plant_torque, robustness, base, Path(out), force, progress, animations,
+    job = CompareJob(target, seeds, bound, robustness, base, Path(out), force, progress, animations,
                      published)  # fmt: skip
     chosen.check_compare(job, ray)
     named = named_sources(specs)

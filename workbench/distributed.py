@@ -140,20 +140,20 @@ def _worker_controller(spec: str, system: str) -> Any:
     return make(spec, system)
 
 
-def _run_chunk(spec: str, system: str, seed: int, plant_torque: float, profiles: Any, positions: list[int]
+def _run_chunk(spec: str, system: str, seed: int, bound: float, profiles: Any, positions: list[int]
                ) -> tuple[str, list[Any]]:  # fmt: skip
     """A task: the worker's platform and the results of the grid runs at ``positions`` (in a worker process)."""
-    return _chunk_results(_worker_controller(spec, system), system, seed, plant_torque, profiles, positions)
+    return _chunk_results(_worker_controller(spec, system), system, seed, bound, profiles, positions)
 
 
-def _chunk_results(controller: Any, system: str, seed: int, plant_torque: float, profiles: Any,
+def _chunk_results(controller: Any, system: str, seed: int, bound: float, profiles: Any,
                    positions: list[int]) -> tuple[str, list[Any]]:  # fmt: skip
     """This process's platform and ``controller``'s results of the grid runs at ``positions`` (a task's or a kept
     worker's chunk: the grid rebuilt from its seed's profiles, then `workbench.suites.v2.grid.evaluate_runs`)."""
     from workbench.provenance import platform_description
     from workbench.suites.v2.grid import evaluate_runs, grid_scenarios
 
-    runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
+    runs = grid_scenarios(system, perturbations=profiles, bound=bound)
     return platform_description(), evaluate_runs(controller, runs, positions, seed=seed)
 
 
@@ -168,14 +168,14 @@ class GridWorker:
     def pid(self) -> int:
         return os.getpid()
 
-    def run_chunk(self, spec: str, system: str, seed: int, plant_torque: float, profiles: Any, positions: list[int],
+    def run_chunk(self, spec: str, system: str, seed: int, bound: float, profiles: Any, positions: list[int],
                   stamp: str) -> tuple[str, list[Any]]:  # fmt: skip
         from workbench.registry import make
 
         key = (spec, system, stamp)
         if self._controller is None or self._controller[0] != key:
             self._controller = (key, make(spec, system))
-        return _chunk_results(self._controller[1], system, seed, plant_torque, profiles, positions)
+        return _chunk_results(self._controller[1], system, seed, bound, profiles, positions)
 
 
 #: Namespace and name prefix of the kept workers.
@@ -284,7 +284,7 @@ def _remote() -> Any:
     return ray.remote(num_cpus=1)(_run_chunk)
 
 
-def submit_grid(spec: str, system: str, *, seed: int, plant_torque: float, backend: RayBackend,
+def submit_grid(spec: str, system: str, *, seed: int, bound: float, backend: RayBackend,
                 tests: Sequence[str] | None = None, perturbations: Sequence[Any] | None = None
                 ) -> PendingGrid:  # fmt: skip
     """Send the grid of ``spec`` as tasks; returns the `PendingGrid` that waits for them (so that several grids
@@ -296,20 +296,20 @@ def submit_grid(spec: str, system: str, *, seed: int, plant_torque: float, backe
     tests = tuple(tests) if tests is not None else TESTS
     check_tests(tests)
     profiles = list(perturbations) if perturbations is not None else perturbation_profiles(seed)
-    runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
+    runs = grid_scenarios(system, perturbations=profiles, bound=bound)
     positions = [i for i, r in enumerate(runs) if r.test in tests]
     shared = ray.put(profiles)
     if backend.keep_workers:
         pool = worker_pool(backend.max_retries)
         size = backend.chunk_size or max(1, -(-len(positions) // (2 * len(pool))))
         stamp, first = _spec_stamp(spec), next(_ROTATION)
-        futures = [pool[(first + i) % len(pool)].run_chunk.remote(spec, system, seed, plant_torque, shared, c, stamp)
+        futures = [pool[(first + i) % len(pool)].run_chunk.remote(spec, system, seed, bound, shared, c, stamp)
                    for i, c in enumerate(chunks(positions, size))]  # fmt: skip
         return PendingGrid(futures, system, seed, profiles)
     task = _remote().options(max_retries=backend.max_retries, retry_exceptions=False)
     workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
     size = backend.chunk_size or max(1, -(-len(positions) // (2 * workers)))
-    futures = [task.remote(spec, system, seed, plant_torque, shared, c) for c in chunks(positions, size)]
+    futures = [task.remote(spec, system, seed, bound, shared, c) for c in chunks(positions, size)]
     return PendingGrid(futures, system, seed, profiles)
 
 
@@ -317,11 +317,11 @@ def submit_grid(spec: str, system: str, *, seed: int, plant_torque: float, backe
 _ROTATION = itertools.count()
 
 
-def run_robustness_ray(spec: str, system: str, *, seed: int = 0, plant_torque: float = 6.0,
+def run_robustness_ray(spec: str, system: str, *, seed: int = 0, bound: float = 6.0,
                        backend: RayBackend | None = None, tests: Sequence[str] | None = None,
                        perturbations: Sequence[Any] | None = None) -> Any:  # fmt: skip
     """`workbench.suites.v2.grid.run_robustness` of a controller spec, on Ray (see the module docstring)."""
     backend = backend or RayBackend()
     with ray_session(backend):
-        return submit_grid(spec, system, seed=seed, plant_torque=plant_torque, backend=backend, tests=tests,
+        return submit_grid(spec, system, seed=seed, bound=bound, backend=backend, tests=tests,
                            perturbations=perturbations)()  # fmt: skip

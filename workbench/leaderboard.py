@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
+from workbench.models.systems import CARTPOLE, DOUBLE_PENDULUM, PlantModel
 from workbench.scores import final_score
 from workbench.statistics import mean_interval, paired_test
 
@@ -20,6 +21,8 @@ if TYPE_CHECKING:
     from rich.table import Table
 
 __all__ = [
+    "BOUND_COLUMN",
+    "CARTPOLE_BOUND_COLUMN",
     "CARTPOLE_COLUMNS",
     "CI_SUFFIX",
     "COLUMNS",
@@ -27,6 +30,7 @@ __all__ = [
     "INTERVAL_COLUMNS",
     "cartpole_leaderboard_frame",
     "cartpole_markdown",
+    "bound_column",
     "interval_digits",
     "leaderboard_frame",
     "seed_finals",
@@ -54,7 +58,14 @@ ROBUSTNESS_COLUMNS = {
     "perturbation": "Perturbations [%]",
     "overall": "Overall Robustness Score",
 }
-PROVENANCE_COLUMNS = ["Status", "Protocol", "Seeds", "Plant Torque [Nm]", "Config Hash", "Versions", "Platform",
+def bound_column(model: PlantModel) -> str:
+    """The board's header of the control bound, in the model's control unit: ``Bound [Nm]``, ``Bound [N]``."""
+    return f"Bound [{model.control_units[0]}]"
+
+
+#: The control bound's header on the double pendulum's boards and on the cart-pole's.
+BOUND_COLUMN, CARTPOLE_BOUND_COLUMN = bound_column(DOUBLE_PENDULUM), bound_column(CARTPOLE)
+PROVENANCE_COLUMNS = ["Status", "Protocol", "Seeds", BOUND_COLUMN, "Config Hash", "Versions", "Platform",
                       "Git Commit"]  # fmt: skip
 #: Our combined-disturbance test's successful runs [%] (`workbench.suites.v2.combined`, one seed; not official,
 #: not part of the final score); empty for a record computed without it and for the published rows.
@@ -110,7 +121,7 @@ def _row(record: dict[str, Any]) -> dict[str, Any]:
             math.nan, math.nan)  # fmt: skip
     combined = (record.get("combined") or {}).get("success_fraction") if ok else None
     row[COMBINED_COLUMN] = 100.0 * combined if combined is not None else math.nan
-    return row | _provenance_cells(record, "Plant Torque [Nm]", record.get("plant_torque"), "published")
+    return row | _provenance_cells(record, BOUND_COLUMN, record.get("bound"), "published")
 
 
 def _provenance_cells(record: dict[str, Any], bound_column: str, bound: Any, source_seeds: str) -> dict[str, Any]:
@@ -157,7 +168,7 @@ def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dic
 def to_markdown(frame: pd.DataFrame) -> str:
     """Markdown table with the official rounding: times, energy and costs 2 decimals, smoothness 3, scores 3,
     robustness percentages (and the combined test's) 1 decimal, each robustness figure as ``mean ± half-width``
-    of its 95 % interval; provenance columns other than status, seeds and plant torque are left to the CSV."""
+    of its 95 % interval; provenance columns other than status, seeds and the bound are left to the CSV."""
     shown = frame.drop(columns=["Protocol", "Config Hash", "Versions", "Platform", "Git Commit", "Next p"])
     rounding = {
         "Swingup Time [s]": 2,
@@ -211,7 +222,7 @@ CARTPOLE_SWINGUP_COLUMNS = {
 }
 CARTPOLE_COLUMNS = ["Rank", "Controller", "Source", *CARTPOLE_SWINGUP_COLUMNS.values(),
                     *[c for name in CARTPOLE_ROBUSTNESS_COLUMNS.values() for c in (name, name + CI_SUFFIX)],
-                    *[c if c != "Plant Torque [Nm]" else "Force Limit [N]" for c in PROVENANCE_COLUMNS]]  # fmt: skip
+                    *[c if c != BOUND_COLUMN else CARTPOLE_BOUND_COLUMN for c in PROVENANCE_COLUMNS]]  # fmt: skip
 
 
 def _cartpole_row(record: dict[str, Any]) -> dict[str, Any]:
@@ -227,7 +238,7 @@ def _cartpole_row(record: dict[str, Any]) -> dict[str, Any]:
         scale = 1.0 if key == "overall" else 100.0
         interval = mean_interval([scale * rob[key] for rob in per_seed.values()])
         row[name], row[name + CI_SUFFIX] = interval.mean, interval.half_width
-    return row | _provenance_cells(record, "Force Limit [N]", record.get("force_limit"), "-")
+    return row | _provenance_cells(record, CARTPOLE_BOUND_COLUMN, record.get("bound"), "-")
 
 
 def cartpole_leaderboard_frame(records: Sequence[dict[str, Any]]) -> pd.DataFrame:

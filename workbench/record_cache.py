@@ -272,14 +272,14 @@ def _hash_paths(paths: Iterable[Path]) -> str:
     return h.hexdigest()
 
 
-def controller_key(spec: str, *, system: str, seed: int | None, plant_torque: float, robustness: bool,
+def controller_key(spec: str, *, system: str, seed: int | None, bound: float, robustness: bool,
                    protocol: str) -> str:  # fmt: skip
     """Cache key of a part of a controller's record: what was asked (the dependencies are checked apart).
 
     ``protocol``: the protocol's version (and the part's name where one protocol has several parts); a
     registered entry's registration and a plug-in file's hash are part of the key.
     """
-    parts: dict[str, Any] = {"spec": spec, "system": system, "seed": seed, "plant_torque": plant_torque,
+    parts: dict[str, Any] = {"spec": spec, "system": system, "seed": seed, "bound": bound,
                              "robustness": robustness, "protocol": protocol}  # fmt: skip
     registration = registry.registration(spec)
     if registration is not None:

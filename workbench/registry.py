@@ -37,6 +37,7 @@ __all__ = [
     "ControllerSource",
     "RowName",
     "UnsupportedSystemError",
+    "bound_of",
     "build",
     "entry",
     "label",
@@ -45,7 +46,6 @@ __all__ = [
     "missing_files",
     "named",
     "names",
-    "plant_torque",
     "register",
     "registered",
     "registration",
@@ -95,7 +95,7 @@ class UnsupportedSystemError(UnknownControllerError):
     cart-pole, say); the message lists the registered controllers of that system."""
 
 
-DEFAULT_PLANT_TORQUE = 6.0
+DEFAULT_BOUND = 6.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -110,7 +110,7 @@ class ControllerEntry:
     systems : tuple of str
         Systems it is defined for (`workbench.models.systems.SYSTEMS` names; default the acrobot and the pendubot).
     description : str
-    plant_torque : float
+    bound : float
         Plant torque limit on the actuated joint [Nm] under which the v2 protocols run it: 6 for every v2 entry
         except the 3 Nm learned policies (as the published EvolSAC runs, spec 1.5). The cart-pole's protocols
         run every entry under the system's nominal force bound and do not read it.
@@ -125,7 +125,7 @@ class ControllerEntry:
     entry_point: str
     systems: tuple[str, ...] = SYSTEMS
     description: str = ""
-    plant_torque: float = DEFAULT_PLANT_TORQUE
+    bound: float = DEFAULT_BOUND
     data_files: tuple[str, ...] = ()
     suites: tuple[str, ...] = ()
 
@@ -143,7 +143,7 @@ def register(
     *,
     systems: tuple[str, ...] = SYSTEMS,
     description: str = "",
-    plant_torque: float = DEFAULT_PLANT_TORQUE,
+    bound: float = DEFAULT_BOUND,
     data_files: tuple[str, ...] = (),
     suites: tuple[str, ...] = (),
 ) -> None:
@@ -160,10 +160,10 @@ def register(
     if not systems:
         raise ConfigError(f"controller {name!r} must be defined for at least one system")
     systems = tuple(get_system(s).name for s in systems)  # UnknownSystemError with the known names
-    if not plant_torque > 0:
-        raise ConfigError(f"plant_torque must be > 0 Nm, got {plant_torque!r}")
+    if not bound > 0:
+        raise ConfigError(f"bound must be > 0 Nm, got {bound!r}")
     _REGISTRY[name] = ControllerEntry(name=name, entry_point=entry_point, systems=systems, description=description,
-                                      plant_torque=float(plant_torque), data_files=tuple(data_files),
+                                      bound=float(bound), data_files=tuple(data_files),
                                       suites=tuple(suites))  # fmt: skip
 
 
@@ -197,7 +197,7 @@ def entry(name: str) -> ControllerEntry:
     return _REGISTRY[name]
 
 
-def plant_torque(spec: ControllerSource, given: float | None = None) -> float:
+def bound_of(spec: ControllerSource, given: float | None = None) -> float:
     """The plant torque limit [Nm] a controller spec runs under: ``given`` when not None; else its registry
     entry's; for a policy file its action scale (the learned entries' convention,
     `workbench.controllers.sac.DEFAULT_TORQUE` unless the exported actor says otherwise); else (other
@@ -205,12 +205,12 @@ def plant_torque(spec: ControllerSource, given: float | None = None) -> float:
     if given is not None:
         return float(given)
     if not isinstance(spec, str):
-        return DEFAULT_PLANT_TORQUE
+        return DEFAULT_BOUND
     spec = spec_of(spec)
     _ensure_builtins()
     e = _REGISTRY.get(spec)
     if e is not None:
-        return e.plant_torque
+        return e.bound
     policy = _policy_file(spec)
     if policy is not None:
         from workbench.controllers.sac import DEFAULT_TORQUE, load_actor
@@ -218,7 +218,7 @@ def plant_torque(spec: ControllerSource, given: float | None = None) -> float:
         if policy.suffix.lower() == ".npz":
             return float(load_actor(policy).metadata.get("torque", DEFAULT_TORQUE))
         return DEFAULT_TORQUE
-    return DEFAULT_PLANT_TORQUE
+    return DEFAULT_BOUND
 
 
 def registration(spec: str) -> dict[str, Any] | None:
@@ -228,7 +228,7 @@ def registration(spec: str) -> dict[str, Any] | None:
     e = _REGISTRY.get(spec_of(spec))
     if e is None:
         return None
-    found = {"entry_point": e.entry_point, "systems": list(e.systems), "plant_torque": e.plant_torque,
+    found = {"entry_point": e.entry_point, "systems": list(e.systems), "bound": e.bound,
              "data_files": list(e.data_files)}  # fmt: skip
     return found | ({"suites": list(e.suites)} if e.suites else {})
 

@@ -22,6 +22,8 @@ from typing import Any
 import pandas as pd
 
 from workbench.leaderboard import (
+    BOUND_COLUMN,
+    CARTPOLE_BOUND_COLUMN,
     CARTPOLE_COLUMNS,
     CARTPOLE_ROBUSTNESS_COLUMNS,
     CARTPOLE_SWINGUP_COLUMNS,
@@ -51,11 +53,11 @@ _MAIN_COLUMNS = [
     COMBINED_COLUMN,
 ]
 _TABLE_COLUMNS = [*_MAIN_COLUMNS, "Source", *[c for c in PERFORMANCE_COLUMNS.values() if c != "RealAI Score"],
-                  "Seeds", "Plant Torque [Nm]", "Status"]  # fmt: skip
+                  "Seeds", BOUND_COLUMN, "Status"]  # fmt: skip
 #: Decimals of each number the site shows (the boards' markdown rounding, `workbench.leaderboard.to_markdown`).
 _DIGITS = {"Swingup Time [s]": 2, "Energy [J]": 2, "Torque Cost [N²m²]": 2, "Torque Smoothness [Nm]": 3,
-           "Velocity Cost [m²/s²]": 2, "RealAI Score": 3, COMBINED_COLUMN: 1, "Plant Torque [Nm]": 1,
-           "Swing-up Time [s]": 2, "Final Tip Distance [m]": 3, "Max Cart Excursion [m]": 2, "Force Limit [N]": 1,
+           "Velocity Cost [m²/s²]": 2, "RealAI Score": 3, COMBINED_COLUMN: 1, BOUND_COLUMN: 1,
+           "Swing-up Time [s]": 2, "Final Tip Distance [m]": 3, "Max Cart Excursion [m]": 2, CARTPOLE_BOUND_COLUMN: 1,
            **{c: interval_digits(c) for c in INTERVAL_COLUMNS},
            **{c: 3 if c == "Overall Robustness" else 1 for c in CARTPOLE_ROBUSTNESS_COLUMNS.values()}}  # fmt: skip
 _SUCCESS_COLUMNS = ("Swingup Success", "Swing-up Success")
@@ -317,7 +319,7 @@ def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_ro
                 "runs end balanced (our combined-disturbance test, not official, not in the final score; "
                 f"<code>workbench robustness --protocol combined</code>, seed {_esc(combined['seed'])}).</p>"
             )
-        bound = ("plant torque [Nm]", record.get("plant_torque"))
+        bound = ("bound [Nm]", record.get("bound"))
     else:
         summary = ""
         swingup = record.get("swingup") or {}
@@ -328,7 +330,7 @@ def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_ro
         robustness = "<h2>Robustness per seed (our cart-pole grid, 84 runs a seed)</h2>" + _seed_table(
             record, CARTPOLE_ROBUSTNESS_COLUMNS, frame_row, v2=False
         )
-        bound = ("force limit [N]", record.get("force_limit"))
+        bound = ("bound [N]", record.get("bound"))
     config = {"spec": name, bound[0]: bound[1], "protocol": record.get("protocol"),
               "config hash": record.get("key", "")[:12], **info}  # fmt: skip
     seeds = record.get("robustness_seeds") or {}

@@ -15,7 +15,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from workbench.errors import WorkbenchError
-from workbench.models.systems import SYSTEMS
+from workbench.models.systems import CARTPOLE, DOUBLE_PENDULUM, SYSTEMS
 from workbench.progress import LineProgress, display
 
 app = typer.Typer(
@@ -72,6 +72,15 @@ KeepOpt = Annotated[
     ),
 ]
 SystemOpt = Annotated[str, typer.Option("--system", "-s", help=f"one of: {', '.join(SYSTEMS)}")]
+#: The control bound of the actuated component, in the model's control unit.
+BoundOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--bound",
+        help=f"control bound of the actuated component [{DOUBLE_PENDULUM.control_units[0]} on the acrobot and "
+        f"pendubot, {CARTPOLE.control_units[0]} on the cart-pole] (default: the entry's, 6 or 3 Nm; 2.5 N)",
+    ),
+]
 #: The systems of the double pendulum's commands (trajectory optimisation): the acrobot and the pendubot.
 PendulumSystemOpt = Annotated[Literal["acrobot", "pendubot"], typer.Option("--system", "-s", help="the system")]
 ControllerOpt = Annotated[
@@ -178,6 +187,6 @@ def progress_display(*, lines: bool = False) -> Any:
     return display(err, lines=lines)
 
 
-__all__ = ["DEFAULT_SEEDS", "AddressOpt", "BackendOpt", "ChunkOpt", "ControllerOpt", "KeepOpt", "LineProgress",
+__all__ = ["DEFAULT_SEEDS", "AddressOpt", "BackendOpt", "BoundOpt", "ChunkOpt", "ControllerOpt", "KeepOpt", "LineProgress",
            "PendulumSystemOpt", "SystemOpt", "app", "criteria_table", "err", "invocation", "out", "plain", "polish",
            "progress_display", "ray_backend", "say", "user_errors", "write_results"]  # fmt: skip

@@ -20,6 +20,7 @@ from workbench.cli.common import (
     DEFAULT_SEEDS,
     AddressOpt,
     BackendOpt,
+    BoundOpt,
     ChunkOpt,
     ControllerOpt,
     KeepOpt,
@@ -69,9 +70,7 @@ def simulate(
     controller: ControllerOpt,
     csv: Annotated[Path | None, typer.Option(help="write the trajectory in the official CSV format")] = None,
     plot: Annotated[Path | None, typer.Option(help="write a time-series plot (PNG)")] = None,
-    plant_torque: Annotated[
-        float | None, typer.Option(help="plant torque limit on the actuated joint [Nm] (default: the entry's, 6 or 3)")
-    ] = None,
+    bound: BoundOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the criteria as JSON")] = False,
 ) -> None:
     """Simulate a controller under the v2 performance protocol and score it (the cart-pole: its swing-up
@@ -89,7 +88,7 @@ def simulate(
             def step(_: str, done: int, total: int) -> None:
                 bar.update(task, completed=done, total=total)
 
-            result = api.score(controller, target.name, plant_torque=plant_torque, progress=step)
+            result = api.score(controller, target.name, bound=bound, progress=step)
         traj = result.trajectory
         if csv is not None:
             write_trajectory_csv(traj, csv, model=target.model)
@@ -115,9 +114,7 @@ def robustness(
     perturbations: Annotated[
         Path | None, typer.Option(help="JSON with mu, sigma, amplitude (50, 2, 3) to replay instead of drawing")
     ] = None,
-    plant_torque: Annotated[
-        float | None, typer.Option(help="plant torque limit on the actuated joint [Nm] (default: the entry's, 6 or 3)")
-    ] = None,
+    bound: BoundOpt = None,
     json_out: Annotated[Path | None, typer.Option("--json", help="write sub-scores and per-run results")] = None,
     backend: BackendOpt = "local",
     address: AddressOpt = None,
@@ -147,7 +144,7 @@ def robustness(
             raise WorkbenchError("--perturbations replays one set of profiles: give one --seed, not --seeds")
         profiles = load_profiles(perturbations) if perturbations is not None else None
         ray = ray_backend(backend, address, chunk_size, keep_workers)
-        bound = suite.bound(controller, target, plant_torque)
+        bound = suite.bound(controller, target, bound)
         if ray is not None:  # the workers build it (a spec they cannot build raises its typed error here)
             results = suite.robustness_on_ray(controller, target, seed_list, bound, profiles, ray)
         else:
@@ -175,7 +172,7 @@ def _local_robustness(ctrl: Any, system: str, seeds: tuple[int, ...], bound: flo
                     tasks[task] = bar.add_task(f"seed {s}: {task}", total=total)
                 bar.update(tasks[task], completed=done, total=total)
 
-            results[s] = api.robustness(ctrl, system, seed=s, plant_torque=bound, perturbations=profiles,
+            results[s] = api.robustness(ctrl, system, seed=s, bound=bound, perturbations=profiles,
                                         progress=step, protocol=protocol)  # fmt: skip
     return results
 
@@ -307,9 +304,7 @@ def compare_command(
 def check_command(
     system: SystemOpt,
     controller: ControllerOpt,
-    plant_torque: Annotated[
-        float | None, typer.Option(help="plant torque limit on the actuated joint [Nm] (default: the entry's, 6 or 3)")
-    ] = None,
+    bound: BoundOpt = None,
     max_ms: Annotated[
         float | None, typer.Option("--max-ms", help="fail when a call takes longer than this on average [ms]")
     ] = None,
@@ -319,7 +314,7 @@ def check_command(
     from workbench.check import check_controller
 
     with user_errors():
-        report = check_controller(controller, system, plant_torque=plant_torque, seed=seed,
+        report = check_controller(controller, system, bound=bound, seed=seed,
                                   max_seconds_per_call=None if max_ms is None else max_ms / 1e3)  # fmt: skip
     table = Table(title=f"{controller} on the {system}: {'PASS' if report.passed else 'FAIL'}")
     table.add_column("check")

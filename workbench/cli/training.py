@@ -244,7 +244,7 @@ def finetune_evolsac_command(
     keep_every: Annotated[
         int, typer.Option(help="keep every N-th generation's centre for 'finetune select' (0: none)")
     ] = 25,
-    plant_torque: Annotated[
+    bound: Annotated[
         float | None,
         typer.Option(help="plant torque limit in the fitness [Nm] (default: a resumed run's, else 3 as ranked)"),
     ] = None,
@@ -276,17 +276,17 @@ def finetune_evolsac_command(
                 noise = float(action_noise)
             except ValueError:
                 raise WorkbenchError(f"--action-noise must be a number or 'auto', got {action_noise!r}") from None
-        if plant_torque is None:
+        if bound is None:
             if resume and stored.is_file():  # runs made before the option ran under 6 Nm
-                plant_torque = float(json.loads(stored.read_text()).get("plant_torque", 6.0))
+                bound = float(json.loads(stored.read_text()).get("plant_torque", 6.0))
             else:
                 from workbench.controllers.sac import DEFAULT_TORQUE
 
-                plant_torque = DEFAULT_TORQUE
+                bound = DEFAULT_TORQUE
         config = EvolSACConfig(
             system=system, generations=generations, popsize=popsize, sigma=sigma, objective=objective,  # type: ignore[arg-type]
             parameters=parameters, action_noise=noise, robust_conditions=robust_conditions,  # type: ignore[arg-type]
-            resample_conditions=resample_conditions, seed=seed, plant_torque=plant_torque,
+            resample_conditions=resample_conditions, seed=seed, plant_torque=bound,
         )  # fmt: skip
         best = finetune_evolsac(config, from_, out, resume=resume, progress_bar=err.is_terminal, command=invocation(),
                                 threads=threads, keep_every=keep_every, backend=ray)  # fmt: skip
@@ -297,7 +297,7 @@ def finetune_evolsac_command(
 def finetune_select_command(
     run: Annotated[Path, typer.Argument(help="output directory of 'finetune evolsac' or 'train sac'")],
     seed: Annotated[int, typer.Option(help="seed of the robustness grid")] = 0,
-    plant_torque: Annotated[
+    bound: Annotated[
         float | None, typer.Option(help="plant torque limit [Nm] (default: the actor's action scale, 3)")
     ] = None,
     every: Annotated[int, typer.Option(help="score every N-th kept actor (and the last): a coarse first pass")] = 1,
@@ -318,7 +318,7 @@ def finetune_select_command(
                 label = f"{key} {at}" if at >= 0 else "done"
                 bar.update(task, completed=done, total=total, description=label)
 
-            rows = select_centres(run, seed=seed, plant_torque=plant_torque, every=every, since=since, progress=step)
+            rows = select_centres(run, seed=seed, plant_torque=bound, every=every, since=since, progress=step)
         top = best_selected(rows, key)
     table = Table(title=f"{run}: kept actors, v2 protocols (seed {seed})")
     for col in (key, "performance", "robustness", "final"):

@@ -98,7 +98,7 @@ class CompareJob:
 
     def key(self, spec: str, bound: float, *, seed: int | None, robustness: bool, protocol: str) -> str:
         """The cache key of one part of ``spec``'s record (`workbench.record_cache.controller_key`)."""
-        return controller_key(spec, system=self.system, seed=seed, plant_torque=bound, robustness=robustness,
+        return controller_key(spec, system=self.system, seed=seed, bound=bound, robustness=robustness,
                               protocol=protocol)  # fmt: skip
 
     def reuse(self, part: Part, built: Built, cached: bool) -> tuple[dict[str, Any], bool]:

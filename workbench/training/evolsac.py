@@ -186,7 +186,7 @@ def robust_conditions(
     Perturbation profiles are those of ``seed``. ``runs``: the grid (`grid_scenarios`), if already built.
     """
     if runs is None:
-        runs = grid_scenarios(system, perturbations=perturbation_profiles(seed), plant_torque=plant_torque)
+        runs = grid_scenarios(system, perturbations=perturbation_profiles(seed), bound=plant_torque)
     key = (7,) if generation is None else (7, int(generation))
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
     pools = {t: list(rng.permutation([i for i, r in enumerate(runs) if r.test == t])) for t in TESTS}
@@ -219,7 +219,7 @@ class PopulationFitness:
         self._grid = None
         if config.objective == "robust":
             self._grid = grid_scenarios(config.system, perturbations=perturbation_profiles(config.seed),
-                                        plant_torque=config.plant_torque)  # fmt: skip
+                                        bound=config.plant_torque)  # fmt: skip
         self.keys, self.scenarios = self._draw(None)  # the fixed sample (with resampling: its size)
         meta = layout.base.metadata
         self.torque = float(meta.get("torque", 3.0))

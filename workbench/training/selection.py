@@ -156,8 +156,8 @@ def select_centres(
             continue
         done.add(g)
         controller = SACController(actor, system)
-        perf = run_performance(controller, system, plant_torque=torque).criteria
-        rob = run_robustness(controller, system, seed=seed, plant_torque=torque).scores
+        perf = run_performance(controller, system, bound=torque).criteria
+        rob = run_robustness(controller, system, seed=seed, bound=torque).scores
         row: dict[str, Any] = {key: g, "seed": seed, "plant_torque": torque, "performance": perf.score,
                                "swingup_time": perf.swingup_time, "robustness": rob.overall,
                                "final": final_score(perf.score, rob.overall),

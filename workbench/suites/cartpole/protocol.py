@@ -83,8 +83,8 @@ def _system(system: str | System) -> System:
     return target
 
 
-def swingup_scenario(system: str | System = "cartpole", force_limit: float | None = None) -> Scenario:
-    """The swing-up protocol's plant: the system's nominal cart-pole under ``force_limit`` [N] (None: 2.5 N).
+def swingup_scenario(system: str | System = "cartpole", bound: float | None = None) -> Scenario:
+    """The swing-up protocol's plant: the system's nominal cart-pole under ``bound`` [N] (None: 2.5 N).
 
     Raises
     ------
@@ -92,7 +92,7 @@ def swingup_scenario(system: str | System = "cartpole", force_limit: float | Non
         ``system`` has no ``cartpole-swingup`` protocol (the double pendulum).
     """
     target = _system(system)
-    return Scenario(plant=target.nominal_parameters(force_limit), actuation="full", label=CARTPOLE_SWINGUP)
+    return Scenario(plant=target.nominal_parameters(bound), actuation="full", label=CARTPOLE_SWINGUP)
 
 
 def swingup_config(system: str | System = "cartpole") -> SimulationConfig:
@@ -162,7 +162,7 @@ class SwingupResult(ResultView):
         States on the grid [m, rad, m/s, rad/s].
     tip_distance : ndarray, shape (K,)
         Distance of the pole tip to the upright tip on the grid [m].
-    force_limit : float
+    bound : float
         Force bound of the plant [N].
     pole_length : float
         Pole length ``L`` of the plant [m] (the tip of the score).
@@ -174,7 +174,7 @@ class SwingupResult(ResultView):
     times: np.ndarray
     states: np.ndarray
     tip_distance: np.ndarray
-    force_limit: float
+    bound: float
     pole_length: float
 
     @property
@@ -190,7 +190,7 @@ class SwingupResult(ResultView):
     def as_dict(self) -> dict[str, Any]:
         """Swing-up time (None without a swing-up), success, force bound, final tip distance, failure."""
         return {"swingup_time": self.swingup_time if self.success else None, "success": self.success,
-                "force_limit": self.force_limit, "final_tip_distance": float(self.tip_distance[-1]),
+                "bound": self.bound, "final_tip_distance": float(self.tip_distance[-1]),
                 "max_cart_excursion": float(np.abs(self.states[:, 0]).max()),
                 "failure": self.trajectory.failure}  # fmt: skip
 
@@ -223,7 +223,7 @@ def score_swingup(traj: Trajectory, params: CartPoleParameters, system: str | Sy
     if traj.failure is not None:
         score = math.inf
     return SwingupResult(system=target.name, swingup_time=score, trajectory=traj, times=times, states=states,
-                         tip_distance=tip_distance(states, params.L), force_limit=params.force_limit,
+                         tip_distance=tip_distance(states, params.L), bound=params.force_limit,
                          pole_length=params.L)  # fmt: skip
 
 
@@ -231,7 +231,7 @@ def run_swingup(
     controller: Any,
     system: str | System = "cartpole",
     *,
-    force_limit: float | None = None,
+    bound: float | None = None,
     progress: Callable[[int, int], None] | None = None,
     backend: str = "auto",
 ) -> SwingupResult:
@@ -243,19 +243,19 @@ def run_swingup(
         Returns the cart force, shape (1,) [N] (a batch controller: (B, 1)), from ``[s, theta, ds, dtheta]``.
     system : str or System
         A system with the ``cartpole-swingup`` protocol.
-    force_limit : float, optional
+    bound : float, optional
         Force bound of the plant [N] (None: the system's nominal 2.5 N).
     progress : callable, optional
         ``progress(steps_done, n_steps)``.
     """
-    scenario = swingup_scenario(system, force_limit)
+    scenario = swingup_scenario(system, bound)
     rollouts = simulate(controller, scenario, config=swingup_config(system), progress=progress,
                         backend=backend)  # type: ignore[arg-type]  # fmt: skip
     return score_swingup(rollouts[0], scenario.plant, system)  # type: ignore[arg-type]
 
 
 def time_optimal_reference(
-    system: str | System = "cartpole", force_limit: float | None = None
+    system: str | System = "cartpole", bound: float | None = None
 ) -> tuple[SwingupResult, float]:
     """The physical limit of the score: the time-optimal swing-up (`workbench.controllers.min_time.cartpole_min_time`,
     hanging at rest to upright at rest over the origin under the force bound) scored like an entry.
@@ -275,7 +275,7 @@ def time_optimal_reference(
     from workbench.trajectory import Trajectory
 
     target = _system(system)
-    params = target.nominal_parameters(force_limit)
+    params = target.nominal_parameters(bound)
     solution = cartpole_min_time(params)
     times, _ = time_grid(swingup_config(target))
     n = solution.u.shape[0]
@@ -287,7 +287,7 @@ def time_optimal_reference(
 
 
 def score_limit_reference(
-    system: str | System = "cartpole", force_limit: float | None = None
+    system: str | System = "cartpole", bound: float | None = None
 ) -> tuple[SwingupResult, Any]:
     """The physical limit of the score: the earliest grid time from which the tip can stay in the ball
     (`workbench.controllers.cartpole_score_limit.cartpole_score_limit`), its forces replayed open loop through the
@@ -306,10 +306,10 @@ def score_limit_reference(
     from workbench.controllers.trajectory import OpenLoop
 
     target = _system(system)
-    params = target.nominal_parameters(force_limit)
+    params = target.nominal_parameters(bound)
     config = ScoreLimitConfig(dt=target.dt, horizon=target.horizon)
     limit = cartpole_score_limit(params, config)
-    return run_swingup(OpenLoop(limit.u, config.dt), target, force_limit=force_limit), limit
+    return run_swingup(OpenLoop(limit.u, config.dt), target, bound=bound), limit
 
 
 # -- our robustness grid ---------------------------------------------------------------------------------------
@@ -359,10 +359,10 @@ def _disturbances(factor: str, value: float, dt: float) -> Disturbances:
     return Disturbances()
 
 
-def grid_runs(system: str | System = "cartpole", force_limit: float | None = None) -> list[GridRun]:
+def grid_runs(system: str | System = "cartpole", bound: float | None = None) -> list[GridRun]:
     """The grid's runs in order: each factor's values (the noise factors' repeated `N_REPETITIONS` times)."""
     target = _system(system)
-    nominal = target.nominal_parameters(force_limit)
+    nominal = target.nominal_parameters(bound)
     runs = []
     for factor in FACTORS:
         reps = N_REPETITIONS if factor in NOISE_FACTORS else 1
@@ -394,7 +394,7 @@ class CartPoleRobustnessResult(ResultView):
 
     system: str
     seed: int
-    force_limit: float
+    bound: float
     runs: tuple[SwingupRun, ...]
 
     @property
@@ -422,7 +422,7 @@ class CartPoleRobustnessResult(ResultView):
         return self.summary()
 
     def identity(self) -> dict[str, Any]:
-        return {"system": self.system, "seed": self.seed, "force_limit": self.force_limit}
+        return {"system": self.system, "seed": self.seed, "bound": self.bound}
 
     def counts(self) -> str:
         return run_counts(self.runs)
@@ -430,7 +430,7 @@ class CartPoleRobustnessResult(ResultView):
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: protocol, seed, scores and the per-run results."""
         return {"protocol": ROBUSTNESS_VERSION, "system": self.system, "seed": self.seed,
-                "force_limit": self.force_limit, "scores": self.scores,
+                "bound": self.bound, "scores": self.scores,
                 "runs": [{**asdict(r), "test": r.factor} for r in self.runs]}  # fmt: skip
 
     def to_frame(self) -> pd.DataFrame:
@@ -451,7 +451,7 @@ def run_cartpole_robustness(
     system: str | System = "cartpole",
     *,
     seed: int = 0,
-    force_limit: float | None = None,
+    bound: float | None = None,
     factors: Sequence[str] = FACTORS,
     progress: Callable[[int, int], None] | None = None,
     backend: str = "auto",
@@ -464,7 +464,7 @@ def run_cartpole_robustness(
         Batch or scalar controller returning the cart force [N].
     seed : int
         Seed of the noise (run ``i`` draws from ``SeedSequence(seed, spawn_key=(i, stream))``).
-    force_limit : float, optional
+    bound : float, optional
         Force bound of every plant [N] (None: the nominal 2.5 N).
     factors : sequence of str
         Subset of `FACTORS` (the others score NaN and stay out of the overall mean).
@@ -475,7 +475,7 @@ def run_cartpole_robustness(
     if unknown:
         raise ConfigError(f"unknown cart-pole robustness factor(s) {unknown}; known: {', '.join(FACTORS)}")
     target = _system(system)
-    runs = grid_runs(target, force_limit)
+    runs = grid_runs(target, bound)
     positions = [i for i, r in enumerate(runs) if r.test in factors]
     rollouts = simulate_runs(controller, runs, positions, seed=seed, config=swingup_config(target),
                              progress=progress, backend=backend)  # fmt: skip
@@ -485,5 +485,5 @@ def run_cartpole_robustness(
         scored = score_swingup(rollouts[k], run.scenario.plant, target)  # type: ignore[arg-type]
         time = scored.swingup_time if scored.success else None
         results.append(SwingupRun(run.test, run.value, run.repetition, scored.success, time, rollouts.failures[k]))
-    bound = target.nominal_parameters(force_limit).force_limit
-    return CartPoleRobustnessResult(system=target.name, seed=seed, force_limit=bound, runs=tuple(results))
+    bound = target.nominal_parameters(bound).force_limit
+    return CartPoleRobustnessResult(system=target.name, seed=seed, bound=bound, runs=tuple(results))

@@ -55,7 +55,7 @@ class CartPoleSwingupProtocol:
         Episode length ``T`` [s].
     threshold : float
         Radius of the ball around the upright tip [m] (the tip must be strictly inside).
-    force_limit : float
+    bound : float
         Bound on the cart force [N].
     """
 
@@ -63,10 +63,10 @@ class CartPoleSwingupProtocol:
     dt: float = 0.05
     t_final: float = 3.0
     threshold: float = 0.1
-    force_limit: float = 2.5
+    bound: float = 2.5
 
     def __post_init__(self) -> None:
-        for field_name in ("dt", "t_final", "threshold", "force_limit"):
+        for field_name in ("dt", "t_final", "threshold", "bound"):
             value = getattr(self, field_name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"{field_name} of the cart-pole protocol must be a finite number > 0, got {value!r}")

@@ -79,7 +79,7 @@ def _swingup_part(built: Built, spec: str, target: System, bound: float, folder:
                   ) -> dict[str, Any]:  # fmt: skip
     from workbench.suites.cartpole.protocol import run_swingup
 
-    result = run_swingup(built.get(), target, force_limit=bound,
+    result = run_swingup(built.get(), target, bound=bound,
                          progress=(lambda d, t: report("swing-up", d, t)) if report else None)  # fmt: skip
     _write_swingup(result, folder, f"{spec} on the {target.name} ({SWINGUP_VERSION})")
     part: dict[str, Any] = {"swingup": result.as_dict()}
@@ -92,7 +92,7 @@ def _grid_part(built: Built, target: System, seed: int, bound: float, folder: Pa
                ) -> dict[str, Any]:  # fmt: skip
     from workbench.suites.cartpole.protocol import run_cartpole_robustness
 
-    result = run_cartpole_robustness(built.get(), target, seed=seed, force_limit=bound,
+    result = run_cartpole_robustness(built.get(), target, seed=seed, bound=bound,
                                      progress=(lambda d, t: report(f"robustness seed {seed}", d, t)) if report
                                      else None)  # fmt: skip
     data = json.dumps(result.to_json()).encode()
@@ -115,7 +115,7 @@ class CartPoleSuite(Suite):
 
     name = SWINGUP_VERSION
     key = "cartpole"
-    bound_label = "force limit [N]"
+    bound_label = "bound [N]"
     robustness_protocols = ("v2", ROBUSTNESS_VERSION)  # "v2": the CLI's default name, our grid here
     reference_names = (REFERENCE,)
 
@@ -133,7 +133,7 @@ class CartPoleSuite(Suite):
               progress: Callable[[int, int], None] | None = None) -> SwingupResult:  # fmt: skip
         from workbench.suites.cartpole.protocol import run_swingup
 
-        return run_swingup(controller, target, force_limit=bound, progress=progress)
+        return run_swingup(controller, target, bound=bound, progress=progress)
 
     def score_trajectory(self, trajectory: Trajectory, target: System, bound: float | None) -> SwingupResult:
         from workbench.suites.cartpole.protocol import score_swingup
@@ -158,7 +158,7 @@ class CartPoleSuite(Suite):
 
         self.check_robustness(protocol, perturbations=perturbations is not None, ray=False)
         report = (lambda done, total: progress("grid", done, total)) if progress else None
-        return run_cartpole_robustness(controller, target, seed=seed, force_limit=bound, progress=report)
+        return run_cartpole_robustness(controller, target, seed=seed, bound=bound, progress=report)
 
     def check_robustness(self, protocol: str, *, perturbations: bool, ray: bool) -> None:
         if protocol not in self.robustness_protocols or perturbations or ray:
@@ -182,7 +182,7 @@ class CartPoleSuite(Suite):
             job.reporter(spec)  # fmt: skip
         key = job.key(spec, bound, seed=None, robustness=False, protocol=SWINGUP_VERSION)
         record: Record = {"controller": spec, "system": target.name, "protocol": SWINGUP_VERSION,
-                          "robustness_protocol": ROBUSTNESS_VERSION, "force_limit": bound, "key": key}  # fmt: skip
+                          "robustness_protocol": ROBUSTNESS_VERSION, "bound": bound, "key": key}  # fmt: skip
         work = partial(_swingup_part, built, spec, target, bound, folder, report)
         part, fresh = job.reuse(Part(job.base / "cache" / f"{slug(spec)}.json", key, _SWINGUP_CODE, work,
                                      lambda p: "swingup_failure" not in p), built, cached)  # fmt: skip
@@ -211,7 +211,7 @@ class CartPoleSuite(Suite):
         return record, fresh
 
     def failed(self, spec: str, bound: float | None, job: CompareJob, status: str, error: str) -> Record:
-        return {"controller": spec, "system": job.system, "protocol": SWINGUP_VERSION, "force_limit": bound,
+        return {"controller": spec, "system": job.system, "protocol": SWINGUP_VERSION, "bound": bound,
                 "status": status, "error": error, "seeds": []}  # fmt: skip
 
     def references(self, job: CompareJob) -> list[tuple[Record, bool]]:
@@ -224,7 +224,7 @@ class CartPoleSuite(Suite):
         part, fresh = job.reuse(Part(job.base / "cache" / f"{slug(REFERENCE)}.json", key, _GRID_CODE, work), built,
                                 True)  # fmt: skip
         record = {"controller": REFERENCE, "source": "reference", "system": target.name, "protocol": SWINGUP_VERSION,
-                  "force_limit": bound, "key": key, "status": "ok", "seeds": [], "t_star": part["t_star"],
+                  "bound": bound, "key": key, "status": "ok", "seeds": [], "t_star": part["t_star"],
                   "t_star_score": part["t_star_score"],
                   **{k: part[k] for k in ("swingup", "provenance", "dependencies")}}  # fmt: skip
         return [(record, fresh)]

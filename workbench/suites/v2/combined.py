@@ -163,9 +163,9 @@ class _Conditions:
     perturbation: PerturbationProfile
 
 
-def _draw(system: str, seed: int, i: int, config: CombinedConfig, plant_torque: float) -> _Conditions:
+def _draw(system: str, seed: int, i: int, config: CombinedConfig, bound: float) -> _Conditions:
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(CONDITIONS_KEY, i)))
-    nominal = v2_parameters(system, plant_torque)
+    nominal = v2_parameters(system, bound)
     drawn = {}
     for name in MODEL_TESTS:  # drawn in the grid's order, applied in _APPLY_ORDER
         values = model_parameter_values(name, nominal)
@@ -190,7 +190,7 @@ def _draw(system: str, seed: int, i: int, config: CombinedConfig, plant_torque: 
     )
 
 
-def combined_runs(system: str, *, seed: int = 0, config: CombinedConfig | None = None, plant_torque: float = 6.0
+def combined_runs(system: str, *, seed: int = 0, config: CombinedConfig | None = None, bound: float = 6.0
                   ) -> list[tuple[_Conditions, Scenario]]:  # fmt: skip
     """The drawn conditions of every run and its scenario (robustness plant: actuation selection matrix)."""
     get_system(system).require_protocol(COMBINED)
@@ -200,7 +200,7 @@ def combined_runs(system: str, *, seed: int = 0, config: CombinedConfig | None =
     active = actuated_joint(system)
     out = []
     for i in range(config.runs):
-        c = _draw(system, seed, i, config, plant_torque)
+        c = _draw(system, seed, i, config, bound)
         torque_noise = [0.0, 0.0]
         torque_noise[active] = c.torque_noise
         dist = Disturbances(
@@ -221,7 +221,7 @@ def run_combined(
     *,
     seed: int = 0,
     config: CombinedConfig | None = None,
-    plant_torque: float = 6.0,
+    bound: float = 6.0,
     progress: Callable[[int, int], None] | None = None,
     backend: str = "auto",
 ) -> CombinedResult:
@@ -237,7 +237,7 @@ def run_combined(
     config : CombinedConfig, optional
         Default: 200 runs, a quarter of the grid's model ranges, velocity noise 0-0.1 rad/s, torque noise
         0-0.2 Nm, delay 0-3 steps (0-6 ms), responsiveness 0.9-1.1, one v2 perturbation profile per run.
-    plant_torque : float
+    bound : float
         Plant torque limit on the actuated joint [Nm].
     progress : callable, optional
         ``progress(steps_done, n_steps)``.
@@ -246,7 +246,7 @@ def run_combined(
     """
     system = check_system(system)
     config = config if config is not None else CombinedConfig()
-    drawn = combined_runs(system, seed=seed, config=config, plant_torque=plant_torque)
+    drawn = combined_runs(system, seed=seed, config=config, bound=bound)
     rollouts = simulate(controller, [s for _, s in drawn], config=SimulationConfig(), seed=seed, progress=progress,
                         backend=backend, seed_keys=[NOISE_KEY_OFFSET + i for i in range(len(drawn))])  # type: ignore[arg-type]  # fmt: skip
     ok = final_state_success(rollouts.x_final) & np.array([f is None for f in rollouts.failures])

@@ -106,10 +106,10 @@ class GridRun:
 
 
 def grid_scenarios(
-    system: str, *, perturbations: Sequence[PerturbationProfile], plant_torque: float = 6.0
+    system: str, *, perturbations: Sequence[PerturbationProfile], bound: float = 6.0
 ) -> list[GridRun]:
     """The 722 runs of the grid, in the protocol's order (model, noises, responsiveness, delay, perturbations)."""
-    nominal = v2_parameters(system, plant_torque)
+    nominal = v2_parameters(system, bound)
     (active,) = get_system(system).actuated
     runs: list[GridRun] = []
 
@@ -239,7 +239,7 @@ def run_robustness(
     *,
     seed: int = 0,
     perturbations: Sequence[PerturbationProfile] | None = None,
-    plant_torque: float = 6.0,
+    bound: float = 6.0,
     tests: Sequence[str] = TESTS,
     progress: Callable[[str, int, int], None] | None = None,
     backend: str = "auto",
@@ -256,7 +256,7 @@ def run_robustness(
         of grid run ``i`` (in protocol order) draws from ``SeedSequence(seed, spawn_key=(i, stream))``.
     perturbations : sequence of 50 PerturbationProfile, optional
         Replay given profiles (e.g. the published ones) instead of drawing them.
-    plant_torque : float
+    bound : float
         Plant torque limit on the actuated joint [Nm] (6; the published EvolSAC runs used 3, spec 1.5).
     tests : sequence of str
         Subset of `TESTS` to run (all by default; sub-scores of skipped tests are NaN).
@@ -267,7 +267,7 @@ def run_robustness(
     get_system(system).require_protocol(AI_OLYMPICS_V2)
     check_tests(tests)
     profiles = list(perturbations) if perturbations is not None else perturbation_profiles(seed)
-    runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
+    runs = grid_scenarios(system, perturbations=profiles, bound=bound)
     results: list[RunResult] = []
     for test in TESTS:
         if test not in tests:

@@ -18,7 +18,7 @@ __all__ = ["PROTOCOL_VERSION", "PerformanceResult", "performance_scenario", "run
 PROTOCOL_VERSION = AI_OLYMPICS_V2
 
 
-def performance_scenario(system: str, plant_torque: float = 6.0) -> Scenario:
+def performance_scenario(system: str, bound: float = 6.0) -> Scenario:
     """The performance leaderboard's plant: v2 nominal model, B = identity, passive torque clipped to 0.
 
     Raises
@@ -27,7 +27,7 @@ def performance_scenario(system: str, plant_torque: float = 6.0) -> Scenario:
         ``system`` (the cart-pole) has no v2 performance protocol.
     """
     get_system(system).require_protocol(AI_OLYMPICS_V2)
-    return Scenario(plant=v2_parameters(check_system(system), plant_torque), actuation="full", label="performance")
+    return Scenario(plant=v2_parameters(check_system(system), bound), actuation="full", label="performance")
 
 
 @dataclass(frozen=True, repr=False)
@@ -61,15 +61,15 @@ def run_performance(
     controller: Any,
     system: str,
     *,
-    plant_torque: float = 6.0,
+    bound: float = 6.0,
     progress: Callable[[int, int], None] | None = None,
 ) -> PerformanceResult:
     """Simulate ``controller`` under the v2 performance protocol and score it.
 
-    10 s from the hanging state at dt 0.002 s with RK4 (5000 steps), plant limit ``plant_torque`` [Nm] on the
+    10 s from the hanging state at dt 0.002 s with RK4 (5000 steps), plant limit ``bound`` [Nm] on the
     actuated joint (6; the published EvolSAC runs used 3, spec 1.5).
     """
-    scenario = performance_scenario(system, plant_torque)
+    scenario = performance_scenario(system, bound)
     rollouts = simulate(controller, scenario, config=SimulationConfig(), progress=progress)
     traj = rollouts[0]
     params = as_double_pendulum(scenario.plant)

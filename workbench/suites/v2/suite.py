@@ -79,7 +79,7 @@ def _performance_part(built: Built, spec: str, system: str, torque: float, folde
     from workbench.suites.v2.performance import run_performance
     from workbench.trajectory import write_trajectory_csv
 
-    perf = run_performance(built.get(), system, plant_torque=torque,
+    perf = run_performance(built.get(), system, bound=torque,
                            progress=(lambda d, t: report("performance", d, t)) if report else None)  # fmt: skip
     traj = perf.trajectory
     write_trajectory_csv(traj, folder / "trajectory.csv.gz")  # the official CSV, gzip-compressed
@@ -102,7 +102,7 @@ def _grid(built: Built, system: str, seed: int, torque: float, tests: Sequence[s
         built.get()  # the controller's modules and files are this part's dependencies, as for a local grid
         return remote(), list(getattr(remote, "platforms", ()))
     shown = (lambda test, d, t: report(f"{stage}: {test}", d, t)) if report else None
-    return run_robustness(built.get(), system, seed=seed, plant_torque=torque, tests=tests, progress=shown), []
+    return run_robustness(built.get(), system, seed=seed, bound=torque, tests=tests, progress=shown), []
 
 
 def _unseeded_part(built: Built, system: str, torque: float, report: Report, remote: Callable[[], Any] | None
@@ -140,7 +140,7 @@ def _combined_part(built: Built, system: str, torque: float, report: Report) -> 
     """Our combined-disturbance test (`workbench.suites.v2.combined`) at `COMBINED_SEED`: its success fraction."""
     from workbench.suites.v2.combined import run_combined
 
-    result = run_combined(built.get(), system, seed=COMBINED_SEED, plant_torque=torque,
+    result = run_combined(built.get(), system, seed=COMBINED_SEED, bound=torque,
                           progress=(lambda d, t: report("combined test", d, t)) if report else None)  # fmt: skip
     return {"seed": COMBINED_SEED, "runs": len(result.runs), "success_fraction": result.success_fraction}
 
@@ -173,24 +173,24 @@ class V2Suite(Suite):
 
     name = PROTOCOL_VERSION
     key = "v2"
-    bound_label = "plant torque [Nm]"
+    bound_label = "bound [Nm]"
     robustness_protocols = ("v2", "combined")
 
     # -- the API's verbs ---------------------------------------------------------------------------------------
 
     def bound(self, source: ControllerSource, target: System, given: float | None) -> float:
-        return registry.plant_torque(source, given)
+        return registry.bound_of(source, given)
 
     def default_scenario(self, target: System, controller: ControllerSource, bound: float | None) -> Scenario:
         from workbench.suites.v2.performance import performance_scenario
 
-        return performance_scenario(target.name, registry.plant_torque(controller, bound))
+        return performance_scenario(target.name, registry.bound_of(controller, bound))
 
     def score(self, controller: Any, target: System, bound: float,
               progress: Callable[[int, int], None] | None = None) -> PerformanceResult:  # fmt: skip
         from workbench.suites.v2.performance import run_performance
 
-        return run_performance(controller, target.name, plant_torque=bound, progress=progress)
+        return run_performance(controller, target.name, bound=bound, progress=progress)
 
     def score_trajectory(self, trajectory: Trajectory, target: System, bound: float | None) -> PerformanceResult:
         from workbench.models.double_pendulum.parameters import v2_parameters
@@ -214,10 +214,10 @@ class V2Suite(Suite):
             from workbench.suites.v2.combined import run_combined
 
             shown = (lambda done, total: progress("combined", done, total)) if progress else None
-            return run_combined(controller, target.name, seed=seed, plant_torque=bound, progress=shown)
+            return run_combined(controller, target.name, seed=seed, bound=bound, progress=shown)
         from workbench.suites.v2.grid import run_robustness
 
-        return run_robustness(controller, target.name, seed=seed, plant_torque=bound, perturbations=perturbations,
+        return run_robustness(controller, target.name, seed=seed, bound=bound, perturbations=perturbations,
                               progress=progress)  # fmt: skip
 
     def check_robustness(self, protocol: str, *, perturbations: bool, ray: bool) -> None:
@@ -239,7 +239,7 @@ class V2Suite(Suite):
         from workbench.distributed import ray_session, submit_grid
 
         with ray_session(backend):
-            pending = {s: submit_grid(spec, target.name, seed=s, plant_torque=bound, backend=backend,
+            pending = {s: submit_grid(spec, target.name, seed=s, bound=bound, backend=backend,
                                       perturbations=perturbations) for s in seeds}  # fmt: skip
             return {s: result() for s, result in pending.items()}
 
@@ -264,13 +264,13 @@ class V2Suite(Suite):
             unseeded = None if job.force else load_cached(_unseeded_cache(job.base, spec),
                                                           _unseeded_key(job, spec, torque))  # fmt: skip
             if unseeded is None:  # new unseeded runs: every seed's key changes with them
-                pending[(spec, None)] = submit_grid(spec, job.system, seed=0, plant_torque=torque, backend=backend,
+                pending[(spec, None)] = submit_grid(spec, job.system, seed=0, bound=torque, backend=backend,
                                                     tests=UNSEEDED_TESTS)  # fmt: skip
             for seed in job.seeds:
                 key = None if unseeded is None else _seed_key(job, spec, torque, seed, unseeded)
                 stale = key is None or load_cached(seed_cache(job.base, spec, seed), key) is None
                 if job.force or stale:
-                    pending[(spec, seed)] = submit_grid(spec, job.system, seed=seed, plant_torque=torque,
+                    pending[(spec, seed)] = submit_grid(spec, job.system, seed=seed, bound=torque,
                                                         backend=backend, tests=SEEDED_TESTS)  # fmt: skip
         return pending
 
@@ -286,7 +286,7 @@ class V2Suite(Suite):
                                      _PERFORMANCE_CODE, work, lambda p: "performance_failure" not in p),
                                 built, cached)  # fmt: skip
         record: Record = {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION,
-                          "plant_torque": bound, "key": part["key"]}  # fmt: skip
+                          "bound": bound, "key": part["key"]}  # fmt: skip
         record |= {k: part[k] for k in ("performance", "provenance", "dependencies") if k in part}
         if "performance_failure" in part:
             return record | {"status": "failed", "error": part["performance_failure"], "seeds": []}, True
@@ -341,7 +341,7 @@ class V2Suite(Suite):
         return job.reuse(Part(path, key, _COMBINED_CODE, work), built, cached)
 
     def failed(self, spec: str, bound: float | None, job: CompareJob, status: str, error: str) -> Record:
-        return {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION, "plant_torque": bound,
+        return {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION, "bound": bound,
                 "status": status, "error": error}  # fmt: skip
 
     def published(self, job: CompareJob) -> tuple[Record, ...]:

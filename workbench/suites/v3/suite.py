@@ -87,14 +87,14 @@ class V3Suite(Suite):
 
     name = PROTOCOL_VERSION
     key = "v3"
-    bound_label = "plant torque [Nm]"
+    bound_label = "bound [Nm]"
     robustness_protocols = ("v3-seeded",)
 
     # -- the API's verbs ---------------------------------------------------------------------------------------
 
     def bound(self, source: ControllerSource, target: System, given: float | None) -> float:
         """The entry's torque bound (its own, else 6 Nm): the controller's; the v3 plant clips at 6 Nm anyway."""
-        return registry.plant_torque(source, given)
+        return registry.bound_of(source, given)
 
     def default_scenario(self, target: System, controller: ControllerSource, bound: float | None) -> Scenario:
         from workbench.suites.v3.protocol import v3_scenario
@@ -153,7 +153,7 @@ class V3Suite(Suite):
         part, fresh = job.reuse(Part(job.base / "cache" / f"{slug(spec)}.json", key, _OFFICIAL_CODE, work,
                                      lambda p: "official_failure" not in p), built, cached)  # fmt: skip
         record: Record = {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION,
-                          "plant_torque": bound, "key": part["key"], "source": "workbench"}  # fmt: skip
+                          "bound": bound, "key": part["key"], "source": "workbench"}  # fmt: skip
         record |= {k: part[k] for k in ("official", "provenance", "dependencies") if k in part}
         if "official_failure" in part:
             return record | {"status": "failed", "error": part["official_failure"], "seeds": []}, True
@@ -169,7 +169,7 @@ class V3Suite(Suite):
         return record | {"status": "ok", "seeds": list(seeds)}, fresh
 
     def failed(self, spec: str, bound: float | None, job: CompareJob, status: str, error: str) -> Record:
-        return {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION, "plant_torque": bound,
+        return {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION, "bound": bound,
                 "source": "workbench", "status": status, "error": error, "seeds": []}  # fmt: skip
 
     def published(self, job: CompareJob) -> tuple[Record, ...]:
