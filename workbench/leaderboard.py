@@ -28,9 +28,9 @@ __all__ = [
     "COLUMNS",
     "COMBINED_COLUMN",
     "INTERVAL_COLUMNS",
+    "bound_column",
     "cartpole_leaderboard_frame",
     "cartpole_markdown",
-    "bound_column",
     "interval_digits",
     "leaderboard_frame",
     "seed_finals",
@@ -58,6 +58,8 @@ ROBUSTNESS_COLUMNS = {
     "perturbation": "Perturbations [%]",
     "overall": "Overall Robustness Score",
 }
+
+
 def bound_column(model: PlantModel) -> str:
     """The board's header of the control bound, in the model's control unit: ``Bound [Nm]``, ``Bound [N]``."""
     return f"Bound [{model.control_units[0]}]"

@@ -187,6 +187,6 @@ def progress_display(*, lines: bool = False) -> Any:
     return display(err, lines=lines)
 
 
-__all__ = ["DEFAULT_SEEDS", "AddressOpt", "BackendOpt", "BoundOpt", "ChunkOpt", "ControllerOpt", "KeepOpt", "LineProgress",
-           "PendulumSystemOpt", "SystemOpt", "app", "criteria_table", "err", "invocation", "out", "plain", "polish",
+__all__ = ["DEFAULT_SEEDS", "AddressOpt", "BackendOpt", "BoundOpt", "ChunkOpt", "ControllerOpt", "KeepOpt",
+           "LineProgress", "PendulumSystemOpt", "SystemOpt", "app", "criteria_table", "err", "invocation", "out", "plain", "polish",
            "progress_display", "ray_backend", "say", "user_errors", "write_results"]  # fmt: skip

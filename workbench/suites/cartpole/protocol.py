@@ -286,9 +286,7 @@ def time_optimal_reference(
     return score_swingup(traj, params, target), float(solution.T)
 
 
-def score_limit_reference(
-    system: str | System = "cartpole", bound: float | None = None
-) -> tuple[SwingupResult, Any]:
+def score_limit_reference(system: str | System = "cartpole", bound: float | None = None) -> tuple[SwingupResult, Any]:
     """The physical limit of the score: the earliest grid time from which the tip can stay in the ball
     (`workbench.controllers.cartpole_score_limit.cartpole_score_limit`), its forces replayed open loop through the
     common

@@ -105,9 +105,7 @@ class GridRun:
     scenario: Scenario
 
 
-def grid_scenarios(
-    system: str, *, perturbations: Sequence[PerturbationProfile], bound: float = 6.0
-) -> list[GridRun]:
+def grid_scenarios(system: str, *, perturbations: Sequence[PerturbationProfile], bound: float = 6.0) -> list[GridRun]:
     """The 722 runs of the grid, in the protocol's order (model, noises, responsiveness, delay, perturbations)."""
     nominal = v2_parameters(system, bound)
     (active,) = get_system(system).actuated
