@@ -188,5 +188,5 @@ def progress_display(*, lines: bool = False) -> Any:
 
 
 __all__ = ["DEFAULT_SEEDS", "AddressOpt", "BackendOpt", "BoundOpt", "ChunkOpt", "ControllerOpt", "KeepOpt",
-           "LineProgress", "PendulumSystemOpt", "SystemOpt", "app", "criteria_table", "err", "invocation", "out", "plain", "polish",
-           "progress_display", "ray_backend", "say", "user_errors", "write_results"]  # fmt: skip
+           "LineProgress", "PendulumSystemOpt", "SystemOpt", "app", "criteria_table", "err", "invocation", "out",
+           "plain", "polish", "progress_display", "ray_backend", "say", "user_errors", "write_results"]  # fmt: skip
