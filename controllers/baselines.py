@@ -21,7 +21,7 @@ from workbench.controllers.trajectory import ReferenceTrajectory, StoredGainCont
 from workbench.controllers.tvlqr import multi_model_riccati_gains, riccati_gains
 from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.errors import ConfigError, DataFormatError
-from workbench.models.systems import actuated_joint, check_system
+from workbench.models.systems import DOUBLE_PENDULUM, System, actuated_joint, check_system
 
 __all__ = [
     "SPREAD_PARAMETERS",
@@ -169,22 +169,23 @@ TUNED_TVLQR = {
 TUNED_MPC = MPCConfig(horizon=50, replan_every=10, iterations=1, Q=(10.0, 10.0, 1.0, 1.0), R=1.0)
 
 
-def tvlqr(system: str, config: TVLQRConfig | None = None) -> SwitchingController:
+def tvlqr(system: System, config: TVLQRConfig | None = None) -> SwitchingController:
     """TVLQR along the shipped swing-up, then LQR (default: the tuned settings of `TUNED_TVLQR`)."""
-    config = config if config is not None else TUNED_TVLQR[check_system(system)]
-    return _switching(tvlqr_reference(shipped_reference(system), system, config), system, config.switch_eps)
+    name = system.require_model(DOUBLE_PENDULUM).name
+    config = config if config is not None else TUNED_TVLQR[name]
+    return _switching(tvlqr_reference(shipped_reference(name), name, config), name, config.switch_eps)
 
 
 def ilqr_riccati(
-    system: str, switch_eps: tuple[float, float, float, float] = (0.1, 0.1, 0.5, 0.5)
+    system: System, switch_eps: tuple[float, float, float, float] = (0.1, 0.1, 0.5, 0.5)
 ) -> SwitchingController:
     """The stored iLQR feedback gains along the shipped swing-up, then LQR."""
-    return _switching(shipped_reference(system), system, switch_eps)
+    return _switching(shipped_reference(system.name), system.name, switch_eps)
 
 
-def ilqr_mpc(system: str, config: MPCConfig | None = None,
+def ilqr_mpc(system: System, config: MPCConfig | None = None,
              switch_eps: tuple[float, float, float, float] = (0.1, 0.1, 0.5, 0.5)) -> SwitchingController:  # fmt: skip
     """iLQR-MPC tracking the shipped swing-up, then LQR near the top (default settings `TUNED_MPC`)."""
-    params = v2_parameters(system)
-    mpc = ILQRMPC(shipped_reference(system), system, config if config is not None else TUNED_MPC)
+    params = v2_parameters(system.name)
+    mpc = ILQRMPC(shipped_reference(system.name), system.name, config if config is not None else TUNED_MPC)
     return SwitchingController(mpc, LQRController(params, LQRConfig()), GoalBox(eps=switch_eps))

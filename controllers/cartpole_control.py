@@ -36,7 +36,7 @@ from workbench.controllers.trajectory import ReferenceTrajectory, StoredGainCont
 from workbench.controllers.tvlqr import riccati_gains
 from workbench.models.cartpole import CartPoleParameters, cartpole_symbolic
 from workbench.models.errors import ConfigError, SolverError
-from workbench.models.systems import CARTPOLE, System, get_system
+from workbench.models.systems import CARTPOLE, SYSTEMS, System
 
 __all__ = [
     "UPRIGHT",
@@ -108,11 +108,10 @@ def upright_lqr(params: CartPoleParameters, dt: float, config: UprightLQRConfig)
     return np.asarray(K), np.asarray(S)
 
 
-def _cartpole(system: str | System) -> tuple[System, CartPoleParameters]:
-    target = get_system(system)
-    if target.model is not CARTPOLE:
-        raise ConfigError(f"this controller is defined for the cart-pole, not the {target.name}")
-    return target, target.nominal_parameters()
+def _cartpole(system: System) -> tuple[System, CartPoleParameters]:
+    if system.model is not CARTPOLE:
+        raise ConfigError(f"this controller is defined for the cart-pole, not the {system.name}")
+    return system, system.nominal_parameters()
 
 
 # -- the time-optimal swing-up tracked by TVLQR ----------------------------------------------------------------------
@@ -177,12 +176,14 @@ def tvlqr_reference(params: CartPoleParameters, dt: float, config: MinTimeTVLQRC
     return ReferenceTrajectory(t=ref.t, x=ref.x, u=ref.u, K=gains, k=np.zeros_like(ref.u))
 
 
-def min_time_tvlqr(system: str | System = "cartpole", config: MinTimeTVLQRConfig | None = None) -> StoredGainController:
+def min_time_tvlqr(
+    system: System = SYSTEMS["cartpole"], config: MinTimeTVLQRConfig | None = None
+) -> StoredGainController:
     """The cart-pole's time-optimal swing-up tracked by TVLQR, then held at the top by LQR (registry factory).
 
     Parameters
     ----------
-    system : str or System
+    system : System
         A cart-pole system (its nominal plant and control step ``dt``).
     config : MinTimeTVLQRConfig, optional
 
@@ -321,12 +322,12 @@ class EnergyShapingLQR(BatchControllerBase):
         return np.clip(u, -self.params.force_limit, self.params.force_limit)
 
 
-def energy_lqr(system: str | System = "cartpole", config: EnergyLQRConfig | None = None) -> EnergyShapingLQR:
+def energy_lqr(system: System = SYSTEMS["cartpole"], config: EnergyLQRConfig | None = None) -> EnergyShapingLQR:
     """The cart-pole's energy-shaping swing-up with an LQR at the top (registry factory).
 
     Parameters
     ----------
-    system : str or System
+    system : System
         A cart-pole system (its nominal plant and control step ``dt``).
     config : EnergyLQRConfig, optional
 

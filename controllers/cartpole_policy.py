@@ -246,7 +246,7 @@ def cartpole_td3_snes(system: Any = "cartpole", config: Any = None) -> CartPoleP
     return shipped_cartpole_policy("cartpole_td3_snes", system, config)
 
 
-def policy_controller(path: str | os.PathLike[str], system: str) -> CartPolePolicy:
+def policy_controller(path: str | os.PathLike[str], system: Any) -> CartPolePolicy:
     """The controller of an exported actor file on the cart-pole ``system`` (the cart-pole's
     `workbench.models.systems.PlantModel.policy_loader`)."""
     return load_cartpole_policy(path)

@@ -13,7 +13,7 @@ from workbench.controllers.lqr import LQRConfig, LQRController
 from workbench.controllers.trajectory import ReferenceTrajectory, StoredGainController, read_reference_csv
 from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.systems import check_system
+from workbench.models.systems import DOUBLE_PENDULUM, SYSTEMS, System, check_system
 
 __all__ = ["official_reference_trajectory", "ref_ilqr_riccati"]
 
@@ -32,12 +32,13 @@ def official_reference_trajectory(system: str) -> ReferenceTrajectory:
         return read_reference_csv(path)
 
 
-def ref_ilqr_riccati(system: str = "pendubot") -> SwitchingController:
+def ref_ilqr_riccati(system: System = SYSTEMS["pendubot"]) -> SwitchingController:
     """The official ``ilqr_riccati_lqr`` entry: stored gains, then LQR inside ``eps = [0.05, 0.05, 0.1, 0.1]``.
 
     Both parts use the v2 nominal model with a 6 Nm limit on the actuated joint (their own clip).
     """
-    params = v2_parameters(system)
-    tracker = StoredGainController(official_reference_trajectory(system), params.torque_limit)
+    name = system.require_model(DOUBLE_PENDULUM).name
+    params = v2_parameters(name)
+    tracker = StoredGainController(official_reference_trajectory(name), params.torque_limit)
     lqr = LQRController(params, LQRConfig())
     return SwitchingController(tracker, lqr, GoalBox(eps=(0.05, 0.05, 0.1, 0.1)))

@@ -38,7 +38,7 @@ from workbench.controllers.robust_catch import CatchConfig, DeadlineSwitchingCon
 from workbench.controllers.trajectory import StoredGainController
 from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.systems import check_system
+from workbench.models.systems import DOUBLE_PENDULUM, System, check_system
 
 __all__ = [
     "TUNED_FRONT",
@@ -136,11 +136,11 @@ TUNED_FRONT: dict[str, dict[str, FrontConfig]] = {
 TUNED_ROBUST_TVLQR: dict[str, TVLQRConfig] = dict(TUNED_TVLQR)
 
 
-def tvlqr_robust(system: str, front: FrontConfig | None = None, tracking: TVLQRConfig | None = None) -> Any:
+def tvlqr_robust(system: System, front: FrontConfig | None = None, tracking: TVLQRConfig | None = None) -> Any:
     """Our TVLQR (weights `TUNED_ROBUST_TVLQR`) behind the tuned front (`TUNED_FRONT`)."""
-    system = check_system(system)
-    inner = tvlqr(system, tracking if tracking is not None else TUNED_ROBUST_TVLQR[system])
-    return robust_front(inner, system, front if front is not None else TUNED_FRONT["tvlqr-robust"][system])
+    name = system.require_model(DOUBLE_PENDULUM).name
+    inner = tvlqr(system, tracking if tracking is not None else TUNED_ROBUST_TVLQR[name])
+    return robust_front(inner, name, front if front is not None else TUNED_FRONT["tvlqr-robust"][name])
 
 
 #: TVLQR weights of ``tvlqr-robust-gains`` (issue 17, part 3), chosen on the model sub-score (noise-free: the same
@@ -153,42 +153,40 @@ TUNED_ROBUST_GAINS: dict[str, TVLQRConfig] = {
 }
 
 
-def tvlqr_robust_gains(system: str, front: FrontConfig | None = None) -> Any:
+def tvlqr_robust_gains(system: System, front: FrontConfig | None = None) -> Any:
     """``tvlqr-robust`` with the robust-gain TVLQR weights `TUNED_ROBUST_GAINS` behind the same front."""
-    return tvlqr_robust(system, front, TUNED_ROBUST_GAINS[check_system(system)])
+    return tvlqr_robust(system, front, TUNED_ROBUST_GAINS[system.require_model(DOUBLE_PENDULUM).name])
 
 
-def tvlqr_robust_catch(system: str, front: FrontConfig | None = None, catch: CatchConfig | None = None) -> Any:
+def tvlqr_robust_catch(system: System, front: FrontConfig | None = None, catch: CatchConfig | None = None) -> Any:
     """``tvlqr-robust-gains`` (same tracking, switch box and front) whose LQR hands the states it cannot hold to a
     long-horizon iLQR-MPC (`workbench.controllers.robust_catch.CatchSupervisor`, default `CatchConfig`); the catch also
     takes over when the reference ends, wherever the swing-up is (`DeadlineSwitchingController`)."""
-    system = check_system(system)
-    tracking = TUNED_ROBUST_GAINS[system]
-    params = v2_parameters(system)
-    reference = tvlqr_reference(shipped_reference(system), system, tracking)
+    name = system.require_model(DOUBLE_PENDULUM).name
+    tracking = TUNED_ROBUST_GAINS[name]
+    params = v2_parameters(name)
+    reference = tvlqr_reference(shipped_reference(name), name, tracking)
     tracker = StoredGainController(reference, params.torque_limit, wrap_angles=True)
     # the catch also takes the swing-ups that have not reached the switch box when the reference ends
     deadline = float(reference.t[-1]) + reference.dt
-    inner = DeadlineSwitchingController(
-        tracker, robust_catch(system, catch), GoalBox(eps=tracking.switch_eps), deadline
-    )
-    return robust_front(inner, system, front if front is not None else TUNED_FRONT["tvlqr-robust"][system])
+    inner = DeadlineSwitchingController(tracker, robust_catch(name, catch), GoalBox(eps=tracking.switch_eps), deadline)
+    return robust_front(inner, name, front if front is not None else TUNED_FRONT["tvlqr-robust"][name])
 
 
-def tvlqr_robust_adaptive(system: str, front: FrontConfig | None = None, catch: CatchConfig | None = None) -> Any:
+def tvlqr_robust_adaptive(system: System, front: FrontConfig | None = None, catch: CatchConfig | None = None) -> Any:
     """``tvlqr-robust-catch`` whose delay predictor identifies the measurement delay online
     (`workbench.controllers.delay_identification.DelayIdentifyingPredictor`, 0-40 ms) instead of assuming none; both
     predict
     2 steps (4 ms) beyond it."""
-    system = check_system(system)
-    config = front if front is not None else TUNED_FRONT["tvlqr-robust-adaptive"][system]
+    name = system.require_model(DOUBLE_PENDULUM).name
+    config = front if front is not None else TUNED_FRONT["tvlqr-robust-adaptive"][name]
     return tvlqr_robust_catch(system, config, catch)
 
 
-def evolsac_robust_kf(system: str, front: FrontConfig | None = None) -> Any:
+def evolsac_robust_kf(system: System, front: FrontConfig | None = None) -> Any:
     """The shipped ``evolsac-robust`` policy (3 Nm) behind the tuned front (`TUNED_FRONT`)."""
     from workbench.controllers.sac import DEFAULT_TORQUE, shipped_evolsac_robust
 
-    system = check_system(system)
-    config = front if front is not None else TUNED_FRONT["evolsac-robust-kf"][system]
-    return robust_front(shipped_evolsac_robust(system), system, config, torque=DEFAULT_TORQUE)
+    name = system.require_model(DOUBLE_PENDULUM).name
+    config = front if front is not None else TUNED_FRONT["evolsac-robust-kf"][name]
+    return robust_front(shipped_evolsac_robust(system), name, config, torque=DEFAULT_TORQUE)

@@ -27,7 +27,7 @@ from workbench.controllers.robust_catch import CatchConfig, DeadlineSwitchingCon
 from workbench.controllers.trajectory import ReferenceTrajectory, StoredGainController
 from workbench.controllers.v2_score_limit import read_shipped_limit
 from workbench.models.double_pendulum.parameters import v2_parameters
-from workbench.models.systems import check_system
+from workbench.models.systems import DOUBLE_PENDULUM, System, check_system
 
 __all__ = ["limit_reference", "tvlqr_robust_limit"]
 
@@ -70,18 +70,18 @@ LIMIT_FRONT: dict[str, FrontConfig] = {
 }
 
 
-def tvlqr_robust_limit(system: str, front: FrontConfig | None = None, catch: CatchConfig | None = None,
+def tvlqr_robust_limit(system: System, front: FrontConfig | None = None, catch: CatchConfig | None = None,
                        switch_eps: tuple[float, float, float, float] | None = None) -> Any:  # fmt: skip
     """``tvlqr-robust-adaptive`` (tracking weights `TUNED_ROBUST_GAINS`, catch) along `limit_reference` instead of
     the shipped minimum-effort swing-up, behind the front ``front`` (default `LIMIT_FRONT`), handing over to the
     catch in the box ``switch_eps`` (default `LIMIT_SWITCH_EPS`) or at the reference's end."""
-    system = check_system(system)
-    tracking = TUNED_ROBUST_GAINS[system]
-    params = v2_parameters(system)
-    reference = tvlqr_reference(limit_reference(system), system, tracking)
+    name = system.require_model(DOUBLE_PENDULUM).name
+    tracking = TUNED_ROBUST_GAINS[name]
+    params = v2_parameters(name)
+    reference = tvlqr_reference(limit_reference(name), name, tracking)
     tracker = StoredGainController(reference, params.torque_limit, wrap_angles=True)
     deadline = float(reference.t[-1]) + reference.dt  # the catch takes what has not reached the box by then
-    box = GoalBox(eps=switch_eps if switch_eps is not None else LIMIT_SWITCH_EPS[system])
-    inner = DeadlineSwitchingController(tracker, robust_catch(system, catch), box, deadline)
-    config = front if front is not None else LIMIT_FRONT[system]
-    return robust_front(inner, system, config)
+    box = GoalBox(eps=switch_eps if switch_eps is not None else LIMIT_SWITCH_EPS[name])
+    inner = DeadlineSwitchingController(tracker, robust_catch(name, catch), box, deadline)
+    config = front if front is not None else LIMIT_FRONT[name]
+    return robust_front(inner, name, config)

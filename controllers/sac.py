@@ -23,7 +23,7 @@ import numpy as np
 
 from workbench.controllers.base import BatchControllerBase
 from workbench.models.errors import DataFormatError
-from workbench.models.systems import actuated_joint, check_system
+from workbench.models.systems import System, actuated_joint, check_system
 
 __all__ = [
     "MLPActor", "SACController", "load_actor", "load_policy", "normalize_observation",
@@ -291,22 +291,22 @@ def shipped_policy_path(system: str, name: str) -> Path:
     return Path(str(base.joinpath(check_system(system)).joinpath(name).joinpath("actor.npz")))
 
 
-def shipped_sac(system: str) -> SACController:
+def shipped_sac(system: System) -> SACController:
     """The shipped SAC policy of ``system`` (``controllers/data/policies/<system>/sac``, README there)."""
-    return SACController(load_actor(shipped_policy_path(system, "sac")), system)
+    return SACController(load_actor(shipped_policy_path(system.name, "sac")), system.name)
 
 
-def shipped_evolsac(system: str) -> SACController:
+def shipped_evolsac(system: System) -> SACController:
     """The shipped EvolSAC policy (the SAC policy fine-tuned by SNES on the v2 score)."""
-    return SACController(load_actor(shipped_policy_path(system, "evolsac")), system)
+    return SACController(load_actor(shipped_policy_path(system.name, "evolsac")), system.name)
 
 
-def shipped_evolsac_robust(system: str) -> SACController:
+def shipped_evolsac_robust(system: System) -> SACController:
     """The shipped EvolSAC policy fine-tuned with the robust objective (performance and grid successes)."""
-    return SACController(load_actor(shipped_policy_path(system, "evolsac-robust")), system)
+    return SACController(load_actor(shipped_policy_path(system.name, "evolsac-robust")), system.name)
 
 
-def policy_controller(path: str | os.PathLike[str], system: str) -> SACController:
+def policy_controller(path: str | os.PathLike[str], system: System) -> SACController:
     """The controller of a learned-policy file (an exported actor ``.npz`` or an SB3 ``.zip``) on ``system``
     (the double pendulum's `workbench.models.systems.PlantModel.policy_loader`)."""
-    return SACController(load_policy(path, system), system)
+    return SACController(load_policy(path, system.name), system.name)

@@ -30,7 +30,7 @@ from workbench.controllers.base import BatchControllerBase
 from workbench.controllers.lqr import LQRConfig, LQRController
 from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.systems import actuated_joint
+from workbench.models.systems import System, actuated_joint
 
 __all__ = ["GlobalConfig", "GlobalController", "make", "pendulum_rhs"]
 
@@ -222,6 +222,6 @@ class GlobalController(BatchControllerBase):
         return u
 
 
-def make(system: str) -> GlobalController:
-    """The tuned global controller of ``system`` (seed 0), for the registry: ``make("acrobot")``."""
-    return GlobalController(system, GlobalConfig())
+def make(system: System) -> GlobalController:
+    """The tuned global controller of ``system`` (seed 0), for the registry: ``make(get_system("acrobot"))``."""
+    return GlobalController(system.name, GlobalConfig())

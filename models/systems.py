@@ -38,7 +38,6 @@ from typing import Any, Literal, Protocol
 import numpy as np
 
 from workbench.models.double_pendulum.parameters import ACTUATED_JOINT, PARAMETER_NAMES, SystemName, v2_parameters
-from workbench.models.double_pendulum.parameters import SYSTEMS as DOUBLE_PENDULUM_SYSTEMS
 from workbench.models.errors import ConfigError, UnknownSystemError, UnsupportedProtocolError, did_you_mean
 
 __all__ = [
@@ -349,6 +348,35 @@ class System:
         """The nominal plant, with ``bound`` on the actuated components (None: the system's default)."""
         return self.nominal(bound)
 
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        # a registered system travels (pickle, a Ray task) as its name and comes back as the registered object,
+        # so that identity checks (``system.model is DOUBLE_PENDULUM``) hold in a worker process too
+        if SYSTEMS.get(self.name) is self:
+            return get_system, (self.name,)
+        return super().__reduce_ex__(protocol)
+
+    def require_model(self, model: PlantModel, *, what: str = "this") -> System:
+        """Return the system if its plant is ``model`` (the double pendulum, say).
+
+        Raises
+        ------
+        UnsupportedProtocolError
+            The system is of another model: ``what`` needs one of ``model``'s systems.
+        """
+        if self.model is model:
+            return self
+        family = model.name.replace("_", " ")
+        kin = ", ".join(s.name for s in SYSTEMS.values() if s.model is model)
+        raise UnsupportedProtocolError(
+            f"{what} needs a {family} ({kin}), not the {self.name}; the {self.name}'s protocols: "
+            f"{', '.join(self.protocols)}"
+        )
+
+    @property
+    def is_double_pendulum(self) -> bool:
+        """Whether its plant is the double pendulum (the acrobot, the pendubot)."""
+        return self.model is DOUBLE_PENDULUM
+
     def require_protocol(self, protocol: str) -> None:
         """Raise `UnsupportedProtocolError` unless the system defines ``protocol``."""
         if protocol not in self.protocols:
@@ -415,13 +443,8 @@ def check_system(system: str) -> SystemName:
     UnknownSystemError
         No registered system has that name.
     """
-    if system in DOUBLE_PENDULUM_SYSTEMS:
-        return system  # type: ignore[return-value]
-    other = get_system(system)  # UnknownSystemError with every registered name
-    raise UnsupportedProtocolError(
-        f"this needs a double pendulum ({', '.join(DOUBLE_PENDULUM_SYSTEMS)}), not the {other.name}; the "
-        f"{other.name}'s protocols: {', '.join(other.protocols)}"
-    )
+    # UnknownSystemError with every registered name
+    return get_system(system).require_model(DOUBLE_PENDULUM).name  # type: ignore[return-value]
 
 
 def actuated_joint(system: str) -> int:

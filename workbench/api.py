@@ -45,7 +45,7 @@ Failures = Literal["raise", "return"]
 
 def simulate(
     controller: ControllerSource,
-    system: str,
+    system: str | System,
     *,
     scenarios: Scenario | Sequence[Scenario] | None = None,
     config: SimulationConfig | None = None,
@@ -60,7 +60,8 @@ def simulate(
     ----------
     controller : str, controller or factory
         Its control has the system's width: torques (2,) [Nm] of the double pendulum, the cart force (1,) [N].
-    system : {"acrobot", "pendubot", "cartpole"}
+    system : str or System
+        ``"acrobot"``, ``"pendubot"``, ``"cartpole"`` or the `System`.
     scenarios : Scenario or sequence of Scenario, optional
         One per rollout (plant, actuation, disturbances); default: the v2 performance scenario under
         ``bound`` (default: the controller's own, `workbench.registry.bound_of`), the cart-pole's
@@ -94,7 +95,7 @@ def simulate(
 
     target = get_system(system)
     check_seed(seed)
-    ctrl, name = registry.build(controller, target.name)
+    ctrl, name = registry.build(controller, target)
     if scenarios is None:
         scenarios = default_scenario(target, controller, bound)
     if config is None:
@@ -112,7 +113,7 @@ def default_scenario(target: System, controller: ControllerSource, bound: float 
 
 def score(
     controller: ControllerSource | Trajectory,
-    system: str,
+    system: str | System,
     *,
     bound: float | None = None,
     progress: Callable[[str, int, int], None] | bool | None = None,
@@ -127,7 +128,8 @@ def score(
     ----------
     controller : str, controller, factory or Trajectory
         A trajectory (e.g. `workbench.trajectory.read_trajectory_csv` of an official CSV) is scored as it is.
-    system : {"acrobot", "pendubot", "cartpole"}
+    system : str or System
+        ``"acrobot"``, ``"pendubot"``, ``"cartpole"`` or the `System`.
     bound : float, optional
         Plant torque limit on the actuated joint [Nm] (default: the controller's own); for the cart-pole the
         force bound [N] (default 2.5).
@@ -157,7 +159,7 @@ def score(
     suite = suite_of(target)
     if isinstance(controller, Trajectory):
         return suite.score_trajectory(controller, target, bound)
-    ctrl, name = registry.build(controller, target.name)
+    ctrl, name = registry.build(controller, target)
     report = _progress(progress)
     shown = (lambda done, total: report("performance", done, total)) if report else None
     watched = _watch(ctrl, failures)
@@ -168,7 +170,7 @@ def score(
 
 def robustness(
     controller: ControllerSource,
-    system: str,
+    system: str | System,
     *,
     seed: int = 0,
     bound: float | None = None,
@@ -182,7 +184,8 @@ def robustness(
     Parameters
     ----------
     controller : str, controller or factory
-    system : {"acrobot", "pendubot"}
+    system : str or System
+        ``"acrobot"``, ``"pendubot"``, ``"cartpole"`` or the `System`.
     seed : int
         Seed of the noise and of the perturbation profiles (an integer >= 0).
     bound : float, optional
@@ -206,7 +209,7 @@ def robustness(
     suite = suite_of(target)
     check_seed(seed)
     suite.check_robustness(protocol, perturbations=perturbations is not None, ray=False)
-    ctrl, _ = registry.build(controller, target.name)
+    ctrl, _ = registry.build(controller, target)
     bound = suite.bound(controller, target, bound)
     return suite.robustness(ctrl, target, protocol=protocol, seed=seed, bound=bound, perturbations=perturbations,
                             progress=_progress(progress))  # fmt: skip
@@ -214,7 +217,7 @@ def robustness(
 
 def compare(
     controllers: Sequence[ControllerSource],
-    system: str,
+    system: str | System,
     *,
     out: str | os.PathLike[str] = USER_RUNS,
     names: Sequence[str | None] | None = None,
@@ -260,7 +263,7 @@ def compare(
 
     sources = named_controllers(controllers, names)
     seeds = [check_seed(s, "seeds") for s in seeds]
-    return compare_system(system, sources, out=out, seeds=seeds, bound=bound, robustness=robustness,
+    return compare_system(get_system(system), sources, out=out, seeds=seeds, bound=bound, robustness=robustness,
                           force=force, progress=_progress(progress), animations=animations, published=published,
                           ray=ray, suite=suite)  # fmt: skip
 

@@ -188,7 +188,7 @@ def _limit_detail(u: np.ndarray, limit: np.ndarray, unit: str) -> str | None:
 
 def check_controller(
     controller: ControllerSource,
-    system: str,
+    system: str | System,
     *,
     bound: float | None = None,
     n_states: int = 50,
@@ -204,8 +204,8 @@ def check_controller(
     controller : str, controller object or factory
         A spec (as `workbench.make` takes), a controller, or a callable returning one (called with the
         system name if it takes one argument, else with none).
-    system : str
-        A registered system (``"acrobot"``, ``"pendubot"``, ``"cartpole"``).
+    system : str or System
+        A registered system or its name (``"acrobot"``, ``"pendubot"``, ``"cartpole"``).
     bound : float, optional
         Control bound of the actuated component: the double pendulum's torque [Nm], default a spec's own
         (`workbench.registry.bound_of`), 6 for objects; the cart-pole's force [N], default 2.5.
@@ -232,11 +232,10 @@ def check_controller(
     from workbench.registry import build
 
     target = get_system(system)
-    system = target.name
     if n_states < max(1, batch_rows) or batch_rows < 1:
         raise ConfigError(f"need batch_rows >= 1 and n_states >= batch_rows, got {n_states} states, {batch_rows} rows")
     if isinstance(controller, str) or callable(controller):
-        ctrl, label = build(controller, system)
+        ctrl, label = build(controller, target)
     else:  # an object that may not be a controller: the interface check says what it lacks
         ctrl, label = controller, type(controller).__name__
     scenario = default_scenario(target, controller, bound)
@@ -252,7 +251,7 @@ def check_controller(
                                else f"({calls.nu},) on {n_states} states"))  # fmt: skip
     except _Stop as stop:
         items.append(CheckItem(stop.check, False, str(stop)))
-        return CheckReport(label, system, tuple(items), seconds)
+        return CheckReport(label, target.name, tuple(items), seconds)
     bad = ~np.isfinite(u)
     first_bad = f"{bad.sum()} non-finite torques, first at call {np.argwhere(bad)[0][0]}" if bad.any() else None
     items.append(CheckItem("finite", first_bad is None, first_bad or "all torques finite"))
@@ -263,7 +262,7 @@ def check_controller(
     if batch:
         items.append(_batch_matches_alone(ctrl, xs, u, batch_rows, scalar, calls))
     items.append(_timing(seconds, batch, max_seconds_per_call, target))
-    return CheckReport(label, system, tuple(items), seconds)
+    return CheckReport(label, target.name, tuple(items), seconds)
 
 
 def _interface(ctrl: Any, items: list[CheckItem]) -> tuple[Any, bool, bool]:

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 from workbench import registry
 from workbench.distributed import RayBackend, ray_session
 from workbench.errors import ConfigError
-from workbench.models.systems import System, get_system
+from workbench.models.systems import System
 from workbench.models.tables import atomic_write
 from workbench.registry import slug
 from workbench.site import write_site
@@ -167,7 +167,7 @@ def _entries(suite: Suite, named: dict[str, ControllerSource], job: CompareJob, 
 
 
 def compare(
-    system: str | System,
+    system: System,
     specs: Sequence[ControllerSource],
     *,
     out: str | os.PathLike[str] = "reports",
@@ -185,7 +185,7 @@ def compare(
 
     Parameters
     ----------
-    system : str or System
+    system : System
         The system (its suite: `workbench.suites.base.suite_of`).
     specs : sequence of str, controller objects or factories
         Specs are cached (see the module docstring); an object or a factory has no key to find it by next
@@ -211,7 +211,7 @@ def compare(
         One of the system's suites by its short name (``"v3"``: the ICRA 2025 protocol of the acrobot and the
         pendubot); its board goes to ``out/<system>-<suite>/``. None: the system's own suite, ``out/<system>/``.
     """
-    target = get_system(system)
+    target = system
     chosen = suite_of(target, suite)
     if not specs:
         raise ConfigError("compare needs at least one controller")

@@ -24,6 +24,7 @@ from functools import cache
 from typing import Any
 
 from workbench.models.errors import ConfigError, WorkbenchError
+from workbench.models.systems import System
 
 __all__ = [
     "ClusterError", "GridWorker", "PendingGrid", "RayBackend", "chunks", "code_fingerprint", "ray_session",
@@ -132,7 +133,7 @@ def chunks(positions: Sequence[int], size: int) -> list[list[int]]:
 
 
 @cache
-def _worker_controller(spec: str, system: str) -> Any:
+def _worker_controller(spec: str, system: System) -> Any:
     """The controller of ``spec`` in this worker process, built once (a batch controller's ``reset_batch``
     and a scalar one's copies make every chunk start from a fresh state)."""
     from workbench.registry import make
@@ -140,13 +141,13 @@ def _worker_controller(spec: str, system: str) -> Any:
     return make(spec, system)
 
 
-def _run_chunk(spec: str, system: str, seed: int, bound: float, profiles: Any, positions: list[int]
+def _run_chunk(spec: str, system: System, seed: int, bound: float, profiles: Any, positions: list[int]
                ) -> tuple[str, list[Any]]:  # fmt: skip
     """A task: the worker's platform and the results of the grid runs at ``positions`` (in a worker process)."""
     return _chunk_results(_worker_controller(spec, system), system, seed, bound, profiles, positions)
 
 
-def _chunk_results(controller: Any, system: str, seed: int, bound: float, profiles: Any,
+def _chunk_results(controller: Any, system: System, seed: int, bound: float, profiles: Any,
                    positions: list[int]) -> tuple[str, list[Any]]:  # fmt: skip
     """This process's platform and ``controller``'s results of the grid runs at ``positions`` (a task's or a kept
     worker's chunk: the grid rebuilt from its seed's profiles, then `workbench.suites.v2.grid.evaluate_runs`)."""
@@ -163,12 +164,12 @@ class GridWorker:
 
     def __init__(self, fingerprint: str) -> None:
         self.fingerprint = fingerprint
-        self._controller: tuple[tuple[str, str, str], Any] | None = None
+        self._controller: tuple[tuple[str, System, str], Any] | None = None
 
     def pid(self) -> int:
         return os.getpid()
 
-    def run_chunk(self, spec: str, system: str, seed: int, bound: float, profiles: Any, positions: list[int],
+    def run_chunk(self, spec: str, system: System, seed: int, bound: float, profiles: Any, positions: list[int],
                   stamp: str) -> tuple[str, list[Any]]:  # fmt: skip
         from workbench.registry import make
 
@@ -258,7 +259,7 @@ class PendingGrid:
     ``platforms`` holds the platforms of the workers that ran it (`workbench.provenance.platform_description`)."""
 
     futures: list[Any]
-    system: str
+    system: System
     seed: int
     profiles: list[Any]
     platforms: tuple[str, ...] = ()
@@ -274,7 +275,7 @@ class PendingGrid:
             cause = getattr(exc, "cause", None)
             raise (cause if isinstance(cause, Exception) else exc) from None
         self.platforms = tuple(sorted({platform for platform, _ in parts}))
-        return assemble(self.system, self.seed, [r for _, runs in parts for r in runs], self.profiles)
+        return assemble(self.system.name, self.seed, [r for _, runs in parts for r in runs], self.profiles)
 
 
 @cache
@@ -284,7 +285,7 @@ def _remote() -> Any:
     return ray.remote(num_cpus=1)(_run_chunk)
 
 
-def submit_grid(spec: str, system: str, *, seed: int, bound: float, backend: RayBackend,
+def submit_grid(spec: str, system: System, *, seed: int, bound: float, backend: RayBackend,
                 tests: Sequence[str] | None = None, perturbations: Sequence[Any] | None = None
                 ) -> PendingGrid:  # fmt: skip
     """Send the grid of ``spec`` as tasks; returns the `PendingGrid` that waits for them (so that several grids
@@ -317,7 +318,7 @@ def submit_grid(spec: str, system: str, *, seed: int, bound: float, backend: Ray
 _ROTATION = itertools.count()
 
 
-def run_robustness_ray(spec: str, system: str, *, seed: int = 0, bound: float = 6.0,
+def run_robustness_ray(spec: str, system: System, *, seed: int = 0, bound: float = 6.0,
                        backend: RayBackend | None = None, tests: Sequence[str] | None = None,
                        perturbations: Sequence[Any] | None = None) -> Any:  # fmt: skip
     """`workbench.suites.v2.grid.run_robustness` of a controller spec, on Ray (see the module docstring)."""

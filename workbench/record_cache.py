@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from workbench import registry
-from workbench.models.systems import PLANT_MODELS
+from workbench.models.systems import PLANT_MODELS, System
 from workbench.models.tables import atomic_write
 from workbench.provenance import provenance
 from workbench.registry import slug
@@ -272,14 +272,14 @@ def _hash_paths(paths: Iterable[Path]) -> str:
     return h.hexdigest()
 
 
-def controller_key(spec: str, *, system: str, seed: int | None, bound: float, robustness: bool,
+def controller_key(spec: str, *, system: System, seed: int | None, bound: float, robustness: bool,
                    protocol: str) -> str:  # fmt: skip
     """Cache key of a part of a controller's record: what was asked (the dependencies are checked apart).
 
     ``protocol``: the protocol's version (and the part's name where one protocol has several parts); a
     registered entry's registration and a plug-in file's hash are part of the key.
     """
-    parts: dict[str, Any] = {"spec": spec, "system": system, "seed": seed, "bound": bound,
+    parts: dict[str, Any] = {"spec": spec, "system": system.name, "seed": seed, "bound": bound,
                              "robustness": robustness, "protocol": protocol}  # fmt: skip
     registration = registry.registration(spec)
     if registration is not None:
@@ -297,7 +297,7 @@ class Built:
     """A controller built on first use, with the files its construction opened (policies, trajectories) and the
     module that defines it: every cached part that ran it depends on them."""
 
-    def __init__(self, source: ControllerSource, system: str) -> None:
+    def __init__(self, source: ControllerSource, system: System) -> None:
         self.source, self.system = source, system
         self.controller: Any = None
         self.opened: set[str] = set()

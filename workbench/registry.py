@@ -2,7 +2,8 @@
 
 Built-in controllers are registered by name with an entry-point string ``"module:factory"``; nothing is
 imported until `make` asks for it, so ``import workbench`` stays light (no torch, no stable-baselines3).
-A registered factory is called as ``factory(system)``.
+A registered factory is called as ``factory(system)``: a built-in one with the `System`, one registered by
+`register` with the system's name (the documented plug-in contract).
 
 A controller spec given to `make` is one of
 
@@ -23,14 +24,14 @@ import inspect
 import re
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeAlias
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 from workbench.errors import ConfigError, DataFormatError, UnknownControllerError, did_you_mean
 from workbench.models.double_pendulum.parameters import SYSTEMS
-from workbench.models.systems import get_system
+from workbench.models.systems import System, get_system
 
 __all__ = [
     "ControllerEntry",
@@ -106,7 +107,7 @@ class ControllerEntry:
     ----------
     name : str
     entry_point : str
-        ``"module:factory"``; the factory takes the system name.
+        ``"module:factory"``; the factory takes the system (see ``factory_argument``).
     systems : tuple of str
         Systems it is defined for (`workbench.models.systems.SYSTEMS` names; default the acrobot and the pendubot).
     description : str
@@ -119,6 +120,9 @@ class ControllerEntry:
         the entry cannot be built, and `workbench compare` and the contract test skip it (`missing_files`).
     suites : tuple of str
         The suites (`workbench.suites.base.Suite.key`) whose boards rank it; empty: its systems' own suites.
+    factory_argument : {"name", "system"}
+        What the factory is called with: the system's name (an entry of `register`, as documented) or the
+        `System` itself (the built-ins of `workbench.builtin_controllers`).
     """
 
     name: str
@@ -128,6 +132,7 @@ class ControllerEntry:
     bound: float = DEFAULT_BOUND
     data_files: tuple[str, ...] = ()
     suites: tuple[str, ...] = ()
+    factory_argument: Literal["name", "system"] = "name"
 
     def ranked_on(self, suite: str, own: bool) -> bool:
         """Whether a board of suite ``suite`` ranks it (``own``: the suite is the system's own)."""
@@ -177,14 +182,15 @@ def missing_files(spec: str) -> tuple[str, ...]:
     return tuple(f for f in e.data_files if not (_ROOT / f).is_file()) if e is not None else ()
 
 
-def registered(system: str | None = None) -> list[ControllerEntry]:
+def registered(system: str | System | None = None) -> list[ControllerEntry]:
     """Registered controllers (for one system, or all), sorted by name."""
     _ensure_builtins()
     items = sorted(_REGISTRY.values(), key=lambda e: e.name)
-    return [e for e in items if system is None or system in e.systems]
+    wanted = system.name if isinstance(system, System) else system
+    return [e for e in items if wanted is None or wanted in e.systems]
 
 
-def names(system: str | None = None) -> list[str]:
+def names(system: str | System | None = None) -> list[str]:
     """Names of the registered controllers."""
     return [e.name for e in registered(system)]
 
@@ -233,7 +239,7 @@ def registration(spec: str) -> dict[str, Any] | None:
     return found | ({"suites": list(e.suites)} if e.suites else {})
 
 
-def source_modules(spec: str, system: str) -> tuple[str | Path, ...]:
+def source_modules(spec: str, system: System) -> tuple[str | Path, ...]:
     """Where the code of ``spec`` starts: the module (name) or Python file (path) that defines it.
 
     A registered name: its entry point's module; ``module:attr``: the module; ``file.py:attr``: the file; an
@@ -245,7 +251,7 @@ def source_modules(spec: str, system: str) -> tuple[str | Path, ...]:
     if spec in _REGISTRY:
         return (_REGISTRY[spec].entry_point.partition(":")[0],)
     if _policy_file(spec) is not None:
-        return (get_system(system).model.policy_loader.partition(":")[0],)
+        return (system.model.policy_loader.partition(":")[0],)
     path = plugin_file(spec)
     if path is not None:
         return (path.resolve(),)
@@ -336,31 +342,32 @@ def _policy_file(spec: str) -> Path | None:
     return Path(spec) if spec.lower().endswith(POLICY_SUFFIXES) and ":" not in spec else None
 
 
-def _policy_controller(policy: Path, system: str) -> Any:
+def _policy_controller(policy: Path, system: System) -> Any:
     """The controller of a learned-policy file on ``system``: its plant model's loader
     (`workbench.models.systems.PlantModel.policy_loader`)."""
-    return load_attr(get_system(system).model.policy_loader)(policy, system)
+    return load_attr(system.model.policy_loader)(policy, system)
 
 
-def make(spec: str, system: str) -> Any:
-    """Build the controller named by ``spec`` for ``system`` (see the module docstring for the forms)."""
+def make(spec: str, system: str | System) -> Any:
+    """Build the controller named by ``spec`` for ``system`` (a name or a `System`; see the module docstring for
+    the forms)."""
     spec = spec_of(spec)
-    system = get_system(system).name
+    system = get_system(system)
     _ensure_builtins()
     policy = _policy_file(spec)
     if policy is not None and spec not in _REGISTRY:
         return _policy_controller(policy, system)
     if spec in _REGISTRY:
         e = _REGISTRY[spec]
-        if system not in e.systems:
+        if system.name not in e.systems:
             raise UnsupportedSystemError(
-                f"controller {spec!r} is defined for {', '.join(e.systems)}, not the {system}; registered "
-                f"controllers for the {system}: {', '.join(names(system)) or 'none'}"
+                f"controller {spec!r} is defined for {', '.join(e.systems)}, not the {system.name}; registered "
+                f"controllers for the {system.name}: {', '.join(names(system)) or 'none'}"
             )
         missing = missing_files(spec)
         if missing:
             raise DataFormatError(f"controller {spec!r} needs {', '.join(missing)}, which is not there (yet)")
-        made = _call(load_attr(e.entry_point), spec, system)
+        made = _call(load_attr(e.entry_point), spec, system if e.factory_argument == "system" else system.name)
         _name(made, spec)
         return made
     if ":" in spec:
@@ -418,8 +425,8 @@ def named(controller: ControllerSource, name: str) -> ControllerSource:
     if isinstance(controller, str):
         return RowName(name, controller)
 
-    def factory(system: str) -> Any:
-        return build(controller, system)[0]
+    def factory(system: str) -> Any:  # called by `build` with the system's name, as a user's factory is
+        return build(controller, get_system(system))[0]
 
     factory.__qualname__ = factory.__name__ = name
     return factory
@@ -459,17 +466,17 @@ def settings_digest(controller: object, length: int = 6) -> str:
     return hashlib.sha256(repr(found).encode()).hexdigest()[:length]
 
 
-def build(controller: ControllerSource, system: str) -> tuple[Any, str]:
+def build(controller: ControllerSource, system: System) -> tuple[Any, str]:
     """A controller and its `label` from a spec, a controller object or a factory.
 
     Parameters
     ----------
     controller : str, controller or callable
         A spec (see `make`); an object with the scalar or batch protocol (returned as it is); or a callable
-        returning one, called as ``factory(system)`` when one positional argument binds to its signature, else
-        ``factory()``.
-    system : str
-        A registered system (`workbench.models.systems.SYSTEMS`).
+        returning one, called as ``factory(system)`` with the system's name when one positional argument binds
+        to its signature, else ``factory()``.
+    system : System
+        The system (any: objects and factories are not model-bound).
 
     Raises
     ------
@@ -478,7 +485,6 @@ def build(controller: ControllerSource, system: str) -> tuple[Any, str]:
     ConfigError
         ``controller`` is none of these, or the factory returned something that is not a controller.
     """
-    system = get_system(system).name  # any registered system: objects and factories are not model-bound
     if isinstance(controller, str):
         made = make(controller, system)
         if not _is_controller(made):
@@ -488,7 +494,7 @@ def build(controller: ControllerSource, system: str) -> tuple[Any, str]:
         return controller, label(controller)
     if callable(controller):
         name = label(controller)
-        made = _call(controller, name, system) if _takes_system(controller) else _call(controller, name)
+        made = _call(controller, name, system.name) if _takes_system(controller) else _call(controller, name)
         if not _is_controller(made):
             raise ConfigError(f"factory {name!r} returned {_not_a_controller(made)}")
         return made, name
@@ -537,3 +543,4 @@ def _ensure_builtins() -> None:
         builtins = importlib.import_module("workbench.builtin_controllers")
         for args, options in builtins.BUILTINS:
             register(*args, **options)
+            _REGISTRY[args[0]] = replace(_REGISTRY[args[0]], factory_argument="system")

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from workbench.errors import ConfigError
-from workbench.models.systems import System, get_system
+from workbench.models.systems import System
 from workbench.record_cache import Built, controller_key, reused_or_computed
 
 if TYPE_CHECKING:
@@ -98,7 +98,7 @@ class CompareJob:
 
     def key(self, spec: str, bound: float, *, seed: int | None, robustness: bool, protocol: str) -> str:
         """The cache key of one part of ``spec``'s record (`workbench.record_cache.controller_key`)."""
-        return controller_key(spec, system=self.system, seed=seed, bound=bound, robustness=robustness,
+        return controller_key(spec, system=self.target, seed=seed, bound=bound, robustness=robustness,
                               protocol=protocol)  # fmt: skip
 
     def reuse(self, part: Part, built: Built, cached: bool) -> tuple[dict[str, Any], bool]:
@@ -233,18 +233,16 @@ def _load(reference: str) -> Suite:
     return suite
 
 
-def suite_of(system: str | System, name: str | None = None) -> Suite:
+def suite_of(system: System, name: str | None = None) -> Suite:
     """The suite a system names (``System.suite``; with ``name``, the one of its suites of that short name or
     protocol name, ``System.other_suites`` included), imported once.
 
     Raises
     ------
-    UnknownSystemError
-        ``system`` is a name no system has.
     ConfigError
         The system has no suite called ``name``; the message lists its suites.
     """
-    target = get_system(system)
+    target = system
     if name is None:
         return _load(target.suite)
     suites = [_load(reference) for reference in (target.suite, *target.other_suites)]

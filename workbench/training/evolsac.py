@@ -186,7 +186,7 @@ def robust_conditions(
     Perturbation profiles are those of ``seed``. ``runs``: the grid (`grid_scenarios`), if already built.
     """
     if runs is None:
-        runs = grid_scenarios(system, perturbations=perturbation_profiles(seed), bound=plant_torque)
+        runs = grid_scenarios(get_system(system), perturbations=perturbation_profiles(seed), bound=plant_torque)
     key = (7,) if generation is None else (7, int(generation))
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
     pools = {t: list(rng.permutation([i for i, r in enumerate(runs) if r.test == t])) for t in TESTS}
@@ -215,10 +215,11 @@ class PopulationFitness:
         if threads < 1:
             raise ConfigError(f"threads must be >= 1, got {threads}")
         self.layout, self.config, self.threads = layout, config, int(threads)
-        self.perf_scenario = performance_scenario(config.system, config.plant_torque)
+        target = get_system(config.system)
+        self.perf_scenario = performance_scenario(target, config.plant_torque)
         self._grid = None
         if config.objective == "robust":
-            self._grid = grid_scenarios(config.system, perturbations=perturbation_profiles(config.seed),
+            self._grid = grid_scenarios(target, perturbations=perturbation_profiles(config.seed),
                                         bound=config.plant_torque)  # fmt: skip
         self.keys, self.scenarios = self._draw(None)  # the fixed sample (with resampling: its size)
         meta = layout.base.metadata
@@ -768,7 +769,7 @@ def sac_action_std(path: str | os.PathLike[str], system: str) -> float:
 
     model = load_sac(path)
     actor = actor_from_sb3(model, {"system": system})
-    traj = run_performance(SACController(actor, system), system).trajectory
+    traj = run_performance(SACController(actor, system), get_system(system)).trajectory
     obs = torch.from_numpy(normalize_observation(traj.x, 50.0))
     with torch.no_grad():
         _, log_std, _ = model.policy.actor.get_action_dist_params(obs)

@@ -31,6 +31,7 @@ import numpy as np
 from workbench.controllers.sac import FEATURES, MLPActor, SACController
 from workbench.errors import ConfigError, DataFormatError
 from workbench.models.double_pendulum.parameters import as_double_pendulum
+from workbench.models.systems import get_system
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, Randomization, RewardConfig
 from workbench.training.runlog import append_row, read_rows, rewrite_log, save_figure, upgrade_log
 from workbench.training.sb3_zips import actor_from_sb3, load_sac, read_sac_zip
@@ -156,7 +157,7 @@ def evaluate_actor(actor: MLPActor, system: str) -> dict[str, float]:
     """v2 performance criteria and score of an actor (dt 0.002 s, 10 s, the leaderboard's model)."""
     from workbench.suites.v2.performance import run_performance
 
-    return run_performance(SACController(actor, system), system).criteria.as_dict()
+    return run_performance(SACController(actor, system), get_system(system)).criteria.as_dict()
 
 
 #: Standard deviations of the near-upright starts of `hold_diagnostic` [rad, rad, rad/s, rad/s].
@@ -182,7 +183,7 @@ def hold_diagnostic(actor: MLPActor, system: str, *, n: int = 16, seed: int = 0,
     from workbench.suites.v2.performance import performance_scenario
 
     controller = SACController(actor, system)
-    scenario = performance_scenario(system, controller.torque)
+    scenario = performance_scenario(get_system(system), controller.torque)
     line = RewardConfig().threshold(system)
     starts = np.array([np.pi, 0.0, 0.0, 0.0]) + np.random.default_rng(seed).normal(0.0, HOLD_NOISE, size=(n, 4))
     params = as_double_pendulum(scenario.plant)

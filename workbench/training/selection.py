@@ -24,6 +24,7 @@ from typing import Any
 
 from workbench.controllers.sac import DEFAULT_TORQUE, SACController, load_actor
 from workbench.errors import ConfigError
+from workbench.models.systems import get_system
 from workbench.scores import final_score
 from workbench.suites.v2.grid import TESTS, run_robustness
 from workbench.suites.v2.performance import run_performance
@@ -140,6 +141,7 @@ def select_centres(
     # every centre of a run has its start actor's action scale
     own_torque = float(load_actor(next(iter(centres.values()))).metadata.get("torque", DEFAULT_TORQUE))
     torque = own_torque if plant_torque is None else float(plant_torque)
+    target = get_system(system)
 
     def same_protocol(r: dict[str, float]) -> bool:
         return int(r["seed"]) == seed and r["plant_torque"] == torque
@@ -156,8 +158,8 @@ def select_centres(
             continue
         done.add(g)
         controller = SACController(actor, system)
-        perf = run_performance(controller, system, bound=torque).criteria
-        rob = run_robustness(controller, system, seed=seed, bound=torque).scores
+        perf = run_performance(controller, target, bound=torque).criteria
+        rob = run_robustness(controller, target, seed=seed, bound=torque).scores
         row: dict[str, Any] = {key: g, "seed": seed, "plant_torque": torque, "performance": perf.score,
                                "swingup_time": perf.swingup_time, "robustness": rob.overall,
                                "final": final_score(perf.score, rob.overall),

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from workbench.errors import ConfigError, DataFormatError
-from workbench.models.systems import CARTPOLE_ROBUSTNESS, CARTPOLE_SWINGUP, System, get_system
+from workbench.models.systems import CARTPOLE_ROBUSTNESS, CARTPOLE_SWINGUP, SYSTEMS, System
 from workbench.results import ResultView, run_counts
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 from workbench.suites.cartpole.scores import CartPoleSwingupProtocol, swingup_time, tip_distance
@@ -77,13 +77,12 @@ N_REPETITIONS = 3
 _PROTOCOL = CartPoleSwingupProtocol()
 
 
-def _system(system: str | System) -> System:
-    target = get_system(system)
-    target.require_protocol(CARTPOLE_SWINGUP)
-    return target
+def _system(system: System) -> System:
+    system.require_protocol(CARTPOLE_SWINGUP)
+    return system
 
 
-def swingup_scenario(system: str | System = "cartpole", bound: float | None = None) -> Scenario:
+def swingup_scenario(system: System = SYSTEMS["cartpole"], bound: float | None = None) -> Scenario:
     """The swing-up protocol's plant: the system's nominal cart-pole under ``bound`` [N] (None: 2.5 N).
 
     Raises
@@ -95,7 +94,7 @@ def swingup_scenario(system: str | System = "cartpole", bound: float | None = No
     return Scenario(plant=target.nominal_parameters(bound), actuation="full", label=CARTPOLE_SWINGUP)
 
 
-def swingup_config(system: str | System = "cartpole") -> SimulationConfig:
+def swingup_config(system: System = SYSTEMS["cartpole"]) -> SimulationConfig:
     """The protocol's time grid: the system's ``dt`` from hanging at rest until ``T`` included."""
     target = _system(system)
     _stride(target.dt)
@@ -215,7 +214,7 @@ class SwingupResult(ResultView):
         return pd.DataFrame([{"system": self.system, **self.as_dict()}])
 
 
-def score_swingup(traj: Trajectory, params: CartPoleParameters, system: str | System = "cartpole") -> SwingupResult:
+def score_swingup(traj: Trajectory, params: CartPoleParameters, system: System = SYSTEMS["cartpole"]) -> SwingupResult:
     """Score a trajectory (simulated, or read from a CSV) under the swing-up protocol on plant ``params``."""
     target = _system(system)
     times, states = evaluation_samples(traj)
@@ -229,7 +228,7 @@ def score_swingup(traj: Trajectory, params: CartPoleParameters, system: str | Sy
 
 def run_swingup(
     controller: Any,
-    system: str | System = "cartpole",
+    system: System = SYSTEMS["cartpole"],
     *,
     bound: float | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -241,7 +240,7 @@ def run_swingup(
     ----------
     controller : object
         Returns the cart force, shape (1,) [N] (a batch controller: (B, 1)), from ``[s, theta, ds, dtheta]``.
-    system : str or System
+    system : System
         A system with the ``cartpole-swingup`` protocol.
     bound : float, optional
         Force bound of the plant [N] (None: the system's nominal 2.5 N).
@@ -255,7 +254,7 @@ def run_swingup(
 
 
 def time_optimal_reference(
-    system: str | System = "cartpole", bound: float | None = None
+    system: System = SYSTEMS["cartpole"], bound: float | None = None
 ) -> tuple[SwingupResult, float]:
     """The physical limit of the score: the time-optimal swing-up (`workbench.controllers.min_time.cartpole_min_time`,
     hanging at rest to upright at rest over the origin under the force bound) scored like an entry.
@@ -286,7 +285,9 @@ def time_optimal_reference(
     return score_swingup(traj, params, target), float(solution.T)
 
 
-def score_limit_reference(system: str | System = "cartpole", bound: float | None = None) -> tuple[SwingupResult, Any]:
+def score_limit_reference(
+    system: System = SYSTEMS["cartpole"], bound: float | None = None
+) -> tuple[SwingupResult, Any]:
     """The physical limit of the score: the earliest grid time from which the tip can stay in the ball
     (`workbench.controllers.cartpole_score_limit.cartpole_score_limit`), its forces replayed open loop through the
     common
@@ -357,7 +358,7 @@ def _disturbances(factor: str, value: float, dt: float) -> Disturbances:
     return Disturbances()
 
 
-def grid_runs(system: str | System = "cartpole", bound: float | None = None) -> list[GridRun]:
+def grid_runs(system: System = SYSTEMS["cartpole"], bound: float | None = None) -> list[GridRun]:
     """The grid's runs in order: each factor's values (the noise factors' repeated `N_REPETITIONS` times)."""
     target = _system(system)
     nominal = target.nominal_parameters(bound)
@@ -446,7 +447,7 @@ class CartPoleRobustnessResult(ResultView):
 
 def run_cartpole_robustness(
     controller: Any,
-    system: str | System = "cartpole",
+    system: System = SYSTEMS["cartpole"],
     *,
     seed: int = 0,
     bound: float | None = None,

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from workbench.errors import ConfigError
-from workbench.models.systems import CARTPOLE, System, get_system
+from workbench.models.systems import CARTPOLE, System
 from workbench.models.tables import atomic_write
 from workbench.record_cache import Built, seed_cache
 from workbench.registry import slug
@@ -178,7 +178,7 @@ class CartPoleSuite(Suite):
               ) -> tuple[Record, bool]:  # fmt: skip
         """The swing-up, then each seed's grid, each reused when cached; only successes of specs are cached."""
         target = job.target
-        cached, folder, built, report = isinstance(source, str), job.base / slug(spec), Built(source, target.name), \
+        cached, folder, built, report = isinstance(source, str), job.base / slug(spec), Built(source, target), \
             job.reporter(spec)  # fmt: skip
         key = job.key(spec, bound, seed=None, robustness=False, protocol=SWINGUP_VERSION)
         record: Record = {"controller": spec, "system": target.name, "protocol": SWINGUP_VERSION,
@@ -219,7 +219,7 @@ class CartPoleSuite(Suite):
         target = job.target
         bound = self.bound(REFERENCE, target, job.bound)
         key = job.key(REFERENCE, bound, seed=None, robustness=False, protocol=SWINGUP_VERSION)
-        built = Built(REFERENCE, target.name)  # nothing to build: it only carries no opened files
+        built = Built(REFERENCE, target)  # nothing to build: it only carries no opened files
         work = partial(_reference_part, target, bound, job.base / slug(REFERENCE))
         part, fresh = job.reuse(Part(job.base / "cache" / f"{slug(REFERENCE)}.json", key, _GRID_CODE, work), built,
                                 True)  # fmt: skip
@@ -255,7 +255,7 @@ class CartPoleSuite(Suite):
         folder = job.base / slug(best)
         if best in computed or not (folder / "swingup.gif").is_file():
             traj = read_trajectory_csv(folder / "trajectory.csv.gz", n_rows=None, model=CARTPOLE)
-            length = get_system(job.system).nominal_parameters(None).L
+            length = job.target.nominal_parameters(None).L
             animate_cartpole(traj, folder / "swingup.gif", pole_length=length, title=f"{best} (cartpole)")
 
     def summary_columns(self) -> tuple[str, ...]:

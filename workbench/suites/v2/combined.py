@@ -22,7 +22,7 @@ import numpy as np
 
 from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.systems import COMBINED, actuated_joint, check_system, get_system
+from workbench.models.systems import COMBINED, DOUBLE_PENDULUM, System
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.results import ResultView, run_counts
 from workbench.scores import final_state_success
@@ -163,9 +163,9 @@ class _Conditions:
     perturbation: PerturbationProfile
 
 
-def _draw(system: str, seed: int, i: int, config: CombinedConfig, bound: float) -> _Conditions:
+def _draw(system: System, seed: int, i: int, config: CombinedConfig, bound: float) -> _Conditions:
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(CONDITIONS_KEY, i)))
-    nominal = v2_parameters(system, bound)
+    nominal = v2_parameters(system.name, bound)
     drawn = {}
     for name in MODEL_TESTS:  # drawn in the grid's order, applied in _APPLY_ORDER
         values = model_parameter_values(name, nominal)
@@ -190,14 +190,14 @@ def _draw(system: str, seed: int, i: int, config: CombinedConfig, bound: float) 
     )
 
 
-def combined_runs(system: str, *, seed: int = 0, config: CombinedConfig | None = None, bound: float = 6.0
+def combined_runs(system: System, *, seed: int = 0, config: CombinedConfig | None = None, bound: float = 6.0
                   ) -> list[tuple[_Conditions, Scenario]]:  # fmt: skip
     """The drawn conditions of every run and its scenario (robustness plant: actuation selection matrix)."""
-    get_system(system).require_protocol(COMBINED)
-    system = check_system(system)
+    system.require_protocol(COMBINED)
+    system.require_model(DOUBLE_PENDULUM)
     config = config if config is not None else CombinedConfig()
     dt = SimulationConfig().dt
-    active = actuated_joint(system)
+    (active,) = system.actuated
     out = []
     for i in range(config.runs):
         c = _draw(system, seed, i, config, bound)
@@ -217,7 +217,7 @@ def combined_runs(system: str, *, seed: int = 0, config: CombinedConfig | None =
 
 def run_combined(
     controller: Any,
-    system: str,
+    system: System,
     *,
     seed: int = 0,
     config: CombinedConfig | None = None,
@@ -231,7 +231,8 @@ def run_combined(
     ----------
     controller : object
         Batch or scalar controller (see `workbench.simulator.simulate`).
-    system : {"acrobot", "pendubot"}
+    system : System
+        The acrobot or the pendubot.
     seed : int
         Seed of the conditions, the perturbation profiles and the noise.
     config : CombinedConfig, optional
@@ -244,7 +245,7 @@ def run_combined(
     backend : {"auto", "c", "casadi"}
         The plant step's evaluation (see `workbench.simulator.simulate`).
     """
-    system = check_system(system)
+    system.require_model(DOUBLE_PENDULUM)
     config = config if config is not None else CombinedConfig()
     drawn = combined_runs(system, seed=seed, config=config, bound=bound)
     rollouts = simulate(controller, [s for _, s in drawn], config=SimulationConfig(), seed=seed, progress=progress,
@@ -264,5 +265,5 @@ def run_combined(
         )
         for i, (c, _) in enumerate(drawn)
     )
-    return CombinedResult(system=system, seed=seed, config=config, runs=runs,
+    return CombinedResult(system=system.name, seed=seed, config=config, runs=runs,
                           perturbations=tuple(c.perturbation for c, _ in drawn))  # fmt: skip

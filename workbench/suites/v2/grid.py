@@ -15,7 +15,7 @@ import numpy as np
 
 from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.systems import AI_OLYMPICS_V2, get_system
+from workbench.models.systems import AI_OLYMPICS_V2, System
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.results import ResultView, run_counts
 from workbench.scores import RobustnessScores, final_state_success, free_cost
@@ -105,10 +105,12 @@ class GridRun:
     scenario: Scenario
 
 
-def grid_scenarios(system: str, *, perturbations: Sequence[PerturbationProfile], bound: float = 6.0) -> list[GridRun]:
+def grid_scenarios(
+    system: System, *, perturbations: Sequence[PerturbationProfile], bound: float = 6.0
+) -> list[GridRun]:
     """The 722 runs of the grid, in the protocol's order (model, noises, responsiveness, delay, perturbations)."""
-    nominal = v2_parameters(system, bound)
-    (active,) = get_system(system).actuated
+    nominal = v2_parameters(system.name, bound)
+    (active,) = system.actuated
     runs: list[GridRun] = []
 
     def add(test: str, parameter: str, value: float, rep: int, plant: DoublePendulumParameters, **dist: Any) -> None:
@@ -233,7 +235,7 @@ def sub_scores(runs: Sequence[RunResult]) -> RobustnessScores:
 
 def run_robustness(
     controller: Any,
-    system: str,
+    system: System,
     *,
     seed: int = 0,
     perturbations: Sequence[PerturbationProfile] | None = None,
@@ -248,7 +250,8 @@ def run_robustness(
     ----------
     controller : object
         Batch or scalar controller (see `workbench.simulator.simulate`).
-    system : {"acrobot", "pendubot"}
+    system : System
+        The acrobot or the pendubot.
     seed : int
         Seed of the noise and, unless ``perturbations`` is given, of the perturbation profiles. The rollout
         of grid run ``i`` (in protocol order) draws from ``SeedSequence(seed, spawn_key=(i, stream))``.
@@ -261,8 +264,7 @@ def run_robustness(
     progress : callable, optional
         ``progress(test, steps_done, n_steps)`` during each test's batch.
     """
-    system = get_system(system).name
-    get_system(system).require_protocol(AI_OLYMPICS_V2)
+    system.require_protocol(AI_OLYMPICS_V2)
     check_tests(tests)
     profiles = list(perturbations) if perturbations is not None else perturbation_profiles(seed)
     runs = grid_scenarios(system, perturbations=profiles, bound=bound)
@@ -273,7 +275,7 @@ def run_robustness(
         positions = [i for i, r in enumerate(runs) if r.test == test]
         report = (lambda done, total, _t=test: progress(_t, done, total)) if progress else None
         results += evaluate_runs(controller, runs, positions, seed=seed, progress=report, backend=backend)
-    return assemble(system, seed, results, profiles)
+    return assemble(system.name, seed, results, profiles)
 
 
 def check_tests(tests: Sequence[str]) -> None:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from workbench.models.double_pendulum.parameters import as_double_pendulum, v2_parameters
-from workbench.models.systems import AI_OLYMPICS_V2, check_system, get_system
+from workbench.models.systems import AI_OLYMPICS_V2, System
 from workbench.results import ResultView
 from workbench.scores import PerformanceCriteria, performance_criteria
 from workbench.simulator import Scenario, SimulationConfig, simulate
@@ -18,7 +18,7 @@ __all__ = ["PROTOCOL_VERSION", "PerformanceResult", "performance_scenario", "run
 PROTOCOL_VERSION = AI_OLYMPICS_V2
 
 
-def performance_scenario(system: str, bound: float = 6.0) -> Scenario:
+def performance_scenario(system: System, bound: float = 6.0) -> Scenario:
     """The performance leaderboard's plant: v2 nominal model, B = identity, passive torque clipped to 0.
 
     Raises
@@ -26,8 +26,8 @@ def performance_scenario(system: str, bound: float = 6.0) -> Scenario:
     UnsupportedProtocolError
         ``system`` (the cart-pole) has no v2 performance protocol.
     """
-    get_system(system).require_protocol(AI_OLYMPICS_V2)
-    return Scenario(plant=v2_parameters(check_system(system), bound), actuation="full", label="performance")
+    system.require_protocol(AI_OLYMPICS_V2)
+    return Scenario(plant=v2_parameters(system.name, bound), actuation="full", label="performance")
 
 
 @dataclass(frozen=True, repr=False)
@@ -59,7 +59,7 @@ class PerformanceResult(ResultView):
 
 def run_performance(
     controller: Any,
-    system: str,
+    system: System,
     *,
     bound: float = 6.0,
     progress: Callable[[int, int], None] | None = None,
@@ -73,4 +73,4 @@ def run_performance(
     rollouts = simulate(controller, scenario, config=SimulationConfig(), progress=progress)
     traj = rollouts[0]
     params = as_double_pendulum(scenario.plant)
-    return PerformanceResult(system, traj, performance_criteria(traj, l1=params.l1, l2=params.l2))
+    return PerformanceResult(system.name, traj, performance_criteria(traj, l1=params.l1, l2=params.l2))

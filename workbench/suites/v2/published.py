@@ -11,7 +11,7 @@ from functools import cache
 from importlib import resources
 from typing import Any
 
-from workbench.models.systems import check_system
+from workbench.models.systems import DOUBLE_PENDULUM, System
 
 __all__ = ["PUBLISHED_SOURCE", "published_records"]
 
@@ -26,20 +26,20 @@ def _table() -> dict[str, list[dict[str, Any]]]:
     return data
 
 
-def published_records(system: str) -> tuple[dict[str, Any], ...]:
+def published_records(system: System) -> tuple[dict[str, Any], ...]:
     """One record per official entry of ``system`` (7), in the form `workbench.comparison` writes, with
     ``source="published"``; the controller name gets a ``(published)`` suffix so that it never shadows ours."""
-    system = check_system(system)
+    name = system.require_model(DOUBLE_PENDULUM).name
     table = _table()
-    robustness = {r["controller"]: r for r in table["robustness_v2"] if r["system"] == system}
+    robustness = {r["controller"]: r for r in table["robustness_v2"] if r["system"] == name}
     records = []
     for perf in table["performance_v2"]:
-        if perf["system"] != system:
+        if perf["system"] != name:
             continue
-        name = perf["controller"]
-        rob = {k: v for k, v in robustness[name].items() if k not in ("system", "controller")}
+        entry = perf["controller"]
+        rob = {k: v for k, v in robustness[entry].items() if k not in ("system", "controller")}
         records.append({
-            "controller": f"{name} (published)", "system": system, "protocol": "ai-olympics-v2", "status": "ok",
+            "controller": f"{entry} (published)", "system": name, "protocol": "ai-olympics-v2", "status": "ok",
             "source": "published", "performance": {"success": 1, **{k: v for k, v in perf.items()
                                                                      if k not in ("system", "controller")}},
             "robustness_published": rob, "provenance": {"platform": PUBLISHED_SOURCE},

@@ -33,7 +33,7 @@ from workbench.controllers.trajectory import (
 )
 from workbench.controllers.v2_score_limit import limit_data_dir, read_shipped_limit
 from workbench.models.double_pendulum.parameters import v2_parameters
-from workbench.models.systems import check_system
+from workbench.models.systems import DOUBLE_PENDULUM, System
 from workbench.suites.v2.performance import PerformanceResult, run_performance
 
 __all__ = [
@@ -54,13 +54,14 @@ def _reference(x: np.ndarray, u: np.ndarray, dt: float) -> ReferenceTrajectory:
     return ReferenceTrajectory(t=np.arange(n) * dt, x=x, u=u, K=np.zeros((n, 2, 4)), k=np.zeros((n, 2)))
 
 
-def record_limit_run(system: str, x: np.ndarray, u: np.ndarray, *, dt: float = 0.002
+def record_limit_run(system: System, x: np.ndarray, u: np.ndarray, *, dt: float = 0.002
                      ) -> tuple[PerformanceResult, ReferenceTrajectory]:  # fmt: skip
     """Run the optimiser's solution through the performance protocol, TVLQR-stabilised.
 
     Parameters
     ----------
-    system : {"acrobot", "pendubot"}
+    system : System
+        The acrobot or the pendubot.
     x : ndarray, shape (5000, 4)
         The optimiser's states at ``k dt`` [rad, rad, rad/s, rad/s].
     u : ndarray, shape (5000, 2)
@@ -76,35 +77,35 @@ def record_limit_run(system: str, x: np.ndarray, u: np.ndarray, *, dt: float = 0
         The recorded states and applied torques (gains zero: `replay_stabilised` recomputes the recording's):
         what ships.
     """
-    system = check_system(system)
-    reference = tvlqr_reference(_reference(np.asarray(x, float), np.asarray(u, float), dt), system, RECORDING_TVLQR)
-    params = v2_parameters(system)
+    name = system.require_model(DOUBLE_PENDULUM).name
+    reference = tvlqr_reference(_reference(np.asarray(x, float), np.asarray(u, float), dt), name, RECORDING_TVLQR)
+    params = v2_parameters(name)
     result = run_performance(StoredGainController(reference, params.torque_limit), system)
     traj = result.trajectory
     recorded = _reference(traj.x, traj.u, dt)
     return result, recorded
 
 
-def replay_open_loop(system: str, u: np.ndarray, *, dt: float = 0.002) -> PerformanceResult:
+def replay_open_loop(system: System, u: np.ndarray, *, dt: float = 0.002) -> PerformanceResult:
     """The torques ``u`` (5000, 2) [Nm], one per step, replayed open loop under the performance protocol."""
-    return run_performance(OpenLoop(np.asarray(u, float), dt), check_system(system))
+    return run_performance(OpenLoop(np.asarray(u, float), dt), system.require_model(DOUBLE_PENDULUM))
 
 
-def replay_stabilised(system: str, recorded: ReferenceTrajectory) -> PerformanceResult:
+def replay_stabilised(system: System, recorded: ReferenceTrajectory) -> PerformanceResult:
     """``recorded`` replayed with a TVLQR along it (`RECORDING_TVLQR`): on the recorded states the feedback is
     zero, so on the recording's arithmetic this is the open-loop replay; elsewhere it keeps the hold."""
-    system = check_system(system)
-    reference = tvlqr_reference(recorded, system, RECORDING_TVLQR)
-    return run_performance(StoredGainController(reference, v2_parameters(system).torque_limit), system)
+    name = system.require_model(DOUBLE_PENDULUM).name
+    reference = tvlqr_reference(recorded, name, RECORDING_TVLQR)
+    return run_performance(StoredGainController(reference, v2_parameters(name).torque_limit), system)
 
 
-def write_limit(system: str, recorded: ReferenceTrajectory, meta: dict[str, Any], directory: Path | None = None
+def write_limit(system: System, recorded: ReferenceTrajectory, meta: dict[str, Any], directory: Path | None = None
                 ) -> tuple[Path, Path]:  # fmt: skip
     """Write the recorded run (gzip CSV, `workbench.controllers.trajectory.REFERENCE_COLUMNS`) and its JSON sidecar."""
     directory = directory if directory is not None else limit_data_dir()
     directory.mkdir(parents=True, exist_ok=True)
-    csv = write_reference_csv(recorded, directory / f"{system}_v2_limit.csv.gz")
-    sidecar = directory / f"{system}_v2_limit.json"
+    csv = write_reference_csv(recorded, directory / f"{system.name}_v2_limit.csv.gz")
+    sidecar = directory / f"{system.name}_v2_limit.json"
     sidecar.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
     return csv, sidecar
 
@@ -133,9 +134,9 @@ class LimitRow:
     meta: dict[str, Any]
 
 
-def limit_reference_row(system: str) -> LimitRow:
+def limit_reference_row(system: System) -> LimitRow:
     """The reference row's data from the shipped run (the sidecar's figures, made by the replay)."""
-    _, meta = read_shipped_limit(system)
+    _, meta = read_shipped_limit(system.name)
     how = (f"direct optimisation of S (IPOPT, RK4 multiple shooting), swing-up time scanned on the 2 ms grid, "
            f"best of {meta['starts']} starts, replayed open loop: a lower estimate of the limit")  # fmt: skip
     return LimitRow(system=meta["system"], score=float(meta["score"]), criteria=dict(meta["criteria"]), how=how,

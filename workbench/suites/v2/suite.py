@@ -73,7 +73,7 @@ Report = Callable[[str, int, int], None] | None
 # -- the parts of a record -------------------------------------------------------------------------------------
 
 
-def _performance_part(built: Built, spec: str, system: str, torque: float, folder: Path, report: Report,
+def _performance_part(built: Built, spec: str, system: System, torque: float, folder: Path, report: Report,
                       animations: bool) -> dict[str, Any]:  # fmt: skip
     from workbench.plotting import animate_trajectory, plot_trajectory
     from workbench.suites.v2.performance import run_performance
@@ -83,16 +83,16 @@ def _performance_part(built: Built, spec: str, system: str, torque: float, folde
                            progress=(lambda d, t: report("performance", d, t)) if report else None)  # fmt: skip
     traj = perf.trajectory
     write_trajectory_csv(traj, folder / "trajectory.csv.gz")  # the official CSV, gzip-compressed
-    plot_trajectory(traj, folder / "timeseries.png", title=f"{spec} on the {system} ({PROTOCOL_VERSION})")
+    plot_trajectory(traj, folder / "timeseries.png", title=f"{spec} on the {system.name} ({PROTOCOL_VERSION})")
     if animations:
-        animate_trajectory(traj, folder / "swingup.gif", title=f"{spec} ({system})")
+        animate_trajectory(traj, folder / "swingup.gif", title=f"{spec} ({system.name})")
     part: dict[str, Any] = {"performance": perf.criteria.as_dict()}
     if traj.failure is not None:
         part["performance_failure"] = traj.failure
     return part
 
 
-def _grid(built: Built, system: str, seed: int, torque: float, tests: Sequence[str], stage: str, report: Report,
+def _grid(built: Built, system: System, seed: int, torque: float, tests: Sequence[str], stage: str, report: Report,
           remote: Callable[[], Any] | None) -> tuple[Any, list[str]]:  # fmt: skip
     """The ``tests`` of one seed's grid, run here or collected from Ray (``remote``, from
     `workbench.distributed.submit_grid`), and the platforms that ran them."""
@@ -105,7 +105,7 @@ def _grid(built: Built, system: str, seed: int, torque: float, tests: Sequence[s
     return run_robustness(built.get(), system, seed=seed, bound=torque, tests=tests, progress=shown), []
 
 
-def _unseeded_part(built: Built, system: str, torque: float, report: Report, remote: Callable[[], Any] | None
+def _unseeded_part(built: Built, system: System, torque: float, report: Report, remote: Callable[[], Any] | None
                    ) -> dict[str, Any]:  # fmt: skip
     """The grid's tests that draw nothing from the seed (`workbench.suites.v2.grid.UNSEEDED_TESTS`), run once
     for every seed: their runs."""
@@ -125,7 +125,7 @@ def _rows(columns: dict[str, list[Any]]) -> list[dict[str, Any]]:
     return [dict(zip(names, values, strict=True)) for values in zip(*columns.values(), strict=True)]
 
 
-def _seed_part(built: Built, system: str, seed: int, torque: float, folder: Path, unseeded: Sequence[Any],
+def _seed_part(built: Built, system: System, seed: int, torque: float, folder: Path, unseeded: Sequence[Any],
                report: Report, remote: Callable[[], Any] | None) -> dict[str, Any]:  # fmt: skip
     """One seed's grid: its seeded tests, merged with the ``unseeded`` runs (the same under every seed)."""
     from workbench.suites.v2.grid import SEEDED_TESTS, merge
@@ -136,7 +136,7 @@ def _seed_part(built: Built, system: str, seed: int, torque: float, folder: Path
     return {"seed": seed, "scores": rob.scores.as_dict(), "platforms": platforms}
 
 
-def _combined_part(built: Built, system: str, torque: float, report: Report) -> dict[str, Any]:
+def _combined_part(built: Built, system: System, torque: float, report: Report) -> dict[str, Any]:
     """Our combined-disturbance test (`workbench.suites.v2.combined`) at `COMBINED_SEED`: its success fraction."""
     from workbench.suites.v2.combined import run_combined
 
@@ -184,13 +184,13 @@ class V2Suite(Suite):
     def default_scenario(self, target: System, controller: ControllerSource, bound: float | None) -> Scenario:
         from workbench.suites.v2.performance import performance_scenario
 
-        return performance_scenario(target.name, registry.bound_of(controller, bound))
+        return performance_scenario(target, registry.bound_of(controller, bound))
 
     def score(self, controller: Any, target: System, bound: float,
               progress: Callable[[int, int], None] | None = None) -> PerformanceResult:  # fmt: skip
         from workbench.suites.v2.performance import run_performance
 
-        return run_performance(controller, target.name, bound=bound, progress=progress)
+        return run_performance(controller, target, bound=bound, progress=progress)
 
     def score_trajectory(self, trajectory: Trajectory, target: System, bound: float | None) -> PerformanceResult:
         from workbench.models.double_pendulum.parameters import v2_parameters
@@ -214,10 +214,10 @@ class V2Suite(Suite):
             from workbench.suites.v2.combined import run_combined
 
             shown = (lambda done, total: progress("combined", done, total)) if progress else None
-            return run_combined(controller, target.name, seed=seed, bound=bound, progress=shown)
+            return run_combined(controller, target, seed=seed, bound=bound, progress=shown)
         from workbench.suites.v2.grid import run_robustness
 
-        return run_robustness(controller, target.name, seed=seed, bound=bound, perturbations=perturbations,
+        return run_robustness(controller, target, seed=seed, bound=bound, perturbations=perturbations,
                               progress=progress)  # fmt: skip
 
     def check_robustness(self, protocol: str, *, perturbations: bool, ray: bool) -> None:
@@ -239,7 +239,7 @@ class V2Suite(Suite):
         from workbench.distributed import ray_session, submit_grid
 
         with ray_session(backend):
-            pending = {s: submit_grid(spec, target.name, seed=s, bound=bound, backend=backend,
+            pending = {s: submit_grid(spec, target, seed=s, bound=bound, backend=backend,
                                       perturbations=perturbations) for s in seeds}  # fmt: skip
             return {s: result() for s, result in pending.items()}
 
@@ -264,13 +264,13 @@ class V2Suite(Suite):
             unseeded = None if job.force else load_cached(_unseeded_cache(job.base, spec),
                                                           _unseeded_key(job, spec, torque))  # fmt: skip
             if unseeded is None:  # new unseeded runs: every seed's key changes with them
-                pending[(spec, None)] = submit_grid(spec, job.system, seed=0, bound=torque, backend=backend,
+                pending[(spec, None)] = submit_grid(spec, job.target, seed=0, bound=torque, backend=backend,
                                                     tests=UNSEEDED_TESTS)  # fmt: skip
             for seed in job.seeds:
                 key = None if unseeded is None else _seed_key(job, spec, torque, seed, unseeded)
                 stale = key is None or load_cached(seed_cache(job.base, spec, seed), key) is None
                 if job.force or stale:
-                    pending[(spec, seed)] = submit_grid(spec, job.system, seed=seed, bound=torque,
+                    pending[(spec, seed)] = submit_grid(spec, job.target, seed=seed, bound=torque,
                                                         backend=backend, tests=SEEDED_TESTS)  # fmt: skip
         return pending
 
@@ -278,9 +278,9 @@ class V2Suite(Suite):
               ) -> tuple[Record, bool]:  # fmt: skip
         """Performance, then (with robustness) each seed's grid and the combined test; each part reused when
         cached. Only successes of specs are cached: a failure is retried next time."""
-        cached, folder, built, report = isinstance(source, str), job.base / slug(spec), Built(source, job.system), \
+        cached, folder, built, report = isinstance(source, str), job.base / slug(spec), Built(source, job.target), \
             job.reporter(spec)  # fmt: skip
-        work = partial(_performance_part, built, spec, job.system, bound, folder, report, job.animations)
+        work = partial(_performance_part, built, spec, job.target, bound, folder, report, job.animations)
         part, fresh = job.reuse(Part(job.base / "cache" / f"{slug(spec)}.json",
                                      job.key(spec, bound, seed=None, robustness=False, protocol=PROTOCOL_VERSION),
                                      _PERFORMANCE_CODE, work, lambda p: "performance_failure" not in p),
@@ -314,14 +314,14 @@ class V2Suite(Suite):
         from workbench.suites.v2.grid import run_from_json
 
         report = job.reporter(spec)
-        work = partial(_unseeded_part, built, job.system, torque, report, remote.get((spec, None)))
+        work = partial(_unseeded_part, built, job.target, torque, report, remote.get((spec, None)))
         unseeded, fresh = job.reuse(Part(_unseeded_cache(job.base, spec), _unseeded_key(job, spec, torque),
                                          _GRID_CODE, work), built, cached)  # fmt: skip
         platforms = set(_platforms(unseeded))
         runs = [run_from_json(r) for r in _rows(unseeded["runs"])]
         per_seed: dict[str, dict[str, float]] = {}
         for seed in job.seeds:
-            work = partial(_seed_part, built, job.system, seed, torque, job.base / slug(spec), runs, report,
+            work = partial(_seed_part, built, job.target, seed, torque, job.base / slug(spec), runs, report,
                            remote.get((spec, seed)))  # fmt: skip
             rob, computed = job.reuse(Part(seed_cache(job.base, spec, seed),
                                            _seed_key(job, spec, torque, seed, unseeded), _GRID_CODE, work),
@@ -337,7 +337,7 @@ class V2Suite(Suite):
 
         key = job.key(spec, torque, seed=COMBINED_SEED, robustness=True, protocol=PROTOCOL)
         path = job.base / "cache" / slug(spec) / f"combined-seed-{COMBINED_SEED}.json"
-        work = partial(_combined_part, built, job.system, torque, job.reporter(spec))
+        work = partial(_combined_part, built, job.target, torque, job.reporter(spec))
         return job.reuse(Part(path, key, _COMBINED_CODE, work), built, cached)
 
     def failed(self, spec: str, bound: float | None, job: CompareJob, status: str, error: str) -> Record:
@@ -349,7 +349,7 @@ class V2Suite(Suite):
         they would lead it)."""
         from workbench.suites.v2.published import published_records
 
-        return published_records(job.system) if job.published and job.robustness else ()
+        return published_records(job.target) if job.published and job.robustness else ()
 
     def board(self, records: Sequence[Record], published: Sequence[Record] = ()) -> pd.DataFrame:
         from workbench.leaderboard import leaderboard_frame

@@ -31,7 +31,7 @@ import numpy as np
 
 from workbench.errors import ConfigError
 from workbench.models.double_pendulum.parameters import v2_parameters
-from workbench.models.systems import check_system
+from workbench.models.systems import DOUBLE_PENDULUM, System
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.statistics import Interval, mean_interval
 from workbench.suites.v3.resets import PLANT_LIMIT, T_FINAL, ResetSchedule, official_schedule, seeded_schedule
@@ -52,9 +52,9 @@ SEEDED_PROTOCOL = "workbench-v3-seeded-v1"
 OFFICIAL_SEEDS = {"acrobot": 333, "pendubot": 777}
 
 
-def v3_scenario(system: str) -> Scenario:
+def v3_scenario(system: System) -> Scenario:
     """The v3 plant: the v2 model, B = identity, +-6 Nm on both joints."""
-    plant = v2_parameters(check_system(system)).replace(torque_limit=(PLANT_LIMIT, PLANT_LIMIT))
+    plant = v2_parameters(system.require_model(DOUBLE_PENDULUM).name).replace(torque_limit=(PLANT_LIMIT, PLANT_LIMIT))
     return Scenario(plant=plant, actuation="full", label="v3")
 
 
@@ -111,14 +111,14 @@ class V3Run:
         return str(self.to_frame().to_html(index=False))
 
 
-def score_run(trajectory: Trajectory, system: str) -> V3Run:
+def score_run(trajectory: Trajectory, system: System) -> V3Run:
     """A given trajectory scored under the v3 rules (no schedule, no reset windows known)."""
-    params = v2_parameters(check_system(system))
-    return V3Run(system, "official", None, trajectory, v3_criteria(trajectory, l1=params.l1, l2=params.l2),
+    params = v2_parameters(system.require_model(DOUBLE_PENDULUM).name)
+    return V3Run(system.name, "official", None, trajectory, v3_criteria(trajectory, l1=params.l1, l2=params.l2),
                  np.empty(0), np.empty(0))  # fmt: skip
 
 
-def run_v3(controller: Any, system: str, schedules: Sequence[ResetSchedule], *, mode: Mode,
+def run_v3(controller: Any, system: System, schedules: Sequence[ResetSchedule], *, mode: Mode,
            progress: Callable[[int, int], None] | None = None) -> tuple[V3Run, ...]:  # fmt: skip
     """Simulate ``controller`` under the v3 resets, one rollout per schedule in one batch, and score each.
 
@@ -126,14 +126,15 @@ def run_v3(controller: Any, system: str, schedules: Sequence[ResetSchedule], *, 
     ----------
     controller : object
         A batch or scalar controller of ``system``.
-    system : {"acrobot", "pendubot"}
+    system : System
+        The acrobot or the pendubot.
     schedules : sequence of ResetSchedule
     mode : {"official", "seeded"}
         The supervisor's rules (`ResetSupervisor`).
     progress : callable, optional
         ``progress(steps_done, 30000)``.
     """
-    system = check_system(system)
+    system.require_model(DOUBLE_PENDULUM)
     if not schedules:
         raise ConfigError("run_v3 needs at least one reset schedule")
     config = v3_config()
@@ -144,17 +145,16 @@ def run_v3(controller: Any, system: str, schedules: Sequence[ResetSchedule], *, 
     runs = []
     for i, schedule in enumerate(schedules):
         traj = rollouts[i]
-        runs.append(V3Run(system, mode, schedule, traj, v3_criteria(traj, l1=params.l1, l2=params.l2),  # type: ignore[union-attr]
+        runs.append(V3Run(system.name, mode, schedule, traj, v3_criteria(traj, l1=params.l1, l2=params.l2),  # type: ignore[union-attr]
                           supervisor.starts[i].copy(), supervisor.ends[i].copy()))  # fmt: skip
     return tuple(runs)
 
 
-def run_official(controller: Any, system: str, *, seed: int | None = None, prior_words: int = 0,
+def run_official(controller: Any, system: System, *, seed: int | None = None, prior_words: int = 0,
                  version: str = "april", progress: Callable[[int, int], None] | None = None) -> V3Run:  # fmt: skip
     """One run under the official rules and the official draw of legacy seed ``seed`` (default `OFFICIAL_SEEDS`)
     after ``prior_words`` 32-bit words (`workbench.suites.v3.resets.official_schedule`)."""
-    system = check_system(system)
-    legacy = OFFICIAL_SEEDS[system] if seed is None else seed
+    legacy = OFFICIAL_SEEDS[system.require_model(DOUBLE_PENDULUM).name] if seed is None else seed
     schedule = official_schedule(legacy, prior_words=prior_words, version=version)  # type: ignore[arg-type]
     return run_v3(controller, system, [schedule], mode="official", progress=progress)[0]
 
@@ -196,10 +196,10 @@ class V3Result:
                              for s, r in zip(self.seeds, self.runs, strict=True)])  # fmt: skip
 
 
-def run_seeded(controller: Any, system: str, seeds: Sequence[int],
+def run_seeded(controller: Any, system: System, seeds: Sequence[int],
                progress: Callable[[int, int], None] | None = None) -> V3Result:  # fmt: skip
     """The seeded variant (ours) over ``seeds``, all in one batch."""
     if not seeds:
         raise ConfigError("run_seeded needs at least one seed")
     runs = run_v3(controller, system, [seeded_schedule(int(s)) for s in seeds], mode="seeded", progress=progress)
-    return V3Result(check_system(system), runs)
+    return V3Result(system.require_model(DOUBLE_PENDULUM).name, runs)

@@ -14,7 +14,7 @@ from functools import cache
 from importlib import resources
 from typing import Any
 
-from workbench.models.systems import check_system
+from workbench.models.systems import DOUBLE_PENDULUM, System
 
 __all__ = ["PUBLISHED_SOURCE", "published_records", "published_rows"]
 
@@ -27,14 +27,14 @@ def _table() -> tuple[dict[str, Any], ...]:
     return tuple(data["simulation_v3"])
 
 
-def published_rows(system: str) -> tuple[dict[str, Any], ...]:
+def published_rows(system: System) -> tuple[dict[str, Any], ...]:
     """The published rows of ``system`` in their rank order: controller, name, username, swingups, uptime [s],
     score."""
-    system = check_system(system)
-    return tuple(sorted((r for r in _table() if r["system"] == system), key=lambda r: r["rank"]))
+    name = system.require_model(DOUBLE_PENDULUM).name
+    return tuple(sorted((r for r in _table() if r["system"] == name), key=lambda r: r["rank"]))
 
 
-def published_records(system: str) -> tuple[dict[str, Any], ...]:
+def published_records(system: System) -> tuple[dict[str, Any], ...]:
     """One record per published entry, in the form of the v3 suite's records (``source="published"``, the name
     suffixed ``(published)`` so that it never shadows ours; the official figure only)."""
     return tuple({"controller": f"{r['controller']} (published)", "system": r["system"], "protocol": "ai-olympics-v3",

@@ -56,21 +56,22 @@ COLUMNS = ("Rank", "Controller", "Source", "Uptime official [s]", "Score officia
            "Score v3-seeded (ours)", "Score v3-seeded CI", "Seeds", "Status")  # fmt: skip
 
 
-def _official_part(built: Built, spec: str, system: str, folder: Path, report: Report) -> dict[str, Any]:
+def _official_part(built: Built, spec: str, system: System, folder: Path, report: Report) -> dict[str, Any]:
     from workbench.plotting import plot_trajectory
     from workbench.suites.v3.protocol import run_official
     from workbench.trajectory import write_trajectory_csv
 
     run = run_official(built.get(), system, progress=(lambda d, t: report("v3 official", d, t)) if report else None)
     write_trajectory_csv(run.trajectory, folder / "trajectory.csv.gz")
-    plot_trajectory(run.trajectory, folder / "timeseries.png", title=f"{spec} on the {system} ({PROTOCOL_VERSION})")
+    title = f"{spec} on the {system.name} ({PROTOCOL_VERSION})"
+    plot_trajectory(run.trajectory, folder / "timeseries.png", title=title)
     part: dict[str, Any] = {"official": run.as_dict()}
     if run.trajectory.failure is not None:
         part["official_failure"] = run.trajectory.failure
     return part
 
 
-def _seeded_part(built: Built, system: str, seeds: Sequence[int], folder: Path, report: Report) -> dict[str, Any]:
+def _seeded_part(built: Built, system: System, seeds: Sequence[int], folder: Path, report: Report) -> dict[str, Any]:
     from workbench.suites.v3.protocol import run_seeded
 
     result = run_seeded(built.get(), system, seeds,
@@ -99,19 +100,19 @@ class V3Suite(Suite):
     def default_scenario(self, target: System, controller: ControllerSource, bound: float | None) -> Scenario:
         from workbench.suites.v3.protocol import v3_scenario
 
-        return v3_scenario(target.name)
+        return v3_scenario(target)
 
     def score(self, controller: Any, target: System, bound: float,
               progress: Callable[[int, int], None] | None = None) -> V3Run:  # fmt: skip
         """The official-mode run under the legacy seed of the system (`OFFICIAL_SEEDS`)."""
         from workbench.suites.v3.protocol import run_official
 
-        return run_official(controller, target.name, progress=progress)
+        return run_official(controller, target, progress=progress)
 
     def score_trajectory(self, trajectory: Trajectory, target: System, bound: float | None) -> V3Run:
         from workbench.suites.v3.protocol import score_run
 
-        return score_run(trajectory, target.name)
+        return score_run(trajectory, target)
 
     def read_trajectory(self, path: Path, target: System) -> Trajectory:
         from workbench.trajectory import read_trajectory_csv
@@ -126,7 +127,7 @@ class V3Suite(Suite):
 
         self.check_robustness(protocol, perturbations=perturbations is not None, ray=False)
         shown = (lambda done, total: progress(protocol, done, total)) if progress else None
-        return run_seeded(controller, target.name, [seed], progress=shown)
+        return run_seeded(controller, target, [seed], progress=shown)
 
     def check_robustness(self, protocol: str, *, perturbations: bool, ray: bool) -> None:
         from workbench.errors import ConfigError
@@ -146,10 +147,10 @@ class V3Suite(Suite):
               ) -> tuple[Record, bool]:  # fmt: skip
         """The official-mode run, then the seeded runs over the compare's seeds (one batch); each reused when
         cached, only successes of specs cached."""
-        cached, folder, built, report = isinstance(source, str), job.base / slug(spec), Built(source, job.system), \
+        cached, folder, built, report = isinstance(source, str), job.base / slug(spec), Built(source, job.target), \
             job.reporter(spec)  # fmt: skip
         key = job.key(spec, bound, seed=None, robustness=False, protocol=PROTOCOL_VERSION)
-        work = partial(_official_part, built, spec, job.system, folder, report)
+        work = partial(_official_part, built, spec, job.target, folder, report)
         part, fresh = job.reuse(Part(job.base / "cache" / f"{slug(spec)}.json", key, _OFFICIAL_CODE, work,
                                      lambda p: "official_failure" not in p), built, cached)  # fmt: skip
         record: Record = {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION,
@@ -161,7 +162,7 @@ class V3Suite(Suite):
         if seeds:
             seeded_key = job.key(spec, bound, seed=None, robustness=True,
                                  protocol=f"{SEEDED_PROTOCOL}/seeds {seed_text(seeds)}")  # fmt: skip
-            work = partial(_seeded_part, built, job.system, seeds, folder, report)
+            work = partial(_seeded_part, built, job.target, seeds, folder, report)
             seeded, computed = job.reuse(Part(job.base / "cache" / slug(spec) / "v3-seeded.json", seeded_key,
                                               _SEEDED_CODE, work), built, cached)  # fmt: skip
             fresh |= computed
@@ -175,7 +176,7 @@ class V3Suite(Suite):
     def published(self, job: CompareJob) -> tuple[Record, ...]:
         from workbench.suites.v3.published import published_records
 
-        return published_records(job.system) if job.published else ()
+        return published_records(job.target) if job.published else ()
 
     def board(self, records: Sequence[Record], published: Sequence[Record] = ()) -> pd.DataFrame:
         return v3_board([*records, *published])

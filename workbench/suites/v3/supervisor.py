@@ -36,7 +36,7 @@ import numpy as np
 from workbench.controllers.base import BatchControllerBase, is_batch_controller, is_scalar_controller
 from workbench.errors import ConfigError
 from workbench.models.double_pendulum.parameters import v2_parameters
-from workbench.models.systems import check_system, get_system
+from workbench.models.systems import DOUBLE_PENDULUM, System
 from workbench.suites.v3.resets import (
     RESET_LENGTH,
     CleanResetPID,
@@ -75,8 +75,9 @@ class ResetSupervisor(BatchControllerBase):
     ----------
     controller : object
         The entry: a batch controller, or a scalar one (one deep copy per rollout).
-    system : {"acrobot", "pendubot"}
-        Its system (the passive joint whose torque is zeroed outside resets; the gravity model).
+    system : System
+        The acrobot or the pendubot (the passive joint whose torque is zeroed outside resets; the gravity
+        model).
     schedules : sequence of ResetSchedule
         Rollout ``i`` follows ``schedules[i]`` (one schedule is used for every rollout).
     mode : {"official", "seeded"}
@@ -94,7 +95,7 @@ class ResetSupervisor(BatchControllerBase):
         After a run: the time [s] of each reset's first step and of the first step after it (NaN: not reached).
     """
 
-    def __init__(self, controller: Any, system: str, schedules: Sequence[ResetSchedule], *, mode: Mode,
+    def __init__(self, controller: Any, system: System, schedules: Sequence[ResetSchedule], *, mode: Mode,
                  dt: float = 0.002, gains: PIDGains | None = None,
                  reset_length: float = RESET_LENGTH) -> None:  # fmt: skip
         if mode not in ("official", "seeded"):
@@ -109,8 +110,8 @@ class ResetSupervisor(BatchControllerBase):
             self.controller = _ScalarRows(controller)
         else:
             raise ConfigError(f"{type(controller).__name__} is not a controller")
-        self.system = check_system(system)
-        self.passive = 1 - get_system(self.system).actuated[0]
+        self.system = system.require_model(DOUBLE_PENDULUM).name
+        self.passive = 1 - system.actuated[0]
         self.schedules = tuple(schedules)
         self.mode: Mode = mode
         self.dt, self.reset_length = float(dt), float(reset_length)
