@@ -37,7 +37,7 @@ from workbench.cli.common import (
 )
 from workbench.cli.common import out as stdout
 from workbench.errors import ConfigError, WorkbenchError
-from workbench.models.systems import SYSTEMS, check_system, get_system
+from workbench.models.systems import SYSTEMS, System, get_system
 from workbench.progress import entry_of
 from workbench.suites.base import suite_of
 
@@ -53,7 +53,7 @@ def score(
     with user_errors():
         target = get_system(system)
         suite = suite_of(target)
-        result = api.score(suite.read_trajectory(csv, target), target.name)
+        result = api.score(suite.read_trajectory(csv, target), target)
     _show(result.as_dict(), f"{csv} ({target.name}, {suite.name})", as_json)
 
 
@@ -88,7 +88,7 @@ def simulate(
             def step(_: str, done: int, total: int) -> None:
                 bar.update(task, completed=done, total=total)
 
-            result = api.score(controller, target.name, bound=bound, progress=step)
+            result = api.score(controller, target, bound=bound, progress=step)
         traj = result.trajectory
         if csv is not None:
             write_trajectory_csv(traj, csv, model=target.model)
@@ -148,7 +148,7 @@ def robustness(
         if ray is not None:  # the workers build it (a spec they cannot build raises its typed error here)
             results = suite.robustness_on_ray(controller, target, seed_list, bound, profiles, ray)
         else:
-            results = _local_robustness(make(controller, target.name), target.name, seed_list, bound, profiles,
+            results = _local_robustness(make(controller, target), target, seed_list, bound, profiles,
                                         protocol)  # fmt: skip
         if json_out is not None:
             write_results(json_out, results)
@@ -159,7 +159,7 @@ def robustness(
         say(f"{len(failures)} run(s) failed in the controller, e.g.: {failures[0].failure}")
 
 
-def _local_robustness(ctrl: Any, system: str, seeds: tuple[int, ...], bound: float, profiles: Any,
+def _local_robustness(ctrl: Any, system: System, seeds: tuple[int, ...], bound: float, profiles: Any,
                       protocol: str) -> dict[int, Any]:  # fmt: skip
     """Every seed's robustness run in this process (the controller built once), with a progress bar per task."""
     results = {}
@@ -215,7 +215,7 @@ def trajopt(
     from workbench.controllers.trajectory import write_reference_csv
 
     with user_errors():
-        problem = default_trajopt(check_system(system))
+        problem = default_trajopt(system)
         problem = replace(problem, torque_limit=torque_limit, intervals=intervals,
                           horizon=horizon if horizon is not None else problem.horizon)  # fmt: skip
         started = time.perf_counter()
@@ -273,7 +273,7 @@ def compare_command(
         target = get_system(system)
         chosen = suite_of(target, suite)
         own = chosen is suite_of(target)
-        ranked = [n for n in names(target.name) if entry(n).ranked_on(chosen.key, own)]
+        ranked = [n for n in names(target) if entry(n).ranked_on(chosen.key, own)]
         registered_specs = ranked if registered else []
         specs = registered_specs + plugins
         row_names: list[str | None] = [None] * len(registered_specs)
@@ -287,7 +287,7 @@ def compare_command(
                     tasks[spec] = bar.add_task(spec, total=total)
                 bar.update(tasks[spec], description=task, completed=done, total=total)
 
-            result = api.compare(specs, system, out=out, names=row_names, seeds=seed_list,
+            result = api.compare(specs, target, out=out, names=row_names, seeds=seed_list,
                                  robustness=not only_performance, force=force, progress=report, published=published,
                                  ray=ray, suite=suite)  # fmt: skip
     from workbench.leaderboard import terminal_board
@@ -314,7 +314,7 @@ def check_command(
     from workbench.check import check_controller
 
     with user_errors():
-        report = check_controller(controller, system, bound=bound, seed=seed,
+        report = check_controller(controller, get_system(system), bound=bound, seed=seed,
                                   max_seconds_per_call=None if max_ms is None else max_ms / 1e3)  # fmt: skip
     table = Table(title=f"{controller} on the {system}: {'PASS' if report.passed else 'FAIL'}")
     table.add_column("check")

@@ -22,7 +22,7 @@ from workbench.cli.common import (
     user_errors,
 )
 from workbench.errors import WorkbenchError
-from workbench.models.systems import check_system
+from workbench.models.systems import DOUBLE_PENDULUM, get_system
 
 train_app = typer.Typer(
     no_args_is_help=True, help="Training pipelines (long runs: use --resume after an interruption)."
@@ -99,8 +99,9 @@ def train_sac_command(
             raise WorkbenchError(f"--top-noise must be 4 comma-separated numbers, got {top_noise!r}") from None
         if len(noise) != 4 or min(noise) < 0:
             raise WorkbenchError(f"--top-noise must be 4 non-negative numbers, got {top_noise!r}")
+        pendulum = get_system(system).require_model(DOUBLE_PENDULUM).name
         config = SACConfig(
-            env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top, top_noise=noise,
+            env=EnvConfig(system=pendulum, reset_near_top=reset_near_top, top_noise=noise,
                           reset_random=reset_random, terminate_on_fall=terminate_on_fall,
                           randomize=Randomization(model=randomize_model, velocity_noise=randomize_velocity_noise,
                                                   delay=randomize_delay, perturbation=randomize_perturbation)),
@@ -261,7 +262,7 @@ def finetune_evolsac_command(
         from workbench.training.evolsac import EvolSACConfig, finetune_evolsac, sac_action_std
 
         torch.set_num_threads(1)
-        system = check_system(system)
+        system = get_system(system).require_model(DOUBLE_PENDULUM).name
         stored = out / "config.json"
         if action_noise == "auto":
             if resume and stored.is_file():
