@@ -14,6 +14,7 @@ import time
 
 from workbench.controllers.baselines import ilqr_mpc, ilqr_riccati, tvlqr
 from workbench.controllers.swingup import SwingUpPipelineConfig, build_reference
+from workbench.models.systems import get_system
 from workbench.suites.v2.grid import run_robustness
 from workbench.suites.v2.performance import run_performance
 
@@ -30,10 +31,11 @@ def main() -> None:
         if name == "ilqr-mpc" and args.skip_mpc:
             continue
         for system in ("acrobot", "pendubot"):
-            controller = factory(system)
-            perf = run_performance(controller, system).criteria
+            target = get_system(system)
+            controller = factory(target)
+            perf = run_performance(controller, target).criteria
             t0 = time.perf_counter()
-            result = run_robustness(controller, system, seed=0)
+            result = run_robustness(controller, target, seed=0)
             elapsed = time.perf_counter() - t0
             subs = ", ".join(f"{k} {v:.3f}" for k, v in result.scores.as_dict().items())
             print(f"{system} {name}: performance {perf.score:.4f} (success {perf.success}, swing-up "

@@ -27,7 +27,7 @@ from scipy.optimize import minimize_scalar
 
 from workbench.controllers.lqr import LQRController, linearise
 from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
-from workbench.models.systems import actuated_joint
+from workbench.models.systems import actuated_joint, get_system
 from workbench.scores import final_state_success
 from workbench.simulator import Scenario, SimulationConfig, simulate
 
@@ -112,7 +112,7 @@ def combined_by_coulomb(system: str, entry: str, seed: int) -> None:
     from workbench.registry import bound_of
     from workbench.suites.v2.combined import run_combined
 
-    result = run_combined(wb.make(entry, system), system, seed=seed, bound=bound_of(entry))
+    result = run_combined(wb.make(entry, system), get_system(system), seed=seed, bound=bound_of(entry))
     name = f"cf{passive_joint(system) + 1}"
     cf = np.array([r.parameters[name] for r in result.runs])
     ok = np.array([r.success for r in result.runs])

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from workbench.models.systems import get_system
+
 #: The pendubot's LQR gain about the top, ``workbench.controllers.lqr.LQRController(v2_parameters("pendubot")).K[0]``
 #: (python-control's CARE with the default `workbench.controllers.lqr.LQRConfig`), written out: the plug-in needs
 #: nothing but
@@ -98,14 +100,14 @@ def main() -> None:
 
         controller = make(spec, "pendubot")
         start = time.perf_counter()
-        result = run_robustness(controller, "pendubot", seed=0)
+        result = run_robustness(controller, get_system("pendubot"), seed=0)
     else:
         from workbench.distributed import RayBackend, ray_session, submit_grid
 
         backend = RayBackend(address=args.address, chunk_size=args.chunk_size, keep_workers=args.keep_workers)
         with ray_session(backend):
             start = time.perf_counter()
-            result = submit_grid(spec, "pendubot", seed=0, bound=6.0, backend=backend)()
+            result = submit_grid(spec, get_system("pendubot"), seed=0, bound=6.0, backend=backend)()
     elapsed = time.perf_counter() - start
     print(f"{args.controller} {args.backend}: grid {elapsed:.2f} s, overall {result.scores.overall:.6f}")
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from workbench.controllers.base import BatchControllerBase
 from workbench.controllers.official import ref_ilqr_riccati
+from workbench.models.systems import get_system
 from workbench.simulator import simulate
 from workbench.suites.v2.grid import run_robustness
 from workbench.suites.v2.performance import performance_scenario
@@ -41,12 +42,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="repetitions (the best time is reported)")
     args = parser.parse_args()
-    controller = ref_ilqr_riccati("pendubot")
-    scenario = performance_scenario("pendubot")
+    controller = ref_ilqr_riccati(get_system("pendubot"))
+    scenario = performance_scenario(get_system("pendubot"))
     simulate(controller, scenario)  # compile / load the plant step once
     single = _best(lambda: simulate(controller, scenario), args.repeat)
     zero = _best(lambda: simulate(_Zero(), scenario), args.repeat)
-    grid = _best(lambda: run_robustness(controller, "pendubot", seed=0), max(1, args.repeat - 1))
+    grid = _best(lambda: run_robustness(controller, get_system("pendubot"), seed=0), max(1, args.repeat - 1))
     print(f"machine: {platform.machine()}, {platform.python_implementation()} {platform.python_version()}")
     print(f"one 10 s simulation (5000 steps), ref-ilqr-riccati: {single:.3f} s")
     print(f"one 10 s simulation, zero-torque controller (simulator alone): {zero:.3f} s")

@@ -33,6 +33,7 @@ import workbench.suites.v2.performance as protocols
 from workbench import registry
 from workbench.controllers.base import BatchControllerBase
 from workbench.models.double_pendulum.parameters import v2_parameters
+from workbench.models.systems import get_system
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.simulator import Disturbances, Scenario, SimulationConfig
 
@@ -151,7 +152,7 @@ def run_cases() -> None:
     for system in ("acrobot", "pendubot"):
         for name in ("lqr", "tvlqr", "ilqr-riccati", "tvlqr-robust-adaptive"):
             _CASE[0] = f"performance/{system}/{name}"
-            protocols.run_performance(registry.make(name, system), system)
+            protocols.run_performance(registry.make(name, system), get_system(system))
 
     gain = np.array([[10.0, 5.0, 2.0, 1.0], [3.0, 8.0, 1.0, 2.0]])
     batch = _disturbed_batch()
@@ -174,10 +175,12 @@ def run_cases() -> None:
     sim(_ScalarRaises(), batch[:12], config=SimulationConfig(t_final=2.0), seed=4)
 
     _CASE[0] = "cartpole/cartpole-energy-lqr"
-    cartpole_protocol.run_swingup(registry.make("cartpole-energy-lqr", "cartpole"), "cartpole")
+    cartpole_protocol.run_swingup(registry.make("cartpole-energy-lqr", "cartpole"), get_system("cartpole"))
 
     _CASE[0] = "robustness/lqr/measurement_noise"
-    robustness_grid.run_robustness(registry.make("lqr", "acrobot"), "acrobot", seed=0, tests=["measurement_noise"])
+    robustness_grid.run_robustness(
+        registry.make("lqr", "acrobot"), get_system("acrobot"), seed=0, tests=["measurement_noise"]
+    )
 
 
 def _arrays() -> tuple[dict[str, np.ndarray], dict[str, list[str | None]]]:

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from workbench.controllers.v2_score_limit import V2LimitConfig, first_up_sample, scan_score_limit
+from workbench.models.systems import get_system
 from workbench.registry import bound_of, make
 from workbench.suites.v2.performance import run_performance
 from workbench.suites.v2.score_limit import record_limit_run, replay_open_loop, write_limit
@@ -35,7 +36,7 @@ def log(line: str) -> None:
 
 def start_run(name: str, system: str) -> tuple[np.ndarray, np.ndarray, float]:
     """A registered entry's performance run as a start: states (5000, 4), torques (5000, 2), its score."""
-    result = run_performance(make(name, system), system, bound=bound_of(name))
+    result = run_performance(make(name, system), get_system(system), bound=bound_of(name))
     return result.trajectory.x, result.trajectory.u, result.score
 
 
@@ -59,8 +60,8 @@ def limit_for(system: str, starts: list[str], coarse: int, settle: float, max_it
     assert best is not None  # at least one start (argparse)
     optimise_time = time.perf_counter() - began
     name, solution = best
-    recorded_result, recorded = record_limit_run(system, solution.x, solution.u)
-    replayed = replay_open_loop(system, recorded.u)
+    recorded_result, recorded = record_limit_run(get_system(system), solution.x, solution.u)
+    replayed = replay_open_loop(get_system(system), recorded.u)
     if not np.array_equal(replayed.trajectory.x, recorded.x):
         log(f"{system}: warning: the open-loop replay differs from the recording")
     meta = {
@@ -72,7 +73,7 @@ def limit_for(system: str, starts: list[str], coarse: int, settle: float, max_it
         "platform": f"{platform.machine()} {platform.python_version()} numpy {np.__version__}",
         "command": "python -m benchmarks.v2_score_limit " + " ".join(sys.argv[1:]),
     }  # fmt: skip
-    csv, _ = write_limit(system, recorded, meta, out)
+    csv, _ = write_limit(get_system(system), recorded, meta, out)
     log(f"{system}: limit S {replayed.score:.6f} {replayed.criteria} (optimisation {optimise_time:.0f} s) -> {csv}")
     return meta
 

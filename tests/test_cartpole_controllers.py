@@ -34,6 +34,7 @@ from workbench.controllers.cartpole_reference import (
 from workbench.controllers.min_time import CartPoleMinTimeConfig, cartpole_min_time
 from workbench.models.cartpole import cartpole_symbolic, load_cartpole_parameters
 from workbench.models.errors import ConfigError
+from workbench.models.systems import get_system
 from workbench.simulator import SimulationConfig
 from workbench.suites.cartpole.scores import CartPoleSwingupProtocol, swingup_time, tip_distance
 
@@ -60,12 +61,12 @@ def protocol_score(x):
 
 @pytest.fixture(scope="module")
 def tvlqr():
-    return min_time_tvlqr("cartpole")
+    return min_time_tvlqr(get_system("cartpole"))
 
 
 @pytest.fixture(scope="module")
 def energy():
-    return energy_lqr("cartpole")
+    return energy_lqr(get_system("cartpole"))
 
 
 # -- swinging up in the simulator -------------------------------------------------------------------------------
@@ -144,7 +145,7 @@ def test_a_batch_gives_the_rows_of_single_calls(which, request):
 
 # -- the energy law ---------------------------------------------------------------------------------------------
 def test_the_energy_law_raises_the_energy_below_the_top_and_lowers_it_above():
-    law = energy_lqr("cartpole", EnergyLQRConfig(cart_gain=0.0, cart_damping=0.0, switch_cost=1e-12))
+    law = energy_lqr(get_system("cartpole"), EnergyLQRConfig(cart_gain=0.0, cart_damping=0.0, switch_cost=1e-12))
     rng = np.random.default_rng(3)
     x = rng.uniform([-0.5, -4.0, -2.0, -8.0], [0.5, 4.0, 2.0, 8.0], size=(200, 4))
     force = law.get_control_output_batch(x, 0.0, np.arange(x.shape[0]))
@@ -161,11 +162,11 @@ def test_the_energy_law_raises_the_energy_below_the_top_and_lowers_it_above():
 
 def test_the_energy_law_pumps_the_hanging_pole():
     top = 2 * PARAMS.mp * PARAMS.g * PARAMS.lc
-    x, _ = run(energy_lqr("cartpole", EnergyLQRConfig(switch_cost=1e-12)), t_final=1.5)  # never the LQR
+    x, _ = run(energy_lqr(get_system("cartpole"), EnergyLQRConfig(switch_cost=1e-12)), t_final=1.5)  # never the LQR
     energy = pole_energy(x, PARAMS)
     assert energy[0] == 0.0 and energy.max() > 0.9 * top
     # the energy term is what pumps: without it the hanging pole at rest stays there
-    x, _ = run(energy_lqr("cartpole", EnergyLQRConfig(energy_gain=0.0, switch_cost=1e-12)), t_final=1.5)
+    x, _ = run(energy_lqr(get_system("cartpole"), EnergyLQRConfig(energy_gain=0.0, switch_cost=1e-12)), t_final=1.5)
     assert pole_energy(x, PARAMS).max() == 0.0
 
 
@@ -184,5 +185,5 @@ def test_configs_are_validated_and_the_factories_want_a_cartpole():
         UprightLQRConfig(Q=(1.0, 1.0, 1.0))
     for factory in (min_time_tvlqr, energy_lqr):
         with pytest.raises(ConfigError, match="defined for the cart-pole, not the acrobot"):
-            factory("acrobot")
+            factory(get_system("acrobot"))
     assert math.isclose(MinTimeTVLQRConfig().force_fraction, 0.98)

@@ -150,7 +150,7 @@ def test_a_short_or_failed_run_scores_inf(tvlqr):
     with pytest.raises(DataFormatError, match=r"states \(N >= 2, 4\)"):
         evaluation_samples(wb.Trajectory(t=full.t, x=full.x[:, :2], u=full.u))
     with pytest.raises(UnsupportedProtocolError, match="cartpole-swingup"):
-        swingup_config("acrobot")
+        swingup_config(get_system("acrobot"))
 
 
 def test_csv_round_trip_and_the_cli(tvlqr, tmp_path):

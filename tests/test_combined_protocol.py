@@ -14,14 +14,15 @@ import pytest
 from workbench.controllers.baselines import tvlqr
 from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import ConfigError
+from workbench.models.systems import get_system
 from workbench.suites.v2.combined import PROTOCOL, CombinedConfig, combined_runs, run_combined
 from workbench.suites.v2.grid import MODEL_TESTS, model_parameter_values
 
 
 def test_conditions_are_seeded_and_do_not_depend_on_the_number_of_runs() -> None:
-    few = combined_runs("acrobot", seed=3, config=CombinedConfig(runs=5))
-    many = combined_runs("acrobot", seed=3, config=CombinedConfig(runs=20))
-    other = combined_runs("acrobot", seed=4, config=CombinedConfig(runs=5))
+    few = combined_runs(get_system("acrobot"), seed=3, config=CombinedConfig(runs=5))
+    many = combined_runs(get_system("acrobot"), seed=3, config=CombinedConfig(runs=20))
+    other = combined_runs(get_system("acrobot"), seed=4, config=CombinedConfig(runs=5))
     for (a, sa), (b, sb) in zip(few, many[:5], strict=True):
         assert a.parameters == b.parameters and sa.plant == sb.plant
         np.testing.assert_array_equal(a.perturbation.mu, b.perturbation.mu)
@@ -31,7 +32,7 @@ def test_conditions_are_seeded_and_do_not_depend_on_the_number_of_runs() -> None
 def test_every_parameter_within_the_fraction_of_the_grid_range() -> None:
     config = CombinedConfig(runs=50)
     nominal = v2_parameters("pendubot")
-    drawn = combined_runs("pendubot", seed=0, config=config)
+    drawn = combined_runs(get_system("pendubot"), seed=0, config=config)
     for name in MODEL_TESTS:
         grid = model_parameter_values(name, nominal)
         width = grid[-1] - grid[0]
@@ -53,8 +54,8 @@ def test_every_parameter_within_the_fraction_of_the_grid_range() -> None:
 
 def test_the_combined_test_is_deterministic_on_one_machine() -> None:
     config = CombinedConfig(runs=8)
-    a = run_combined(tvlqr("pendubot"), "pendubot", seed=1, config=config)
-    b = run_combined(tvlqr("pendubot"), "pendubot", seed=1, config=config)
+    a = run_combined(tvlqr(get_system("pendubot")), get_system("pendubot"), seed=1, config=config)
+    b = run_combined(tvlqr(get_system("pendubot")), get_system("pendubot"), seed=1, config=config)
     assert a.to_json() == b.to_json()
     data = json.loads(a.dumps())
     assert data["protocol"] == PROTOCOL and len(data["runs"]) == 8
@@ -65,7 +66,7 @@ def test_the_combined_test_is_deterministic_on_one_machine() -> None:
 def test_tvlqr_success_fraction_in_its_band(system: str, band: tuple[float, float]) -> None:
     """Measured on this machine, seed 0: acrobot 0.03, pendubot 0.43 (a band, not an exact float: a chaotic run
     can flip on another CPU)."""
-    fraction = run_combined(tvlqr(system), system, seed=0).success_fraction
+    fraction = run_combined(tvlqr(get_system(system)), get_system(system), seed=0).success_fraction
     assert band[0] <= fraction <= band[1]
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from workbench.comparison import compare, slug
 from workbench.leaderboard import COLUMNS, leaderboard_frame, to_markdown
+from workbench.models.systems import get_system
 from workbench.registry import label
 
 PLUGINS = """
@@ -85,22 +86,24 @@ def test_cache_hit_miss_failures_and_determinism(tmp_path, plugins):
     specs = [f"{plugins}:Zero", f"{plugins}:Pump", f"{plugins}:Broken"]
     names = [label(s) for s in specs]  # a plug-in file's row is file.py:attr, whatever the path it was typed with
     out = tmp_path / "reports"
-    first = compare("pendubot", specs, out=out, robustness=False, animations=False)
+    first = compare(get_system("pendubot"), specs, out=out, robustness=False, animations=False)
     assert set(first.computed) == set(names) and not first.reused
     csv1 = first.leaderboard_csv.read_text()
     assert "no license for this controller" in csv1
     folder = out / "pendubot" / slug(names[0])
     assert (folder / "trajectory.csv.gz").is_file() and (folder / "timeseries.png").is_file()
     assert (folder / "timeseries.png").stat().st_mode & 0o044  # readable by others
-    second = compare("pendubot", specs, out=out, robustness=False, animations=False)
+    second = compare(get_system("pendubot"), specs, out=out, robustness=False, animations=False)
     assert set(second.reused) == {names[0], names[1]}  # cached; the failing one is retried
     assert second.computed == (names[2],)
     assert second.leaderboard_csv.read_text() == csv1  # same seed: the same table, bit for bit
-    forced = compare("pendubot", specs[:1], out=out, robustness=False, force=True, animations=False)
+    forced = compare(get_system("pendubot"), specs[:1], out=out, robustness=False, force=True, animations=False)
     assert forced.computed == (names[0],)
     # a change of the plug-in's file changes its key
     plugins.write_text(PLUGINS + "\n# edited\n")
-    assert compare("pendubot", specs[:1], out=out, robustness=False, animations=False).computed == (names[0],)
+    assert compare(get_system("pendubot"), specs[:1], out=out, robustness=False, animations=False).computed == (
+        names[0],
+    )
     assert (out / "README.md").is_file()
 
 
@@ -109,7 +112,9 @@ def test_a_performance_only_board_has_no_published_rows_and_a_bad_policy_file_is
     policy file that cannot be read fails its own row, not the compare."""
     bad = tmp_path / "broken.npz"
     bad.write_bytes(b"not a policy")
-    board = compare("pendubot", [f"{plugins}:Pump", str(bad)], out=tmp_path, robustness=False, animations=False)
+    board = compare(
+        get_system("pendubot"), [f"{plugins}:Pump", str(bad)], out=tmp_path, robustness=False, animations=False
+    )
     frame = board.to_frame()
     assert (frame["Source"] == "workbench").all() and len(frame) == 2
     row = frame.set_index("Controller").loc[str(bad)]
@@ -119,13 +124,21 @@ def test_a_performance_only_board_has_no_published_rows_and_a_bad_policy_file_is
 def test_resume_after_an_interruption(tmp_path, plugins):
     out = tmp_path / "reports"
     with pytest.raises(KeyboardInterrupt):
-        compare("pendubot", [f"{plugins}:Zero", f"{plugins}:Interrupt"], out=out, robustness=False, animations=False)
-    resumed = compare("pendubot", [f"{plugins}:Zero", f"{plugins}:Pump"], out=out, robustness=False, animations=False)
+        compare(
+            get_system("pendubot"),
+            [f"{plugins}:Zero", f"{plugins}:Interrupt"],
+            out=out,
+            robustness=False,
+            animations=False,
+        )
+    resumed = compare(
+        get_system("pendubot"), [f"{plugins}:Zero", f"{plugins}:Pump"], out=out, robustness=False, animations=False
+    )
     assert resumed.reused == ("plugins.py:Zero",) and resumed.computed == ("plugins.py:Pump",)
 
 
 def test_robustness_columns_are_filled(tmp_path, plugins):
-    result = compare("pendubot", [f"{plugins}:Zero"], out=tmp_path, robustness=True)
+    result = compare(get_system("pendubot"), [f"{plugins}:Zero"], out=tmp_path, robustness=True)
     row = result.records[0]
     assert row["robustness_seeds"]["0"]["overall"] == 0.0 and row["status"] == "ok" and row["seeds"] == [0]
     folder = tmp_path / "pendubot" / "plugins.py_Zero"
@@ -136,13 +149,13 @@ def test_records_list_their_dependencies_and_only_those_invalidate_them(tmp_path
     from workbench import record_cache as cmp
 
     out = tmp_path / "reports"
-    first = compare("pendubot", ["ref-ilqr-riccati"], out=out, robustness=False, animations=False)
+    first = compare(get_system("pendubot"), ["ref-ilqr-riccati"], out=out, robustness=False, animations=False)
     deps = first.records[0]["dependencies"]
     assert "controllers/official.py" in deps and "workbench/simulator.py" in deps  # loaded modules
     assert "controllers/data/reference/pendubot_ilqr_trajectory.csv.gz" in deps  # opened data
     assert not any(d.startswith(("reports/", ".cache/")) for d in deps)
     assert "benchmarks/evolsac_speed.py" not in deps  # never imported
-    assert compare("pendubot", ["ref-ilqr-riccati"], out=out, robustness=False, animations=False).reused
+    assert compare(get_system("pendubot"), ["ref-ilqr-riccati"], out=out, robustness=False, animations=False).reused
     # a changed dependency (seen through a stand-in project root) invalidates the record
     fake = tmp_path / "root"
     for rel in deps:
@@ -165,23 +178,25 @@ def test_a_record_depends_on_its_own_entry_s_import_closure_only(tmp_path):
     def closure(*roots):
         return {p.relative_to(ROOT).as_posix() for p in import_closure(roots) if p.is_relative_to(ROOT)}
 
-    lqr = closure(*source_modules("lqr", "pendubot"))
+    lqr = closure(*source_modules("lqr", get_system("pendubot")))
     assert {"controllers/factories.py", "controllers/lqr.py", "models/double_pendulum/parameters.py"} <= lqr
     assert "controllers/robust.py" not in lqr and "controllers/delay_identification.py" not in lqr
-    assert "controllers/delay_identification.py" in closure(*source_modules("tvlqr-robust-adaptive", "acrobot"))
+    assert "controllers/delay_identification.py" in closure(
+        *source_modules("tvlqr-robust-adaptive", get_system("acrobot"))
+    )
     grid = closure("workbench.suites.v2.grid", "workbench.registry")
     assert "workbench/simulator.py" in grid
     assert not grid & {"workbench/comparison.py", "workbench/builtin_controllers.py", "workbench/cli/evaluate.py"}
     # the registry's policy loaders are not every record's dependency: a policy file's own start names its loader
     assert not grid & {"controllers/sac.py", "controllers/cartpole_policy.py"}
-    assert "controllers/sac.py" in closure(*source_modules("policy.zip", "acrobot"))
-    assert "controllers/cartpole_policy.py" in closure(*source_modules("policy.npz", "cartpole"))
+    assert "controllers/sac.py" in closure(*source_modules("policy.zip", get_system("acrobot")))
+    assert "controllers/cartpole_policy.py" in closure(*source_modules("policy.npz", get_system("cartpole")))
     plugin = tmp_path / "mine.py"
     plugin.write_text("from workbench import BatchControllerBase\n\ndef f():\n"
                       "    import workbench.controllers.tvlqr\n\n"
                       "LATER = 'workbench.controllers.mpc:ILQRMPC'\n")  # fmt: skip
     assert {"controllers/base.py", "controllers/tvlqr.py", "controllers/mpc.py"} <= closure(plugin)  # lazy, str
-    keys = {controller_key(n, system="acrobot", seed=None, bound=6.0, robustness=False, protocol="v")
+    keys = {controller_key(n, system=get_system("acrobot"), seed=None, bound=6.0, robustness=False, protocol="v")
             for n in ("tvlqr", "ilqr-riccati")}  # fmt: skip
     assert len(keys) == 2
 
@@ -194,24 +209,24 @@ def test_seeds_are_cached_one_by_one_and_ranked_with_intervals(tmp_path):
     from workbench.suites.v2.combined import run_combined
     from workbench.suites.v2.suite import COMBINED_SEED
 
-    first = compare("pendubot", ["tvlqr"], out=tmp_path, seeds=(0, 1), animations=False)
+    first = compare(get_system("pendubot"), ["tvlqr"], out=tmp_path, seeds=(0, 1), animations=False)
     assert first.computed == ("tvlqr",)
     folder = tmp_path / "pendubot" / "tvlqr"
     assert set(load_robustness_runs(folder, (0, 1, 2))) == {0, 1} and (folder / "robustness.png").is_file()
     cache = tmp_path / "pendubot" / "cache"
     stamps = {p: p.stat().st_mtime_ns for p in cache.rglob("*.json")}
-    again = compare("pendubot", ["tvlqr"], out=tmp_path, seeds=(0, 1), animations=False)
+    again = compare(get_system("pendubot"), ["tvlqr"], out=tmp_path, seeds=(0, 1), animations=False)
     assert again.reused == ("tvlqr",) and {p: p.stat().st_mtime_ns for p in cache.rglob("*.json")} == stamps
-    more = compare("pendubot", ["tvlqr"], out=tmp_path, seeds=(0, 1, 2), animations=False)
+    more = compare(get_system("pendubot"), ["tvlqr"], out=tmp_path, seeds=(0, 1, 2), animations=False)
     assert more.computed == ("tvlqr",)
     changed = {p for p in cache.rglob("*.json") if stamps.get(p) != p.stat().st_mtime_ns}
     assert changed == {cache / "tvlqr" / "seed-2.json"}  # neither the performance run nor seeds 0 and 1
     # the combined test: once per controller, cached on its own; a cache from before it computes only it
-    expected = run_combined(wb.make("tvlqr", "pendubot"), "pendubot", seed=COMBINED_SEED).success_fraction
+    expected = run_combined(wb.make("tvlqr", "pendubot"), get_system("pendubot"), seed=COMBINED_SEED).success_fraction
     assert more.records[0]["combined"] == {"seed": COMBINED_SEED, "runs": 200, "success_fraction": expected}
     (cache / "tvlqr" / "combined-seed-0.json").unlink()
     stamps = {p: p.stat().st_mtime_ns for p in cache.rglob("*.json")}
-    again = compare("pendubot", ["tvlqr"], out=tmp_path, seeds=(0, 1, 2), animations=False)
+    again = compare(get_system("pendubot"), ["tvlqr"], out=tmp_path, seeds=(0, 1, 2), animations=False)
     assert again.computed == ("tvlqr",) and again.records[0]["combined"]["success_fraction"] == expected
     assert {p for p in cache.rglob("*.json") if stamps.get(p) != p.stat().st_mtime_ns} == {
         cache / "tvlqr" / "combined-seed-0.json"
@@ -237,7 +252,7 @@ def test_paired_difference_on_controllers_that_differ_and_on_a_copy(tmp_path, pl
     not significantly different (the differences are all zero), one that never swings up is."""
     import workbench as wb
 
-    board = compare("pendubot", ["tvlqr", wb.make("tvlqr", "pendubot"), f"{plugins}:Zero"], out=tmp_path,
+    board = compare(get_system("pendubot"), ["tvlqr", wb.make("tvlqr", "pendubot"), f"{plugins}:Zero"], out=tmp_path,
                     seeds=(0, 1, 2), animations=False, published=False)  # fmt: skip
     frame = board.to_frame().set_index("Controller")
     copy = [c for c in frame.index if c not in ("tvlqr", f"{plugins}:Zero")][0]

@@ -16,6 +16,7 @@ import pytest
 from workbench.comparison import compare
 from workbench.distributed import ClusterError, RayBackend, ray_session, run_robustness_ray, submit_grid
 from workbench.errors import ConfigError, UnknownControllerError
+from workbench.models.systems import get_system
 from workbench.registry import make
 from workbench.suites.v2.grid import run_robustness
 
@@ -111,10 +112,10 @@ def plugins(tmp_path_factory):
 def test_ray_gives_the_local_results_bit_for_bit_whatever_the_chunks(cluster, plugins, name):
     address, _ = cluster
     spec = f"{plugins}:{name}" if name == "PD" else name
-    local = run_robustness(make(spec, "pendubot"), "pendubot", seed=7, tests=TESTS).dumps()
+    local = run_robustness(make(spec, "pendubot"), get_system("pendubot"), seed=7, tests=TESTS).dumps()
     for size in (1 if name == "tvlqr" else 13, 50, None):
         backend = RayBackend(address=address, chunk_size=size)
-        remote = run_robustness_ray(spec, "pendubot", seed=7, backend=backend, tests=TESTS).dumps()
+        remote = run_robustness_ray(spec, get_system("pendubot"), seed=7, backend=backend, tests=TESTS).dumps()
         assert remote == local, size
 
 
@@ -122,14 +123,14 @@ def test_a_killed_worker_is_retried_and_nothing_is_lost(cluster, plugins):
     address, pid_file = cluster
     spec = f"{plugins}:Sleepy"
     backend = RayBackend(address=address, chunk_size=23)
-    pending = submit_grid(spec, "pendubot", seed=3, bound=6.0, backend=backend, tests=TESTS)
+    pending = submit_grid(spec, get_system("pendubot"), seed=3, bound=6.0, backend=backend, tests=TESTS)
     deadline = time.monotonic() + 120
     while not pid_file.is_file():
         assert time.monotonic() < deadline, "no worker started the grid"
         time.sleep(0.2)
     os.kill(int(pid_file.read_text()), signal.SIGKILL)  # the worker process, by its pid, in the middle of a task
     result = pending()
-    local = run_robustness(make(f"{plugins}:PD", "pendubot"), "pendubot", seed=3, tests=TESTS)
+    local = run_robustness(make(f"{plugins}:PD", "pendubot"), get_system("pendubot"), seed=3, tests=TESTS)
     assert result.dumps() == local.dumps()  # Sleepy is PD once the flag exists: the retried chunk is complete
 
 
@@ -137,11 +138,11 @@ def test_failures_are_the_local_ones(cluster, plugins):
     address, _ = cluster
     backend = RayBackend(address=address, chunk_size=30)
     spec = f"{plugins}:Flaky"
-    local = run_robustness(make(spec, "pendubot"), "pendubot", seed=1, tests=TESTS)
-    remote = run_robustness_ray(spec, "pendubot", seed=1, backend=backend, tests=TESTS)
+    local = run_robustness(make(spec, "pendubot"), get_system("pendubot"), seed=1, tests=TESTS)
+    remote = run_robustness_ray(spec, get_system("pendubot"), seed=1, backend=backend, tests=TESTS)
     assert any(r.failure for r in local.runs) and remote.dumps() == local.dumps()  # the same failed runs, same reason
     with pytest.raises(UnknownControllerError, match="tvlqx"):  # the worker's typed error, as locally
-        run_robustness_ray("tvlqx", "pendubot", backend=backend, tests=TESTS)
+        run_robustness_ray("tvlqx", get_system("pendubot"), backend=backend, tests=TESTS)
 
 
 def test_an_unreachable_address_is_one_clear_error():
@@ -166,17 +167,19 @@ def test_an_unreachable_address_is_one_clear_error():
 def test_compare_on_ray_matches_local_and_resumes_from_the_cache(cluster, tmp_path):
     address, _ = cluster
     backend = RayBackend(address=address)
-    local = compare("pendubot", ["tvlqr"], out=tmp_path / "local", seeds=(0, 1), animations=False)
-    first = compare("pendubot", ["tvlqr"], out=tmp_path / "ray", seeds=(0,), animations=False, ray=backend)
+    local = compare(get_system("pendubot"), ["tvlqr"], out=tmp_path / "local", seeds=(0, 1), animations=False)
+    first = compare(get_system("pendubot"), ["tvlqr"], out=tmp_path / "ray", seeds=(0,), animations=False, ray=backend)
     assert first.computed == ("tvlqr",)
-    more = compare("pendubot", ["tvlqr"], out=tmp_path / "ray", seeds=(0, 1), animations=False, ray=backend)
+    more = compare(get_system("pendubot"), ["tvlqr"], out=tmp_path / "ray", seeds=(0, 1), animations=False, ray=backend)
     assert more.records[0]["robustness_seeds"] == local.records[0]["robustness_seeds"]
     assert more.records[0]["platforms"] and "numpy" in more.records[0]["platforms"][0]  # the workers' platform
     seed_record = json.loads((tmp_path / "ray" / "pendubot" / "cache" / "tvlqr" / "seed-1.json").read_text())
     assert "controllers/baselines.py" in seed_record["dependencies"]  # built here too: its code is a dependency
     seed_files = sorted(p.name for p in (tmp_path / "ray" / "pendubot" / "cache" / "tvlqr").glob("seed-*.json"))
     assert seed_files == ["seed-0.json", "seed-1.json"]
-    again = compare("pendubot", ["tvlqr"], out=tmp_path / "ray", seeds=(0, 1), animations=False, ray=backend)
+    again = compare(
+        get_system("pendubot"), ["tvlqr"], out=tmp_path / "ray", seeds=(0, 1), animations=False, ray=backend
+    )
     assert again.reused == ("tvlqr",)  # nothing sent: every grid is cached
 
 
@@ -246,28 +249,31 @@ def test_kept_workers_give_the_local_results_and_are_reused_rebuilt_and_retried(
 
     address, pid_file = cluster
     backend = RayBackend(address=address, keep_workers=True, chunk_size=23)
-    local = run_robustness(make(f"{plugins}:PD", "pendubot"), "pendubot", seed=7, tests=TESTS).dumps()
-    assert run_robustness_ray(f"{plugins}:PD", "pendubot", seed=7, backend=backend, tests=TESTS).dumps() == local
+    local = run_robustness(make(f"{plugins}:PD", "pendubot"), get_system("pendubot"), seed=7, tests=TESTS).dumps()
+    assert (
+        run_robustness_ray(f"{plugins}:PD", get_system("pendubot"), seed=7, backend=backend, tests=TESTS).dumps()
+        == local
+    )
     pids = ray.get([w.pid.remote() for w in worker_pool()])
-    assert len(pids) == 2 and run_robustness_ray(f"{plugins}:PD", "pendubot", seed=7, backend=backend,
+    assert len(pids) == 2 and run_robustness_ray(f"{plugins}:PD", get_system("pendubot"), seed=7, backend=backend,
                                                  tests=TESTS).dumps() == local  # fmt: skip
     assert ray.get([w.pid.remote() for w in worker_pool()]) == pids  # the same processes, kept between calls
     edited = tmp_path / "edited.py"  # a plug-in file edited between two calls is rebuilt from its new text
     edited.write_text(PLUGINS)
-    before = run_robustness_ray(f"{edited}:PD", "pendubot", seed=7, backend=backend, tests=TESTS)
+    before = run_robustness_ray(f"{edited}:PD", get_system("pendubot"), seed=7, backend=backend, tests=TESTS)
     edited.write_text(PLUGINS.replace("-3.0 * x[0]", "-4.0 * x[0]"))
-    after = run_robustness_ray(f"{edited}:PD", "pendubot", seed=7, backend=backend, tests=TESTS)
-    fresh = run_robustness(make(f"{edited}:PD", "pendubot"), "pendubot", seed=7, tests=TESTS)
+    after = run_robustness_ray(f"{edited}:PD", get_system("pendubot"), seed=7, backend=backend, tests=TESTS)
+    fresh = run_robustness(make(f"{edited}:PD", "pendubot"), get_system("pendubot"), seed=7, tests=TESTS)
     assert before.dumps() == local and after.dumps() == fresh.dumps() != local
     pid_file.unlink(missing_ok=True)  # a kept worker killed in the middle of a chunk: restarted, the chunk retried
     Path(f"{pid_file}.claim").unlink(missing_ok=True)
-    pending = submit_grid(f"{plugins}:Sleepy", "pendubot", seed=3, bound=6.0, backend=backend, tests=TESTS)
+    pending = submit_grid(f"{plugins}:Sleepy", get_system("pendubot"), seed=3, bound=6.0, backend=backend, tests=TESTS)
     deadline = time.monotonic() + 120
     while not pid_file.is_file():
         assert time.monotonic() < deadline, "no kept worker started the grid"
         time.sleep(0.2)
     os.kill(int(pid_file.read_text()), signal.SIGKILL)
-    expected = run_robustness(make(f"{plugins}:PD", "pendubot"), "pendubot", seed=3, tests=TESTS)
+    expected = run_robustness(make(f"{plugins}:PD", "pendubot"), get_system("pendubot"), seed=3, tests=TESTS)
     assert pending().dumps() == expected.dumps()
     for worker in worker_pool():  # the kept workers outlive drivers: this test stops the ones it made
         ray.kill(worker)

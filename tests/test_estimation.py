@@ -21,6 +21,7 @@ from workbench.controllers.friction import FrictionCompensated, FrictionModel
 from workbench.controllers.robust import FrontConfig, robust_front
 from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.double_pendulum.symbolic import symbolic_dynamics
+from workbench.models.systems import get_system
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 from workbench.suites.v2.grid import vary_parameter
 
@@ -114,7 +115,7 @@ class _Spy(BatchControllerBase):
 def test_delay_predictor_recovers_the_current_state_under_a_known_delay(system: str) -> None:
     """On the nominal plant with a 6-step delay, the predictor of 6 steps gives the controller the true state."""
     params = v2_parameters(system)
-    spy = _Spy(tvlqr(system))
+    spy = _Spy(tvlqr(get_system(system)))
     ctrl = EstimatedController(spy, DelayPredictor(_Measured(), params, 6))
     scenario = Scenario(plant=params, disturbances=Disturbances(delay=0.012))
     rollout = simulate(ctrl, scenario, config=SimulationConfig(t_final=2.5))
@@ -131,7 +132,7 @@ def test_delay_identifying_predictor_finds_the_delay_and_the_current_state(syste
     """On the nominal plant with a delay it is not told (started from an assumed 2 steps), the predictor names
     the delay within a few steps of the first response and from then on gives the controller the true state."""
     params = v2_parameters(system)
-    spy = _Spy(tvlqr(system))
+    spy = _Spy(tvlqr(get_system(system)))
     predictor = DelayIdentifyingPredictor(_Measured(), params, 20, initial_steps=2)
     ctrl = EstimatedController(spy, predictor)
     scenario = Scenario(plant=params, disturbances=Disturbances(delay=0.002 * steps))
@@ -148,10 +149,10 @@ def test_delay_identifying_predictor_with_a_lead_is_the_fixed_predictor_at_no_de
     system = "acrobot"
     params = v2_parameters(system)
     cfg = SimulationConfig(t_final=2.5)
-    fixed = simulate(EstimatedController(tvlqr(system), DelayPredictor(_Measured(), params, 2)), Scenario(plant=params),
-                     config=cfg)  # fmt: skip
+    fixed = simulate(EstimatedController(tvlqr(get_system(system)), DelayPredictor(_Measured(), params, 2)),
+                     Scenario(plant=params), config=cfg)  # fmt: skip
     predictor = DelayIdentifyingPredictor(_Measured(), params, 20, lead=2)
-    ident = simulate(EstimatedController(tvlqr(system), predictor), Scenario(plant=params), config=cfg)
+    ident = simulate(EstimatedController(tvlqr(get_system(system)), predictor), Scenario(plant=params), config=cfg)
     assert predictor.delay[0] == 0
     np.testing.assert_allclose(ident.u, fixed.u, rtol=0, atol=1e-9)
 
@@ -164,7 +165,9 @@ def test_delay_identifying_predictor_holds_its_delay_after_identify_for() -> Non
     found = []
     for window in (0.004, 0.1):
         predictor = DelayIdentifyingPredictor(_Measured(), params, 20, identify_for=window)
-        simulate(EstimatedController(tvlqr(system), predictor), scenario, config=SimulationConfig(t_final=1.0))
+        simulate(
+            EstimatedController(tvlqr(get_system(system)), predictor), scenario, config=SimulationConfig(t_final=1.0)
+        )
         found.append(int(predictor.delay[0]))
     assert found == [0, 7]  # by 4 ms (one step scored) nothing has come through the delay yet
 
@@ -175,7 +178,7 @@ def test_delay_identifying_predictor_keeps_its_delay_under_shared_measurement_no
     system = "pendubot"
     params = v2_parameters(system)
     predictor = DelayIdentifyingPredictor(ModelKalmanFilter(params, KalmanConfig()), params, 20, initial_steps=2)
-    ctrl = EstimatedController(tvlqr(system), predictor)
+    ctrl = EstimatedController(tvlqr(get_system(system)), predictor)
     noisy = Scenario(plant=params, disturbances=Disturbances(measurement_noise=(0.0, 0.0, 0.3, 0.3)))
     rollout = simulate(ctrl, [noisy] * 4, config=SimulationConfig(t_final=3.0), seed=1)
     assert all(f is None for f in rollout.failures)
@@ -185,7 +188,7 @@ def test_delay_identifying_predictor_keeps_its_delay_under_shared_measurement_no
 def test_model_kalman_filter_tracks_the_nominal_plant_through_velocity_noise() -> None:
     system = "pendubot"
     params = v2_parameters(system)
-    spy = _Spy(tvlqr(system))
+    spy = _Spy(tvlqr(get_system(system)))
     ctrl = EstimatedController(spy, ModelKalmanFilter(params, KalmanConfig()))
     noisy = Scenario(plant=params, disturbances=Disturbances(measurement_noise=(0.0, 0.0, 0.3, 0.3)))
     rollout = simulate(ctrl, noisy, config=SimulationConfig(t_final=3.0), seed=1)
@@ -231,9 +234,9 @@ def test_friction_compensation_keeps_the_swing_up_on_a_rough_plant() -> None:
     nominal = v2_parameters(system)
     rough = nominal.replace(b1=0.05, cf1=0.1)
     cfg = SimulationConfig(t_final=3.0)
-    smooth = simulate(tvlqr(system), Scenario(plant=nominal), config=cfg)
-    plain = simulate(tvlqr(system), Scenario(plant=rough), config=cfg)
-    comp = FrictionCompensated(tvlqr(system), FrictionModel.of(rough), nominal.torque_limit)
+    smooth = simulate(tvlqr(get_system(system)), Scenario(plant=nominal), config=cfg)
+    plain = simulate(tvlqr(get_system(system)), Scenario(plant=rough), config=cfg)
+    comp = FrictionCompensated(tvlqr(get_system(system)), FrictionModel.of(rough), nominal.torque_limit)
     compensated = simulate(comp, Scenario(plant=rough), config=cfg)
     gap = np.abs(compensated.x[0] - smooth.x[0]).max()
     assert gap < 0.05
@@ -267,13 +270,13 @@ def test_same_measurements_give_the_same_torques_whatever_the_hidden_state(syste
     front = FrontConfig(kalman=KalmanConfig(), delay_steps=3, identify_delay=identify,
                         friction=FrictionModel(damping=(0.01, 0.01)))  # fmt: skip
     cfg = SimulationConfig(t_final=2.0)
-    first = _Spy(robust_front(tvlqr(system), system, front))
+    first = _Spy(robust_front(tvlqr(get_system(system)), system, front))
     recorded_plant = Scenario(plant=vary_parameter(nominal, "m2", 0.6), actuation="selection",
                               disturbances=Disturbances(measurement_noise=(0, 0, 0.2, 0.2), delay=0.004))  # fmt: skip
     simulate(first, [recorded_plant, recorded_plant], config=cfg, seed=4)
     other = Scenario(plant=vary_parameter(nominal, "b2", -0.1), actuation="selection",
                      disturbances=Disturbances(torque_noise=(0.3, 0.3), delay=0.03, responsiveness=0.5))  # fmt: skip
-    second = _Spy(robust_front(tvlqr(system), system, front))
+    second = _Spy(robust_front(tvlqr(get_system(system)), system, front))
     replay = simulate(_Replay(second, first.seen), [other, Scenario(plant=nominal)], config=cfg, seed=9)
     assert not np.allclose(replay.x[0], replay.x[1])  # the hidden states differ
     np.testing.assert_array_equal(np.stack(second.sent), np.stack(first.sent))

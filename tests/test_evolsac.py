@@ -11,6 +11,7 @@ import pytest
 from workbench.controllers.evolsac import ActorLayout, ActorPopulation, PopulationController
 from workbench.controllers.sac import MLPActor, load_actor, normalize_observation
 from workbench.errors import ConfigError, DataFormatError
+from workbench.models.systems import get_system
 from workbench.training.evolsac import EvolSACConfig, PopulationFitness, SNESSearch, robust_conditions
 
 #: The population's products equal the deployed actor's bit for bit only where the BLAS gives the same bits for
@@ -182,7 +183,7 @@ def test_batched_fitness_equals_the_candidate_alone(objective, resample):
     from workbench.suites.v2.performance import run_performance
 
     quiet = fit.simulate(flat[2:3], generation=0, action_noise=0.0)
-    deployed = run_performance(SACController(layout.actor(flat[2]), "acrobot"), "acrobot").trajectory
+    deployed = run_performance(SACController(layout.actor(flat[2]), "acrobot"), get_system("acrobot")).trajectory
     np.testing.assert_array_equal(quiet.x[0], deployed.x)
 
 
@@ -253,7 +254,7 @@ def test_ship_a_finetuning_run_and_load_it_as_a_controller(tmp_path, monkeypatch
     monkeypatch.setattr(
         sac, "shipped_policy_path", lambda system, name: tmp_path / "policies" / system / name / "actor.npz"
     )
-    ctrl = sac.shipped_evolsac("pendubot")
+    ctrl = sac.shipped_evolsac(get_system("pendubot"))
     assert ctrl.get_control_output(np.zeros(4), 0.0).shape == (2,)
     with pytest.raises(ConfigError, match="config.json"):
         ship_run(tmp_path, "evolsac", root=tmp_path / "policies")
@@ -294,8 +295,8 @@ def test_kept_centres_are_selected_on_the_full_protocols_and_shipped_by_generati
     rows = {int(r["generation"]): r for r in read_rows(run / "selection.csv")}
     assert set(rows) == {0, 1} and (run / "selection.png").stat().st_size > 0
     actor = load_actor(centre_path(run, 1))
-    perf = run_performance(SACController(actor, "pendubot"), "pendubot", bound=3.0).criteria.score
-    rob = run_robustness(SACController(actor, "pendubot"), "pendubot", bound=3.0).scores.overall
+    perf = run_performance(SACController(actor, "pendubot"), get_system("pendubot"), bound=3.0).criteria.score
+    rob = run_robustness(SACController(actor, "pendubot"), get_system("pendubot"), bound=3.0).scores.overall
     assert rows[1]["performance"] == pytest.approx(perf, abs=1e-12)
     assert rows[1]["robustness"] == pytest.approx(rob, abs=1e-12)
     assert rows[1]["final"] == pytest.approx((perf + rob) / 2, abs=1e-12)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import workbench as wb
+from workbench.models.systems import get_system
 from workbench.simulator import SimulationConfig, simulate
 from workbench.suites.v2.performance import performance_scenario, run_performance
 
@@ -97,7 +98,7 @@ def test_a_batch_of_rollouts_equals_the_rollouts_run_alone(example):
     """Per-rollout run state: rows that catch at other times do not disturb each other."""
     starts = np.array([[0.0, 0.0, 0.0, 0.0], [np.pi - 0.2, 0.1, 0.0, 0.0], [0.5, -0.5, 1.0, 0.0]])
     config = SimulationConfig(t_final=2.0)
-    scenarios = [performance_scenario("pendubot")] * len(starts)
+    scenarios = [performance_scenario(get_system("pendubot"))] * len(starts)
     together = simulate(example.EnergyShapingLQRBatch(), scenarios, config=config, x0=starts)
     for i, start in enumerate(starts):
         alone = simulate(example.EnergyShapingLQR(), scenarios[:1], config=config, x0=start[None])

@@ -9,6 +9,7 @@ import pytest
 
 from workbench import registry
 from workbench.errors import ConfigError, DataFormatError, UnknownControllerError
+from workbench.models.systems import get_system
 
 
 def test_unknown_name_lists_known_names():
@@ -144,7 +145,7 @@ def test_build_passes_the_system_to_a_factory_whenever_one_argument_binds():
     def keyword_only(*, gain=2.0):
         return Named()
 
-    assert build(with_options, "pendubot")[0].system == "pendubot"
-    assert build(Named, "pendubot")[0].system == "pendubot"  # a default never hides the system asked for
-    assert build(keyword_only, "pendubot")[0].system == "acrobot"  # nothing binds: called without arguments
+    assert build(with_options, get_system("pendubot"))[0].system == "pendubot"
+    assert build(Named, get_system("pendubot"))[0].system == "pendubot"  # a default never hides the system asked for
+    assert build(keyword_only, get_system("pendubot"))[0].system == "acrobot"  # nothing binds: called without arguments
     assert is_scalar_controller(Named()) and not is_scalar_controller(object())

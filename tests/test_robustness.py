@@ -5,6 +5,7 @@ import pytest
 
 from workbench.controllers.official import ref_ilqr_riccati
 from workbench.models.double_pendulum.parameters import v2_parameters
+from workbench.models.systems import get_system
 from workbench.perturbations import load_profiles, random_profile
 from workbench.suites.v2.grid import (
     MODEL_TESTS,
@@ -18,7 +19,9 @@ from workbench.suites.v2.grid import (
 @pytest.fixture(scope="module")
 def replay(data_dir):
     profiles = load_profiles(data_dir / "pendubot_riccati_robustness.json")
-    return run_robustness(ref_ilqr_riccati("pendubot"), "pendubot", seed=0, perturbations=profiles)
+    return run_robustness(
+        ref_ilqr_riccati(get_system("pendubot")), get_system("pendubot"), seed=0, perturbations=profiles
+    )
 
 
 def _runs(result, test, parameter=None):
@@ -26,7 +29,7 @@ def _runs(result, test, parameter=None):
 
 
 def test_grid_has_722_runs_in_protocol_order():
-    runs = grid_scenarios("pendubot", perturbations=perturbation_profiles(0))
+    runs = grid_scenarios(get_system("pendubot"), perturbations=perturbation_profiles(0))
     assert len(runs) == 722
     order = []
     for r in runs:
@@ -102,8 +105,12 @@ def test_same_seed_same_result_and_profiles_from_the_seed():
     c = [p.mu for p in perturbation_profiles(6)]
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
     assert not all(np.array_equal(x, y) for x, y in zip(a, c))
-    r1 = run_robustness(ref_ilqr_riccati("pendubot"), "pendubot", seed=5, tests=("measurement_noise",))
-    r2 = run_robustness(ref_ilqr_riccati("pendubot"), "pendubot", seed=5, tests=("measurement_noise",))
+    r1 = run_robustness(
+        ref_ilqr_riccati(get_system("pendubot")), get_system("pendubot"), seed=5, tests=("measurement_noise",)
+    )
+    r2 = run_robustness(
+        ref_ilqr_riccati(get_system("pendubot")), get_system("pendubot"), seed=5, tests=("measurement_noise",)
+    )
     assert r1.runs == r2.runs
     assert np.isnan(r1.scores.model) and not np.isnan(r1.scores.measurement_noise)
 

@@ -7,6 +7,7 @@ from workbench.controllers.base import BatchControllerBase
 from workbench.controllers.official import ref_ilqr_riccati
 from workbench.errors import ConfigError
 from workbench.models.double_pendulum.parameters import v2_parameters
+from workbench.models.systems import get_system
 from workbench.perturbations import PerturbationProfile
 from workbench.scores import performance_criteria
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate, time_grid
@@ -51,7 +52,7 @@ def test_time_grid_is_the_accumulated_float_loop():
 
 def test_reproduces_the_published_pendubot_riccati_simulation_to_1e8(data_dir):
     published = read_trajectory_csv(data_dir / "pendubot_riccati_sim.csv.gz")
-    result = run_performance(ref_ilqr_riccati("pendubot"), "pendubot")
+    result = run_performance(ref_ilqr_riccati(get_system("pendubot")), get_system("pendubot"))
     traj = result.trajectory
     assert traj.failure is None
     np.testing.assert_array_equal(traj.t, published.t)
@@ -61,7 +62,7 @@ def test_reproduces_the_published_pendubot_riccati_simulation_to_1e8(data_dir):
 
 
 def test_csv_round_trip(tmp_path):
-    traj = run_performance(ref_ilqr_riccati("pendubot"), "pendubot").trajectory
+    traj = run_performance(ref_ilqr_riccati(get_system("pendubot")), get_system("pendubot")).trajectory
     path = write_trajectory_csv(traj, tmp_path / "t.csv")
     back = read_trajectory_csv(path)
     np.testing.assert_array_equal(back.x, traj.x)
@@ -85,12 +86,12 @@ def _scenarios():
 
 def test_a_batch_equals_its_rollouts_run_alone_and_both_backends_agree():
     scen = _scenarios()
-    batch = simulate(ref_ilqr_riccati("pendubot"), scen, seed=7)
+    batch = simulate(ref_ilqr_riccati(get_system("pendubot")), scen, seed=7)
     for i, s in enumerate(scen):
-        alone = simulate(ref_ilqr_riccati("pendubot"), [s], seed=7, seed_keys=[i])
+        alone = simulate(ref_ilqr_riccati(get_system("pendubot")), [s], seed=7, seed_keys=[i])
         np.testing.assert_array_equal(alone.x[0], batch.x[i])
         np.testing.assert_array_equal(alone.u[0], batch.u[i])
-    vm = simulate(ref_ilqr_riccati("pendubot"), scen[:2], seed=7, backend="casadi")
+    vm = simulate(ref_ilqr_riccati(get_system("pendubot")), scen[:2], seed=7, backend="casadi")
     np.testing.assert_allclose(vm.x, batch.x[:2], rtol=0, atol=1e-9)
 
 
@@ -98,10 +99,10 @@ def test_per_rollout_initial_states_equal_rollouts_started_alone():
     scen = _scenarios()[:3]
     starts = np.array([[0.1, -0.2, 0.5, 0.0], [np.pi, 0.05, 0.0, -1.0], [3.0, 0.3, 0.2, 0.1]])
     config = SimulationConfig(t_final=1.0)
-    batch = simulate(ref_ilqr_riccati("pendubot"), scen, config=config, seed=7, x0=starts)
+    batch = simulate(ref_ilqr_riccati(get_system("pendubot")), scen, config=config, seed=7, x0=starts)
     for i, s in enumerate(scen):
         own = SimulationConfig(t_final=1.0, x0=tuple(starts[i]))
-        alone = simulate(ref_ilqr_riccati("pendubot"), [s], config=own, seed=7, seed_keys=[i])
+        alone = simulate(ref_ilqr_riccati(get_system("pendubot")), [s], config=own, seed=7, seed_keys=[i])
         np.testing.assert_array_equal(alone.x[0], batch.x[i])
         np.testing.assert_array_equal(alone.u[0], batch.u[i])
     with pytest.raises(ConfigError, match=r"x0 must be a finite array of shape \(3, 4\)"):
@@ -112,9 +113,9 @@ def test_per_rollout_initial_states_equal_rollouts_started_alone():
 
 def test_same_seed_same_bits_other_seed_other_noise():
     scen = _scenarios()[2:4]
-    a = simulate(ref_ilqr_riccati("pendubot"), scen, seed=3)
-    b = simulate(ref_ilqr_riccati("pendubot"), scen, seed=3)
-    c = simulate(ref_ilqr_riccati("pendubot"), scen, seed=4)
+    a = simulate(ref_ilqr_riccati(get_system("pendubot")), scen, seed=3)
+    b = simulate(ref_ilqr_riccati(get_system("pendubot")), scen, seed=3)
+    c = simulate(ref_ilqr_riccati(get_system("pendubot")), scen, seed=4)
     np.testing.assert_array_equal(a.x, b.x)
     assert not np.array_equal(a.x, c.x)
 
@@ -202,7 +203,7 @@ def test_not_a_controller():
     from workbench.errors import ConfigError
 
     with pytest.raises(ConfigError, match="get_control_output"):
-        simulate(object(), performance_scenario("pendubot"))
+        simulate(object(), performance_scenario(get_system("pendubot")))
 
 
 def test_euler_step_and_process_noise():
@@ -219,7 +220,7 @@ def test_euler_step_and_process_noise():
 
 
 def test_reset_determinism_of_a_stateful_controller():
-    ctrl = ref_ilqr_riccati("pendubot")
-    a = simulate(ctrl, performance_scenario("pendubot"))
-    b = simulate(ctrl, performance_scenario("pendubot"))
+    ctrl = ref_ilqr_riccati(get_system("pendubot"))
+    a = simulate(ctrl, performance_scenario(get_system("pendubot")))
+    b = simulate(ctrl, performance_scenario(get_system("pendubot")))
     np.testing.assert_array_equal(a.x, b.x)

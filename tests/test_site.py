@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from workbench.comparison import compare
+from workbench.models.systems import get_system
 from workbench.site import CHROMIUM, browse, format_interval, format_value, write_site
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
@@ -36,7 +37,7 @@ def site(tmp_path_factory):
     out = tmp_path_factory.mktemp("reports")
     plugin = out.parent / "zero_plugin.py"
     plugin.write_text(ZERO)
-    compare("pendubot", ["tvlqr", f"{plugin}:Zero"], out=out, seeds=(0, 1))
+    compare(get_system("pendubot"), ["tvlqr", f"{plugin}:Zero"], out=out, seeds=(0, 1))
     return out
 
 

@@ -19,11 +19,11 @@ def test_a_system_s_suites_by_name_and_their_board_folders():
     acrobot = get_system("acrobot")
     assert suite_of(acrobot).key == "v2" and suite_of(acrobot, "v2") is suite_of(acrobot)
     v3 = suite_of(acrobot, "v3")
-    assert v3.key == "v3" and suite_of("pendubot", v3.name) is v3  # by short name or protocol name
+    assert v3.key == "v3" and suite_of(get_system("pendubot"), v3.name) is v3  # by short name or protocol name
     assert board_folder(Path("out"), acrobot, suite_of(acrobot)) == Path("out/acrobot")
     assert board_folder(Path("out"), acrobot, v3) == Path("out/acrobot-v3")
     with pytest.raises(ConfigError, match="the cartpole has no suite 'v3'; its suites: cartpole"):
-        suite_of("cartpole", "v3")
+        suite_of(get_system("cartpole"), "v3")
 
 
 def test_an_entry_is_ranked_on_its_suites_only():

@@ -220,11 +220,11 @@ def test_the_double_pendulum_protocols_asked_of_the_cartpole_are_typed_errors():
     # (wb.score and wb.robustness run the cart-pole's own protocols: tests/test_cartpole_protocol.py)
     with pytest.raises(UnsupportedProtocolError, match="'ai-olympics-v2' protocol is not defined for the cartpole; "
                                                        "its protocols: cartpole-swingup"):  # fmt: skip
-        run_performance(SineForce(), "cartpole")
+        run_performance(SineForce(), get_system("cartpole"))
     with pytest.raises(UnsupportedProtocolError, match="'ai-olympics-v2' protocol is not defined for the cartpole"):
-        run_robustness(SineForce(), "cartpole")
+        run_robustness(SineForce(), get_system("cartpole"))
     with pytest.raises(UnsupportedProtocolError, match="'workbench-combined-v1' protocol is not defined for the cart"):
-        combined_runs("cartpole")
+        combined_runs(get_system("cartpole"))
     with pytest.raises(UnsupportedProtocolError, match=r"needs a double pendulum \(acrobot, pendubot\), not the cart"):
         check_system("cartpole")
     with pytest.raises(UnknownSystemError, match="known systems: acrobot, pendubot, cartpole"):

@@ -14,6 +14,7 @@ import workbench.training  # noqa: F401 - registers the environments
 from workbench.controllers.sac import SACController, load_actor, load_policy, normalize_observation
 from workbench.errors import ConfigError, DataFormatError
 from workbench.models.double_pendulum.parameters import load_parameters
+from workbench.models.systems import get_system
 from workbench.simulator import Scenario, SimulationConfig, simulate
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, _BatchCore
 from workbench.training.runlog import read_rows
@@ -232,8 +233,8 @@ def test_a_sac_run_is_selected_on_the_full_protocols_and_shipped_by_transitions(
     assert (out / "selection.csv").read_text().startswith("transitions,seed,plant_torque,")
     actor = load_actor(kept_path(out, 64))
     ctrl = SACController(actor, "acrobot")
-    perf = run_performance(ctrl, "acrobot", bound=3.0).criteria.score
-    rob = run_robustness(ctrl, "acrobot", bound=3.0).scores.overall
+    perf = run_performance(ctrl, get_system("acrobot"), bound=3.0).criteria.score
+    rob = run_robustness(ctrl, get_system("acrobot"), bound=3.0).scores.overall
     assert rows[0]["performance"] == pytest.approx(perf, abs=1e-12)
     assert rows[0]["robustness"] == pytest.approx(rob, abs=1e-12)
     assert best_selected(rows, "transitions") in rows
@@ -352,7 +353,7 @@ def test_hold_diagnostic_tells_a_stabilising_policy_from_a_passive_one():
     from workbench.controllers.sac import shipped_sac
     from workbench.training.sac import hold_diagnostic
 
-    shipped = shipped_sac("pendubot").actor  # holds the upright (robustness 0.865)
+    shipped = shipped_sac(get_system("pendubot")).actor  # holds the upright (robustness 0.865)
     held = hold_diagnostic(shipped, "pendubot", n=4)
     zero = type(shipped)((*shipped.weights[:-1], shipped.weights[-1] * 0),
                          (*shipped.biases[:-1], shipped.biases[-1] * 0), shipped.metadata)  # fmt: skip

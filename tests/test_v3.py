@@ -9,6 +9,7 @@ import pytest
 from workbench.controllers.base import BatchControllerBase
 from workbench.errors import ConfigError
 from workbench.models.double_pendulum.parameters import v2_parameters
+from workbench.models.systems import get_system
 from workbench.simulator import time_grid
 from workbench.suites.v3.protocol import v3_config
 from workbench.suites.v3.resets import (
@@ -145,7 +146,7 @@ def test_official_windows_last_100_or_101_steps_as_the_float_timer_says() -> Non
     # 7938-15932, 100 from 15933 on
     expected = {900: 100, 901: 101, 3925: 101, 3926: 100, 7937: 100, 7938: 101, 15932: 101, 15933: 100}
     steps = list(expected)
-    supervisor = ResetSupervisor(_Constant(), "acrobot", [_one_reset_at(s) for s in steps], mode="official")
+    supervisor = ResetSupervisor(_Constant(), get_system("acrobot"), [_one_reset_at(s) for s in steps], mode="official")
     _, inside = _drive(supervisor, len(steps))
     for col, s in enumerate(steps):
         window = np.flatnonzero(inside[:, col])
@@ -155,7 +156,7 @@ def test_official_windows_last_100_or_101_steps_as_the_float_timer_says() -> Non
 
 def test_seeded_windows_are_100_steps_from_ceil() -> None:
     schedule = seeded_schedule(3)
-    supervisor = ResetSupervisor(_Constant(), "pendubot", [schedule], mode="seeded")
+    supervisor = ResetSupervisor(_Constant(), get_system("pendubot"), [schedule], mode="seeded")
     _, inside = _drive(supervisor, 1)
     rising = np.flatnonzero(inside[1:, 0] & ~inside[:-1, 0]) + 1
     np.testing.assert_array_equal(rising, np.ceil(schedule.times / 0.002).astype(int))
@@ -165,7 +166,7 @@ def test_seeded_windows_are_100_steps_from_ceil() -> None:
 @pytest.mark.parametrize("system,passive", [("acrobot", 0), ("pendubot", 1)])
 def test_entry_is_not_called_in_resets_and_its_passive_torque_is_zero(system: str, passive: int) -> None:
     entry = _Constant()
-    supervisor = ResetSupervisor(entry, system, [official_schedule(333)], mode="official")
+    supervisor = ResetSupervisor(entry, get_system(system), [official_schedule(333)], mode="official")
     u, inside = _drive(supervisor, 1, x=np.array([[0.3, -0.2, 0.0, 0.0]]))
     out = ~inside[:, 0]
     assert entry.calls[0] == out.sum() and inside.sum() in range(1500, 1516)
@@ -193,7 +194,7 @@ def test_official_pid_torques_by_hand() -> None:
     times, _ = time_grid(v3_config())
     targets = np.array([[0.2, -0.1, 0, 0], [-0.3, 0.25, 0, 0]])
     schedule = ResetSchedule(times=np.array([times[10], times[500]]), targets=targets, seed=0)
-    supervisor = ResetSupervisor(_Constant(), "acrobot", [schedule], mode="official")
+    supervisor = ResetSupervisor(_Constant(), get_system("acrobot"), [schedule], mode="official")
     supervisor.reset_batch(1)
     params = v2_parameters("acrobot")
     rng = np.random.default_rng(1)
@@ -222,7 +223,7 @@ def test_clean_pid_torques_by_hand() -> None:
     times, _ = time_grid(v3_config())
     targets = np.array([[3.0, -0.1, 0, 0], [-0.3, 0.25, 0, 0]])
     schedule = ResetSchedule(times=np.array([0.0201, 1.0001]), targets=targets, seed=0)
-    supervisor = ResetSupervisor(_Constant(), "pendubot", [schedule], mode="seeded")
+    supervisor = ResetSupervisor(_Constant(), get_system("pendubot"), [schedule], mode="seeded")
     supervisor.reset_batch(1)
     params = v2_parameters("pendubot")
     rng = np.random.default_rng(2)
@@ -302,7 +303,7 @@ def test_a_60_s_run_in_both_modes() -> None:
     from workbench.controllers.factories import lqr
     from workbench.suites.v3.protocol import run_official, run_seeded
 
-    official = run_official(lqr("acrobot"), "acrobot")
+    official = run_official(lqr(get_system("acrobot")), get_system("acrobot"))
     assert len(official.trajectory) == 30_000 and official.trajectory.t[-1] == pytest.approx(59.998)
     assert official.schedule is not None
     np.testing.assert_allclose(official.starts, official.schedule.times, atol=0.002)  # all 15 resets happen
@@ -315,8 +316,8 @@ def test_a_60_s_run_in_both_modes() -> None:
         inside |= (t >= a - 1e-9) & (t < b - 1e-9)
     np.testing.assert_array_equal(u[~inside, 0], 0.0)
     assert np.abs(u).max() <= 6.0 and np.abs(u[inside, 0]).max() > 0
-    seeded = run_seeded(lqr("acrobot"), "acrobot", [2, 5])
-    alone = run_seeded(lqr("acrobot"), "acrobot", [5])
+    seeded = run_seeded(lqr(get_system("acrobot")), get_system("acrobot"), [2, 5])
+    alone = run_seeded(lqr(get_system("acrobot")), get_system("acrobot"), [5])
     np.testing.assert_array_equal(seeded.runs[1].trajectory.x, alone.runs[0].trajectory.x)  # batch-independent
     assert seeded.seeds == (2, 5) and np.all(np.round((seeded.runs[0].ends - seeded.runs[0].starts) / 0.002) == 100)
     assert seeded.to_json()["summary"]["seeds"] == 2
@@ -329,12 +330,12 @@ def test_published_rows_are_the_spec_figures() -> None:
     from workbench.suites.v3.published import published_records, published_rows
 
     for system, best in (("acrobot", ("AR-EAPO", 0.6580666666669654)), ("pendubot", ("VIMPPI", 0.7987666666670521))):
-        rows = published_rows(system)
+        rows = published_rows(get_system(system))
         assert len(rows) == 5 and (rows[0]["controller"], rows[0]["score"]) == best
         for r in rows:
             assert r["score"] == pytest.approx(r["uptime"] / 60, rel=1e-12)  # score = uptime / 60 (spec §4.1)
-        assert all(r["source"] == "published" for r in published_records(system))
-    assert published_rows("acrobot")[2]["uptime"] == 37.798000000019755
+        assert all(r["source"] == "published" for r in published_records(get_system(system)))
+    assert published_rows(get_system("acrobot"))[2]["uptime"] == 37.798000000019755
 
 
 def test_board_ranks_ours_among_the_published_rows() -> None:
@@ -350,7 +351,7 @@ def test_board_ranks_ours_among_the_published_rows() -> None:
         "seeded": {"scores": [0.6, 0.7, 0.8]},
     }
     failed = {"controller": "broken", "source": "workbench", "status": "failed", "seeds": []}
-    frame = SUITE.board([ours, failed], published_records("acrobot"))
+    frame = SUITE.board([ours, failed], published_records(get_system("acrobot")))
     assert list(frame["Controller"][:2]) == ["v3-global", "AR-EAPO (published)"]
     assert list(frame["Rank"][:6]) == [1, 2, 3, 4, 5, 6] and frame["Controller"].iloc[-1] == "broken"
     row = frame.iloc[0]
@@ -413,10 +414,10 @@ def test_suite_verbs_and_compare_entry(tmp_path) -> None:  # type: ignore[no-unt
 
     acrobot = get_system("acrobot")
     with pytest.raises(ConfigError):
-        SUITE.robustness(lqr("acrobot"), acrobot, protocol="v2", seed=0, bound=6.0)
+        SUITE.robustness(lqr(get_system("acrobot")), acrobot, protocol="v2", seed=0, bound=6.0)
     with pytest.raises(ConfigError):
         SUITE.check_robustness("v3-seeded", perturbations=True, ray=False)
-    seeded = SUITE.robustness(lqr("acrobot"), acrobot, protocol="v3-seeded", seed=3, bound=6.0)
+    seeded = SUITE.robustness(lqr(get_system("acrobot")), acrobot, protocol="v3-seeded", seed=3, bound=6.0)
     assert seeded.seeds == (3,) and seeded.summary()["seeds"] == 1
     job = CompareJob(target=acrobot, seeds=(1,), bound=None, robustness=True, base=tmp_path, out=tmp_path,
                      force=False, progress=None, animations=False)  # fmt: skip
@@ -439,5 +440,5 @@ def test_global_controller_comes_back_after_every_reset(system: str) -> None:
     from workbench.controllers.v3_global import GlobalConfig, GlobalController
     from workbench.suites.v3.protocol import run_seeded
 
-    run = run_seeded(GlobalController(system, GlobalConfig(samples=64)), system, [7]).runs[0]
+    run = run_seeded(GlobalController(system, GlobalConfig(samples=64)), get_system(system), [7]).runs[0]
     assert run.score > 0.7 and run.criteria.swingups >= 15
