@@ -14,6 +14,7 @@ from workbench.controllers.trajopt import SwingUpConfig, optimise_swingup
 from workbench.controllers.tvlqr import multi_model_riccati_gains, riccati_gains
 from workbench.models.double_pendulum.parameters import v2_parameters
 from workbench.models.errors import ConfigError, SolverError
+from workbench.models.systems import get_system
 from workbench.suites.v2.performance import run_performance
 
 UP = np.array([np.pi, 0.0, 0.0, 0.0])
@@ -259,7 +260,7 @@ def test_shipped_reference_satisfies_the_2ms_dynamics(system):
     ],
 )
 def test_closed_loop_success_under_the_performance_protocol(system, factory, published):
-    result = run_performance(factory(system), system)
+    result = run_performance(factory(get_system(system)), get_system(system))
     assert result.criteria.success == 1
     assert result.criteria.score >= published[system]
 

@@ -45,7 +45,7 @@ def performance(example):
 
     def run(system, name):
         if (system, name) not in cache:
-            cache[system, name] = run_performance(getattr(example, name)(), system)
+            cache[system, name] = run_performance(getattr(example, name)(), get_system(system))
         return cache[system, name]
 
     return run

@@ -17,6 +17,7 @@ from workbench.controllers.v2_score_limit import (
     upright_target,
 )
 from workbench.models.errors import ConfigError
+from workbench.models.systems import get_system
 from workbench.scores import (
     PERFORMANCE_NORMS,
     energy,
@@ -109,7 +110,7 @@ def shipped(request):
 
 def test_shipped_limit_replays_open_loop_to_its_score(shipped):
     system, recorded, meta = shipped
-    result = replay_open_loop(system, recorded.u)
+    result = replay_open_loop(get_system(system), recorded.u)
     deviation = np.abs(result.trajectory.x - recorded.x).max(axis=1)
     # the swing-up replays on any arithmetic (the round-off has not grown yet)
     assert deviation[recorded.t <= meta["criteria"]["swingup_time"] + 0.5].max() < 1e-6
@@ -121,7 +122,7 @@ def test_shipped_limit_replays_open_loop_to_its_score(shipped):
 
 def test_shipped_limit_stabilised_replays_to_its_score_on_any_cpu(shipped):
     system, recorded, meta = shipped
-    result = replay_stabilised(system, recorded)
+    result = replay_stabilised(get_system(system), recorded)
     assert result.score == pytest.approx(meta["score"], abs=1e-8)
     # the scan's first up sample is the scorer's swing-up time
     config = V2LimitConfig(system=system)
@@ -132,7 +133,7 @@ def test_shipped_limit_stabilised_replays_to_its_score_on_any_cpu(shipped):
 def test_shipped_limit_is_above_every_known_performance(shipped):
     system, _, meta = shipped
     assert meta["score"] > BEST_KNOWN[system]
-    row = limit_reference_row(system)
+    row = limit_reference_row(get_system(system))
     assert row.score == meta["score"] and row.system == system and "lower estimate" in row.how
     assert np.abs(read_shipped_limit(system)[0].u).max() <= 6.0
 
@@ -148,5 +149,5 @@ def test_limit_reference_ends_at_rest_at_the_upright(shipped):
 
 def test_tvlqr_robust_limit_performs_within_3_percent_of_the_limit(shipped):
     system, _, meta = shipped
-    result = run_performance(tvlqr_robust_limit(system), system)
+    result = run_performance(tvlqr_robust_limit(get_system(system)), get_system(system))
     assert meta["score"] + 1e-9 >= result.score >= 0.97 * meta["score"]  # the acrobot's is the limit run itself
