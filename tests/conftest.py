@@ -24,6 +24,7 @@ SLOW: dict[str, tuple[str, ...] | None] = {
     "test_distributed.py": None,
     "test_site.py": None,
     "test_docs.py": None,
+    "test_newcomer_path.py": None,
     "test_api.py": ("test_api_tour_runs",),
     "test_training.py": (
         "test_smoke_training_through_the_cli_writes_a_loadable_policy",
