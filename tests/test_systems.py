@@ -205,7 +205,7 @@ def test_wb_simulate_runs_the_cartpole_on_its_nominal_plant_over_its_horizon():
     roll = wb.simulate(SineForce(amplitude=4.0), "cartpole")
     assert roll.t[1] == 0.01 and abs(roll.t[-1] - 2.99) < 0.011 and roll.failures == (None,)
     assert roll.u.shape == (1, len(roll.t), 1) and np.max(np.abs(roll.u)) == 2.5  # the nominal 2.5 N bound
-    weaker = wb.simulate(SineForce(amplitude=4.0), "cartpole", plant_torque=1.0)
+    weaker = wb.simulate(SineForce(amplitude=4.0), "cartpole", bound=1.0)
     assert np.max(np.abs(weaker.u)) == 1.0
 
 
@@ -220,11 +220,11 @@ def test_the_double_pendulum_protocols_asked_of_the_cartpole_are_typed_errors():
     # (wb.score and wb.robustness run the cart-pole's own protocols: tests/test_cartpole_protocol.py)
     with pytest.raises(UnsupportedProtocolError, match="'ai-olympics-v2' protocol is not defined for the cartpole; "
                                                        "its protocols: cartpole-swingup"):  # fmt: skip
-        run_performance(SineForce(), "cartpole")
+        run_performance(SineForce(), get_system("cartpole"))
     with pytest.raises(UnsupportedProtocolError, match="'ai-olympics-v2' protocol is not defined for the cartpole"):
-        run_robustness(SineForce(), "cartpole")
+        run_robustness(SineForce(), get_system("cartpole"))
     with pytest.raises(UnsupportedProtocolError, match="'workbench-combined-v1' protocol is not defined for the cart"):
-        combined_runs("cartpole")
+        combined_runs(get_system("cartpole"))
     with pytest.raises(UnsupportedProtocolError, match=r"needs a double pendulum \(acrobot, pendubot\), not the cart"):
         check_system("cartpole")
     with pytest.raises(UnknownSystemError, match="known systems: acrobot, pendubot, cartpole"):

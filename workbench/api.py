@@ -45,13 +45,13 @@ Failures = Literal["raise", "return"]
 
 def simulate(
     controller: ControllerSource,
-    system: str,
+    system: str | System,
     *,
     scenarios: Scenario | Sequence[Scenario] | None = None,
     config: SimulationConfig | None = None,
     seed: int = 0,
     x0: ArrayLike | None = None,
-    plant_torque: float | None = None,
+    bound: float | None = None,
     failures: Failures = "raise",
 ) -> Rollouts:
     """Simulate ``controller`` on ``system``: by default one rollout of its nominal plant.
@@ -60,11 +60,12 @@ def simulate(
     ----------
     controller : str, controller or factory
         Its control has the system's width: torques (2,) [Nm] of the double pendulum, the cart force (1,) [N].
-    system : {"acrobot", "pendubot", "cartpole"}
+    system : str or System
+        ``"acrobot"``, ``"pendubot"``, ``"cartpole"`` or the `System`.
     scenarios : Scenario or sequence of Scenario, optional
         One per rollout (plant, actuation, disturbances); default: the v2 performance scenario under
-        ``plant_torque`` (default: the controller's own, `workbench.registry.plant_torque`), the cart-pole's
-        nominal plant (`workbench.models.systems.System.nominal_parameters`) under the force bound ``plant_torque`` [N]
+        ``bound`` (default: the controller's own, `workbench.registry.bound_of`), the cart-pole's
+        nominal plant (`workbench.models.systems.System.nominal_parameters`) under the force bound ``bound`` [N]
         (default 2.5).
     config : SimulationConfig, optional
         Time grid, initial state and integrator (default: the system's ``dt`` and ``horizon``, RK4, hanging:
@@ -94,9 +95,9 @@ def simulate(
 
     target = get_system(system)
     check_seed(seed)
-    ctrl, name = registry.build(controller, target.name)
+    ctrl, name = registry.build(controller, target)
     if scenarios is None:
-        scenarios = default_scenario(target, controller, plant_torque)
+        scenarios = default_scenario(target, controller, bound)
     if config is None:
         config = SimulationConfig(dt=target.dt, t_final=target.horizon)
     watched = _watch(ctrl, failures)
@@ -112,9 +113,9 @@ def default_scenario(target: System, controller: ControllerSource, bound: float 
 
 def score(
     controller: ControllerSource | Trajectory,
-    system: str,
+    system: str | System,
     *,
-    plant_torque: float | None = None,
+    bound: float | None = None,
     progress: Callable[[str, int, int], None] | bool | None = None,
     failures: Failures = "raise",
 ) -> PerformanceResult | SwingupResult:
@@ -127,8 +128,9 @@ def score(
     ----------
     controller : str, controller, factory or Trajectory
         A trajectory (e.g. `workbench.trajectory.read_trajectory_csv` of an official CSV) is scored as it is.
-    system : {"acrobot", "pendubot", "cartpole"}
-    plant_torque : float, optional
+    system : str or System
+        ``"acrobot"``, ``"pendubot"``, ``"cartpole"`` or the `System`.
+    bound : float, optional
         Plant torque limit on the actuated joint [Nm] (default: the controller's own); for the cart-pole the
         force bound [N] (default 2.5).
     progress : callable or bool, optional
@@ -156,22 +158,22 @@ def score(
     target = get_system(system)
     suite = suite_of(target)
     if isinstance(controller, Trajectory):
-        return suite.score_trajectory(controller, target, plant_torque)
-    ctrl, name = registry.build(controller, target.name)
+        return suite.score_trajectory(controller, target, bound)
+    ctrl, name = registry.build(controller, target)
     report = _progress(progress)
     shown = (lambda done, total: report("performance", done, total)) if report else None
     watched = _watch(ctrl, failures)
-    result = suite.score(watched, target, suite.bound(controller, target, plant_torque), progress=shown)
+    result = suite.score(watched, target, suite.bound(controller, target, bound), progress=shown)
     _raise_first((result.trajectory.failure,), watched, name)
     return result
 
 
 def robustness(
     controller: ControllerSource,
-    system: str,
+    system: str | System,
     *,
     seed: int = 0,
-    plant_torque: float | None = None,
+    bound: float | None = None,
     perturbations: Sequence[PerturbationProfile] | None = None,
     progress: Callable[[str, int, int], None] | bool | None = None,
     protocol: str = "v2",
@@ -182,10 +184,11 @@ def robustness(
     Parameters
     ----------
     controller : str, controller or factory
-    system : {"acrobot", "pendubot"}
+    system : str or System
+        ``"acrobot"``, ``"pendubot"``, ``"cartpole"`` or the `System`.
     seed : int
         Seed of the noise and of the perturbation profiles (an integer >= 0).
-    plant_torque : float, optional
+    bound : float, optional
         Plant torque limit on the actuated joint [Nm] (default: the controller's own).
     perturbations : sequence of 50 PerturbationProfile, optional
         Replay given profiles (e.g. the published ones).
@@ -206,20 +209,20 @@ def robustness(
     suite = suite_of(target)
     check_seed(seed)
     suite.check_robustness(protocol, perturbations=perturbations is not None, ray=False)
-    ctrl, _ = registry.build(controller, target.name)
-    bound = suite.bound(controller, target, plant_torque)
+    ctrl, _ = registry.build(controller, target)
+    bound = suite.bound(controller, target, bound)
     return suite.robustness(ctrl, target, protocol=protocol, seed=seed, bound=bound, perturbations=perturbations,
                             progress=_progress(progress))  # fmt: skip
 
 
 def compare(
     controllers: Sequence[ControllerSource],
-    system: str,
+    system: str | System,
     *,
     out: str | os.PathLike[str] = USER_RUNS,
     names: Sequence[str | None] | None = None,
     seeds: Sequence[int] = (0,),
-    plant_torque: float | None = None,
+    bound: float | None = None,
     robustness: bool = True,
     force: bool = False,
     animations: bool = True,
@@ -231,7 +234,7 @@ def compare(
     """Rank ``controllers`` on the system's protocols and write the leaderboard under ``out/<system>/`` (default
     ``./workbench-runs/<system>/``; the committed boards in ``reports/`` are `make compare`'s): both v2
     protocols; for the cart-pole its swing-up and our robustness grid, beside the time-optimal bound
-    (`workbench.suites.cartpole.suite`; ``plant_torque`` is then the force bound [N], ``published`` and ``ray``
+    (`workbench.suites.cartpole.suite`; ``bound`` is then the force bound [N], ``published`` and ``ray``
     do not apply).
 
     Specs are cached (an unchanged spec or seed is not recomputed); objects and factories are computed every
@@ -260,7 +263,7 @@ def compare(
 
     sources = named_controllers(controllers, names)
     seeds = [check_seed(s, "seeds") for s in seeds]
-    return compare_system(system, sources, out=out, seeds=seeds, plant_torque=plant_torque, robustness=robustness,
+    return compare_system(get_system(system), sources, out=out, seeds=seeds, bound=bound, robustness=robustness,
                           force=force, progress=_progress(progress), animations=animations, published=published,
                           ray=ray, suite=suite)  # fmt: skip
 

@@ -22,7 +22,7 @@ from workbench.cli.common import (
     user_errors,
 )
 from workbench.errors import WorkbenchError
-from workbench.models.systems import check_system
+from workbench.models.systems import DOUBLE_PENDULUM, get_system
 
 train_app = typer.Typer(
     no_args_is_help=True, help="Training pipelines (long runs: use --resume after an interruption)."
@@ -99,8 +99,9 @@ def train_sac_command(
             raise WorkbenchError(f"--top-noise must be 4 comma-separated numbers, got {top_noise!r}") from None
         if len(noise) != 4 or min(noise) < 0:
             raise WorkbenchError(f"--top-noise must be 4 non-negative numbers, got {top_noise!r}")
+        pendulum = get_system(system).require_model(DOUBLE_PENDULUM).name
         config = SACConfig(
-            env=EnvConfig(system=check_system(system), reset_near_top=reset_near_top, top_noise=noise,
+            env=EnvConfig(system=pendulum, reset_near_top=reset_near_top, top_noise=noise,
                           reset_random=reset_random, terminate_on_fall=terminate_on_fall,
                           randomize=Randomization(model=randomize_model, velocity_noise=randomize_velocity_noise,
                                                   delay=randomize_delay, perturbation=randomize_perturbation)),
@@ -244,7 +245,7 @@ def finetune_evolsac_command(
     keep_every: Annotated[
         int, typer.Option(help="keep every N-th generation's centre for 'finetune select' (0: none)")
     ] = 25,
-    plant_torque: Annotated[
+    bound: Annotated[
         float | None,
         typer.Option(help="plant torque limit in the fitness [Nm] (default: a resumed run's, else 3 as ranked)"),
     ] = None,
@@ -261,7 +262,7 @@ def finetune_evolsac_command(
         from workbench.training.evolsac import EvolSACConfig, finetune_evolsac, sac_action_std
 
         torch.set_num_threads(1)
-        system = check_system(system)
+        system = get_system(system).require_model(DOUBLE_PENDULUM).name
         stored = out / "config.json"
         if action_noise == "auto":
             if resume and stored.is_file():
@@ -276,17 +277,17 @@ def finetune_evolsac_command(
                 noise = float(action_noise)
             except ValueError:
                 raise WorkbenchError(f"--action-noise must be a number or 'auto', got {action_noise!r}") from None
-        if plant_torque is None:
+        if bound is None:
             if resume and stored.is_file():  # runs made before the option ran under 6 Nm
-                plant_torque = float(json.loads(stored.read_text()).get("plant_torque", 6.0))
+                bound = float(json.loads(stored.read_text()).get("plant_torque", 6.0))
             else:
                 from workbench.controllers.sac import DEFAULT_TORQUE
 
-                plant_torque = DEFAULT_TORQUE
+                bound = DEFAULT_TORQUE
         config = EvolSACConfig(
             system=system, generations=generations, popsize=popsize, sigma=sigma, objective=objective,  # type: ignore[arg-type]
             parameters=parameters, action_noise=noise, robust_conditions=robust_conditions,  # type: ignore[arg-type]
-            resample_conditions=resample_conditions, seed=seed, plant_torque=plant_torque,
+            resample_conditions=resample_conditions, seed=seed, plant_torque=bound,
         )  # fmt: skip
         best = finetune_evolsac(config, from_, out, resume=resume, progress_bar=err.is_terminal, command=invocation(),
                                 threads=threads, keep_every=keep_every, backend=ray)  # fmt: skip
@@ -297,7 +298,7 @@ def finetune_evolsac_command(
 def finetune_select_command(
     run: Annotated[Path, typer.Argument(help="output directory of 'finetune evolsac' or 'train sac'")],
     seed: Annotated[int, typer.Option(help="seed of the robustness grid")] = 0,
-    plant_torque: Annotated[
+    bound: Annotated[
         float | None, typer.Option(help="plant torque limit [Nm] (default: the actor's action scale, 3)")
     ] = None,
     every: Annotated[int, typer.Option(help="score every N-th kept actor (and the last): a coarse first pass")] = 1,
@@ -318,7 +319,7 @@ def finetune_select_command(
                 label = f"{key} {at}" if at >= 0 else "done"
                 bar.update(task, completed=done, total=total, description=label)
 
-            rows = select_centres(run, seed=seed, plant_torque=plant_torque, every=every, since=since, progress=step)
+            rows = select_centres(run, seed=seed, plant_torque=bound, every=every, since=since, progress=step)
         top = best_selected(rows, key)
     table = Table(title=f"{run}: kept actors, v2 protocols (seed {seed})")
     for col in (key, "performance", "robustness", "final"):

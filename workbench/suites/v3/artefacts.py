@@ -2,9 +2,9 @@
 
 The full run (30 000 rows at 2 ms, 1.8 MB gzipped in the official CSV format, 160 KB as the default plot) does
 not fit the committed boards, and nothing on a board reads it: the record holds its criteria, schedule and reset
-windows. It is recomputed bit for bit by ``run_official(make(spec, system), system).trajectory``
-(`workbench.suites.v3.protocol.run_official`) and written in the official format by
-`workbench.trajectory.write_trajectory_csv`.
+windows. It is recomputed bit for bit by ``run_official(make(spec, target), target).trajectory``
+(`workbench.suites.v3.protocol.run_official`; ``target`` a `workbench.models.systems.System`) and written in the
+official format by `workbench.trajectory.write_trajectory_csv`.
 """
 
 from __future__ import annotations
