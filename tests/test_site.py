@@ -156,7 +156,7 @@ def v3_site(site, tmp_path_factory):
     """The v2 site with a tiny v3 board beside it (the LQR alone, two seeds: about 5 s)."""
     out = tmp_path_factory.mktemp("v3") / "reports"
     shutil.copytree(site, out)
-    compare("pendubot", ["lqr"], out=out, seeds=(1, 2), suite="v3")
+    compare(get_system("pendubot"), ["lqr"], out=out, seeds=(1, 2), suite="v3")
     return out
 
 
