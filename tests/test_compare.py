@@ -74,6 +74,33 @@ def test_table_columns_sorting_and_formatting():
     assert "nan" not in md.lower()  # a missing figure (b's combined test, c's scores) shows as "-"
 
 
+def test_a_figure_the_same_on_every_seed_has_no_interval_on_the_board_the_terminal_and_the_site():
+    """The model, responsiveness and delay tests draw nothing from the seed: the same value under every seed is
+    shown alone (marked and explained in leaderboard.md), a figure that moves with the seed keeps its interval."""
+    from rich.console import Console
+
+    from workbench.leaderboard import SAME_MARK, terminal_board
+    from workbench.site import format_interval
+
+    ours = record("a", 0.5, [0.6, 0.8, 0.7], seeds=(0, 1, 2))
+    ours["robustness_seeds"]["1"] = ours["robustness_seeds"]["1"] | {"measurement_noise": 0.35}
+    frame = leaderboard_frame([ours])
+    row = frame.iloc[0]
+    assert row["Model [%]"] == pytest.approx(50.0) and row["Model [%] ±"] == 0.0  # the CSV keeps the zero width
+    md = to_markdown(frame)
+    assert "± 0.0 " not in md and "± 0.000 " not in md
+    assert f"| 50.0{SAME_MARK} " in md and f"| 100.0{SAME_MARK} " in md  # model, responsiveness / torque noise
+    assert f"{SAME_MARK} the same on every seed" in md
+    assert "| 28.3 ± " in md and "| 0.700 ± " in md  # velocity noise and overall move with the seed
+    assert format_interval("Model [%]", row["Model [%]"], row["Model [%] ±"])[0] == "50.0"  # the site's rule
+    one_seed = to_markdown(leaderboard_frame([record("b", 0.5, 0.7)]))
+    assert SAME_MARK not in one_seed  # one seed: no interval at all, nothing to explain
+    console = Console(width=200, record=True)
+    console.print(terminal_board(leaderboard_frame([record("c", 0.5, 0.7, seeds=(0, 1))])))
+    text = console.export_text()
+    assert "0.700" in text and "±0.000" not in text
+
+
 @pytest.fixture()
 def plugins(tmp_path):
     path = tmp_path / "plugins.py"

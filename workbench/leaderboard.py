@@ -25,10 +25,12 @@ __all__ = [
     "COLUMNS",
     "COMBINED_COLUMN",
     "INTERVAL_COLUMNS",
+    "SAME_ON_EVERY_SEED",
     "cartpole_leaderboard_frame",
     "cartpole_markdown",
     "interval_digits",
     "leaderboard_frame",
+    "same_on_every_seed",
     "seed_finals",
     "seed_scores",
     "terminal_board",
@@ -171,11 +173,12 @@ def to_markdown(frame: pd.DataFrame) -> str:
     shown = shown.round(rounding).astype(object)
     for name in INTERVAL_COLUMNS:
         pairs = zip(frame[name], frame[name + CI_SUFFIX], strict=True)
-        shown[name] = [with_interval(m, h, interval_digits(name)) for m, h in pairs]
+        shown[name] = [with_interval(m, h, interval_digits(name), SAME_MARK) for m, h in pairs]
         shown = shown.drop(columns=name + CI_SUFFIX)
     # missing: "-" (written here: pandas 3 turns a None put back into an object column into NaN again)
     shown = shown.map(lambda v: "-" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
-    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n"
+    note = _same_note(frame, INTERVAL_COLUMNS, "the model, responsiveness and delay tests")
+    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n" + note
 
 
 def interval_digits(column: str) -> int:
@@ -183,11 +186,36 @@ def interval_digits(column: str) -> int:
     return 3 if column in ("Overall Robustness Score", "Final Score") else 1
 
 
-def with_interval(mean: float, half: float, digits: int) -> str | None:
-    """``"mean ± half"`` at ``digits`` decimals (``"mean"`` without a finite half-width; None without a mean)."""
+#: What a figure without an interval because every seed gave it means (a test that draws nothing from the seed).
+SAME_ON_EVERY_SEED = "the same on every seed: this test draws nothing from the seed"
+#: The mark of such a figure in ``leaderboard.md``, explained below the table.
+SAME_MARK = "†"
+
+
+def same_on_every_seed(mean: Any, half: Any) -> bool:
+    """Whether a mean over seeds with half-width ``half`` is one value every seed gave (a zero width, up to the
+    mean's rounding): the board shows it without an interval. False without a finite mean and width (one seed,
+    a published row)."""
+    finite = [isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in (mean, half)]
+    return all(finite) and half <= 1e-9 * max(1.0, abs(mean))
+
+
+def with_interval(mean: float, half: float, digits: int, mark: str = "") -> str | None:
+    """``"mean ± half"`` at ``digits`` decimals; ``"mean"`` without a finite half-width, and ``"mean" + mark``
+    when every seed gave the same value (`same_on_every_seed`); None without a mean."""
     if mean is None or not math.isfinite(mean):
         return None
+    if same_on_every_seed(mean, half):
+        return f"{mean:.{digits}f}{mark}"
     return f"{mean:.{digits}f}" + (f" ± {half:.{digits}f}" if half is not None and math.isfinite(half) else "")
+
+
+def _same_note(frame: pd.DataFrame, columns: Sequence[str], unseeded: str) -> str:
+    """The footnote of the figures marked `SAME_MARK` (none when no figure is)."""
+    marked = any(same_on_every_seed(m, h) for c in columns
+                 for m, h in zip(frame[c], frame[c + CI_SUFFIX], strict=True))  # fmt: skip
+    return f"\n{SAME_MARK} the same on every seed ({unseeded} draw nothing from the seed): no interval.\n" if marked \
+        else ""  # fmt: skip
 
 
 # -- the cart-pole's board (`workbench.suites.cartpole.protocol`): swing-up time first, then our robustness ---------
@@ -255,10 +283,11 @@ def cartpole_markdown(frame: pd.DataFrame) -> str:
     for name in CARTPOLE_ROBUSTNESS_COLUMNS.values():
         digits = 3 if name == "Overall Robustness" else 1
         pairs = zip(frame[name], frame[name + CI_SUFFIX], strict=True)
-        shown[name] = [with_interval(m, h, digits) for m, h in pairs]
+        shown[name] = [with_interval(m, h, digits, SAME_MARK) for m, h in pairs]
         shown = shown.drop(columns=name + CI_SUFFIX)
     shown = shown.map(lambda v: "-" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
-    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n"
+    note = _same_note(frame, list(CARTPOLE_ROBUSTNESS_COLUMNS.values()), "the factors other than the noises")
+    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n" + note
 
 
 # -- the board on a terminal: the key columns of either board, fitted to its width --------------------------------
@@ -268,14 +297,14 @@ _V2_KEY = (("Final", "Final Score", "Final Score" + CI_SUFFIX, 3), ("Perf.", "Re
            ("Comb.", COMBINED_COLUMN, None, 1))  # fmt: skip
 _V2_CAPTION = (
     "Final: mean of Perf. (RealAI score) and Robust. (overall robustness), ± its 95 % interval over the "
-    "seeds; Comb.: our combined-disturbance test [% of runs]; ≈: not significantly better than the next"
+    "seeds (no ±: the same on every seed); Comb.: our combined-disturbance test [% of runs]; ≈: not significantly better than the next"
 )
 _CARTPOLE_KEY = (("Swing-up [s]", "Swing-up Time [s]", None, 2),
                  ("Robust.", "Overall Robustness", "Overall Robustness" + CI_SUFFIX, 3),
                  ("Tip [m]", "Final Tip Distance [m]", None, 3))  # fmt: skip
 _CARTPOLE_CAPTION = (
     "Swing-up: the paper's swing-up time (none: no swing-up); Robust.: our robustness grid, ± its "
-    "95 % interval over the seeds; Tip: final distance of the pole tip to upright"
+    "95 % interval over the seeds (no ±: the same on every seed); Tip: final distance of the pole tip to upright"
 )
 _V3_KEY = (("Official", "Score official", None, 3),
            ("Seeded (ours)", "Score v3-seeded (ours)", "Score v3-seeded CI", 3),

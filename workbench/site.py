@@ -30,7 +30,9 @@ from workbench.leaderboard import (
     INTERVAL_COLUMNS,
     PERFORMANCE_COLUMNS,
     ROBUSTNESS_COLUMNS,
+    SAME_ON_EVERY_SEED,
     interval_digits,
+    same_on_every_seed,
     seed_finals,
     seed_scores,
 )
@@ -74,7 +76,6 @@ _FIGURES = {
         ("swingup.gif", "swing-up"),
     ),
 }
-_SAME_ON_EVERY_SEED = "the same on every seed: this test draws nothing from the seed"
 
 
 def _esc(value: Any) -> str:
@@ -112,8 +113,8 @@ def format_interval(column: str, mean: Any, half: Any) -> tuple[str, str]:
     text = format_value(column, mean)
     if not _finite(half):
         return text, ""
-    if half <= 1e-9 * max(1.0, abs(mean)):  # every seed gave the same value (up to the mean's rounding)
-        return text, _SAME_ON_EVERY_SEED
+    if same_on_every_seed(mean, half):
+        return text, SAME_ON_EVERY_SEED
     return f"{text} ± {format_value(column, half)}", "mean ± half-width of the 95 % interval over the seeds"
 
 
