@@ -294,3 +294,41 @@ def test_a_compare_elsewhere_starts_from_the_committed_board_s_parts_and_never_w
     assert (mine / "cache" / "tvlqr.json").read_text() == '{"own": 1}'
     assert sorted(p.relative_to(committed) for p in committed.rglob("*") if p.name != "tvlqr.json") == before
     assert _start_from_committed(committed / "pendubot", ["lqr"], committed=committed) == []  # itself: nothing
+
+
+def test_a_v2_board_carries_the_limit_of_the_performance_score_as_a_reference_row(tmp_path, plugins):
+    """The acrobot's board has one reference row, first and not ranked: the shipped limit of the RealAI score,
+    no robustness, final score or combined test; the markdown, the terminal board and the site say n/a and what
+    it is. A board under another plant torque has none (it would not be that bound's limit)."""
+    from rich.console import Console
+
+    from workbench.leaderboard import terminal_board
+    from workbench.suites.v2.score_limit import limit_reference_row
+
+    board = compare("acrobot", [f"{plugins}:Zero"], out=tmp_path, robustness=False, animations=False)
+    frame = board.to_frame()
+    limit = limit_reference_row("acrobot").score
+    reference = frame[frame["Source"] == "reference"]
+    assert len(reference) == 1 and frame.index[frame["Source"] == "reference"][0] == 0
+    row = reference.iloc[0]
+    assert row["Controller"] == "performance limit" and row["RealAI Score"] == pytest.approx(limit)
+    assert row["RealAI Score"] == pytest.approx(0.713247, abs=1e-6) and row["Seeds"] == "-"
+    assert all(math.isnan(row[c]) for c in ("Final Score", "Overall Robustness Score", "Model [%]", "Combined [%]"))
+    assert frame["Rank"].isna().iloc[0] and list(frame["Rank"][1:]) == [1]  # the entry is ranked first
+    assert "performance limit" in board.reused and "performance limit" not in board.computed
+    csv = (tmp_path / "acrobot" / "leaderboard.csv").read_text().splitlines()
+    assert csv[1].startswith(",performance limit,reference,") and csv[2].startswith("1,")
+    md = board.leaderboard_md.read_text()
+    assert "| n/a    | performance limit " in md and "estimate of its limit from below" in md
+    assert "python -m benchmarks.v2_score_limit --system acrobot" in md
+    records = json.loads((tmp_path / "acrobot" / "records.json").read_text())
+    assert [r["source"] for r in records if r["controller"] == "performance limit"] == ["reference"]
+    site = (tmp_path / "index.html").read_text()
+    assert 'data-source="reference"' in site and "not ranked: a reference row" in site
+    assert f"best of {limit_reference_row('acrobot').meta['starts']} starts" in site  # the note, on the site too
+    console = Console(width=200, record=True)
+    console.print(terminal_board(frame))
+    assert any(line.split()[:3] == ["n/a", "performance", "limit"] for line in console.export_text().splitlines())
+    other = compare("acrobot", [f"{plugins}:Zero"], out=tmp_path / "5nm", robustness=False, animations=False,
+                    plant_torque=5.0)  # fmt: skip
+    assert "reference" not in set(other.to_frame()["Source"])

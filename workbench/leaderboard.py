@@ -25,11 +25,13 @@ __all__ = [
     "COLUMNS",
     "COMBINED_COLUMN",
     "INTERVAL_COLUMNS",
+    "REFERENCE_SOURCE",
     "SAME_ON_EVERY_SEED",
     "cartpole_leaderboard_frame",
     "cartpole_markdown",
     "interval_digits",
     "leaderboard_frame",
+    "rank_text",
     "same_on_every_seed",
     "seed_finals",
     "seed_scores",
@@ -56,6 +58,8 @@ ROBUSTNESS_COLUMNS = {
     "perturbation": "Perturbations [%]",
     "overall": "Overall Robustness Score",
 }
+#: The ``Source`` of a reference row (a limit of the board's score, not an entry).
+REFERENCE_SOURCE = "reference"
 PROVENANCE_COLUMNS = ["Status", "Protocol", "Seeds", "Plant Torque [Nm]", "Config Hash", "Versions", "Platform",
                       "Git Commit"]  # fmt: skip
 #: Our combined-disturbance test's successful runs [%] (`workbench.suites.v2.combined`, one seed; not official,
@@ -112,7 +116,8 @@ def _row(record: dict[str, Any]) -> dict[str, Any]:
             math.nan, math.nan)  # fmt: skip
     combined = (record.get("combined") or {}).get("success_fraction") if ok else None
     row[COMBINED_COLUMN] = 100.0 * combined if combined is not None else math.nan
-    return row | _provenance_cells(record, "Plant Torque [Nm]", record.get("plant_torque"), "published")
+    seeds = "published" if record.get("source") == "published" else "-"
+    return row | _provenance_cells(record, "Plant Torque [Nm]", record.get("plant_torque"), seeds)
 
 
 def _provenance_cells(record: dict[str, Any], bound_column: str, bound: Any, source_seeds: str) -> dict[str, Any]:
@@ -135,14 +140,18 @@ def _provenance_cells(record: dict[str, Any], bound_column: str, bound: Any, sou
 
 def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dict[str, Any]] = ()) -> pd.DataFrame:
     """Rows sorted by mean final score (then RealAI score, then name), failed controllers last with the reason;
-    ``published`` rows (`workbench.suites.v2.published.published_records`) ranked among them. ``≈ Next`` marks a
-    computed row whose final score is not significantly different from the next computed row's (paired t test over
-    the seeds both have, `workbench.statistics.paired_test`; ``Next p`` its p-value, empty without two shared seeds)."""
+    ``published`` rows (`workbench.suites.v2.published.published_records`) ranked among them; a reference row
+    (``source="reference"``: the limit of the performance score) first and not ranked (its ``Rank`` empty).
+    ``≈ Next`` marks a computed row whose final score is not significantly different from the next computed row's
+    (paired t test over the seeds both have, `workbench.statistics.paired_test`; ``Next p`` its p-value, empty
+    without two shared seeds)."""
     frame = pd.DataFrame([_row(r) for r in [*records, *published]])
     if frame.empty:
         return pd.DataFrame(columns=COLUMNS)
-    frame = frame.sort_values(["Final Score", "RealAI Score", "Controller"], ascending=[False, False, True],
-                              na_position="last", kind="mergesort").reset_index(drop=True)  # fmt: skip
+    frame["_entry"] = frame["Source"] != REFERENCE_SOURCE
+    frame = frame.sort_values(["_entry", "Final Score", "RealAI Score", "Controller"],
+                              ascending=[True, False, False, True], na_position="last",
+                              kind="mergesort").reset_index(drop=True)  # fmt: skip
     finals = {r["controller"]: seed_finals(r) for r in records if r.get("status") == "ok"}
     ranked = [c for c in frame["Controller"] if finals.get(c)]  # computed rows with seeds, best first
     below = dict(itertools.pairwise(ranked))
@@ -152,8 +161,16 @@ def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dic
         p_values.append(test.p_value if test is not None else math.nan)
         marks.append("≈" if test is not None and math.isfinite(test.p_value) and not test.significant else "")
     frame["Next p"], frame["≈ Next"] = p_values, marks
-    frame.insert(0, "Rank", range(1, len(frame) + 1))
+    ranks = itertools.count(1)
+    frame.insert(0, "Rank", pd.array([next(ranks) if entry else None for entry in frame["_entry"]], dtype="Int64"))
     return frame[COLUMNS]
+
+
+def rank_text(rank: Any) -> str:
+    """A board's rank as shown: the number, ``n/a`` for a row that is not ranked (a reference row)."""
+    if rank is None or (isinstance(rank, float) and not math.isfinite(rank)) or rank is pd.NA:
+        return "n/a"
+    return str(int(rank))
 
 
 def to_markdown(frame: pd.DataFrame) -> str:
@@ -171,6 +188,7 @@ def to_markdown(frame: pd.DataFrame) -> str:
         COMBINED_COLUMN: 1,
     }
     shown = shown.round(rounding).astype(object)
+    shown["Rank"] = [rank_text(r) for r in frame["Rank"]]
     for name in INTERVAL_COLUMNS:
         pairs = zip(frame[name], frame[name + CI_SUFFIX], strict=True)
         shown[name] = [with_interval(m, h, interval_digits(name), SAME_MARK) for m, h in pairs]
@@ -297,7 +315,8 @@ _V2_KEY = (("Final", "Final Score", "Final Score" + CI_SUFFIX, 3), ("Perf.", "Re
            ("Comb.", COMBINED_COLUMN, None, 1))  # fmt: skip
 _V2_CAPTION = (
     "Final: mean of Perf. (RealAI score) and Robust. (overall robustness), ± its 95 % interval over the "
-    "seeds (no ±: the same on every seed); Comb.: our combined-disturbance test [% of runs]; ≈: not significantly better than the next"
+    "seeds (no ±: the same on every seed); Comb.: our combined-disturbance test [% of runs]; ≈: not "
+    "significantly better than the next; n/a: a reference row, not ranked"
 )
 _CARTPOLE_KEY = (("Swing-up [s]", "Swing-up Time [s]", None, 2),
                  ("Robust.", "Overall Robustness", "Overall Robustness" + CI_SUFFIX, 3),
@@ -341,7 +360,7 @@ def terminal_board(frame: pd.DataFrame, title: str | None = None) -> Table:
     if show_status:
         table.add_column("Status", overflow="fold", ratio=1)
     for i, row in enumerate(frame.to_dict("records")):
-        cells = [str(row["Rank"]), escape(str(row["Controller"])), escape(str(row["Source"]))]
+        cells = [rank_text(row["Rank"]), escape(str(row["Controller"])), escape(str(row["Source"]))]
         for _, column, half, digits in key:
             mean = row.get(column)
             width = row.get(half) if half is not None else None

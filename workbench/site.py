@@ -29,9 +29,11 @@ from workbench.leaderboard import (
     COMBINED_COLUMN,
     INTERVAL_COLUMNS,
     PERFORMANCE_COLUMNS,
+    REFERENCE_SOURCE,
     ROBUSTNESS_COLUMNS,
     SAME_ON_EVERY_SEED,
     interval_digits,
+    rank_text,
     same_on_every_seed,
     seed_finals,
     seed_scores,
@@ -160,6 +162,11 @@ def _cell(column: str, row: pd.Series, system: str, pages: set[str], css: str) -
         return f'<td class="name {css}" data-value="{name}"{title}>{link}</td>'
     if column == "≈ Next":
         return _next_cell(row)
+    if column == "Rank":
+        text = rank_text(value)
+        if text == "n/a":
+            return f'<td class="na {css}" data-value="" title="not ranked: a reference row">n/a</td>'
+        return f'<td{attr} data-value="{text}">{text}</td>'
     if column + CI_SUFFIX in row.index:
         half = row.get(column + CI_SUFFIX, math.nan)
         text, title = format_interval(column, value, half)
@@ -216,6 +223,15 @@ def _cartpole_section(system: str, frame: pd.DataFrame, out: Path, pages: set[st
         "columns are our own grid, not the paper's.</p>"
         f"{_table(system, frame, pages, _CARTPOLE_TABLE, _CARTPOLE_MAIN)}{gif}"
     )
+
+
+def _reference_notes(board: Path) -> str:
+    """What the board's reference rows are (each record's ``note``: the v2 limit of the performance score)."""
+    path = board / "records.json"
+    records = json.loads(path.read_text()) if path.is_file() else []
+    notes = [f"<b>{_esc(r['controller'])}</b> (reference, not ranked): {_esc(r['note'])}." for r in records
+             if r.get("source") == REFERENCE_SOURCE and r.get("note")]  # fmt: skip
+    return "".join(f'<p class="note">{note}</p>' for note in notes)
 
 
 def _page(title: str, body: str, depth: int) -> str:
@@ -416,7 +432,7 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
         _bar_chart(frame, out / system / "final_scores.png", system)
         sections.append(
             f'<h2 id="{system}">{_esc(system)}</h2>'
-            f"{_table(system, frame, pages, _TABLE_COLUMNS, _MAIN_COLUMNS)}"
+            f"{_table(system, frame, pages, _TABLE_COLUMNS, _MAIN_COLUMNS)}{_reference_notes(out / system)}"
             f'<img src="{system}/final_scores.png" alt="final scores of the {_esc(system)} with intervals">'
         )
     body = (

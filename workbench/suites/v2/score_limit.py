@@ -37,6 +37,7 @@ from workbench.models.systems import check_system
 from workbench.suites.v2.performance import PerformanceResult, run_performance
 
 __all__ = [
+    "LIMIT_PLANT_TORQUE",
     "LimitRow",
     "limit_reference_row",
     "record_limit_run",
@@ -45,6 +46,9 @@ __all__ = [
     "write_limit",
 ]
 
+#: The plant torque [Nm] the shipped limits were found and recorded under (the performance protocol's default):
+#: the reference row of a board under another bound would not be its limit.
+LIMIT_PLANT_TORQUE = 6.0
 #: Weights of the recording's TVLQR (any stabilising weights do: it corrects only round-off-sized errors).
 RECORDING_TVLQR = TVLQRConfig(Q=(10.0, 10.0, 1.0, 1.0), R=1.0)
 
