@@ -56,7 +56,8 @@ def test_objects_and_factories_go_through_every_verb(tmp_path):
     first = wb.compare(
         [Hold(), Hold(), "lqr"], "pendubot", out=tmp_path, robustness=False, animations=False, published=False
     )
-    assert list(first.to_frame()["Controller"].sort_values()) == ["Hold", "Hold-2", "lqr"]
+    entries = first.to_frame().query("Source != 'reference'")  # beside the score's limit
+    assert list(entries["Controller"].sort_values()) == ["Hold", "Hold-2", "lqr"]
     again = wb.compare([Hold(), "lqr"], "pendubot", out=tmp_path, robustness=False, animations=False)
     assert again.reused == ("lqr",) and again.computed == ("Hold",)  # an object has no cache key
     assert not (tmp_path / "pendubot" / "cache" / "Hold.json").exists()

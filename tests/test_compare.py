@@ -138,7 +138,7 @@ def test_a_performance_only_board_has_no_published_rows_and_a_bad_policy_file_is
     bad.write_bytes(b"not a policy")
     board = compare("pendubot", [f"{plugins}:Pump", str(bad)], out=tmp_path, robustness=False, animations=False)
     frame = board.to_frame()
-    assert (frame["Source"] == "workbench").all() and len(frame) == 2
+    assert list(frame["Source"]) == ["reference", "workbench", "workbench"]  # the score's limit, no published row
     row = frame.set_index("Controller").loc[str(bad)]
     assert row["Status"].startswith("failed:") and "broken.npz" in row["Status"]
 
@@ -266,7 +266,7 @@ def test_paired_difference_on_controllers_that_differ_and_on_a_copy(tmp_path, pl
 
     board = compare("pendubot", ["tvlqr", wb.make("tvlqr", "pendubot"), f"{plugins}:Zero"], out=tmp_path,
                     seeds=(0, 1, 2), animations=False, published=False)  # fmt: skip
-    frame = board.to_frame().set_index("Controller")
+    frame = board.to_frame().query("Source != 'reference'").set_index("Controller")
     copy = [c for c in frame.index if c not in ("tvlqr", f"{plugins}:Zero")][0]
     first, second = (copy, "tvlqr") if frame.loc[copy, "Rank"] < frame.loc["tvlqr", "Rank"] else ("tvlqr", copy)
     assert frame.loc[first, "≈ Next"] == "≈" and frame.loc[first, "Next p"] == 1.0  # identical on every seed
@@ -315,7 +315,7 @@ def test_a_v2_board_carries_the_limit_of_the_performance_score_as_a_reference_ro
     assert row["RealAI Score"] == pytest.approx(0.713247, abs=1e-6) and row["Seeds"] == "-"
     assert all(math.isnan(row[c]) for c in ("Final Score", "Overall Robustness Score", "Model [%]", "Combined [%]"))
     assert frame["Rank"].isna().iloc[0] and list(frame["Rank"][1:]) == [1]  # the entry is ranked first
-    assert "performance limit" in board.reused and "performance limit" not in board.computed
+    assert "performance limit" not in (*board.reused, *board.computed)  # shipped figures: nothing cached
     csv = (tmp_path / "acrobot" / "leaderboard.csv").read_text().splitlines()
     assert csv[1].startswith(",performance limit,reference,") and csv[2].startswith("1,")
     md = board.leaderboard_md.read_text()

@@ -110,7 +110,7 @@ def test_a_users_compare_writes_to_its_own_folder_and_leaves_git_clean(plugins):
         assert proc.returncode == 0, proc.stderr
         assert git_status() == before
         board = pd.read_csv(runs / "pendubot" / "leaderboard.csv")
-        assert list(board["Controller"]) == ["my_plugins.py:Swing"]  # not the typed path
+        assert list(board["Controller"]) == ["performance limit", "my_plugins.py:Swing"]  # not the typed path
         assert (runs / "pendubot" / "my_plugins.py_Swing").is_dir()  # its folder is not hidden
         lines = proc.stdout.split("computed 1")[0].splitlines()
         assert max(len(line) for line in lines) <= 80, proc.stdout  # the terminal board fits the terminal
@@ -165,7 +165,8 @@ def test_a_controller_that_raises_keeps_its_exception_and_the_place_in_the_users
 def test_named_rows_are_cached_as_their_specs(plugins, tmp_path):
     first = wb.compare([f"{plugins}:Swing", Flat(1.0)], "pendubot", out=tmp_path, names=["swing", "flat"],
                        robustness=False, animations=False, published=False)  # fmt: skip
-    assert sorted(first.to_frame()["Controller"]) == ["flat", "swing"] and set(first.computed) == {"swing", "flat"}
+    entries = first.to_frame().query("Source != 'reference'")["Controller"]  # beside the score's limit
+    assert sorted(entries) == ["flat", "swing"] and set(first.computed) == {"swing", "flat"}
     assert (tmp_path / "pendubot" / "swing").is_dir()
     again = wb.compare([f"{plugins}:Swing"], "pendubot", out=tmp_path, names=["swing"], robustness=False,
                        animations=False, published=False)  # fmt: skip

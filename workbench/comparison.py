@@ -232,7 +232,8 @@ def compare(
         records, computed, reused, notes = _entries(chosen, named, job, remote)
     for record, fresh in chosen.references(job):
         records.append(record)
-        (computed if fresh else reused).append(record["controller"])
+        if fresh is not None:
+            (computed if fresh else reused).append(record["controller"])
     official = chosen.published(job)
     frame = chosen.board(records, official)
     chosen.finish(frame, job, computed)

@@ -6,7 +6,8 @@ A result (`workbench.suites.v2.performance.PerformanceResult`, `workbench.suites
 and, for a protocol of many runs, how many ran and failed (`ResultView.counts`). From them come a ``repr`` of a
 few lines (``print(result)`` in a terminal), the table of a notebook (``_repr_html_``) and the default
 ``to_frame()`` and ``to_json()``; a result with more to give (per-run rows, the perturbation profiles)
-overrides those two.
+overrides those two. A result of many runs (`RunsView`: the v2 grid, our combined test, the cart-pole grid) has
+its runs' table, counts and scores' row from its ``runs`` and ``summary()``.
 """
 
 from __future__ import annotations
@@ -14,12 +15,14 @@ from __future__ import annotations
 import json
 import math
 import textwrap
+from collections.abc import Sequence
+from dataclasses import asdict
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["ResultView", "run_counts"]
+__all__ = ["ResultView", "RunsView", "profiles_json", "run_counts"]
 
 #: Width of a result's ``repr`` lines.
 WIDTH = 100
@@ -76,6 +79,54 @@ class ResultView:
         if counts:
             lines += textwrap.wrap(counts, WIDTH, initial_indent="  ", subsequent_indent="  ")
         return "\n".join(lines)
+
+
+class RunsView(ResultView):
+    """The views of a result of many runs under one seed: figures from `summary`, the system and the seed as its
+    identity, the runs counted (`run_counts`), ``to_frame()`` one row per run (`run_row`) and ``scores_frame()``
+    one row of the scores.
+
+    Subclasses (frozen dataclasses with ``system``, ``seed`` and ``runs``, each run a dataclass) define `summary`.
+    """
+
+    seed: int
+    runs: Sequence[Any]
+
+    def summary(self) -> dict[str, float]:
+        """The result's scores by name."""
+        raise NotImplementedError
+
+    def figures(self) -> dict[str, Any]:
+        """The scores of `summary`."""
+        return dict(self.summary())
+
+    def identity(self) -> dict[str, Any]:
+        return {"system": self.system, "seed": self.seed}
+
+    def counts(self) -> str:
+        return run_counts(self.runs)
+
+    def run_row(self, run: Any) -> dict[str, Any]:
+        """One run as a row of `to_frame` (its fields)."""
+        return asdict(run)
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per run (`run_row`)."""
+        import pandas as pd
+
+        return pd.DataFrame([self.run_row(r) for r in self.runs])
+
+    def scores_frame(self) -> pd.DataFrame:
+        """One row: the system, the seed and the scores of `summary`."""
+        import pandas as pd
+
+        return pd.DataFrame([{"system": self.system, "seed": self.seed, **self.summary()}])
+
+
+def profiles_json(profiles: Sequence[Any]) -> dict[str, list[Any]]:
+    """The perturbation profiles a result used (`workbench.perturbations.PerturbationProfile`), by field, so that
+    its runs can be replayed: ``{"mu": [...], "sigma": [...], "amplitude": [...]}``."""
+    return {k: [getattr(p, k).tolist() for p in profiles] for k in ("mu", "sigma", "amplitude")}
 
 
 def run_counts(runs: Any, what: str = "runs") -> str:

@@ -199,8 +199,9 @@ class Suite(ABC):
     def failed(self, spec: str, bound: float | None, job: CompareJob, status: str, error: str) -> Record:
         """The row of an entry that failed (``status`` "failed") or could not run (``"skipped"``)."""
 
-    def references(self, job: CompareJob) -> list[tuple[Record, bool]]:
-        """Reference rows (not entries), each with whether it was computed (none by default)."""
+    def references(self, job: CompareJob) -> list[tuple[Record, bool | None]]:
+        """Reference rows (not entries), each with whether it was computed (None: read from shipped data, neither
+        computed nor cached); none by default."""
         return []
 
     def published(self, job: CompareJob) -> tuple[Record, ...]:

@@ -35,7 +35,7 @@ import numpy as np
 
 from workbench.errors import ConfigError, DataFormatError
 from workbench.models.systems import CARTPOLE_ROBUSTNESS, CARTPOLE_SWINGUP, System, get_system
-from workbench.results import ResultView, run_counts
+from workbench.results import ResultView, RunsView
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 from workbench.suites.cartpole.scores import CartPoleSwingupProtocol, swingup_time, tip_distance
 from workbench.suites.v2.grid import GridRun, simulate_runs
@@ -388,7 +388,7 @@ class SwingupRun:
 
 
 @dataclass(frozen=True, repr=False)
-class CartPoleRobustnessResult(ResultView):
+class CartPoleRobustnessResult(RunsView):
     """Sub-scores (success fraction per factor) and per-run results of our cart-pole robustness grid (``print``
     shows the scores and the number of runs and failures; ``to_frame()`` one row per run)."""
 
@@ -417,33 +417,14 @@ class CartPoleRobustnessResult(ResultView):
         """The success fraction per factor and ``overall``."""
         return dict(self.scores)
 
-    def figures(self) -> dict[str, Any]:
-        """The success fraction per factor and ``overall``."""
-        return self.summary()
-
     def identity(self) -> dict[str, Any]:
         return {"system": self.system, "seed": self.seed, "force_limit": self.force_limit}
-
-    def counts(self) -> str:
-        return run_counts(self.runs)
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: protocol, seed, scores and the per-run results."""
         return {"protocol": ROBUSTNESS_VERSION, "system": self.system, "seed": self.seed,
                 "force_limit": self.force_limit, "scores": self.scores,
                 "runs": [{**asdict(r), "test": r.factor} for r in self.runs]}  # fmt: skip
-
-    def to_frame(self) -> pd.DataFrame:
-        """One row per run."""
-        import pandas as pd
-
-        return pd.DataFrame([asdict(r) for r in self.runs])
-
-    def scores_frame(self) -> pd.DataFrame:
-        """One row: the sub-scores and the overall score."""
-        import pandas as pd
-
-        return pd.DataFrame([{"system": self.system, "seed": self.seed, **self.scores}])
 
 
 def run_cartpole_robustness(

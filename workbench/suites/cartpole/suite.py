@@ -214,7 +214,7 @@ class CartPoleSuite(Suite):
         return {"controller": spec, "system": job.system, "protocol": SWINGUP_VERSION, "force_limit": bound,
                 "status": status, "error": error, "seeds": []}  # fmt: skip
 
-    def references(self, job: CompareJob) -> list[tuple[Record, bool]]:
+    def references(self, job: CompareJob) -> list[tuple[Record, bool | None]]:
         """The score limit's row (`workbench.suites.cartpole.protocol.score_limit_reference`), cached."""
         target = job.target
         bound = self.bound(REFERENCE, target, job.bound)

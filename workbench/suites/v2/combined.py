@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -24,13 +24,10 @@ from workbench.models.double_pendulum.parameters import DoublePendulumParameters
 from workbench.models.errors import ConfigError
 from workbench.models.systems import COMBINED, actuated_joint, check_system, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
-from workbench.results import ResultView, run_counts
+from workbench.results import RunsView, profiles_json
 from workbench.scores import final_state_success
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 from workbench.suites.v2.grid import MODEL_TESTS, model_parameter_values, vary_parameter
-
-if TYPE_CHECKING:
-    import pandas as pd
 
 __all__ = ["PROTOCOL", "CombinedConfig", "CombinedResult", "CombinedRun", "combined_runs", "run_combined"]
 
@@ -101,9 +98,10 @@ class CombinedRun:
 
 
 @dataclass(frozen=True, repr=False)
-class CombinedResult(ResultView):
+class CombinedResult(RunsView):
     """Outcome of the combined test: the success fraction and each run (``print`` shows the fraction and the
-    number of runs and failures; ``to_frame()`` one row per run)."""
+    number of runs and failures; ``to_frame()`` one row per run: its drawn conditions, model parameters by name,
+    success and failure)."""
 
     system: str
     seed: int
@@ -120,22 +118,8 @@ class CombinedResult(ResultView):
         """The success fraction of the runs."""
         return {"success_fraction": self.success_fraction}
 
-    def figures(self) -> dict[str, Any]:
-        """The success fraction of the runs."""
-        return dict(self.summary())
-
-    def identity(self) -> dict[str, Any]:
-        return {"system": self.system, "seed": self.seed}
-
-    def counts(self) -> str:
-        return run_counts(self.runs)
-
-    def to_frame(self) -> pd.DataFrame:
-        """One row per run: its drawn conditions (model parameters by name), success and failure."""
-        import pandas as pd
-
-        return pd.DataFrame([{**{k: v for k, v in asdict(r).items() if k != "parameters"}, **r.parameters}
-                             for r in self.runs])  # fmt: skip
+    def run_row(self, run: CombinedRun) -> dict[str, Any]:
+        return {**{k: v for k, v in asdict(run).items() if k != "parameters"}, **run.parameters}
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: protocol, settings, success fraction, each run and its perturbation profile."""
@@ -146,9 +130,7 @@ class CombinedResult(ResultView):
             "config": asdict(self.config),
             "success_fraction": self.success_fraction,
             "runs": [asdict(r) for r in self.runs],
-            "perturbation": {
-                k: [getattr(p, k).tolist() for p in self.perturbations] for k in ("mu", "sigma", "amplitude")
-            },
+            "perturbation": profiles_json(self.perturbations),
         }
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -17,13 +17,10 @@ from workbench.models.double_pendulum.parameters import DoublePendulumParameters
 from workbench.models.errors import ConfigError
 from workbench.models.systems import AI_OLYMPICS_V2, get_system
 from workbench.perturbations import PerturbationProfile, random_profile
-from workbench.results import ResultView, run_counts
+from workbench.results import RunsView, profiles_json
 from workbench.scores import RobustnessScores, final_state_success, free_cost
 from workbench.simulator import Disturbances, Scenario, SimulationConfig, simulate
 from workbench.trajectory import Rollouts
-
-if TYPE_CHECKING:
-    import pandas as pd
 
 __all__ = [
     "MODEL_TESTS",
@@ -154,9 +151,10 @@ class RunResult:
 
 
 @dataclass(frozen=True, repr=False)
-class RobustnessResult(ResultView):
+class RobustnessResult(RunsView):
     """Sub-scores and per-run results of a robustness run (``print`` shows the scores and the number of runs
-    and failures; ``to_frame()`` one row per run, ``scores_frame()`` the scores)."""
+    and failures; ``to_frame()`` one row per run: test, parameter, value, repetition, success, free cost,
+    failure; ``scores_frame()`` the scores)."""
 
     system: str
     seed: int
@@ -168,16 +166,6 @@ class RobustnessResult(ResultView):
         """The six sub-scores and ``overall``."""
         return self.scores.as_dict()
 
-    def figures(self) -> dict[str, Any]:
-        """The six sub-scores and ``overall``."""
-        return dict(self.summary())
-
-    def identity(self) -> dict[str, Any]:
-        return {"system": self.system, "seed": self.seed}
-
-    def counts(self) -> str:
-        return run_counts(self.runs)
-
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: scores, per-run results and the perturbation profiles used (to replay them)."""
         return {
@@ -186,22 +174,8 @@ class RobustnessResult(ResultView):
             "seed": self.seed,
             "scores": self.scores.as_dict(),
             "runs": [{**asdict(r), "free_cost": r.free_cost if np.isfinite(r.free_cost) else None} for r in self.runs],
-            "perturbation": {
-                k: [getattr(p, k).tolist() for p in self.perturbations] for k in ("mu", "sigma", "amplitude")
-            },
+            "perturbation": profiles_json(self.perturbations),
         }
-
-    def to_frame(self) -> pd.DataFrame:
-        """One row per grid run: test, parameter, value, repetition, success, free cost, failure."""
-        import pandas as pd
-
-        return pd.DataFrame([asdict(r) for r in self.runs])
-
-    def scores_frame(self) -> pd.DataFrame:
-        """One row: the six sub-scores and the overall robustness."""
-        import pandas as pd
-
-        return pd.DataFrame([{"system": self.system, "seed": self.seed, **self.scores.as_dict()}])
 
 
 def sub_scores(runs: Sequence[RunResult]) -> RobustnessScores:

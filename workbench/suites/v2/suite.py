@@ -347,9 +347,9 @@ class V2Suite(Suite):
         return {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION, "plant_torque": bound,
                 "status": status, "error": error}  # fmt: skip
 
-    def references(self, job: CompareJob) -> list[tuple[Record, bool]]:
+    def references(self, job: CompareJob) -> list[tuple[Record, bool | None]]:
         """The limit of the performance score (`workbench.suites.v2.score_limit.limit_reference_row`: the shipped
-        run's figures, nothing to compute); none on a board under another plant torque than the limit's."""
+        run's figures, nothing to compute or cache); none on a board under another plant torque than the limit's."""
         from workbench.suites.v2.score_limit import LIMIT_PLANT_TORQUE, limit_reference_row
 
         if job.bound is not None and job.bound != LIMIT_PLANT_TORQUE:
@@ -360,7 +360,7 @@ class V2Suite(Suite):
                           "protocol": PROTOCOL_VERSION, "plant_torque": LIMIT_PLANT_TORQUE, "status": "ok",
                           "seeds": [], "performance": {**limit.criteria, "score": limit.score}, "note": note,
                           "provenance": {"platform": limit.meta.get("platform", "")}}  # fmt: skip
-        return [(record, False)]
+        return [(record, None)]
 
     def published(self, job: CompareJob) -> tuple[Record, ...]:
         """The official leaderboard's rows; not beside a performance-only board (ranked by their final score,
