@@ -8,6 +8,7 @@ import pytest
 
 from workbench.comparison import compare, slug
 from workbench.leaderboard import COLUMNS, leaderboard_frame, to_markdown
+from workbench.records import BoardRecord
 from workbench.registry import label
 
 PLUGINS = """
@@ -38,7 +39,8 @@ class Interrupt:
 
 
 def record(name, score, overall, status="ok", seeds=(0,)):
-    """A computed record; ``overall`` is one value (every seed) or one per seed."""
+    """A computed record in its JSON form (`BoardRecord.to_json`); ``overall`` is one value (every seed) or one per
+    seed."""
     overall = overall if isinstance(overall, (list, tuple)) else [overall] * len(seeds)
     rob = {
         "model": 0.5,
@@ -48,8 +50,8 @@ def record(name, score, overall, status="ok", seeds=(0,)):
         "delay": 0.5,
         "perturbation": 0.75,
     }
-    return {"controller": name, "status": status, "protocol": "ai-olympics-v2", "plant_torque": 6.0,
-            "key": "k" * 64, "provenance": {"versions": {"numpy": "x"}, "git_commit": "abc", "platform": "cpu"},
+    return {"controller": name, "system": "pendubot", "status": status, "protocol": "ai-olympics-v2",
+            "plant_torque": 6.0, "key": "k" * 64, "provenance": {"versions": {"numpy": "x"}, "git_commit": "abc", "platform": "cpu"},
             "performance": {"success": 1, "swingup_time": 1.0, "energy": 8.0, "torque_cost": 2.0,
                             "torque_smoothness": 0.01, "velocity_cost": 60.0, "score": score},
             "seeds": list(seeds),
@@ -57,10 +59,28 @@ def record(name, score, overall, status="ok", seeds=(0,)):
             }  # fmt: skip
 
 
+def board(records):
+    """The v2 board of records in their JSON form."""
+    return leaderboard_frame([BoardRecord.from_json(r) for r in records])
+
+
+def test_a_record_round_trips_through_its_json_form_and_checks_its_source():
+    data = record("a", 0.5, [0.6, 0.8], seeds=(0, 1)) | {"combined": {"seed": 0, "runs": 200, "success_fraction": 0.5}}
+    typed = BoardRecord.from_json(data)
+    assert typed.bound == 6.0 and typed.bound_name == "plant_torque" and typed.seeds == (0, 1)
+    assert set(typed.figures) == {"performance", "combined"} and typed.source == "workbench"
+    assert BoardRecord.from_json(typed.to_json()) == typed
+    assert typed.to_json() == data | {"source": "workbench"}  # the layout of records.json, the source named
+    with pytest.raises(ValueError, match="source is one of"):
+        BoardRecord(controller="x", system="acrobot", protocol="ai-olympics-v2", source="mine")
+    with pytest.raises(ValueError, match="own fields"):
+        BoardRecord(controller="x", system="acrobot", protocol="ai-olympics-v2", figures={"seeds": [0]})
+
+
 def test_table_columns_sorting_and_formatting():
     combined = {"seed": 0, "runs": 200, "success_fraction": 0.055}
-    frame = leaderboard_frame([record("b", 0.6, 0.5), record("a", 0.5, 0.9) | {"combined": combined},
-                               {**record("c", 0.9, 0.9), "status": "failed", "error": "boom"}])  # fmt: skip
+    frame = board([record("b", 0.6, 0.5), record("a", 0.5, 0.9) | {"combined": combined},
+                   {**record("c", 0.9, 0.9), "status": "failed", "error": "boom"}])  # fmt: skip
     assert list(frame.columns) == COLUMNS
     assert list(frame["Controller"]) == ["a", "b", "c"]  # final 0.70 > 0.55 > failed
     assert frame["Final Score"][0] == pytest.approx(0.7)
@@ -84,7 +104,7 @@ def test_a_figure_the_same_on_every_seed_has_no_interval_on_the_board_the_termin
 
     ours = record("a", 0.5, [0.6, 0.8, 0.7], seeds=(0, 1, 2))
     ours["robustness_seeds"]["1"] = ours["robustness_seeds"]["1"] | {"measurement_noise": 0.35}
-    frame = leaderboard_frame([ours])
+    frame = board([ours])
     row = frame.iloc[0]
     assert row["Model [%]"] == pytest.approx(50.0) and row["Model [%] ±"] == 0.0  # the CSV keeps the zero width
     md = to_markdown(frame)
@@ -93,10 +113,10 @@ def test_a_figure_the_same_on_every_seed_has_no_interval_on_the_board_the_termin
     assert f"{SAME_MARK} the same on every seed" in md
     assert "| 28.3 ± " in md and "| 0.700 ± " in md  # velocity noise and overall move with the seed
     assert format_interval("Model [%]", row["Model [%]"], row["Model [%] ±"])[0] == "50.0"  # the site's rule
-    one_seed = to_markdown(leaderboard_frame([record("b", 0.5, 0.7)]))
+    one_seed = to_markdown(board([record("b", 0.5, 0.7)]))
     assert SAME_MARK not in one_seed  # one seed: no interval at all, nothing to explain
     console = Console(width=200, record=True)
-    console.print(terminal_board(leaderboard_frame([record("c", 0.5, 0.7, seeds=(0, 1))])))
+    console.print(terminal_board(board([record("c", 0.5, 0.7, seeds=(0, 1))])))
     text = console.export_text()
     assert "0.700" in text and "±0.000" not in text
 
@@ -154,7 +174,7 @@ def test_resume_after_an_interruption(tmp_path, plugins):
 def test_robustness_columns_are_filled(tmp_path, plugins):
     result = compare("pendubot", [f"{plugins}:Zero"], out=tmp_path, robustness=True)
     row = result.records[0]
-    assert row["robustness_seeds"]["0"]["overall"] == 0.0 and row["status"] == "ok" and row["seeds"] == [0]
+    assert row.robustness_seeds["0"]["overall"] == 0.0 and row.status == "ok" and row.seeds == (0,)
     folder = tmp_path / "pendubot" / "plugins.py_Zero"
     assert (folder / "robustness.png").is_file() and (folder / "swingup.gif").read_bytes()[:3] == b"GIF"
 
@@ -164,7 +184,7 @@ def test_records_list_their_dependencies_and_only_those_invalidate_them(tmp_path
 
     out = tmp_path / "reports"
     first = compare("pendubot", ["ref-ilqr-riccati"], out=out, robustness=False, animations=False)
-    deps = first.records[0]["dependencies"]
+    deps = first.records[0].dependencies
     assert "controllers/official.py" in deps and "workbench/simulator.py" in deps  # loaded modules
     assert "controllers/data/reference/pendubot_ilqr_trajectory.csv.gz" in deps  # opened data
     assert not any(d.startswith(("reports/", ".cache/")) for d in deps)
@@ -235,21 +255,21 @@ def test_seeds_are_cached_one_by_one_and_ranked_with_intervals(tmp_path):
     assert changed == {cache / "tvlqr" / "seed-2.json"}  # neither the performance run nor seeds 0 and 1
     # the combined test: once per controller, cached on its own; a cache from before it computes only it
     expected = run_combined(wb.make("tvlqr", "pendubot"), "pendubot", seed=COMBINED_SEED).success_fraction
-    assert more.records[0]["combined"] == {"seed": COMBINED_SEED, "runs": 200, "success_fraction": expected}
+    assert more.records[0].figures["combined"] == {"seed": COMBINED_SEED, "runs": 200, "success_fraction": expected}
     (cache / "tvlqr" / "combined-seed-0.json").unlink()
     stamps = {p: p.stat().st_mtime_ns for p in cache.rglob("*.json")}
     again = compare("pendubot", ["tvlqr"], out=tmp_path, seeds=(0, 1, 2), animations=False)
-    assert again.computed == ("tvlqr",) and again.records[0]["combined"]["success_fraction"] == expected
+    assert again.computed == ("tvlqr",) and again.records[0].figures["combined"]["success_fraction"] == expected
     assert {p for p in cache.rglob("*.json") if stamps.get(p) != p.stat().st_mtime_ns} == {
         cache / "tvlqr" / "combined-seed-0.json"
     }
     frame = more.to_frame()
     ours = frame[frame["Controller"] == "tvlqr"].iloc[0]
-    per_seed = [more.records[0]["robustness_seeds"][s]["overall"] for s in ("0", "1", "2")]
+    per_seed = [more.records[0].robustness_seeds[s]["overall"] for s in ("0", "1", "2")]
     assert ours["Overall Robustness Score"] == pytest.approx(np.mean(per_seed), abs=1e-12)
     assert ours["Overall Robustness Score ±"] > 0 and ours["Seeds"] == "0 1 2"  # the seeds do move it
     assert ours["Platform"] and "numpy" in ours["Platform"]
-    assert ours["Combined [%]"] == pytest.approx(100 * more.records[0]["combined"]["success_fraction"])
+    assert ours["Combined [%]"] == pytest.approx(100 * more.records[0].figures["combined"]["success_fraction"])
     published = frame[frame["Source"] == "published"]
     assert len(published) == 7 and published["Controller"].str.endswith("(published)").all()
     assert (tmp_path / "pendubot" / "leaderboard.md").read_text().count("(published)") == 7

@@ -170,8 +170,8 @@ def test_compare_on_ray_matches_local_and_resumes_from_the_cache(cluster, tmp_pa
     first = compare("pendubot", ["tvlqr"], out=tmp_path / "ray", seeds=(0,), animations=False, ray=backend)
     assert first.computed == ("tvlqr",)
     more = compare("pendubot", ["tvlqr"], out=tmp_path / "ray", seeds=(0, 1), animations=False, ray=backend)
-    assert more.records[0]["robustness_seeds"] == local.records[0]["robustness_seeds"]
-    assert more.records[0]["platforms"] and "numpy" in more.records[0]["platforms"][0]  # the workers' platform
+    assert more.records[0].robustness_seeds == local.records[0].robustness_seeds
+    assert more.records[0].platforms and "numpy" in more.records[0].platforms[0]  # the workers' platform
     seed_record = json.loads((tmp_path / "ray" / "pendubot" / "cache" / "tvlqr" / "seed-1.json").read_text())
     assert "controllers/baselines.py" in seed_record["dependencies"]  # built here too: its code is a dependency
     seed_files = sorted(p.name for p in (tmp_path / "ray" / "pendubot" / "cache" / "tvlqr").glob("seed-*.json"))

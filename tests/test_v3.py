@@ -421,13 +421,13 @@ def test_suite_verbs_and_compare_entry(tmp_path) -> None:  # type: ignore[no-unt
     job = CompareJob(target=acrobot, seeds=(1,), bound=None, robustness=True, base=tmp_path, out=tmp_path,
                      force=False, progress=None, animations=False)  # fmt: skip
     record, fresh = SUITE.entry("lqr", "lqr", 6.0, job, {})
-    assert fresh and record["status"] == "ok" and record["seeds"] == [1] and len(record["seeded"]["scores"]) == 1
+    assert fresh and record.status == "ok" and record.seeds == (1,) and len(record.figures["seeded"]["scores"]) == 1
     assert (tmp_path / "lqr" / "trajectory.csv.gz").is_file() and (tmp_path / "lqr" / "seeded.json.gz").is_file()
     rescored = SUITE.score_trajectory(SUITE.read_trajectory(tmp_path / "lqr" / "trajectory.csv.gz", acrobot),
                                       acrobot, None)  # fmt: skip
-    assert rescored.criteria.uptime == pytest.approx(record["official"]["uptime"], abs=1e-12)
+    assert rescored.criteria.uptime == pytest.approx(record.figures["official"]["uptime"], abs=1e-12)
     again, fresh_again = SUITE.entry("lqr", "lqr", 6.0, job, {})
-    assert not fresh_again and again["official"] == record["official"]
+    assert not fresh_again and again.figures["official"] == record.figures["official"]
     frame = SUITE.board([record], SUITE.published(job))
     assert frame.iloc[-1]["Controller"] == "lqr" and len(frame) == 6  # the LQR alone does not swing up
 

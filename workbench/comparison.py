@@ -233,15 +233,14 @@ def compare(
     for record, fresh in chosen.references(job):
         records.append(record)
         if fresh is not None:
-            (computed if fresh else reused).append(record["controller"])
+            (computed if fresh else reused).append(record.controller)
     official = chosen.published(job)
     frame = chosen.board(records, official)
     chosen.finish(frame, job, computed)
     csv_path, md_path = base / "leaderboard.csv", base / "leaderboard.md"
     atomic_write(csv_path, frame.to_csv(index=False))
     atomic_write(md_path, chosen.markdown(frame, job, notes))
-    shown = [{k: v for k, v in r.items() if k != "dependencies"} for r in records]
-    atomic_write(base / "records.json", json.dumps(shown, indent=1))
+    atomic_write(base / "records.json", json.dumps([r.to_json(dependencies=False) for r in records], indent=1))
     write_index(Path(out))
     write_site(Path(out))
     return CompareResult(tuple(records), csv_path, md_path, tuple(computed), tuple(reused), chosen, official,

@@ -1,14 +1,14 @@
 """The leaderboard table: one row per controller from the compare results, official column names.
 
-Pure functions of result records (dicts written by `workbench.comparison`); the markdown is rendered from the
-same DataFrame as the CSV.
+Pure functions of the board's records (`workbench.records.BoardRecord`); the markdown is rendered from the same
+DataFrame as the CSV.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import pandas as pd
@@ -18,6 +18,8 @@ from workbench.statistics import mean_interval, paired_test
 
 if TYPE_CHECKING:
     from rich.table import Table
+
+    from workbench.records import BoardRecord
 
 __all__ = [
     "CARTPOLE_COLUMNS",
@@ -74,21 +76,21 @@ COLUMNS = ["Rank", "Controller", "Source", *PERFORMANCE_COLUMNS.values(),
            *PROVENANCE_COLUMNS]  # fmt: skip
 
 
-def seed_scores(record: dict[str, Any]) -> dict[int, dict[str, float]]:
+def seed_scores(record: BoardRecord) -> dict[int, Mapping[str, float]]:
     """The robustness scores of each seed of a computed record (seed -> sub-scores and overall)."""
-    return {int(k): v for k, v in (record.get("robustness_seeds") or {}).items()}
+    return {int(k): v for k, v in record.robustness_seeds.items()}
 
 
-def seed_finals(record: dict[str, Any]) -> dict[int, float]:
+def seed_finals(record: BoardRecord) -> dict[int, float]:
     """The final score of each seed: the (seed-free) RealAI score and that seed's overall robustness."""
-    score = (record.get("performance") or {}).get("score", math.nan)
+    score = record.figure("performance").get("score", math.nan)
     return {seed: final_score(score, rob["overall"]) for seed, rob in seed_scores(record).items()}
 
 
-def _robustness_cells(record: dict[str, Any]) -> dict[str, Any]:
+def _robustness_cells(record: BoardRecord) -> dict[str, float]:
     """Mean and half-width of each robustness column over the seeds (a published row: its value, no width)."""
-    cells: dict[str, Any] = {}
-    published = record.get("robustness_published")
+    cells: dict[str, float] = {}
+    published = record.figures.get("robustness_published")
     per_seed = seed_scores(record)
     for key, name in ROBUSTNESS_COLUMNS.items():
         scale = 1.0 if key == "overall" else 100.0
@@ -100,45 +102,43 @@ def _robustness_cells(record: dict[str, Any]) -> dict[str, Any]:
     return cells
 
 
-def _row(record: dict[str, Any]) -> dict[str, Any]:
-    perf = record.get("performance") or {}
-    ok = record.get("status") == "ok"
-    row: dict[str, Any] = {"Controller": record["controller"], "Source": record.get("source", "workbench")}
+def _row(record: BoardRecord) -> dict[str, Any]:
+    perf = record.figure("performance")
+    row: dict[str, Any] = {"Controller": record.controller, "Source": record.source}
     for key, name in PERFORMANCE_COLUMNS.items():
         row[name] = perf.get(key, math.nan)
     row |= _robustness_cells(record)
-    if record.get("robustness_published") is not None:
-        final = final_score(perf["score"], record["robustness_published"]["overall"])
-        row["Final Score"], row["Final Score" + CI_SUFFIX] = final, math.nan
+    published = record.figure("robustness_published")
+    if published:
+        row["Final Score"], row["Final Score" + CI_SUFFIX] = final_score(perf["score"], published["overall"]), math.nan
     else:
         interval = mean_interval(list(seed_finals(record).values()))
-        row["Final Score"], row["Final Score" + CI_SUFFIX] = (interval.mean, interval.half_width) if ok else (
+        row["Final Score"], row["Final Score" + CI_SUFFIX] = (interval.mean, interval.half_width) if record.ok else (
             math.nan, math.nan)  # fmt: skip
-    combined = (record.get("combined") or {}).get("success_fraction") if ok else None
+    combined = record.figure("combined").get("success_fraction") if record.ok else None
     row[COMBINED_COLUMN] = 100.0 * combined if combined is not None else math.nan
-    seeds = "published" if record.get("source") == "published" else "-"
-    return row | _provenance_cells(record, "Plant Torque [Nm]", record.get("plant_torque"), seeds)
+    seeds = "published" if record.source == "published" else "-"
+    return row | _provenance_cells(record, "Plant Torque [Nm]", seeds)
 
 
-def _provenance_cells(record: dict[str, Any], bound_column: str, bound: Any, source_seeds: str) -> dict[str, Any]:
+def _provenance_cells(record: BoardRecord, bound_column: str, source_seeds: str) -> dict[str, Any]:
     """Status, protocol, seeds, the plant's control bound and what produced a record (`PROVENANCE_COLUMNS`
-    with ``bound_column`` for the bound; ``source_seeds``: the Seeds cell of a row with a ``source``)."""
-    ok = record.get("status") == "ok"
-    provenance = record.get("provenance") or {}
-    status = record.get("status", "")
+    with ``bound_column`` for the bound; ``source_seeds``: the Seeds cell of a published or reference row)."""
+    provenance = record.provenance
+    computed = record.source == "workbench"
     return {
-        "Status": "ok" if ok else f"{status or 'failed'}: {record.get('error', '')}",
-        "Protocol": record.get("protocol", ""),
-        "Seeds": " ".join(str(s) for s in record.get("seeds", [])) or (source_seeds if "source" in record else ""),
-        bound_column: bound,
-        "Config Hash": record.get("key", "")[:12],
+        "Status": "ok" if record.ok else f"{record.status or 'failed'}: {record.error}",
+        "Protocol": record.protocol,
+        "Seeds": " ".join(str(s) for s in record.seeds) or ("" if computed else source_seeds),
+        bound_column: record.bound,
+        "Config Hash": record.key[:12],
         "Versions": " ".join(f"{k}={v}" for k, v in sorted((provenance.get("versions") or {}).items())),
-        "Platform": " | ".join(record.get("platforms") or [provenance.get("platform", "")]),
+        "Platform": " | ".join(record.platforms or [provenance.get("platform", "")]),
         "Git Commit": provenance.get("git_commit", ""),
     }
 
 
-def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dict[str, Any]] = ()) -> pd.DataFrame:
+def leaderboard_frame(records: Sequence[BoardRecord], published: Sequence[BoardRecord] = ()) -> pd.DataFrame:
     """Rows sorted by mean final score (then RealAI score, then name), failed controllers last with the reason;
     ``published`` rows (`workbench.suites.v2.published.published_records`) ranked among them; a reference row
     (``source="reference"``: the limit of the performance score) first and not ranked (its ``Rank`` empty).
@@ -152,7 +152,7 @@ def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dic
     frame = frame.sort_values(["_entry", "Final Score", "RealAI Score", "Controller"],
                               ascending=[True, False, False, True], na_position="last",
                               kind="mergesort").reset_index(drop=True)  # fmt: skip
-    finals = {r["controller"]: seed_finals(r) for r in records if r.get("status") == "ok"}
+    finals = {r.controller: seed_finals(r) for r in records if r.ok}
     ranked = [c for c in frame["Controller"] if finals.get(c)]  # computed rows with seeds, best first
     below = dict(itertools.pairwise(ranked))
     p_values, marks = [], []
@@ -162,7 +162,8 @@ def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dic
         marks.append("≈" if test is not None and math.isfinite(test.p_value) and not test.significant else "")
     frame["Next p"], frame["≈ Next"] = p_values, marks
     ranks = itertools.count(1)
-    frame.insert(0, "Rank", pd.array([next(ranks) if entry else None for entry in frame["_entry"]], dtype="Int64"))
+    rank = pd.Series([next(ranks) if entry else None for entry in frame["_entry"]], index=frame.index, dtype="Int64")
+    frame.insert(0, "Rank", rank)
     return frame[COLUMNS]
 
 
@@ -260,23 +261,22 @@ CARTPOLE_COLUMNS = ["Rank", "Controller", "Source", *CARTPOLE_SWINGUP_COLUMNS.va
                     *[c if c != "Plant Torque [Nm]" else "Force Limit [N]" for c in PROVENANCE_COLUMNS]]  # fmt: skip
 
 
-def _cartpole_row(record: dict[str, Any]) -> dict[str, Any]:
-    ok = record.get("status") == "ok"
-    swingup = record.get("swingup") or {}
-    row: dict[str, Any] = {"Controller": record["controller"], "Source": record.get("source", "workbench")}
+def _cartpole_row(record: BoardRecord) -> dict[str, Any]:
+    swingup = record.figure("swingup")
+    row: dict[str, Any] = {"Controller": record.controller, "Source": record.source}
     for key, name in CARTPOLE_SWINGUP_COLUMNS.items():
-        row[name] = swingup.get(key, math.nan) if ok else math.nan
-    if ok and "swingup_time" in swingup and swingup["swingup_time"] is None:
+        row[name] = swingup.get(key, math.nan) if record.ok else math.nan
+    if record.ok and "swingup_time" in swingup and swingup["swingup_time"] is None:
         row["Swing-up Time [s]"] = math.inf  # no swing-up within the horizon (the score's inf)
     per_seed = seed_scores(record)
     for key, name in CARTPOLE_ROBUSTNESS_COLUMNS.items():
         scale = 1.0 if key == "overall" else 100.0
         interval = mean_interval([scale * rob[key] for rob in per_seed.values()])
         row[name], row[name + CI_SUFFIX] = interval.mean, interval.half_width
-    return row | _provenance_cells(record, "Force Limit [N]", record.get("force_limit"), "-")
+    return row | _provenance_cells(record, "Force Limit [N]", "-")
 
 
-def cartpole_leaderboard_frame(records: Sequence[dict[str, Any]]) -> pd.DataFrame:
+def cartpole_leaderboard_frame(records: Sequence[BoardRecord]) -> pd.DataFrame:
     """The cart-pole's board: rows by swing-up time (the paper's score, lower first; no swing-up, ``inf``, after
     every swing-up), then by our overall robustness, then name; failed and skipped rows last with the reason.
     A row with a ``source`` (the time-optimal bound, ``reference``) is ranked among them, before the entries

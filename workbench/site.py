@@ -39,6 +39,7 @@ from workbench.leaderboard import (
     seed_scores,
 )
 from workbench.models.tables import atomic_write
+from workbench.records import BoardRecord
 
 __all__ = ["browse", "format_interval", "format_value", "write_site"]
 
@@ -225,12 +226,16 @@ def _cartpole_section(system: str, frame: pd.DataFrame, out: Path, pages: set[st
     )
 
 
+def _records(board: Path) -> list[BoardRecord]:
+    """The records behind a board (its ``records.json``; none without one)."""
+    path = board / "records.json"
+    return [BoardRecord.from_json(r) for r in json.loads(path.read_text())] if path.is_file() else []
+
+
 def _reference_notes(board: Path) -> str:
     """What the board's reference rows are (each record's ``note``: the v2 limit of the performance score)."""
-    path = board / "records.json"
-    records = json.loads(path.read_text()) if path.is_file() else []
-    notes = [f"<b>{_esc(r['controller'])}</b> (reference, not ranked): {_esc(r['note'])}." for r in records
-             if r.get("source") == REFERENCE_SOURCE and r.get("note")]  # fmt: skip
+    notes = [f"<b>{_esc(r.controller)}</b> (reference, not ranked): {_esc(r.note)}." for r in _records(board)
+             if r.source == REFERENCE_SOURCE and r.note]  # fmt: skip
     return "".join(f'<p class="note">{note}</p>' for note in notes)
 
 
@@ -277,7 +282,7 @@ def _one_row_table(columns: Sequence[str], row: pd.Series | dict[str, Any]) -> s
     return f'<table class="leaderboard"><thead><tr>{head}</tr></thead><tbody><tr>{"".join(cells)}</tr></tbody></table>'
 
 
-def _seed_table(record: dict[str, Any], columns: dict[str, str], frame_row: pd.Series | None, v2: bool) -> str:
+def _seed_table(record: BoardRecord, columns: dict[str, str], frame_row: pd.Series | None, v2: bool) -> str:
     """Each seed's robustness under the index's headings (percentages; the overall score and, on the v2 boards,
     the seed's final score as fractions), and the board's mean ± interval below them."""
     seeds = seed_scores(record)
@@ -306,11 +311,11 @@ def _seed_table(record: dict[str, Any], columns: dict[str, str], frame_row: pd.S
             f"</table>{note}")  # fmt: skip
 
 
-def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_row: pd.Series | None) -> str:
+def _controller_page(system: str, record: BoardRecord, folder: Path, frame_row: pd.Series | None) -> str:
     """A controller's page: its figures, the board's figures with the index's headings, rounding and units, each
     seed's robustness, its configuration and what computed it."""
-    name = record["controller"]
-    v2 = "swingup" not in record
+    name = record.controller
+    v2 = "swingup" not in record.figures
     figures = "".join(f'<figure><img src="{f}" alt="{_esc(cap)}"><figcaption>{_esc(cap)}</figcaption></figure>'
                       for f, cap in _FIGURES["v2" if v2 else "cartpole"] if (folder / f).is_file())  # fmt: skip
     row: pd.Series | dict[str, Any] = frame_row if frame_row is not None else {}
@@ -322,22 +327,22 @@ def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_ro
         performance = (
             "<h2>Performance (v2 performance protocol: one noise-free run)</h2>"
             + _one_row_table(list(PERFORMANCE_COLUMNS.values()), row if frame_row is not None else
-                             {n: (record.get("performance") or {}).get(k) for k, n in PERFORMANCE_COLUMNS.items()})
+                             {n: record.figure("performance").get(k) for k, n in PERFORMANCE_COLUMNS.items()})
         )  # fmt: skip
         robustness = "<h2>Robustness per seed (v2 robustness grid, 722 runs a seed)</h2>" + _seed_table(
             record, ROBUSTNESS_COLUMNS, frame_row, v2=True
         )
-        combined = record.get("combined")
+        combined = record.figure("combined")
         if combined:
             robustness += (
                 f"<p>{_esc(COMBINED_COLUMN)}: {100 * combined['success_fraction']:.1f} % of {_esc(combined['runs'])} "
                 "runs end balanced (our combined-disturbance test, not official, not in the final score; "
                 f"<code>workbench robustness --protocol combined</code>, seed {_esc(combined['seed'])}).</p>"
             )
-        bound = ("plant torque [Nm]", record.get("plant_torque"))
+        bound = ("plant torque [Nm]", record.bound)
     else:
         summary = ""
-        swingup = record.get("swingup") or {}
+        swingup = record.figure("swingup")
         values = row if frame_row is not None else {n: swingup.get(k) for k, n in CARTPOLE_SWINGUP_COLUMNS.items()}
         performance = "<h2>Swing-up (cartpole-swingup: from hanging at rest, 3 s)</h2>" + _one_row_table(
             list(CARTPOLE_SWINGUP_COLUMNS.values()), values
@@ -345,16 +350,15 @@ def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_ro
         robustness = "<h2>Robustness per seed (our cart-pole grid, 84 runs a seed)</h2>" + _seed_table(
             record, CARTPOLE_ROBUSTNESS_COLUMNS, frame_row, v2=False
         )
-        bound = ("force limit [N]", record.get("force_limit"))
-    config = {"spec": name, bound[0]: bound[1], "protocol": record.get("protocol"),
-              "config hash": record.get("key", "")[:12], **info}  # fmt: skip
-    seeds = record.get("robustness_seeds") or {}
+        bound = ("force limit [N]", record.bound)
+    config = {"spec": name, bound[0]: bound[1], "protocol": record.protocol, "config hash": record.key[:12],
+              **info}  # fmt: skip
+    seeds = record.robustness_seeds
     files = [f for f in ("trajectory.csv.gz",) if (folder / f).is_file()]
     files += [f"robustness/seed-{s}.json.gz" for s in sorted(seeds, key=int)
               if (folder / f"robustness/seed-{s}.json.gz").is_file()]  # fmt: skip
     links = " · ".join(f'<a href="{_esc(f)}">{_esc(f)}</a>' for f in files)
-    status = record.get("status")
-    status_line = "" if status == "ok" else f'<p class="failed">{_esc(status)}: {_esc(record.get("error", ""))}</p>'
+    status_line = "" if record.ok else f'<p class="failed">{_esc(record.status)}: {_esc(record.error)}</p>'
     body = (
         f'<p><a href="../../index.html">← all leaderboards</a></p><h1>{_esc(name)} <small>({_esc(system)})</small></h1>'
         f'{description}{status_line}{summary}{performance}{robustness}<div class="figures">{figures}</div>'
@@ -367,14 +371,14 @@ def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_ro
     return _page(f"{name} on the {system}", body, depth=2)
 
 
-def _provenance(record: dict[str, Any]) -> dict[str, str]:
-    prov = record.get("provenance") or {}
+def _provenance(record: BoardRecord) -> dict[str, str]:
+    prov = record.provenance
     commit = prov.get("git_commit", "")
     return {
         "computed at commit": _commit_note(commit),
-        "platform": " | ".join(record.get("platforms") or [prov.get("platform", "")]),
+        "platform": " | ".join(record.platforms or [prov.get("platform", "")]),
         "versions": " ".join(f"{k}={v}" for k, v in sorted((prov.get("versions") or {}).items())),
-        "seeds": " ".join(str(s) for s in record.get("seeds", [])) or "-",
+        "seeds": " ".join(str(s) for s in record.seeds) or "-",
     }
 
 
@@ -395,14 +399,12 @@ def _registry_info(name: str) -> dict[str, str]:
 
 def _pages(out: Path, system: str, frame: pd.DataFrame) -> set[str]:
     """Write a page for each record of ``out/<system>/records.json`` that has a folder; their folder names."""
-    records_path = out / system / "records.json"
-    records = json.loads(records_path.read_text()) if records_path.is_file() else []
     rows = {str(r["Controller"]): r for _, r in frame.iterrows()}
     pages = set()
-    for record in records:
-        folder = out / system / _slug(record["controller"])
+    for record in _records(out / system):
+        folder = out / system / _slug(record.controller)
         if folder.is_dir():
-            page = _controller_page(system, record, folder, rows.get(record["controller"]))
+            page = _controller_page(system, record, folder, rows.get(record.controller))
             atomic_write(folder / "index.html", page)
             pages.add(folder.name)
     return pages

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 from workbench.errors import ConfigError
 from workbench.models.systems import System, get_system
 from workbench.record_cache import Built, controller_key, reused_or_computed
+from workbench.records import BoardRecord
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -43,8 +44,8 @@ __all__ = ["CompareJob", "Part", "Progress", "Record", "Remote", "Suite", "board
 #: ``progress(task, done, total)`` (`workbench.progress.ProgressCallback`); a compare's tasks are
 #: ``"<entry>: <stage>"``.
 Progress = Callable[[str, int, int], None]
-#: One entry's record: what the leaderboard, ``records.json`` and the site read.
-Record = dict[str, Any]
+#: One row's record: what the leaderboard, ``records.json`` and the site read.
+Record = BoardRecord
 #: Ray's pending grids by (spec, seed); seed None: the spec's unseeded tests.
 Remote = Mapping[tuple[str, int | None], Callable[[], Any]]
 

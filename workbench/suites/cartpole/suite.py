@@ -20,6 +20,7 @@ import gzip
 import json
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -181,14 +182,16 @@ class CartPoleSuite(Suite):
         cached, folder, built, report = isinstance(source, str), job.base / slug(spec), Built(source, target.name), \
             job.reporter(spec)  # fmt: skip
         key = job.key(spec, bound, seed=None, robustness=False, protocol=SWINGUP_VERSION)
-        record: Record = {"controller": spec, "system": target.name, "protocol": SWINGUP_VERSION,
-                          "robustness_protocol": ROBUSTNESS_VERSION, "force_limit": bound, "key": key}  # fmt: skip
         work = partial(_swingup_part, built, spec, target, bound, folder, report)
         part, fresh = job.reuse(Part(job.base / "cache" / f"{slug(spec)}.json", key, _SWINGUP_CODE, work,
                                      lambda p: "swingup_failure" not in p), built, cached)  # fmt: skip
-        record |= {k: part[k] for k in ("swingup", "provenance", "dependencies") if k in part}
+        figures = {"robustness_protocol": ROBUSTNESS_VERSION, **({"swingup": part["swingup"]} if "swingup" in part
+                                                                  else {})}  # fmt: skip
+        record = Record(controller=spec, system=target.name, protocol=SWINGUP_VERSION, bound=bound,
+                        bound_name="force_limit", key=key, figures=figures, provenance=part.get("provenance", {}),
+                        dependencies=part.get("dependencies"))  # fmt: skip
         if "swingup_failure" in part:
-            return record | {"status": "failed", "error": part["swingup_failure"], "seeds": []}, True
+            return replace(record, status="failed", error=part["swingup_failure"]), True
         per_seed: dict[str, dict[str, float]] = {}
         platforms = {part["provenance"]["platform"]}
         for seed in job.seeds if job.robustness else ():
@@ -206,13 +209,12 @@ class CartPoleSuite(Suite):
                                      factors={f: _FACTOR_LABELS[f] for f in FACTORS},
                                      title=f"{spec} on the {target.name}: {ROBUSTNESS_VERSION} (ours), "
                                      f"{len(per_seed)} seed(s)")  # fmt: skip
-        record |= {"status": "ok", "seeds": [int(s) for s in per_seed], "robustness_seeds": per_seed,
-                   "platforms": sorted(platforms)}  # fmt: skip
-        return record, fresh
+        return replace(record, seeds=tuple(int(s) for s in per_seed), robustness_seeds=per_seed,
+                       platforms=tuple(sorted(platforms))), fresh  # fmt: skip
 
     def failed(self, spec: str, bound: float | None, job: CompareJob, status: str, error: str) -> Record:
-        return {"controller": spec, "system": job.system, "protocol": SWINGUP_VERSION, "force_limit": bound,
-                "status": status, "error": error, "seeds": []}  # fmt: skip
+        return Record(controller=spec, system=job.system, protocol=SWINGUP_VERSION, bound=bound,
+                      bound_name="force_limit", status=status, error=error)  # fmt: skip
 
     def references(self, job: CompareJob) -> list[tuple[Record, bool | None]]:
         """The score limit's row (`workbench.suites.cartpole.protocol.score_limit_reference`), cached."""
@@ -223,10 +225,10 @@ class CartPoleSuite(Suite):
         work = partial(_reference_part, target, bound, job.base / slug(REFERENCE))
         part, fresh = job.reuse(Part(job.base / "cache" / f"{slug(REFERENCE)}.json", key, _GRID_CODE, work), built,
                                 True)  # fmt: skip
-        record = {"controller": REFERENCE, "source": "reference", "system": target.name, "protocol": SWINGUP_VERSION,
-                  "force_limit": bound, "key": key, "status": "ok", "seeds": [], "t_star": part["t_star"],
-                  "t_star_score": part["t_star_score"],
-                  **{k: part[k] for k in ("swingup", "provenance", "dependencies")}}  # fmt: skip
+        figures = {"t_star": part["t_star"], "t_star_score": part["t_star_score"], "swingup": part["swingup"]}
+        record = Record(controller=REFERENCE, source="reference", system=target.name, protocol=SWINGUP_VERSION,
+                        bound=bound, bound_name="force_limit", key=key, figures=figures,
+                        provenance=part["provenance"], dependencies=part["dependencies"])  # fmt: skip
         return [(record, fresh)]
 
     def board(self, records: Sequence[Record], published: Sequence[Record] = ()) -> pd.DataFrame:

@@ -9,9 +9,9 @@ from __future__ import annotations
 import json
 from functools import cache
 from importlib import resources
-from typing import Any
 
 from workbench.models.systems import check_system
+from workbench.records import BoardRecord
 
 __all__ = ["PUBLISHED_SOURCE", "published_records"]
 
@@ -19,15 +19,15 @@ PUBLISHED_SOURCE = "RealAIGym AI Olympics leaderboard, 2nd edition (v2), as publ
 
 
 @cache
-def _table() -> dict[str, list[dict[str, Any]]]:
-    data: dict[str, list[dict[str, Any]]] = json.loads(
+def _table() -> dict[str, list[dict[str, float | str]]]:
+    data: dict[str, list[dict[str, float | str]]] = json.loads(
         resources.files("workbench").joinpath("data/published_v2.json").read_text()
     )
     return data
 
 
-def published_records(system: str) -> tuple[dict[str, Any], ...]:
-    """One record per official entry of ``system`` (7), in the form `workbench.comparison` writes, with
+def published_records(system: str) -> tuple[BoardRecord, ...]:
+    """One record per official entry of ``system`` (7), as `workbench.comparison` writes them, with
     ``source="published"``; the controller name gets a ``(published)`` suffix so that it never shadows ours."""
     system = check_system(system)
     table = _table()
@@ -38,10 +38,9 @@ def published_records(system: str) -> tuple[dict[str, Any], ...]:
             continue
         name = perf["controller"]
         rob = {k: v for k, v in robustness[name].items() if k not in ("system", "controller")}
-        records.append({
-            "controller": f"{name} (published)", "system": system, "protocol": "ai-olympics-v2", "status": "ok",
-            "source": "published", "performance": {"success": 1, **{k: v for k, v in perf.items()
-                                                                     if k not in ("system", "controller")}},
-            "robustness_published": rob, "provenance": {"platform": PUBLISHED_SOURCE},
-        })  # fmt: skip
+        performance = {"success": 1, **{k: v for k, v in perf.items() if k not in ("system", "controller")}}
+        records.append(BoardRecord(controller=f"{name} (published)", system=system, protocol="ai-olympics-v2",
+                                   source="published", figures={"performance": performance,
+                                                                "robustness_published": rob},
+                                   provenance={"platform": PUBLISHED_SOURCE}))  # fmt: skip
     return tuple(records)

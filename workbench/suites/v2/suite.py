@@ -23,7 +23,7 @@ import gzip
 import hashlib
 import json
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -288,27 +288,27 @@ class V2Suite(Suite):
                                      job.key(spec, bound, seed=None, robustness=False, protocol=PROTOCOL_VERSION),
                                      _PERFORMANCE_CODE, work, lambda p: "performance_failure" not in p),
                                 built, cached)  # fmt: skip
-        record: Record = {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION,
-                          "plant_torque": bound, "key": part["key"]}  # fmt: skip
-        record |= {k: part[k] for k in ("performance", "provenance", "dependencies") if k in part}
+        record = Record(controller=spec, system=job.system, protocol=PROTOCOL_VERSION, bound=bound,
+                        key=part["key"], figures={"performance": part["performance"]} if "performance" in part else {},
+                        provenance=part.get("provenance", {}), dependencies=part.get("dependencies"))  # fmt: skip
         if "performance_failure" in part:
-            return record | {"status": "failed", "error": part["performance_failure"], "seeds": []}, True
+            return replace(record, status="failed", error=part["performance_failure"]), True
         per_seed: dict[str, dict[str, float]] = {}
         platforms = {part["provenance"]["platform"]}
+        figures = dict(record.figures)
         if job.robustness:
             per_seed, grid_platforms, computed = self._robustness(spec, built, bound, job, remote, cached)
             combined, computed_c = self._combined(spec, built, bound, job, cached)
             fresh |= computed or computed_c
             platforms |= grid_platforms | {combined["provenance"]["platform"]}
-            record["combined"] = {k: combined[k] for k in ("seed", "runs", "success_fraction")}
+            figures["combined"] = {k: combined[k] for k in ("seed", "runs", "success_fraction")}
         if per_seed and (fresh or not (folder / "robustness.png").is_file()):
             from workbench.plotting import plot_robustness
 
             plot_robustness(load_robustness_runs(folder, job.seeds), folder / "robustness.png",
                             title=f"{spec} on the {job.system}: robustness over {len(per_seed)} seed(s)")  # fmt: skip
-        record |= {"status": "ok", "seeds": [int(s) for s in per_seed], "robustness_seeds": per_seed,
-                   "platforms": sorted(platforms)}  # fmt: skip
-        return record, fresh
+        return replace(record, figures=figures, seeds=tuple(int(s) for s in per_seed), robustness_seeds=per_seed,
+                       platforms=tuple(sorted(platforms))), fresh  # fmt: skip
 
     def _robustness(self, spec: str, built: Built, torque: float, job: CompareJob, remote: Remote, cached: bool
                     ) -> tuple[dict[str, dict[str, float]], set[str], bool]:  # fmt: skip
@@ -344,8 +344,8 @@ class V2Suite(Suite):
         return job.reuse(Part(path, key, _COMBINED_CODE, work), built, cached)
 
     def failed(self, spec: str, bound: float | None, job: CompareJob, status: str, error: str) -> Record:
-        return {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION, "plant_torque": bound,
-                "status": status, "error": error}  # fmt: skip
+        return Record(controller=spec, system=job.system, protocol=PROTOCOL_VERSION, bound=bound, status=status,
+                      error=error)  # fmt: skip
 
     def references(self, job: CompareJob) -> list[tuple[Record, bool | None]]:
         """The limit of the performance score (`workbench.suites.v2.score_limit.limit_reference_row`: the shipped
@@ -356,10 +356,9 @@ class V2Suite(Suite):
             return []
         limit = limit_reference_row(job.system)
         note = f"{limit.how}; made by `{limit.meta['command']}`" if limit.meta.get("command") else limit.how
-        record: Record = {"controller": REFERENCE, "source": "reference", "system": job.system,
-                          "protocol": PROTOCOL_VERSION, "plant_torque": LIMIT_PLANT_TORQUE, "status": "ok",
-                          "seeds": [], "performance": {**limit.criteria, "score": limit.score}, "note": note,
-                          "provenance": {"platform": limit.meta.get("platform", "")}}  # fmt: skip
+        record = Record(controller=REFERENCE, source="reference", system=job.system, protocol=PROTOCOL_VERSION,
+                        bound=LIMIT_PLANT_TORQUE, figures={"performance": {**limit.criteria, "score": limit.score}},
+                        provenance={"platform": limit.meta.get("platform", "")}, note=note)  # fmt: skip
         return [(record, None)]
 
     def published(self, job: CompareJob) -> tuple[Record, ...]:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import gzip
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -152,11 +152,11 @@ class V3Suite(Suite):
         work = partial(_official_part, built, spec, job.system, folder, report)
         part, fresh = job.reuse(Part(job.base / "cache" / f"{slug(spec)}.json", key, _OFFICIAL_CODE, work,
                                      lambda p: "official_failure" not in p), built, cached)  # fmt: skip
-        record: Record = {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION,
-                          "plant_torque": bound, "key": part["key"], "source": "workbench"}  # fmt: skip
+        record: dict[str, Any] = {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION,
+                                  "plant_torque": bound, "key": part["key"], "source": "workbench"}  # fmt: skip
         record |= {k: part[k] for k in ("official", "provenance", "dependencies") if k in part}
         if "official_failure" in part:
-            return record | {"status": "failed", "error": part["official_failure"], "seeds": []}, True
+            return Record.from_json(record | {"status": "failed", "error": part["official_failure"]}), True
         seeds = tuple(job.seeds)
         if seeds:
             seeded_key = job.key(spec, bound, seed=None, robustness=True,
@@ -166,16 +166,16 @@ class V3Suite(Suite):
                                               _SEEDED_CODE, work), built, cached)  # fmt: skip
             fresh |= computed
             record["seeded"] = seeded["seeded"]
-        return record | {"status": "ok", "seeds": list(seeds)}, fresh
+        return Record.from_json(record | {"status": "ok", "seeds": list(seeds)}), fresh
 
     def failed(self, spec: str, bound: float | None, job: CompareJob, status: str, error: str) -> Record:
-        return {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION, "plant_torque": bound,
-                "source": "workbench", "status": status, "error": error, "seeds": []}  # fmt: skip
+        return Record(controller=spec, system=job.system, protocol=PROTOCOL_VERSION, bound=bound, status=status,
+                      error=error)  # fmt: skip
 
     def published(self, job: CompareJob) -> tuple[Record, ...]:
         from workbench.suites.v3.published import published_records
 
-        return published_records(job.system) if job.published else ()
+        return tuple(Record.from_json(r) for r in published_records(job.system)) if job.published else ()
 
     def board(self, records: Sequence[Record], published: Sequence[Record] = ()) -> pd.DataFrame:
         return v3_board([*records, *published])
@@ -187,7 +187,7 @@ class V3Suite(Suite):
         return ("Rank", "Controller", "Source", "Score official", "Score v3-seeded (ours)", "Status")
 
 
-def v3_board(records: Sequence[Record]) -> pd.DataFrame:
+def v3_board(rows: Sequence[Record | Mapping[str, Any]]) -> pd.DataFrame:
     """The v3 board of ``records`` (ours and published), ranked by the official-mode score (then the seeded
     mean); rows without a score (failed, skipped) last, unranked.
 
@@ -197,6 +197,8 @@ def v3_board(records: Sequence[Record]) -> pd.DataFrame:
     import pandas as pd
 
     from workbench.statistics import mean_interval
+
+    records = [r.to_json() if isinstance(r, Record) else r for r in rows]
 
     rows = []
     for r in records:
