@@ -51,7 +51,8 @@ def record(name, score, overall, status="ok", seeds=(0,)):
         "perturbation": 0.75,
     }
     return {"controller": name, "system": "pendubot", "status": status, "protocol": "ai-olympics-v2",
-            "plant_torque": 6.0, "key": "k" * 64, "provenance": {"versions": {"numpy": "x"}, "git_commit": "abc", "platform": "cpu"},
+            "plant_torque": 6.0, "key": "k" * 64,
+            "provenance": {"versions": {"numpy": "x"}, "git_commit": "abc", "platform": "cpu"},
             "performance": {"success": 1, "swingup_time": 1.0, "energy": 8.0, "torque_cost": 2.0,
                             "torque_smoothness": 0.01, "velocity_cost": 60.0, "score": score},
             "seeds": list(seeds),
