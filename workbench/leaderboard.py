@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
+from workbench.models.systems import CARTPOLE, DOUBLE_PENDULUM, PlantModel
 from workbench.scores import final_score
 from workbench.statistics import mean_interval, paired_test
 
@@ -22,6 +23,8 @@ if TYPE_CHECKING:
     from workbench.records import BoardRecord
 
 __all__ = [
+    "BOUND_COLUMN",
+    "CARTPOLE_BOUND_COLUMN",
     "CARTPOLE_COLUMNS",
     "CI_SUFFIX",
     "COLUMNS",
@@ -29,6 +32,7 @@ __all__ = [
     "INTERVAL_COLUMNS",
     "REFERENCE_SOURCE",
     "SAME_ON_EVERY_SEED",
+    "bound_column",
     "cartpole_leaderboard_frame",
     "cartpole_markdown",
     "interval_digits",
@@ -60,9 +64,18 @@ ROBUSTNESS_COLUMNS = {
     "perturbation": "Perturbations [%]",
     "overall": "Overall Robustness Score",
 }
+
+
+def bound_column(model: PlantModel) -> str:
+    """The board's header of the control bound, in the model's control unit: ``Bound [Nm]``, ``Bound [N]``."""
+    return f"Bound [{model.control_units[0]}]"
+
+
+#: The control bound's header on the double pendulum's boards and on the cart-pole's.
+BOUND_COLUMN, CARTPOLE_BOUND_COLUMN = bound_column(DOUBLE_PENDULUM), bound_column(CARTPOLE)
 #: The ``Source`` of a reference row (a limit of the board's score, not an entry).
 REFERENCE_SOURCE = "reference"
-PROVENANCE_COLUMNS = ["Status", "Protocol", "Seeds", "Plant Torque [Nm]", "Config Hash", "Versions", "Platform",
+PROVENANCE_COLUMNS = ["Status", "Protocol", "Seeds", BOUND_COLUMN, "Config Hash", "Versions", "Platform",
                       "Git Commit"]  # fmt: skip
 #: Our combined-disturbance test's successful runs [%] (`workbench.suites.v2.combined`, one seed; not official,
 #: not part of the final score); empty for a record computed without it and for the published rows.
@@ -118,7 +131,7 @@ def _row(record: BoardRecord) -> dict[str, Any]:
     combined = record.figure("combined").get("success_fraction") if record.ok else None
     row[COMBINED_COLUMN] = 100.0 * combined if combined is not None else math.nan
     seeds = "published" if record.source == "published" else "-"
-    return row | _provenance_cells(record, "Plant Torque [Nm]", seeds)
+    return row | _provenance_cells(record, BOUND_COLUMN, seeds)
 
 
 def _provenance_cells(record: BoardRecord, bound_column: str, source_seeds: str) -> dict[str, Any]:
@@ -177,7 +190,7 @@ def rank_text(rank: Any) -> str:
 def to_markdown(frame: pd.DataFrame) -> str:
     """Markdown table with the official rounding: times, energy and costs 2 decimals, smoothness 3, scores 3,
     robustness percentages (and the combined test's) 1 decimal, each robustness figure as ``mean ± half-width``
-    of its 95 % interval; provenance columns other than status, seeds and plant torque are left to the CSV."""
+    of its 95 % interval; provenance columns other than status, seeds and the bound are left to the CSV."""
     shown = frame.drop(columns=["Protocol", "Config Hash", "Versions", "Platform", "Git Commit", "Next p"])
     rounding = {
         "Swingup Time [s]": 2,
@@ -258,7 +271,7 @@ CARTPOLE_SWINGUP_COLUMNS = {
 }
 CARTPOLE_COLUMNS = ["Rank", "Controller", "Source", *CARTPOLE_SWINGUP_COLUMNS.values(),
                     *[c for name in CARTPOLE_ROBUSTNESS_COLUMNS.values() for c in (name, name + CI_SUFFIX)],
-                    *[c if c != "Plant Torque [Nm]" else "Force Limit [N]" for c in PROVENANCE_COLUMNS]]  # fmt: skip
+                    *[c if c != BOUND_COLUMN else CARTPOLE_BOUND_COLUMN for c in PROVENANCE_COLUMNS]]  # fmt: skip
 
 
 def _cartpole_row(record: BoardRecord) -> dict[str, Any]:
@@ -273,7 +286,7 @@ def _cartpole_row(record: BoardRecord) -> dict[str, Any]:
         scale = 1.0 if key == "overall" else 100.0
         interval = mean_interval([scale * rob[key] for rob in per_seed.values()])
         row[name], row[name + CI_SUFFIX] = interval.mean, interval.half_width
-    return row | _provenance_cells(record, "Force Limit [N]", "-")
+    return row | _provenance_cells(record, CARTPOLE_BOUND_COLUMN, "-")
 
 
 def cartpole_leaderboard_frame(records: Sequence[BoardRecord]) -> pd.DataFrame:

@@ -18,10 +18,10 @@ __all__ = ["SOURCES", "BoardRecord", "as_record"]
 #: Where a row comes from: computed here (a registered entry or a plug-in), the official leaderboard's published
 #: figures, or a reference (a limit of the board's score, not an entry).
 SOURCES = ("workbench", "published", "reference")
-#: The JSON names of the control bound: the double pendulum's plant torque [Nm], the cart-pole's force limit [N].
-_BOUND_NAMES = ("plant_torque", "force_limit")
-_COMMON = {"controller", "system", "protocol", "source", "status", "error", "key", "seeds", "robustness_seeds",
-           "provenance", "platforms", "dependencies", "note", *_BOUND_NAMES}  # fmt: skip
+#: The names the control bound had in a ``records.json`` written before it was ``bound`` (read, never written).
+_OLD_BOUND_NAMES = ("plant_torque", "force_limit")
+_COMMON = {"controller", "system", "protocol", "source", "status", "error", "bound", "key", "seeds",
+           "robustness_seeds", "provenance", "platforms", "dependencies", "note", *_OLD_BOUND_NAMES}  # fmt: skip
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -40,8 +40,8 @@ class BoardRecord:
     error : str
         Why a row failed or was skipped ("" when ok).
     bound : float or None
-        The control bound it ran under (plant torque [Nm] or force limit [N], named `bound_name` in the JSON).
-    bound_name : {"plant_torque", "force_limit"}
+        The control bound it ran under, in the plant's control unit (the double pendulum's torque [Nm], the
+        cart-pole's force [N]).
     key : str
         The cache key of its first part (`workbench.record_cache.controller_key`).
     seeds : tuple of int
@@ -68,7 +68,6 @@ class BoardRecord:
     status: str = "ok"
     error: str = ""
     bound: float | None = None
-    bound_name: str = "plant_torque"
     key: str = ""
     seeds: tuple[int, ...] = ()
     robustness_seeds: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
@@ -81,8 +80,6 @@ class BoardRecord:
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
             raise ValueError(f"a record's source is one of {', '.join(SOURCES)}, got {self.source!r}")
-        if self.bound_name not in _BOUND_NAMES:
-            raise ValueError(f"a record's bound is named {' or '.join(_BOUND_NAMES)}, got {self.bound_name!r}")
         extra = _COMMON & set(self.figures)
         if extra:
             raise ValueError(f"{', '.join(sorted(extra))}: a record's own fields, not figures")
@@ -100,7 +97,7 @@ class BoardRecord:
     def to_json(self, *, dependencies: bool = True) -> dict[str, Any]:
         """The record as ``records.json`` holds it (the common fields, then the figures; empty ones left out)."""
         data: dict[str, Any] = {"controller": self.controller, "system": self.system, "protocol": self.protocol,
-                                "source": self.source, self.bound_name: self.bound}  # fmt: skip
+                                "source": self.source, "bound": self.bound}  # fmt: skip
         if self.key:
             data["key"] = self.key
         data |= dict(self.figures)
@@ -123,13 +120,12 @@ class BoardRecord:
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> BoardRecord:
         """A record from `to_json`'s form (or a ``records.json`` written before the typed record: same keys)."""
-        bound_name = next((n for n in _BOUND_NAMES if n in data), "plant_torque")
-        bound = data.get(bound_name)
+        bound = next((data[n] for n in ("bound", *_OLD_BOUND_NAMES) if n in data), None)
         return cls(
             controller=str(data["controller"]), system=str(data.get("system", "")),
             protocol=str(data.get("protocol", "")), source=str(data.get("source", "workbench")),
             status=str(data.get("status", "")), error=str(data.get("error") or ""),
-            bound=float(bound) if bound is not None else None, bound_name=bound_name, key=str(data.get("key", "")),
+            bound=float(bound) if bound is not None else None, key=str(data.get("key", "")),
             seeds=tuple(int(s) for s in data.get("seeds") or ()),
             robustness_seeds={str(k): dict(v) for k, v in (data.get("robustness_seeds") or {}).items()},
             figures={k: v for k, v in data.items() if k not in _COMMON},

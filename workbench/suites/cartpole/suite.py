@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from workbench.errors import ConfigError
-from workbench.models.systems import CARTPOLE, System, get_system
+from workbench.models.systems import CARTPOLE, System
 from workbench.models.tables import atomic_write
 from workbench.record_cache import Built, seed_cache
 from workbench.registry import slug
@@ -80,7 +80,7 @@ def _swingup_part(built: Built, spec: str, target: System, bound: float, folder:
                   ) -> dict[str, Any]:  # fmt: skip
     from workbench.suites.cartpole.protocol import run_swingup
 
-    result = run_swingup(built.get(), target, force_limit=bound,
+    result = run_swingup(built.get(), target, bound=bound,
                          progress=(lambda d, t: report("swing-up", d, t)) if report else None)  # fmt: skip
     _write_swingup(result, folder, f"{spec} on the {target.name} ({SWINGUP_VERSION})")
     part: dict[str, Any] = {"swingup": result.as_dict()}
@@ -93,7 +93,7 @@ def _grid_part(built: Built, target: System, seed: int, bound: float, folder: Pa
                ) -> dict[str, Any]:  # fmt: skip
     from workbench.suites.cartpole.protocol import run_cartpole_robustness
 
-    result = run_cartpole_robustness(built.get(), target, seed=seed, force_limit=bound,
+    result = run_cartpole_robustness(built.get(), target, seed=seed, bound=bound,
                                      progress=(lambda d, t: report(f"robustness seed {seed}", d, t)) if report
                                      else None)  # fmt: skip
     data = json.dumps(result.to_json()).encode()
@@ -116,7 +116,7 @@ class CartPoleSuite(Suite):
 
     name = SWINGUP_VERSION
     key = "cartpole"
-    bound_label = "force limit [N]"
+    bound_label = "bound [N]"
     robustness_protocols = ("v2", ROBUSTNESS_VERSION)  # "v2": the CLI's default name, our grid here
     reference_names = (REFERENCE,)
 
@@ -134,7 +134,7 @@ class CartPoleSuite(Suite):
               progress: Callable[[int, int], None] | None = None) -> SwingupResult:  # fmt: skip
         from workbench.suites.cartpole.protocol import run_swingup
 
-        return run_swingup(controller, target, force_limit=bound, progress=progress)
+        return run_swingup(controller, target, bound=bound, progress=progress)
 
     def score_trajectory(self, trajectory: Trajectory, target: System, bound: float | None) -> SwingupResult:
         from workbench.suites.cartpole.protocol import score_swingup
@@ -159,7 +159,7 @@ class CartPoleSuite(Suite):
 
         self.check_robustness(protocol, perturbations=perturbations is not None, ray=False)
         report = (lambda done, total: progress("grid", done, total)) if progress else None
-        return run_cartpole_robustness(controller, target, seed=seed, force_limit=bound, progress=report)
+        return run_cartpole_robustness(controller, target, seed=seed, bound=bound, progress=report)
 
     def check_robustness(self, protocol: str, *, perturbations: bool, ray: bool) -> None:
         if protocol not in self.robustness_protocols or perturbations or ray:
@@ -179,7 +179,7 @@ class CartPoleSuite(Suite):
               ) -> tuple[Record, bool]:  # fmt: skip
         """The swing-up, then each seed's grid, each reused when cached; only successes of specs are cached."""
         target = job.target
-        cached, folder, built, report = isinstance(source, str), job.base / slug(spec), Built(source, target.name), \
+        cached, folder, built, report = isinstance(source, str), job.base / slug(spec), Built(source, target), \
             job.reporter(spec)  # fmt: skip
         key = job.key(spec, bound, seed=None, robustness=False, protocol=SWINGUP_VERSION)
         work = partial(_swingup_part, built, spec, target, bound, folder, report)
@@ -187,8 +187,8 @@ class CartPoleSuite(Suite):
                                      lambda p: "swingup_failure" not in p), built, cached)  # fmt: skip
         figures = {"robustness_protocol": ROBUSTNESS_VERSION, **({"swingup": part["swingup"]} if "swingup" in part
                                                                   else {})}  # fmt: skip
-        record = Record(controller=spec, system=target.name, protocol=SWINGUP_VERSION, bound=bound,
-                        bound_name="force_limit", key=key, figures=figures, provenance=part.get("provenance", {}),
+        record = Record(controller=spec, system=target.name, protocol=SWINGUP_VERSION, bound=bound, key=key,
+                        figures=figures, provenance=part.get("provenance", {}),
                         dependencies=part.get("dependencies"))  # fmt: skip
         if "swingup_failure" in part:
             return replace(record, status="failed", error=part["swingup_failure"]), True
@@ -213,22 +213,22 @@ class CartPoleSuite(Suite):
                        platforms=tuple(sorted(platforms))), fresh  # fmt: skip
 
     def failed(self, spec: str, bound: float | None, job: CompareJob, status: str, error: str) -> Record:
-        return Record(controller=spec, system=job.system, protocol=SWINGUP_VERSION, bound=bound,
-                      bound_name="force_limit", status=status, error=error)  # fmt: skip
+        return Record(controller=spec, system=job.system, protocol=SWINGUP_VERSION, bound=bound, status=status,
+                      error=error)  # fmt: skip
 
     def references(self, job: CompareJob) -> list[tuple[Record, bool | None]]:
         """The score limit's row (`workbench.suites.cartpole.protocol.score_limit_reference`), cached."""
         target = job.target
         bound = self.bound(REFERENCE, target, job.bound)
         key = job.key(REFERENCE, bound, seed=None, robustness=False, protocol=SWINGUP_VERSION)
-        built = Built(REFERENCE, target.name)  # nothing to build: it only carries no opened files
+        built = Built(REFERENCE, target)  # nothing to build: it only carries no opened files
         work = partial(_reference_part, target, bound, job.base / slug(REFERENCE))
         part, fresh = job.reuse(Part(job.base / "cache" / f"{slug(REFERENCE)}.json", key, _GRID_CODE, work), built,
                                 True)  # fmt: skip
         figures = {"t_star": part["t_star"], "t_star_score": part["t_star_score"], "swingup": part["swingup"]}
         record = Record(controller=REFERENCE, source="reference", system=target.name, protocol=SWINGUP_VERSION,
-                        bound=bound, bound_name="force_limit", key=key, figures=figures,
-                        provenance=part["provenance"], dependencies=part["dependencies"])  # fmt: skip
+                        bound=bound, key=key, figures=figures, provenance=part["provenance"],
+                        dependencies=part["dependencies"])  # fmt: skip
         return [(record, fresh)]
 
     def board(self, records: Sequence[Record], published: Sequence[Record] = ()) -> pd.DataFrame:
@@ -257,7 +257,7 @@ class CartPoleSuite(Suite):
         folder = job.base / slug(best)
         if best in computed or not (folder / "swingup.gif").is_file():
             traj = read_trajectory_csv(folder / "trajectory.csv.gz", n_rows=None, model=CARTPOLE)
-            length = get_system(job.system).nominal_parameters(None).L
+            length = job.target.nominal_parameters(None).L
             animate_cartpole(traj, folder / "swingup.gif", pole_length=length, title=f"{best} (cartpole)")
 
     def summary_columns(self) -> tuple[str, ...]:

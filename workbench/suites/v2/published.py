@@ -10,7 +10,7 @@ import json
 from functools import cache
 from importlib import resources
 
-from workbench.models.systems import check_system
+from workbench.models.systems import DOUBLE_PENDULUM, System
 from workbench.records import BoardRecord
 
 __all__ = ["PUBLISHED_SOURCE", "published_records"]
@@ -26,20 +26,20 @@ def _table() -> dict[str, list[dict[str, float | str]]]:
     return data
 
 
-def published_records(system: str) -> tuple[BoardRecord, ...]:
+def published_records(system: System) -> tuple[BoardRecord, ...]:
     """One record per official entry of ``system`` (7), as `workbench.comparison` writes them, with
     ``source="published"``; the controller name gets a ``(published)`` suffix so that it never shadows ours."""
-    system = check_system(system)
+    name = system.require_model(DOUBLE_PENDULUM).name
     table = _table()
-    robustness = {r["controller"]: r for r in table["robustness_v2"] if r["system"] == system}
+    robustness = {r["controller"]: r for r in table["robustness_v2"] if r["system"] == name}
     records = []
     for perf in table["performance_v2"]:
-        if perf["system"] != system:
+        if perf["system"] != name:
             continue
-        name = perf["controller"]
-        rob = {k: v for k, v in robustness[name].items() if k not in ("system", "controller")}
+        entry = perf["controller"]
+        rob = {k: v for k, v in robustness[entry].items() if k not in ("system", "controller")}
         performance = {"success": 1, **{k: v for k, v in perf.items() if k not in ("system", "controller")}}
-        records.append(BoardRecord(controller=f"{name} (published)", system=system, protocol="ai-olympics-v2",
+        records.append(BoardRecord(controller=f"{entry} (published)", system=name, protocol="ai-olympics-v2",
                                    source="published", figures={"performance": performance,
                                                                 "robustness_published": rob},
                                    provenance={"platform": PUBLISHED_SOURCE}))  # fmt: skip
