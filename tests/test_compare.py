@@ -9,6 +9,7 @@ import pytest
 from workbench.comparison import compare, slug
 from workbench.leaderboard import COLUMNS, leaderboard_frame, to_markdown
 from workbench.models.systems import get_system
+from workbench.records import BoardRecord
 from workbench.registry import label
 
 PLUGINS = """
@@ -39,7 +40,8 @@ class Interrupt:
 
 
 def record(name, score, overall, status="ok", seeds=(0,)):
-    """A computed record; ``overall`` is one value (every seed) or one per seed."""
+    """A computed record in its JSON form (`BoardRecord.to_json`); ``overall`` is one value (every seed) or one per
+    seed."""
     overall = overall if isinstance(overall, (list, tuple)) else [overall] * len(seeds)
     rob = {
         "model": 0.5,
@@ -49,8 +51,9 @@ def record(name, score, overall, status="ok", seeds=(0,)):
         "delay": 0.5,
         "perturbation": 0.75,
     }
-    return {"controller": name, "status": status, "protocol": "ai-olympics-v2", "bound": 6.0,
-            "key": "k" * 64, "provenance": {"versions": {"numpy": "x"}, "git_commit": "abc", "platform": "cpu"},
+    return {"controller": name, "system": "pendubot", "status": status, "protocol": "ai-olympics-v2",
+            "bound": 6.0, "key": "k" * 64,
+            "provenance": {"versions": {"numpy": "x"}, "git_commit": "abc", "platform": "cpu"},
             "performance": {"success": 1, "swingup_time": 1.0, "energy": 8.0, "torque_cost": 2.0,
                             "torque_smoothness": 0.01, "velocity_cost": 60.0, "score": score},
             "seeds": list(seeds),
@@ -58,10 +61,30 @@ def record(name, score, overall, status="ok", seeds=(0,)):
             }  # fmt: skip
 
 
+def board(records):
+    """The v2 board of records in their JSON form."""
+    return leaderboard_frame([BoardRecord.from_json(r) for r in records])
+
+
+def test_a_record_round_trips_through_its_json_form_and_checks_its_source():
+    data = record("a", 0.5, [0.6, 0.8], seeds=(0, 1)) | {"combined": {"seed": 0, "runs": 200, "success_fraction": 0.5}}
+    typed = BoardRecord.from_json(data)
+    assert typed.bound == 6.0 and typed.seeds == (0, 1)
+    old = {k: v for k, v in data.items() if k != "bound"} | {"plant_torque": 6.0}  # a records.json of before
+    assert BoardRecord.from_json(old) == typed
+    assert set(typed.figures) == {"performance", "combined"} and typed.source == "workbench"
+    assert BoardRecord.from_json(typed.to_json()) == typed
+    assert typed.to_json() == data | {"source": "workbench"}  # the layout of records.json, the source named
+    with pytest.raises(ValueError, match="source is one of"):
+        BoardRecord(controller="x", system="acrobot", protocol="ai-olympics-v2", source="mine")
+    with pytest.raises(ValueError, match="own fields"):
+        BoardRecord(controller="x", system="acrobot", protocol="ai-olympics-v2", figures={"seeds": [0]})
+
+
 def test_table_columns_sorting_and_formatting():
     combined = {"seed": 0, "runs": 200, "success_fraction": 0.055}
-    frame = leaderboard_frame([record("b", 0.6, 0.5), record("a", 0.5, 0.9) | {"combined": combined},
-                               {**record("c", 0.9, 0.9), "status": "failed", "error": "boom"}])  # fmt: skip
+    frame = board([record("b", 0.6, 0.5), record("a", 0.5, 0.9) | {"combined": combined},
+                   {**record("c", 0.9, 0.9), "status": "failed", "error": "boom"}])  # fmt: skip
     assert list(frame.columns) == COLUMNS
     assert list(frame["Controller"]) == ["a", "b", "c"]  # final 0.70 > 0.55 > failed
     assert frame["Final Score"][0] == pytest.approx(0.7)
@@ -73,6 +96,33 @@ def test_table_columns_sorting_and_formatting():
     assert header[:2] == ["Rank", "Controller"] and "Final Score" in header and "Git Commit" not in header
     assert "| 0.700 " in md and "failed: boom" in md and "| 5.5 " in md
     assert "nan" not in md.lower()  # a missing figure (b's combined test, c's scores) shows as "-"
+
+
+def test_a_figure_the_same_on_every_seed_has_no_interval_on_the_board_the_terminal_and_the_site():
+    """The model, responsiveness and delay tests draw nothing from the seed: the same value under every seed is
+    shown alone (marked and explained in leaderboard.md), a figure that moves with the seed keeps its interval."""
+    from rich.console import Console
+
+    from workbench.leaderboard import SAME_MARK, terminal_board
+    from workbench.site import format_interval
+
+    ours = record("a", 0.5, [0.6, 0.8, 0.7], seeds=(0, 1, 2))
+    ours["robustness_seeds"]["1"] = ours["robustness_seeds"]["1"] | {"measurement_noise": 0.35}
+    frame = board([ours])
+    row = frame.iloc[0]
+    assert row["Model [%]"] == pytest.approx(50.0) and row["Model [%] ±"] == 0.0  # the CSV keeps the zero width
+    md = to_markdown(frame)
+    assert "± 0.0 " not in md and "± 0.000 " not in md
+    assert f"| 50.0{SAME_MARK} " in md and f"| 100.0{SAME_MARK} " in md  # model, responsiveness / torque noise
+    assert f"{SAME_MARK} the same on every seed" in md
+    assert "| 28.3 ± " in md and "| 0.700 ± " in md  # velocity noise and overall move with the seed
+    assert format_interval("Model [%]", row["Model [%]"], row["Model [%] ±"])[0] == "50.0"  # the site's rule
+    one_seed = to_markdown(board([record("b", 0.5, 0.7)]))
+    assert SAME_MARK not in one_seed  # one seed: no interval at all, nothing to explain
+    console = Console(width=200, record=True)
+    console.print(terminal_board(board([record("c", 0.5, 0.7, seeds=(0, 1))])))
+    text = console.export_text()
+    assert "0.700" in text and "±0.000" not in text
 
 
 @pytest.fixture()
@@ -116,7 +166,7 @@ def test_a_performance_only_board_has_no_published_rows_and_a_bad_policy_file_is
         get_system("pendubot"), [f"{plugins}:Pump", str(bad)], out=tmp_path, robustness=False, animations=False
     )
     frame = board.to_frame()
-    assert (frame["Source"] == "workbench").all() and len(frame) == 2
+    assert list(frame["Source"]) == ["reference", "workbench", "workbench"]  # the score's limit, no published row
     row = frame.set_index("Controller").loc[str(bad)]
     assert row["Status"].startswith("failed:") and "broken.npz" in row["Status"]
 
@@ -140,7 +190,7 @@ def test_resume_after_an_interruption(tmp_path, plugins):
 def test_robustness_columns_are_filled(tmp_path, plugins):
     result = compare(get_system("pendubot"), [f"{plugins}:Zero"], out=tmp_path, robustness=True)
     row = result.records[0]
-    assert row["robustness_seeds"]["0"]["overall"] == 0.0 and row["status"] == "ok" and row["seeds"] == [0]
+    assert row.robustness_seeds["0"]["overall"] == 0.0 and row.status == "ok" and row.seeds == (0,)
     folder = tmp_path / "pendubot" / "plugins.py_Zero"
     assert (folder / "robustness.png").is_file() and (folder / "swingup.gif").read_bytes()[:3] == b"GIF"
 
@@ -150,7 +200,7 @@ def test_records_list_their_dependencies_and_only_those_invalidate_them(tmp_path
 
     out = tmp_path / "reports"
     first = compare(get_system("pendubot"), ["ref-ilqr-riccati"], out=out, robustness=False, animations=False)
-    deps = first.records[0]["dependencies"]
+    deps = first.records[0].dependencies
     assert "controllers/official.py" in deps and "workbench/simulator.py" in deps  # loaded modules
     assert "controllers/data/reference/pendubot_ilqr_trajectory.csv.gz" in deps  # opened data
     assert not any(d.startswith(("reports/", ".cache/")) for d in deps)
@@ -223,21 +273,21 @@ def test_seeds_are_cached_one_by_one_and_ranked_with_intervals(tmp_path):
     assert changed == {cache / "tvlqr" / "seed-2.json"}  # neither the performance run nor seeds 0 and 1
     # the combined test: once per controller, cached on its own; a cache from before it computes only it
     expected = run_combined(wb.make("tvlqr", "pendubot"), get_system("pendubot"), seed=COMBINED_SEED).success_fraction
-    assert more.records[0]["combined"] == {"seed": COMBINED_SEED, "runs": 200, "success_fraction": expected}
+    assert more.records[0].figures["combined"] == {"seed": COMBINED_SEED, "runs": 200, "success_fraction": expected}
     (cache / "tvlqr" / "combined-seed-0.json").unlink()
     stamps = {p: p.stat().st_mtime_ns for p in cache.rglob("*.json")}
     again = compare(get_system("pendubot"), ["tvlqr"], out=tmp_path, seeds=(0, 1, 2), animations=False)
-    assert again.computed == ("tvlqr",) and again.records[0]["combined"]["success_fraction"] == expected
+    assert again.computed == ("tvlqr",) and again.records[0].figures["combined"]["success_fraction"] == expected
     assert {p for p in cache.rglob("*.json") if stamps.get(p) != p.stat().st_mtime_ns} == {
         cache / "tvlqr" / "combined-seed-0.json"
     }
     frame = more.to_frame()
     ours = frame[frame["Controller"] == "tvlqr"].iloc[0]
-    per_seed = [more.records[0]["robustness_seeds"][s]["overall"] for s in ("0", "1", "2")]
+    per_seed = [more.records[0].robustness_seeds[s]["overall"] for s in ("0", "1", "2")]
     assert ours["Overall Robustness Score"] == pytest.approx(np.mean(per_seed), abs=1e-12)
     assert ours["Overall Robustness Score ±"] > 0 and ours["Seeds"] == "0 1 2"  # the seeds do move it
     assert ours["Platform"] and "numpy" in ours["Platform"]
-    assert ours["Combined [%]"] == pytest.approx(100 * more.records[0]["combined"]["success_fraction"])
+    assert ours["Combined [%]"] == pytest.approx(100 * more.records[0].figures["combined"]["success_fraction"])
     published = frame[frame["Source"] == "published"]
     assert len(published) == 7 and published["Controller"].str.endswith("(published)").all()
     assert (tmp_path / "pendubot" / "leaderboard.md").read_text().count("(published)") == 7
@@ -254,7 +304,7 @@ def test_paired_difference_on_controllers_that_differ_and_on_a_copy(tmp_path, pl
 
     board = compare(get_system("pendubot"), ["tvlqr", wb.make("tvlqr", "pendubot"), f"{plugins}:Zero"], out=tmp_path,
                     seeds=(0, 1, 2), animations=False, published=False)  # fmt: skip
-    frame = board.to_frame().set_index("Controller")
+    frame = board.to_frame().query("Source != 'reference'").set_index("Controller")
     copy = [c for c in frame.index if c not in ("tvlqr", f"{plugins}:Zero")][0]
     first, second = (copy, "tvlqr") if frame.loc[copy, "Rank"] < frame.loc["tvlqr", "Rank"] else ("tvlqr", copy)
     assert frame.loc[first, "≈ Next"] == "≈" and frame.loc[first, "Next p"] == 1.0  # identical on every seed
@@ -282,3 +332,41 @@ def test_a_compare_elsewhere_starts_from_the_committed_board_s_parts_and_never_w
     assert (mine / "cache" / "tvlqr.json").read_text() == '{"own": 1}'
     assert sorted(p.relative_to(committed) for p in committed.rglob("*") if p.name != "tvlqr.json") == before
     assert _start_from_committed(committed / "pendubot", ["lqr"], committed=committed) == []  # itself: nothing
+
+
+def test_a_v2_board_carries_the_limit_of_the_performance_score_as_a_reference_row(tmp_path, plugins):
+    """The acrobot's board has one reference row, first and not ranked: the shipped limit of the RealAI score,
+    no robustness, final score or combined test; the markdown, the terminal board and the site say n/a and what
+    it is. A board under another plant torque has none (it would not be that bound's limit)."""
+    from rich.console import Console
+
+    from workbench.leaderboard import terminal_board
+    from workbench.suites.v2.score_limit import limit_reference_row
+
+    board = compare(get_system("acrobot"), [f"{plugins}:Zero"], out=tmp_path, robustness=False, animations=False)
+    frame = board.to_frame()
+    limit = limit_reference_row(get_system("acrobot")).score
+    reference = frame[frame["Source"] == "reference"]
+    assert len(reference) == 1 and frame.index[frame["Source"] == "reference"][0] == 0
+    row = reference.iloc[0]
+    assert row["Controller"] == "performance limit" and row["RealAI Score"] == pytest.approx(limit)
+    assert row["RealAI Score"] == pytest.approx(0.713247, abs=1e-6) and row["Seeds"] == "-"
+    assert all(math.isnan(row[c]) for c in ("Final Score", "Overall Robustness Score", "Model [%]", "Combined [%]"))
+    assert frame["Rank"].isna().iloc[0] and list(frame["Rank"][1:]) == [1]  # the entry is ranked first
+    assert "performance limit" not in (*board.reused, *board.computed)  # shipped figures: nothing cached
+    csv = (tmp_path / "acrobot" / "leaderboard.csv").read_text().splitlines()
+    assert csv[1].startswith(",performance limit,reference,") and csv[2].startswith("1,")
+    md = board.leaderboard_md.read_text()
+    assert "| n/a    | performance limit " in md and "estimate of its limit from below" in md
+    assert "python -m benchmarks.v2_score_limit --system acrobot" in md
+    records = json.loads((tmp_path / "acrobot" / "records.json").read_text())
+    assert [r["source"] for r in records if r["controller"] == "performance limit"] == ["reference"]
+    site = (tmp_path / "index.html").read_text()
+    assert 'data-source="reference"' in site and "not ranked: a reference row" in site
+    assert f"best of {limit_reference_row(get_system('acrobot')).meta['starts']} starts" in site  # the note
+    console = Console(width=200, record=True)
+    console.print(terminal_board(frame))
+    assert any(line.split()[:3] == ["n/a", "performance", "limit"] for line in console.export_text().splitlines())
+    other = compare(get_system("acrobot"), [f"{plugins}:Zero"], out=tmp_path / "5nm", robustness=False,
+                    animations=False, bound=5.0)  # fmt: skip
+    assert "reference" not in set(other.to_frame()["Source"])

@@ -426,7 +426,7 @@ def test_suite_verbs_and_compare_entry(tmp_path) -> None:  # type: ignore[no-unt
     job = CompareJob(target=acrobot, seeds=(1,), bound=None, robustness=True, base=tmp_path, out=tmp_path,
                      force=False, progress=None, animations=False)  # fmt: skip
     record, fresh = SUITE.entry("lqr", "lqr", 6.0, job, {})
-    assert fresh and record["status"] == "ok" and record["seeds"] == [1] and len(record["seeded"]["scores"]) == 1
+    assert fresh and record.status == "ok" and record.seeds == (1,) and len(record.figures["seeded"]["scores"]) == 1
     folder = tmp_path / "lqr"
     assert (folder / "seeded.json.gz").is_file() and not (folder / "trajectory.csv.gz").exists()
     # the board keeps a thinned run (50 Hz, rounded) and a small plot; the full run is recomputed bit for bit
@@ -434,13 +434,13 @@ def test_suite_verbs_and_compare_entry(tmp_path) -> None:  # type: ignore[no-unt
     short = pd.read_csv(folder / TRAJECTORY_FILE, comment="#")
     assert list(short.columns) == list(CSV_COLUMNS) and len(short) == 3000
     full = run_official(lqr(acrobot), acrobot)
-    assert full.criteria.as_dict() == {k: record["official"][k] for k in full.criteria.as_dict()}
+    assert full.criteria.as_dict() == {k: record.figures["official"][k] for k in full.criteria.as_dict()}
     table = np.column_stack([full.trajectory.t, full.trajectory.x, full.trajectory.u])[::10]
     np.testing.assert_allclose(short.to_numpy(), table, rtol=0, atol=5.01e-5)
     rescored = SUITE.score_trajectory(full.trajectory, acrobot, None)
-    assert rescored.criteria.uptime == pytest.approx(record["official"]["uptime"], abs=1e-12)
+    assert rescored.criteria.uptime == pytest.approx(record.figures["official"]["uptime"], abs=1e-12)
     again, fresh_again = SUITE.entry("lqr", "lqr", 6.0, job, {})
-    assert not fresh_again and again["official"] == record["official"]
+    assert not fresh_again and again.figures["official"] == record.figures["official"]
     frame = SUITE.board([record], SUITE.published(job))
     assert frame.iloc[-1]["Controller"] == "lqr" and len(frame) == 6  # the LQR alone does not swing up
 

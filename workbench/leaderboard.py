@@ -1,14 +1,14 @@
 """The leaderboard table: one row per controller from the compare results, official column names.
 
-Pure functions of result records (dicts written by `workbench.comparison`); the markdown is rendered from the
-same DataFrame as the CSV.
+Pure functions of the board's records (`workbench.records.BoardRecord`); the markdown is rendered from the same
+DataFrame as the CSV.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import pandas as pd
@@ -20,6 +20,8 @@ from workbench.statistics import mean_interval, paired_test
 if TYPE_CHECKING:
     from rich.table import Table
 
+    from workbench.records import BoardRecord
+
 __all__ = [
     "BOUND_COLUMN",
     "CARTPOLE_BOUND_COLUMN",
@@ -28,11 +30,15 @@ __all__ = [
     "COLUMNS",
     "COMBINED_COLUMN",
     "INTERVAL_COLUMNS",
+    "REFERENCE_SOURCE",
+    "SAME_ON_EVERY_SEED",
     "bound_column",
     "cartpole_leaderboard_frame",
     "cartpole_markdown",
     "interval_digits",
     "leaderboard_frame",
+    "rank_text",
+    "same_on_every_seed",
     "seed_finals",
     "seed_scores",
     "terminal_board",
@@ -67,6 +73,8 @@ def bound_column(model: PlantModel) -> str:
 
 #: The control bound's header on the double pendulum's boards and on the cart-pole's.
 BOUND_COLUMN, CARTPOLE_BOUND_COLUMN = bound_column(DOUBLE_PENDULUM), bound_column(CARTPOLE)
+#: The ``Source`` of a reference row (a limit of the board's score, not an entry).
+REFERENCE_SOURCE = "reference"
 PROVENANCE_COLUMNS = ["Status", "Protocol", "Seeds", BOUND_COLUMN, "Config Hash", "Versions", "Platform",
                       "Git Commit"]  # fmt: skip
 #: Our combined-disturbance test's successful runs [%] (`workbench.suites.v2.combined`, one seed; not official,
@@ -81,21 +89,21 @@ COLUMNS = ["Rank", "Controller", "Source", *PERFORMANCE_COLUMNS.values(),
            *PROVENANCE_COLUMNS]  # fmt: skip
 
 
-def seed_scores(record: dict[str, Any]) -> dict[int, dict[str, float]]:
+def seed_scores(record: BoardRecord) -> dict[int, Mapping[str, float]]:
     """The robustness scores of each seed of a computed record (seed -> sub-scores and overall)."""
-    return {int(k): v for k, v in (record.get("robustness_seeds") or {}).items()}
+    return {int(k): v for k, v in record.robustness_seeds.items()}
 
 
-def seed_finals(record: dict[str, Any]) -> dict[int, float]:
+def seed_finals(record: BoardRecord) -> dict[int, float]:
     """The final score of each seed: the (seed-free) RealAI score and that seed's overall robustness."""
-    score = (record.get("performance") or {}).get("score", math.nan)
+    score = record.figure("performance").get("score", math.nan)
     return {seed: final_score(score, rob["overall"]) for seed, rob in seed_scores(record).items()}
 
 
-def _robustness_cells(record: dict[str, Any]) -> dict[str, Any]:
+def _robustness_cells(record: BoardRecord) -> dict[str, float]:
     """Mean and half-width of each robustness column over the seeds (a published row: its value, no width)."""
-    cells: dict[str, Any] = {}
-    published = record.get("robustness_published")
+    cells: dict[str, float] = {}
+    published = record.figures.get("robustness_published")
     per_seed = seed_scores(record)
     for key, name in ROBUSTNESS_COLUMNS.items():
         scale = 1.0 if key == "overall" else 100.0
@@ -107,54 +115,57 @@ def _robustness_cells(record: dict[str, Any]) -> dict[str, Any]:
     return cells
 
 
-def _row(record: dict[str, Any]) -> dict[str, Any]:
-    perf = record.get("performance") or {}
-    ok = record.get("status") == "ok"
-    row: dict[str, Any] = {"Controller": record["controller"], "Source": record.get("source", "workbench")}
+def _row(record: BoardRecord) -> dict[str, Any]:
+    perf = record.figure("performance")
+    row: dict[str, Any] = {"Controller": record.controller, "Source": record.source}
     for key, name in PERFORMANCE_COLUMNS.items():
         row[name] = perf.get(key, math.nan)
     row |= _robustness_cells(record)
-    if record.get("robustness_published") is not None:
-        final = final_score(perf["score"], record["robustness_published"]["overall"])
-        row["Final Score"], row["Final Score" + CI_SUFFIX] = final, math.nan
+    published = record.figure("robustness_published")
+    if published:
+        row["Final Score"], row["Final Score" + CI_SUFFIX] = final_score(perf["score"], published["overall"]), math.nan
     else:
         interval = mean_interval(list(seed_finals(record).values()))
-        row["Final Score"], row["Final Score" + CI_SUFFIX] = (interval.mean, interval.half_width) if ok else (
+        row["Final Score"], row["Final Score" + CI_SUFFIX] = (interval.mean, interval.half_width) if record.ok else (
             math.nan, math.nan)  # fmt: skip
-    combined = (record.get("combined") or {}).get("success_fraction") if ok else None
+    combined = record.figure("combined").get("success_fraction") if record.ok else None
     row[COMBINED_COLUMN] = 100.0 * combined if combined is not None else math.nan
-    return row | _provenance_cells(record, BOUND_COLUMN, record.get("bound"), "published")
+    seeds = "published" if record.source == "published" else "-"
+    return row | _provenance_cells(record, BOUND_COLUMN, seeds)
 
 
-def _provenance_cells(record: dict[str, Any], bound_column: str, bound: Any, source_seeds: str) -> dict[str, Any]:
+def _provenance_cells(record: BoardRecord, bound_column: str, source_seeds: str) -> dict[str, Any]:
     """Status, protocol, seeds, the plant's control bound and what produced a record (`PROVENANCE_COLUMNS`
-    with ``bound_column`` for the bound; ``source_seeds``: the Seeds cell of a row with a ``source``)."""
-    ok = record.get("status") == "ok"
-    provenance = record.get("provenance") or {}
-    status = record.get("status", "")
+    with ``bound_column`` for the bound; ``source_seeds``: the Seeds cell of a published or reference row)."""
+    provenance = record.provenance
+    computed = record.source == "workbench"
     return {
-        "Status": "ok" if ok else f"{status or 'failed'}: {record.get('error', '')}",
-        "Protocol": record.get("protocol", ""),
-        "Seeds": " ".join(str(s) for s in record.get("seeds", [])) or (source_seeds if "source" in record else ""),
-        bound_column: bound,
-        "Config Hash": record.get("key", "")[:12],
+        "Status": "ok" if record.ok else f"{record.status or 'failed'}: {record.error}",
+        "Protocol": record.protocol,
+        "Seeds": " ".join(str(s) for s in record.seeds) or ("" if computed else source_seeds),
+        bound_column: record.bound,
+        "Config Hash": record.key[:12],
         "Versions": " ".join(f"{k}={v}" for k, v in sorted((provenance.get("versions") or {}).items())),
-        "Platform": " | ".join(record.get("platforms") or [provenance.get("platform", "")]),
+        "Platform": " | ".join(record.platforms or [provenance.get("platform", "")]),
         "Git Commit": provenance.get("git_commit", ""),
     }
 
 
-def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dict[str, Any]] = ()) -> pd.DataFrame:
+def leaderboard_frame(records: Sequence[BoardRecord], published: Sequence[BoardRecord] = ()) -> pd.DataFrame:
     """Rows sorted by mean final score (then RealAI score, then name), failed controllers last with the reason;
-    ``published`` rows (`workbench.suites.v2.published.published_records`) ranked among them. ``≈ Next`` marks a
-    computed row whose final score is not significantly different from the next computed row's (paired t test over
-    the seeds both have, `workbench.statistics.paired_test`; ``Next p`` its p-value, empty without two shared seeds)."""
+    ``published`` rows (`workbench.suites.v2.published.published_records`) ranked among them; a reference row
+    (``source="reference"``: the limit of the performance score) first and not ranked (its ``Rank`` empty).
+    ``≈ Next`` marks a computed row whose final score is not significantly different from the next computed row's
+    (paired t test over the seeds both have, `workbench.statistics.paired_test`; ``Next p`` its p-value, empty
+    without two shared seeds)."""
     frame = pd.DataFrame([_row(r) for r in [*records, *published]])
     if frame.empty:
         return pd.DataFrame(columns=COLUMNS)
-    frame = frame.sort_values(["Final Score", "RealAI Score", "Controller"], ascending=[False, False, True],
-                              na_position="last", kind="mergesort").reset_index(drop=True)  # fmt: skip
-    finals = {r["controller"]: seed_finals(r) for r in records if r.get("status") == "ok"}
+    frame["_entry"] = frame["Source"] != REFERENCE_SOURCE
+    frame = frame.sort_values(["_entry", "Final Score", "RealAI Score", "Controller"],
+                              ascending=[True, False, False, True], na_position="last",
+                              kind="mergesort").reset_index(drop=True)  # fmt: skip
+    finals = {r.controller: seed_finals(r) for r in records if r.ok}
     ranked = [c for c in frame["Controller"] if finals.get(c)]  # computed rows with seeds, best first
     below = dict(itertools.pairwise(ranked))
     p_values, marks = [], []
@@ -163,8 +174,17 @@ def leaderboard_frame(records: Sequence[dict[str, Any]], published: Sequence[dic
         p_values.append(test.p_value if test is not None else math.nan)
         marks.append("≈" if test is not None and math.isfinite(test.p_value) and not test.significant else "")
     frame["Next p"], frame["≈ Next"] = p_values, marks
-    frame.insert(0, "Rank", range(1, len(frame) + 1))
+    ranks = itertools.count(1)
+    rank = pd.Series([next(ranks) if entry else None for entry in frame["_entry"]], index=frame.index, dtype="Int64")
+    frame.insert(0, "Rank", rank)
     return frame[COLUMNS]
+
+
+def rank_text(rank: Any) -> str:
+    """A board's rank as shown: the number, ``n/a`` for a row that is not ranked (a reference row)."""
+    if rank is None or (isinstance(rank, float) and not math.isfinite(rank)) or rank is pd.NA:
+        return "n/a"
+    return str(int(rank))
 
 
 def to_markdown(frame: pd.DataFrame) -> str:
@@ -182,13 +202,15 @@ def to_markdown(frame: pd.DataFrame) -> str:
         COMBINED_COLUMN: 1,
     }
     shown = shown.round(rounding).astype(object)
+    shown["Rank"] = [rank_text(r) for r in frame["Rank"]]
     for name in INTERVAL_COLUMNS:
         pairs = zip(frame[name], frame[name + CI_SUFFIX], strict=True)
-        shown[name] = [with_interval(m, h, interval_digits(name)) for m, h in pairs]
+        shown[name] = [with_interval(m, h, interval_digits(name), SAME_MARK) for m, h in pairs]
         shown = shown.drop(columns=name + CI_SUFFIX)
     # missing: "-" (written here: pandas 3 turns a None put back into an object column into NaN again)
     shown = shown.map(lambda v: "-" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
-    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n"
+    note = _same_note(frame, INTERVAL_COLUMNS, "the model, responsiveness and delay tests")
+    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n" + note
 
 
 def interval_digits(column: str) -> int:
@@ -196,11 +218,36 @@ def interval_digits(column: str) -> int:
     return 3 if column in ("Overall Robustness Score", "Final Score") else 1
 
 
-def with_interval(mean: float, half: float, digits: int) -> str | None:
-    """``"mean ± half"`` at ``digits`` decimals (``"mean"`` without a finite half-width; None without a mean)."""
+#: What a figure without an interval because every seed gave it means (a test that draws nothing from the seed).
+SAME_ON_EVERY_SEED = "the same on every seed: this test draws nothing from the seed"
+#: The mark of such a figure in ``leaderboard.md``, explained below the table.
+SAME_MARK = "†"
+
+
+def same_on_every_seed(mean: Any, half: Any) -> bool:
+    """Whether a mean over seeds with half-width ``half`` is one value every seed gave (a zero width, up to the
+    mean's rounding): the board shows it without an interval. False without a finite mean and width (one seed,
+    a published row)."""
+    finite = [isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in (mean, half)]
+    return all(finite) and half <= 1e-9 * max(1.0, abs(mean))
+
+
+def with_interval(mean: float, half: float, digits: int, mark: str = "") -> str | None:
+    """``"mean ± half"`` at ``digits`` decimals; ``"mean"`` without a finite half-width, and ``"mean" + mark``
+    when every seed gave the same value (`same_on_every_seed`); None without a mean."""
     if mean is None or not math.isfinite(mean):
         return None
+    if same_on_every_seed(mean, half):
+        return f"{mean:.{digits}f}{mark}"
     return f"{mean:.{digits}f}" + (f" ± {half:.{digits}f}" if half is not None and math.isfinite(half) else "")
+
+
+def _same_note(frame: pd.DataFrame, columns: Sequence[str], unseeded: str) -> str:
+    """The footnote of the figures marked `SAME_MARK` (none when no figure is)."""
+    marked = any(same_on_every_seed(m, h) for c in columns
+                 for m, h in zip(frame[c], frame[c + CI_SUFFIX], strict=True))  # fmt: skip
+    return f"\n{SAME_MARK} the same on every seed ({unseeded} draw nothing from the seed): no interval.\n" if marked \
+        else ""  # fmt: skip
 
 
 # -- the cart-pole's board (`workbench.suites.cartpole.protocol`): swing-up time first, then our robustness ---------
@@ -227,23 +274,22 @@ CARTPOLE_COLUMNS = ["Rank", "Controller", "Source", *CARTPOLE_SWINGUP_COLUMNS.va
                     *[c if c != BOUND_COLUMN else CARTPOLE_BOUND_COLUMN for c in PROVENANCE_COLUMNS]]  # fmt: skip
 
 
-def _cartpole_row(record: dict[str, Any]) -> dict[str, Any]:
-    ok = record.get("status") == "ok"
-    swingup = record.get("swingup") or {}
-    row: dict[str, Any] = {"Controller": record["controller"], "Source": record.get("source", "workbench")}
+def _cartpole_row(record: BoardRecord) -> dict[str, Any]:
+    swingup = record.figure("swingup")
+    row: dict[str, Any] = {"Controller": record.controller, "Source": record.source}
     for key, name in CARTPOLE_SWINGUP_COLUMNS.items():
-        row[name] = swingup.get(key, math.nan) if ok else math.nan
-    if ok and "swingup_time" in swingup and swingup["swingup_time"] is None:
+        row[name] = swingup.get(key, math.nan) if record.ok else math.nan
+    if record.ok and "swingup_time" in swingup and swingup["swingup_time"] is None:
         row["Swing-up Time [s]"] = math.inf  # no swing-up within the horizon (the score's inf)
     per_seed = seed_scores(record)
     for key, name in CARTPOLE_ROBUSTNESS_COLUMNS.items():
         scale = 1.0 if key == "overall" else 100.0
         interval = mean_interval([scale * rob[key] for rob in per_seed.values()])
         row[name], row[name + CI_SUFFIX] = interval.mean, interval.half_width
-    return row | _provenance_cells(record, CARTPOLE_BOUND_COLUMN, record.get("bound"), "-")
+    return row | _provenance_cells(record, CARTPOLE_BOUND_COLUMN, "-")
 
 
-def cartpole_leaderboard_frame(records: Sequence[dict[str, Any]]) -> pd.DataFrame:
+def cartpole_leaderboard_frame(records: Sequence[BoardRecord]) -> pd.DataFrame:
     """The cart-pole's board: rows by swing-up time (the paper's score, lower first; no swing-up, ``inf``, after
     every swing-up), then by our overall robustness, then name; failed and skipped rows last with the reason.
     A row with a ``source`` (the time-optimal bound, ``reference``) is ranked among them, before the entries
@@ -268,10 +314,11 @@ def cartpole_markdown(frame: pd.DataFrame) -> str:
     for name in CARTPOLE_ROBUSTNESS_COLUMNS.values():
         digits = 3 if name == "Overall Robustness" else 1
         pairs = zip(frame[name], frame[name + CI_SUFFIX], strict=True)
-        shown[name] = [with_interval(m, h, digits) for m, h in pairs]
+        shown[name] = [with_interval(m, h, digits, SAME_MARK) for m, h in pairs]
         shown = shown.drop(columns=name + CI_SUFFIX)
     shown = shown.map(lambda v: "-" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
-    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n"
+    note = _same_note(frame, list(CARTPOLE_ROBUSTNESS_COLUMNS.values()), "the factors other than the noises")
+    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n" + note
 
 
 # -- the board on a terminal: the key columns of either board, fitted to its width --------------------------------
@@ -281,14 +328,15 @@ _V2_KEY = (("Final", "Final Score", "Final Score" + CI_SUFFIX, 3), ("Perf.", "Re
            ("Comb.", COMBINED_COLUMN, None, 1))  # fmt: skip
 _V2_CAPTION = (
     "Final: mean of Perf. (RealAI score) and Robust. (overall robustness), ± its 95 % interval over the "
-    "seeds; Comb.: our combined-disturbance test [% of runs]; ≈: not significantly better than the next"
+    "seeds (no ±: the same on every seed); Comb.: our combined-disturbance test [% of runs]; ≈: not "
+    "significantly better than the next; n/a: a reference row, not ranked"
 )
 _CARTPOLE_KEY = (("Swing-up [s]", "Swing-up Time [s]", None, 2),
                  ("Robust.", "Overall Robustness", "Overall Robustness" + CI_SUFFIX, 3),
                  ("Tip [m]", "Final Tip Distance [m]", None, 3))  # fmt: skip
 _CARTPOLE_CAPTION = (
     "Swing-up: the paper's swing-up time (none: no swing-up); Robust.: our robustness grid, ± its "
-    "95 % interval over the seeds; Tip: final distance of the pole tip to upright"
+    "95 % interval over the seeds (no ±: the same on every seed); Tip: final distance of the pole tip to upright"
 )
 _V3_KEY = (("Official", "Score official", None, 3),
            ("Seeded (ours)", "Score v3-seeded (ours)", "Score v3-seeded CI", 3),
@@ -325,7 +373,7 @@ def terminal_board(frame: pd.DataFrame, title: str | None = None) -> Table:
     if show_status:
         table.add_column("Status", overflow="fold", ratio=1)
     for i, row in enumerate(frame.to_dict("records")):
-        cells = [str(row["Rank"]), escape(str(row["Controller"])), escape(str(row["Source"]))]
+        cells = [rank_text(row["Rank"]), escape(str(row["Controller"])), escape(str(row["Source"]))]
         for _, column, half, digits in key:
             mean = row.get(column)
             width = row.get(half) if half is not None else None

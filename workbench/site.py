@@ -32,12 +32,17 @@ from workbench.leaderboard import (
     COMBINED_COLUMN,
     INTERVAL_COLUMNS,
     PERFORMANCE_COLUMNS,
+    REFERENCE_SOURCE,
     ROBUSTNESS_COLUMNS,
+    SAME_ON_EVERY_SEED,
     interval_digits,
+    rank_text,
+    same_on_every_seed,
     seed_finals,
     seed_scores,
 )
 from workbench.models.tables import atomic_write
+from workbench.records import BoardRecord
 
 __all__ = ["browse", "format_interval", "format_value", "write_site"]
 
@@ -77,7 +82,6 @@ _FIGURES = {
         ("swingup.gif", "swing-up"),
     ),
 }
-_SAME_ON_EVERY_SEED = "the same on every seed: this test draws nothing from the seed"
 
 
 def _esc(value: Any) -> str:
@@ -115,8 +119,8 @@ def format_interval(column: str, mean: Any, half: Any) -> tuple[str, str]:
     text = format_value(column, mean)
     if not _finite(half):
         return text, ""
-    if half <= 1e-9 * max(1.0, abs(mean)):  # every seed gave the same value (up to the mean's rounding)
-        return text, _SAME_ON_EVERY_SEED
+    if same_on_every_seed(mean, half):
+        return text, SAME_ON_EVERY_SEED
     return f"{text} ± {format_value(column, half)}", "mean ± half-width of the 95 % interval over the seeds"
 
 
@@ -162,6 +166,11 @@ def _cell(column: str, row: pd.Series, system: str, pages: set[str], css: str) -
         return f'<td class="name {css}" data-value="{name}"{title}>{link}</td>'
     if column == "≈ Next":
         return _next_cell(row)
+    if column == "Rank":
+        text = rank_text(value)
+        if text == "n/a":
+            return f'<td class="na {css}" data-value="" title="not ranked: a reference row">n/a</td>'
+        return f'<td{attr} data-value="{text}">{text}</td>'
     if column + CI_SUFFIX in row.index:
         half = row.get(column + CI_SUFFIX, math.nan)
         text, title = format_interval(column, value, half)
@@ -220,6 +229,19 @@ def _cartpole_section(system: str, frame: pd.DataFrame, out: Path, pages: set[st
     )
 
 
+def _records(board: Path) -> list[BoardRecord]:
+    """The records behind a board (its ``records.json``; none without one)."""
+    path = board / "records.json"
+    return [BoardRecord.from_json(r) for r in json.loads(path.read_text())] if path.is_file() else []
+
+
+def _reference_notes(board: Path) -> str:
+    """What the board's reference rows are (each record's ``note``: the v2 limit of the performance score)."""
+    notes = [f"<b>{_esc(r.controller)}</b> (reference, not ranked): {_esc(r.note)}." for r in _records(board)
+             if r.source == REFERENCE_SOURCE and r.note]  # fmt: skip
+    return "".join(f'<p class="note">{note}</p>' for note in notes)
+
+
 def _page(title: str, body: str, depth: int) -> str:
     up = "../" * depth
     return (
@@ -263,7 +285,7 @@ def _one_row_table(columns: Sequence[str], row: pd.Series | dict[str, Any]) -> s
     return f'<table class="leaderboard"><thead><tr>{head}</tr></thead><tbody><tr>{"".join(cells)}</tr></tbody></table>'
 
 
-def _seed_table(record: dict[str, Any], columns: dict[str, str], frame_row: pd.Series | None, v2: bool) -> str:
+def _seed_table(record: BoardRecord, columns: dict[str, str], frame_row: pd.Series | None, v2: bool) -> str:
     """Each seed's robustness under the index's headings (percentages; the overall score and, on the v2 boards,
     the seed's final score as fractions), and the board's mean ± interval below them."""
     seeds = seed_scores(record)
@@ -292,11 +314,11 @@ def _seed_table(record: dict[str, Any], columns: dict[str, str], frame_row: pd.S
             f"</table>{note}")  # fmt: skip
 
 
-def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_row: pd.Series | None) -> str:
+def _controller_page(system: str, record: BoardRecord, folder: Path, frame_row: pd.Series | None) -> str:
     """A controller's page: its figures, the board's figures with the index's headings, rounding and units, each
     seed's robustness, its configuration and what computed it."""
-    name = record["controller"]
-    v2 = "swingup" not in record
+    name = record.controller
+    v2 = "swingup" not in record.figures
     figures = "".join(f'<figure><img src="{f}" alt="{_esc(cap)}"><figcaption>{_esc(cap)}</figcaption></figure>'
                       for f, cap in _FIGURES["v2" if v2 else "cartpole"] if (folder / f).is_file())  # fmt: skip
     row: pd.Series | dict[str, Any] = frame_row if frame_row is not None else {}
@@ -308,22 +330,22 @@ def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_ro
         performance = (
             "<h2>Performance (v2 performance protocol: one noise-free run)</h2>"
             + _one_row_table(list(PERFORMANCE_COLUMNS.values()), row if frame_row is not None else
-                             {n: (record.get("performance") or {}).get(k) for k, n in PERFORMANCE_COLUMNS.items()})
+                             {n: record.figure("performance").get(k) for k, n in PERFORMANCE_COLUMNS.items()})
         )  # fmt: skip
         robustness = "<h2>Robustness per seed (v2 robustness grid, 722 runs a seed)</h2>" + _seed_table(
             record, ROBUSTNESS_COLUMNS, frame_row, v2=True
         )
-        combined = record.get("combined")
+        combined = record.figure("combined")
         if combined:
             robustness += (
                 f"<p>{_esc(COMBINED_COLUMN)}: {100 * combined['success_fraction']:.1f} % of {_esc(combined['runs'])} "
                 "runs end balanced (our combined-disturbance test, not official, not in the final score; "
                 f"<code>workbench robustness --protocol combined</code>, seed {_esc(combined['seed'])}).</p>"
             )
-        bound = ("bound [Nm]", record.get("bound"))
+        bound = ("bound [Nm]", record.bound)
     else:
         summary = ""
-        swingup = record.get("swingup") or {}
+        swingup = record.figure("swingup")
         values = row if frame_row is not None else {n: swingup.get(k) for k, n in CARTPOLE_SWINGUP_COLUMNS.items()}
         performance = "<h2>Swing-up (cartpole-swingup: from hanging at rest, 3 s)</h2>" + _one_row_table(
             list(CARTPOLE_SWINGUP_COLUMNS.values()), values
@@ -331,16 +353,15 @@ def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_ro
         robustness = "<h2>Robustness per seed (our cart-pole grid, 84 runs a seed)</h2>" + _seed_table(
             record, CARTPOLE_ROBUSTNESS_COLUMNS, frame_row, v2=False
         )
-        bound = ("bound [N]", record.get("bound"))
-    config = {"spec": name, bound[0]: bound[1], "protocol": record.get("protocol"),
-              "config hash": record.get("key", "")[:12], **info}  # fmt: skip
-    seeds = record.get("robustness_seeds") or {}
+        bound = ("bound [N]", record.bound)
+    config = {"spec": name, bound[0]: bound[1], "protocol": record.protocol, "config hash": record.key[:12],
+              **info}  # fmt: skip
+    seeds = record.robustness_seeds
     files = [f for f in ("trajectory.csv.gz",) if (folder / f).is_file()]
     files += [f"robustness/seed-{s}.json.gz" for s in sorted(seeds, key=int)
               if (folder / f"robustness/seed-{s}.json.gz").is_file()]  # fmt: skip
     links = " · ".join(f'<a href="{_esc(f)}">{_esc(f)}</a>' for f in files)
-    status = record.get("status")
-    status_line = "" if status == "ok" else f'<p class="failed">{_esc(status)}: {_esc(record.get("error", ""))}</p>'
+    status_line = "" if record.ok else f'<p class="failed">{_esc(record.status)}: {_esc(record.error)}</p>'
     body = (
         f'<p><a href="../../index.html">← all leaderboards</a></p><h1>{_esc(name)} <small>({_esc(system)})</small></h1>'
         f'{description}{status_line}{summary}{performance}{robustness}<div class="figures">{figures}</div>'
@@ -353,14 +374,14 @@ def _controller_page(system: str, record: dict[str, Any], folder: Path, frame_ro
     return _page(f"{name} on the {system}", body, depth=2)
 
 
-def _provenance(record: dict[str, Any]) -> dict[str, str]:
-    prov = record.get("provenance") or {}
+def _provenance(record: BoardRecord) -> dict[str, str]:
+    prov = record.provenance
     commit = prov.get("git_commit", "")
     return {
         "computed at commit": _commit_note(commit),
-        "platform": " | ".join(record.get("platforms") or [prov.get("platform", "")]),
+        "platform": " | ".join(record.platforms or [prov.get("platform", "")]),
         "versions": " ".join(f"{k}={v}" for k, v in sorted((prov.get("versions") or {}).items())),
-        "seeds": " ".join(str(s) for s in record.get("seeds", [])) or "-",
+        "seeds": " ".join(str(s) for s in record.seeds) or "-",
     }
 
 
@@ -381,14 +402,12 @@ def _registry_info(name: str) -> dict[str, str]:
 
 def _pages(out: Path, system: str, frame: pd.DataFrame) -> set[str]:
     """Write a page for each record of ``out/<system>/records.json`` that has a folder; their folder names."""
-    records_path = out / system / "records.json"
-    records = json.loads(records_path.read_text()) if records_path.is_file() else []
     rows = {str(r["Controller"]): r for _, r in frame.iterrows()}
     pages = set()
-    for record in records:
-        folder = out / system / _slug(record["controller"])
+    for record in _records(out / system):
+        folder = out / system / _slug(record.controller)
         if folder.is_dir():
-            page = _controller_page(system, record, folder, rows.get(record["controller"]))
+            page = _controller_page(system, record, folder, rows.get(record.controller))
             atomic_write(folder / "index.html", page)
             pages.add(folder.name)
     return pages
@@ -477,9 +496,9 @@ def _v3_section(folder: str, frame: pd.DataFrame, out: Path) -> str:
     from workbench.suites.v3.protocol import OFFICIAL_SEEDS
 
     system = folder.removesuffix("-v3")
-    records = _records(out, folder)
+    records = _records(out / folder)
     pages = _v3_pages(out, folder, frame, records)
-    seeds = sorted({s for r in records for s in r.get("seeds") or []})
+    seeds = sorted({s for r in records for s in r.seeds})
     shown = f"seeds {_esc(seed_text(seeds))}" if seeds else "no seeded runs"
     figures = "".join(
         f'<figure><img src="{folder}/{page}/timeseries.png" alt="{_esc(page)}: the official-mode run" loading="lazy">'
@@ -500,26 +519,21 @@ def _v3_section(folder: str, frame: pd.DataFrame, out: Path) -> str:
     )
 
 
-def _records(out: Path, folder: str) -> list[dict[str, Any]]:
-    path = out / folder / "records.json"
-    return json.loads(path.read_text()) if path.is_file() else []
-
-
-def _v3_pages(out: Path, folder: str, frame: pd.DataFrame, records: Sequence[dict[str, Any]]) -> set[str]:
+def _v3_pages(out: Path, folder: str, frame: pd.DataFrame, records: Sequence[BoardRecord]) -> set[str]:
     """Write a page for each v3 record that has a folder; their folder names."""
     rows = {str(r["Controller"]): r for _, r in frame.iterrows()}
     pages = set()
     for record in records:
-        entry = out / folder / _slug(record["controller"])
+        entry = out / folder / _slug(record.controller)
         if entry.is_dir():
-            atomic_write(entry / "index.html", _v3_page(folder, record, entry, rows.get(record["controller"])))
+            atomic_write(entry / "index.html", _v3_page(folder, record, entry, rows.get(record.controller)))
             pages.add(entry.name)
     return pages
 
 
-def _v3_seed_rows(record: dict[str, Any], entry: Path) -> list[tuple[int, dict[str, Any]]]:
+def _v3_seed_rows(record: BoardRecord, entry: Path) -> list[tuple[int, dict[str, Any]]]:
     """Each seed's criteria: from ``seeded.json.gz`` when it is there, else the record's scores alone."""
-    seeded = record.get("seeded") or {}
+    seeded = record.figures.get("seeded") or {}
     seeds, scores = list(seeded.get("seeds") or []), list(seeded.get("scores") or [])
     path = entry / "seeded.json.gz"
     if path.is_file():
@@ -529,15 +543,15 @@ def _v3_seed_rows(record: dict[str, Any], entry: Path) -> list[tuple[int, dict[s
     return [(s, {"score": v}) for s, v in zip(seeds, scores, strict=True)]
 
 
-def _v3_page(folder: str, record: dict[str, Any], entry: Path, row: pd.Series | None) -> str:
+def _v3_page(folder: str, record: BoardRecord, entry: Path, row: pd.Series | None) -> str:
     """A v3 entry's page: the official-mode figures, each seed's run and the seeded mean, the plot, its
     configuration and what computed it."""
-    name = record["controller"]
-    official = record.get("official") or {}
+    name = record.controller
+    official = record.figures.get("official") or {}
     info = _registry_info(name)
     description = f'<p class="description">{_esc(info["description"])}</p>' if info.get("description") else ""
-    status = record.get("status")
-    status_line = "" if status == "ok" else f'<p class="failed">{_esc(status)}: {_esc(record.get("error", ""))}</p>'
+    status = record.status
+    status_line = "" if status == "ok" else f'<p class="failed">{_esc(status)}: {_esc(record.error)}</p>'
     head = "<tr><th>score</th><th>uptime [s]</th><th>#swingups</th></tr>"
     main = (
         f'<h2>Official mode (the official rules, legacy schedule)</h2><table class="leaderboard"><thead>{head}'
@@ -566,8 +580,8 @@ def _v3_page(folder: str, record: dict[str, Any], entry: Path, row: pd.Series | 
         if (entry / "timeseries.png").is_file()
         else ""
     )
-    config = {"spec": name, "bound [Nm]": record.get("bound"), "protocol": record.get("protocol"),
-              "config hash": record.get("key", "")[:12], **info}  # fmt: skip
+    config = {"spec": name, "bound [Nm]": record.bound, "protocol": record.protocol,
+              "config hash": record.key[:12], **info}  # fmt: skip
     files = [f for f in ("trajectory-50hz.csv.gz", "seeded.json.gz") if (entry / f).is_file()]
     links = " · ".join(f'<a href="{_esc(f)}">{_esc(f)}</a>' for f in files)
     body = (
@@ -609,7 +623,7 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
         _bar_chart(frame, out / system / "final_scores.png", system)
         sections.append(
             f'<h2 id="{system}">{_esc(system)}</h2>'
-            f"{_table(system, frame, pages, _TABLE_COLUMNS, _MAIN_COLUMNS)}"
+            f"{_table(system, frame, pages, _TABLE_COLUMNS, _MAIN_COLUMNS)}{_reference_notes(out / system)}"
             f'<img src="{system}/final_scores.png" alt="final scores of the {_esc(system)} with intervals">'
         )
     body = (

@@ -23,7 +23,7 @@ import gzip
 import hashlib
 import json
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -55,7 +55,10 @@ if TYPE_CHECKING:
     from workbench.suites.v2.performance import PerformanceResult
     from workbench.trajectory import Trajectory
 
-__all__ = ["COMBINED_SEED", "SUITE", "V2Suite"]
+__all__ = ["COMBINED_SEED", "REFERENCE", "SUITE", "V2Suite"]
+
+#: Name of the reference row: the limit of the RealAI performance score (an estimate from below, not an entry).
+REFERENCE = "performance limit"
 
 #: Seed of the combined-disturbance test on the leaderboard (one seed: a cheap figure beside the v2 ones).
 COMBINED_SEED = 0
@@ -285,27 +288,27 @@ class V2Suite(Suite):
                                      job.key(spec, bound, seed=None, robustness=False, protocol=PROTOCOL_VERSION),
                                      _PERFORMANCE_CODE, work, lambda p: "performance_failure" not in p),
                                 built, cached)  # fmt: skip
-        record: Record = {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION,
-                          "bound": bound, "key": part["key"]}  # fmt: skip
-        record |= {k: part[k] for k in ("performance", "provenance", "dependencies") if k in part}
+        record = Record(controller=spec, system=job.system, protocol=PROTOCOL_VERSION, bound=bound,
+                        key=part["key"], figures={"performance": part["performance"]} if "performance" in part else {},
+                        provenance=part.get("provenance", {}), dependencies=part.get("dependencies"))  # fmt: skip
         if "performance_failure" in part:
-            return record | {"status": "failed", "error": part["performance_failure"], "seeds": []}, True
+            return replace(record, status="failed", error=part["performance_failure"]), True
         per_seed: dict[str, dict[str, float]] = {}
         platforms = {part["provenance"]["platform"]}
+        figures = dict(record.figures)
         if job.robustness:
             per_seed, grid_platforms, computed = self._robustness(spec, built, bound, job, remote, cached)
             combined, computed_c = self._combined(spec, built, bound, job, cached)
             fresh |= computed or computed_c
             platforms |= grid_platforms | {combined["provenance"]["platform"]}
-            record["combined"] = {k: combined[k] for k in ("seed", "runs", "success_fraction")}
+            figures["combined"] = {k: combined[k] for k in ("seed", "runs", "success_fraction")}
         if per_seed and (fresh or not (folder / "robustness.png").is_file()):
             from workbench.plotting import plot_robustness
 
             plot_robustness(load_robustness_runs(folder, job.seeds), folder / "robustness.png",
                             title=f"{spec} on the {job.system}: robustness over {len(per_seed)} seed(s)")  # fmt: skip
-        record |= {"status": "ok", "seeds": [int(s) for s in per_seed], "robustness_seeds": per_seed,
-                   "platforms": sorted(platforms)}  # fmt: skip
-        return record, fresh
+        return replace(record, figures=figures, seeds=tuple(int(s) for s in per_seed), robustness_seeds=per_seed,
+                       platforms=tuple(sorted(platforms))), fresh  # fmt: skip
 
     def _robustness(self, spec: str, built: Built, torque: float, job: CompareJob, remote: Remote, cached: bool
                     ) -> tuple[dict[str, dict[str, float]], set[str], bool]:  # fmt: skip
@@ -341,8 +344,22 @@ class V2Suite(Suite):
         return job.reuse(Part(path, key, _COMBINED_CODE, work), built, cached)
 
     def failed(self, spec: str, bound: float | None, job: CompareJob, status: str, error: str) -> Record:
-        return {"controller": spec, "system": job.system, "protocol": PROTOCOL_VERSION, "bound": bound,
-                "status": status, "error": error}  # fmt: skip
+        return Record(controller=spec, system=job.system, protocol=PROTOCOL_VERSION, bound=bound, status=status,
+                      error=error)  # fmt: skip
+
+    def references(self, job: CompareJob) -> list[tuple[Record, bool | None]]:
+        """The limit of the performance score (`workbench.suites.v2.score_limit.limit_reference_row`: the shipped
+        run's figures, nothing to compute or cache); none on a board under another plant torque than the limit's."""
+        from workbench.suites.v2.score_limit import LIMIT_BOUND, limit_reference_row
+
+        if job.bound is not None and job.bound != LIMIT_BOUND:
+            return []
+        limit = limit_reference_row(job.target)
+        note = f"{limit.how}; made by `{limit.meta['command']}`" if limit.meta.get("command") else limit.how
+        record = Record(controller=REFERENCE, source="reference", system=job.system, protocol=PROTOCOL_VERSION,
+                        bound=LIMIT_BOUND, figures={"performance": {**limit.criteria, "score": limit.score}},
+                        provenance={"platform": limit.meta.get("platform", "")}, note=note)  # fmt: skip
+        return [(record, None)]
 
     def published(self, job: CompareJob) -> tuple[Record, ...]:
         """The official leaderboard's rows; not beside a performance-only board (ranked by their final score,
@@ -357,9 +374,14 @@ class V2Suite(Suite):
         return leaderboard_frame(list(records), published=published)
 
     def markdown(self, frame: pd.DataFrame, job: CompareJob, notes: Sequence[str]) -> str:
-        from workbench.leaderboard import to_markdown
+        from workbench.leaderboard import REFERENCE_SOURCE, to_markdown
 
-        return _markdown_header(job.system, job.seeds if job.robustness else ()) + to_markdown(frame)
+        header = _markdown_header(job.system, job.seeds if job.robustness else ())
+        if (frame["Source"] == REFERENCE_SOURCE).any():
+            from workbench.suites.v2.score_limit import limit_reference_row
+
+            header += _reference_note(limit_reference_row(job.target).meta)
+        return header + to_markdown(frame)
 
     def summary_columns(self) -> tuple[str, ...]:
         return ("Rank", "Controller", "RealAI Score", "Overall Robustness Score", "Final Score", "Combined [%]",
@@ -378,6 +400,20 @@ def _markdown_header(system: str, seeds: Sequence[int]) -> str:
         f"{COMBINED_SEED}) that end balanced, every model parameter in the central quarter of its grid range at "
         "once with small noises, delay, responsiveness and one perturbation profile (`workbench robustness "
         "--protocol combined`). Generated by `workbench compare`; do not edit.\n\n"
+    )
+
+
+def _reference_note(meta: Mapping[str, Any]) -> str:
+    """The paragraph on the reference row: what it is, how it was found, the command that made it."""
+    from workbench.suites.v2.score_limit import LIMIT_BOUND
+
+    command = f" (`{meta['command']}`)" if meta.get("command") else ""
+    return (
+        f"The `reference` row ({REFERENCE}) is not an entry and not ranked: the best RealAI performance score "
+        f"found on this plant under {LIMIT_BOUND:g} Nm, an estimate of its limit from below (direct "
+        f"optimisation of the score, IPOPT on RK4 multiple shooting, best of {meta.get('starts', 'several')} "
+        f"starts{command}, its run replayed through the simulator). Its performance criteria are that run's; it "
+        "has no robustness, final score or combined test.\n\n"
     )
 
 
