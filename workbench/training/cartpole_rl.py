@@ -1,5 +1,5 @@
-"""SAC or TD3 (stable-baselines3) on the cart-pole swing-up, with checkpoints, resume, saved policies at given
-episode counts and evaluations by the protocol's swing-up time.
+"""SAC or TD3 (stable-baselines3) on the cart-pole swing-up, with saved policies at given episode counts and
+evaluations by the protocol's swing-up time: the cart-pole's side of the RL loop `workbench.training.rl`.
 
 One function, `train_rl`, for both algorithms (``RLConfig.algorithm``); the environment is
 `workbench.training.cartpole_env.CartPoleVecEnv` (300 steps of 0.01 s per episode, so episode ``e`` ends at
@@ -19,26 +19,24 @@ Layout of an output directory::
 
 from __future__ import annotations
 
-import json
 import os
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import numpy as np
-
 from workbench.controllers.cartpole_policy import N_OBSERVATIONS
 from workbench.controllers.sac import MLPActor
-from workbench.errors import ConfigError, DataFormatError
+from workbench.models.systems import get_system
+from workbench.training import rl
 from workbench.training.cartpole_env import CartPoleEnvConfig, CartPoleVecEnv
 from workbench.training.cartpole_fitness import evaluate_cartpole_actor
-from workbench.training.runlog import append_row, rewrite_log, save_figure, upgrade_log
-from workbench.training.sb3_zips import actor_from_sb3, custom_objects
+from workbench.training.rl import ALGORITHMS
+from workbench.training.runlog import save_figure
+from workbench.training.sb3_zips import actor_from_sb3, load_sb3
 
 __all__ = ["ALGORITHMS", "EPISODE_STEPS", "RLConfig", "export_rl_actor", "load_rl", "policy_path", "train_rl"]
-
-ALGORITHMS = ("sac", "td3")
 
 #: Transitions per episode (3 s at 0.01 s).
 EPISODE_STEPS = 300
@@ -93,20 +91,9 @@ class RLConfig:
     threads: int = 1
 
     def __post_init__(self) -> None:
-        if self.algorithm not in ALGORITHMS:
-            raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {self.algorithm!r}")
-        for name in ("timesteps", "n_envs", "batch_size", "buffer_size", "gradient_steps", "eval_every",
-                     "checkpoint_every", "threads"):  # fmt: skip
-            if int(getattr(self, name)) < 1:
-                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)!r}")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         object.__setattr__(self, "save_at", tuple(sorted(int(n) for n in self.save_at)))
-        if any(n % self.n_envs for n in self.save_at):
-            raise ConfigError(f"save_at transitions must be multiples of n_envs={self.n_envs}, got {self.save_at}")
-        if not 0.0 < self.gamma <= 1.0:
-            raise ConfigError(f"gamma must be in (0, 1], got {self.gamma!r}")
-        if not (np.isfinite(self.action_noise) and self.action_noise >= 0):
-            raise ConfigError(f"action_noise must be >= 0, got {self.action_noise!r}")
+        rl.check_settings(self)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -117,38 +104,30 @@ class RLConfig:
         return cls(**{**data, "env": env, "net_arch": tuple(data["net_arch"]), "save_at": tuple(data["save_at"])})
 
 
-def _algorithm_class(name: str) -> Any:
-    from stable_baselines3 import SAC, TD3
+def _loop_config(config: RLConfig) -> rl.LoopConfig:
+    """The RL loop's view of a cart-pole run."""
 
-    return {"sac": SAC, "td3": TD3}[name]
+    def make_env(n_envs: int, seed: int) -> CartPoleVecEnv:
+        return CartPoleVecEnv(config.env, n_envs, seed=seed)
+
+    return rl.LoopConfig(
+        algorithm=config.algorithm, system=get_system("cartpole"), make_env=make_env, settings=config,
+        timesteps=config.timesteps, n_envs=config.n_envs, seed=config.seed, learning_rate=config.learning_rate,
+        batch_size=config.batch_size, buffer_size=config.buffer_size, learning_starts=config.learning_starts,
+        gamma=config.gamma, tau=config.tau, net_arch=config.net_arch, gradient_steps=config.gradient_steps,
+        action_noise=config.action_noise, eval_every=config.eval_every, checkpoint_every=config.checkpoint_every,
+        save_at=config.save_at, threads=config.threads,
+    )  # fmt: skip
 
 
 def new_rl_model(config: RLConfig, env: Any) -> Any:
-    """A new SB3 SAC or TD3 model of ``config`` on ``env`` (fused CPU Adam, as `workbench.training.sac`)."""
-    common: dict[str, Any] = {
-        "learning_rate": config.learning_rate, "buffer_size": config.buffer_size,
-        "learning_starts": config.learning_starts, "batch_size": config.batch_size, "tau": config.tau,
-        "gamma": config.gamma, "train_freq": 1, "gradient_steps": config.gradient_steps, "seed": config.seed,
-        "policy_kwargs": {"net_arch": list(config.net_arch), "optimizer_kwargs": {"fused": True}},
-        "device": "cpu", "verbose": 0,
-    }  # fmt: skip
-    if config.algorithm == "td3":
-        from stable_baselines3.common.noise import NormalActionNoise
-
-        common["action_noise"] = NormalActionNoise(np.zeros(1), np.full(1, config.action_noise))
-    return _algorithm_class(config.algorithm)("MlpPolicy", env, **common)
+    """A new SB3 SAC or TD3 model of ``config`` on ``env`` (`workbench.training.rl.new_model`)."""
+    return rl.new_model(_loop_config(config), env)
 
 
 def load_rl(path: str | os.PathLike[str], algorithm: str, *, env: Any = None) -> Any:
     """An SB3 SAC or TD3 zip as a model (to continue training); `DataFormatError` naming a bad file."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataFormatError(f"{path}: no such {algorithm.upper()} zip")
-    try:
-        return _algorithm_class(algorithm).load(path, env=env, device="cpu", custom_objects=custom_objects(path))
-    except Exception as exc:  # SB3 raises many types on a bad zip; all mean "not loadable"
-        raise DataFormatError(f"{path}: not a loadable stable-baselines3 {algorithm.upper()} model "
-                              f"({type(exc).__name__}: {exc})") from exc  # fmt: skip
+    return load_sb3(path, algorithm, env=env)
 
 
 def export_rl_actor(model: Any, config: RLConfig, **provenance: Any) -> MLPActor:
@@ -166,7 +145,7 @@ def policy_path(out: str | os.PathLike[str], transitions: int) -> Path:
 _EVAL_FIELDS = ["transitions", "episodes", "wall_time_s", "swingup_time", "mean_episode_return"]
 
 
-def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
+def _plot_curve(rows: Sequence[Mapping[str, float]], path: Path, title: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -187,30 +166,39 @@ def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
     save_figure(fig, path, dpi=90)
 
 
-def _open_run(config: RLConfig, out: Path, resume: bool, command: str | None) -> None:
-    """Check ``out`` against ``config`` (a new run, or a resumed one of the same settings) and write the config."""
-    cfg_path = out / "config.json"
-    if cfg_path.exists():
-        if not resume:
-            raise ConfigError(
-                f"{out} already holds a training run; pass --resume to continue it or choose another --out"
-            )
-        stored = RLConfig.from_json(json.loads(cfg_path.read_text()))
-        if {**stored.to_json(), "timesteps": 0} != {**config.to_json(), "timesteps": 0}:
-            raise ConfigError(f"{cfg_path} differs from the requested configuration; resume with the same settings")
-    elif resume and out.exists() and any(out.iterdir()):
-        raise ConfigError(f"{out} has no config.json: nothing to resume")
-    (out / "checkpoints").mkdir(parents=True, exist_ok=True)
-    cfg_path.write_text(json.dumps(config.to_json(), indent=1))
-    if command and not (out / "command.txt").exists():
-        (out / "command.txt").write_text(command + "\n")
+class _CartPoleSide:
+    """The cart-pole's side of the RL loop (`workbench.training.rl.SystemSide`): the swing-up time of every
+    evaluation, the policies at the ``save_at`` marks, the curve."""
 
+    fields = _EVAL_FIELDS
 
-def _save_checkpoint(model: Any, ckpt_dir: Path) -> None:
-    model.save(ckpt_dir / ".latest.zip")
-    os.replace(ckpt_dir / ".latest.zip", ckpt_dir / "latest.zip")
-    model.save_replay_buffer(ckpt_dir / ".replay.pkl")
-    os.replace(ckpt_dir / ".replay.pkl", ckpt_dir / "replay.pkl")
+    def __init__(self, config: RLConfig, out: Path, log: Any) -> None:
+        self.config, self.out, self.log = config, out, log
+        self.title = f"{config.algorithm.upper()} cart-pole, seed {config.seed}"
+
+    def start(self, model: Any, *, new: bool) -> None:
+        pass
+
+    def evaluate(self, model: Any, transitions: int) -> dict[str, float]:
+        actor = export_rl_actor(model, self.config, transitions=transitions, episodes=transitions // EPISODE_STEPS)
+        return {"episodes": transitions / EPISODE_STEPS,
+                "swingup_time": evaluate_cartpole_actor(actor, self.config.env.plant)}  # fmt: skip
+
+    def evaluated(self, row: Mapping[str, float], evaluations: Sequence[Mapping[str, float]]) -> None:
+        if self.log is not None:
+            self.log(f"[{time.strftime('%H:%M:%S')}] {self.title}: episode {int(row['transitions']) // EPISODE_STEPS}, "
+                     f"swing-up {row['swingup_time']:.2f} s, mean return {row['mean_episode_return']:.1f}")  # fmt: skip
+        if len(evaluations) % 10 == 0:
+            _plot_curve(evaluations, self.out / "learning_curve.png", self.title)
+
+    def save(self, model: Any, transitions: int) -> None:
+        path = policy_path(self.out, transitions)
+        export_rl_actor(model, self.config, transitions=transitions, episodes=transitions // EPISODE_STEPS).save(path)
+        model.save(path.with_suffix(".zip"))
+
+    def finish(self, model: Any, evaluations: Sequence[Mapping[str, float]], *, trained: bool) -> None:
+        if trained:
+            _plot_curve(evaluations, self.out / "learning_curve.png", self.title)
 
 
 def train_rl(
@@ -222,7 +210,8 @@ def train_rl(
     command: str | None = None,
     log: Any = print,
 ) -> Path:
-    """Train (or continue training) SAC or TD3 on the cart-pole; returns the run directory.
+    """Train (or continue training) SAC or TD3 on the cart-pole (`workbench.training.rl.train`); returns the run
+    directory.
 
     Parameters
     ----------
@@ -244,72 +233,6 @@ def train_rl(
     DataFormatError
         A checkpoint that does not load.
     """
-    import torch
-    from stable_baselines3.common.callbacks import BaseCallback
-
     out = Path(out_dir)
-    _open_run(config, out, resume, command)
-    ckpt_dir, eval_path = out / "checkpoints", out / "evaluations.csv"
-    torch.set_num_threads(config.threads)
-    env = CartPoleVecEnv(config.env, config.n_envs, seed=config.seed)
-    latest = ckpt_dir / "latest.zip"
-    if resume and latest.is_file():
-        model = load_rl(latest, config.algorithm, env=env)
-        model.load_replay_buffer(ckpt_dir / "replay.pkl")
-    else:
-        model = new_rl_model(config, env)
-    evaluations = upgrade_log(eval_path, _EVAL_FIELDS, {})
-    if any(r["transitions"] > model.num_timesteps for r in evaluations):
-        evaluations = rewrite_log(eval_path, _EVAL_FIELDS, [r for r in evaluations
-                                                             if r["transitions"] <= model.num_timesteps])  # fmt: skip
-    started, wall0 = time.monotonic(), (evaluations[-1]["wall_time_s"] if evaluations else 0.0)
-    title = f"{config.algorithm.upper()} cart-pole, seed {config.seed}"
-
-    def evaluate(n: int) -> None:
-        actor = export_rl_actor(model, config, transitions=n, episodes=n // EPISODE_STEPS)
-        returns = [e["r"] for e in model.ep_info_buffer] if model.ep_info_buffer else [np.nan]
-        row = {"transitions": n, "episodes": n / EPISODE_STEPS, "wall_time_s": wall0 + time.monotonic() - started,
-               "swingup_time": evaluate_cartpole_actor(actor, config.env.plant),
-               "mean_episode_return": float(np.mean(returns))}  # fmt: skip
-        append_row(eval_path, _EVAL_FIELDS, row)
-        evaluations.append(row)
-        if log is not None:
-            log(f"[{time.strftime('%H:%M:%S')}] {title}: episode {n // EPISODE_STEPS}, swing-up "
-                f"{row['swingup_time']:.2f} s, mean return {row['mean_episode_return']:.1f}")  # fmt: skip
-
-    def save_policy(n: int) -> None:
-        path = policy_path(out, n)
-        export_rl_actor(model, config, transitions=n, episodes=n // EPISODE_STEPS).save(path)
-        model.save(path.with_suffix(".zip"))
-        _save_checkpoint(model, ckpt_dir)
-
-    class Callback(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            n = model.num_timesteps
-            self.next_eval = (n // config.eval_every + 1) * config.eval_every
-            self.next_ckpt = (n // config.checkpoint_every + 1) * config.checkpoint_every
-            self.saves = [s for s in config.save_at if s > n]
-
-        def _on_step(self) -> bool:
-            n = int(self.num_timesteps)
-            if self.saves and n >= self.saves[0]:
-                save_policy(self.saves.pop(0))
-            elif n >= self.next_ckpt:
-                _save_checkpoint(model, ckpt_dir)
-            if n >= self.next_ckpt:
-                self.next_ckpt = (n // config.checkpoint_every + 1) * config.checkpoint_every
-            if n >= self.next_eval:
-                self.next_eval = (n // config.eval_every + 1) * config.eval_every
-                evaluate(n)
-                if len(evaluations) % 10 == 0:
-                    _plot_curve(evaluations, out / "learning_curve.png", title)
-            return True
-
-    remaining = config.timesteps - model.num_timesteps
-    if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=Callback(), reset_num_timesteps=False,
-                    progress_bar=progress_bar)  # fmt: skip
-        _save_checkpoint(model, ckpt_dir)
-        _plot_curve(evaluations, out / "learning_curve.png", title)
-    return out
+    side = _CartPoleSide(config, out, log)
+    return rl.train(_loop_config(config), side, out, resume=resume, progress_bar=progress_bar, command=command)

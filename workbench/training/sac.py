@@ -1,7 +1,7 @@
-"""SAC training (stable-baselines3) on the batched environment, with checkpoints, resume and model selection
-by the true v2 performance score.
+"""SAC training (stable-baselines3) of the double pendulum on the batched environment, with model selection by
+the true v2 performance score: the double pendulum's side of the RL loop `workbench.training.rl`.
 
-Layout of an output directory::
+Layout of an output directory (checkpoints and resume as `workbench.training.rl`)::
 
     config.json              the SACConfig (a resumed run must match it, apart from the timesteps)
     checkpoints/latest.zip   SB3 model, written every ``checkpoint_every`` transitions
@@ -18,22 +18,24 @@ Layout of an output directory::
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from workbench.controllers.sac import FEATURES, MLPActor, SACController
+from workbench.controllers.sac import MLPActor, SACController
 from workbench.errors import ConfigError, DataFormatError
 from workbench.models.double_pendulum.parameters import as_double_pendulum
+from workbench.models.systems import get_system
+from workbench.training import rl
 from workbench.training.env import DoublePendulumVecEnv, EnvConfig, Randomization, RewardConfig
-from workbench.training.runlog import append_row, read_rows, rewrite_log, save_figure, upgrade_log
-from workbench.training.sb3_zips import actor_from_sb3, load_sac, read_sac_zip
+from workbench.training.runlog import save_figure
+from workbench.training.sb3_zips import actor_from_sb3, read_sac_zip
 
 __all__ = ["SACConfig", "evaluate_actor", "export_actor", "kept_path", "new_model", "train_sac"]
 
@@ -87,17 +89,8 @@ class SACConfig:
     threads: int = 1
 
     def __post_init__(self) -> None:
-        for name in ("timesteps", "n_envs", "batch_size", "buffer_size", "gradient_steps", "eval_every",
-                     "checkpoint_every", "threads"):  # fmt: skip
-            if int(getattr(self, name)) < 1:
-                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)!r}")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
-        if self.features not in FEATURES:
-            raise ConfigError(f"features must be one of {', '.join(FEATURES)}, got {self.features!r}")
-        if not 0.0 < self.gamma <= 1.0:
-            raise ConfigError(f"gamma must be in (0, 1], got {self.gamma!r}")
-        if self.target_entropy is not None and not np.isfinite(self.target_entropy):
-            raise ConfigError(f"target_entropy must be a finite number or None, got {self.target_entropy!r}")
+        rl.check_settings(self)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -111,33 +104,26 @@ class SACConfig:
         return cls(**{**data, "env": EnvConfig(**env), "net_arch": tuple(data["net_arch"])})
 
 
-def _policy_kwargs(config: SACConfig) -> dict[str, Any]:
-    kwargs: dict[str, Any] = {"net_arch": list(config.net_arch)}
-    if config.features != "raw":
-        from workbench.training.features import TrigFeatures
+def _loop_config(config: SACConfig) -> rl.LoopConfig:
+    """The RL loop's view of a double-pendulum SAC run."""
 
-        kwargs["features_extractor_class"] = TrigFeatures
-        kwargs["features_extractor_kwargs"] = {"name": config.features}
-    return kwargs
+    def make_env(n_envs: int, seed: int) -> DoublePendulumVecEnv:
+        return DoublePendulumVecEnv(config.env, n_envs, seed=seed)
+
+    return rl.LoopConfig(
+        algorithm="sac", system=get_system(config.env.system), make_env=make_env, settings=config,
+        timesteps=config.timesteps, n_envs=config.n_envs, seed=config.seed, learning_rate=config.learning_rate,
+        batch_size=config.batch_size, buffer_size=config.buffer_size, learning_starts=config.learning_starts,
+        gamma=config.gamma, tau=config.tau, net_arch=config.net_arch, features=config.features,
+        target_entropy=config.target_entropy, gradient_steps=config.gradient_steps, eval_every=config.eval_every,
+        checkpoint_every=config.checkpoint_every, threads=config.threads,
+    )  # fmt: skip
 
 
 def new_model(config: SACConfig, env: Any, *, fused_adam: bool = True) -> Any:
-    """A new SB3 SAC model of ``config`` on ``env``.
-
-    Actor and critic use the fused CPU Adam (the same update in one kernel per parameter list): 1.14x the
-    transitions per second of a [64, 64] run (`benchmarks/sac_training_speed.py`, which alone passes
-    ``fused_adam=False``).
-    """
-    from stable_baselines3 import SAC
-
-    policy_kwargs = {**_policy_kwargs(config), "optimizer_kwargs": {"fused": fused_adam}}
-    return SAC(
-        "MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
-        learning_starts=config.learning_starts, batch_size=config.batch_size, tau=config.tau,
-        gamma=config.gamma, train_freq=1, gradient_steps=config.gradient_steps, seed=config.seed,
-        target_entropy="auto" if config.target_entropy is None else float(config.target_entropy),
-        policy_kwargs=policy_kwargs, device="cpu", verbose=0,
-    )  # fmt: skip
+    """A new SB3 SAC model of ``config`` on ``env`` (`workbench.training.rl.new_model`; ``fused_adam=False`` only
+    for `benchmarks/sac_training_speed.py`)."""
+    return rl.new_model(_loop_config(config), env, fused_adam=fused_adam)
 
 
 def kept_path(out: str | os.PathLike[str], transitions: int) -> Path:
@@ -207,21 +193,7 @@ def _copy_kept(kept: Path, dest: Path) -> None:
     shutil.copyfile(kept, dest / "actor.npz")
 
 
-def _forget_after(out: Path, transitions: int, evaluations: list[dict[str, float]]) -> list[dict[str, float]]:
-    """A run resumed from a checkpoint evaluates the transitions after it again (SAC does not replay bit for
-    bit): drop the log and selection rows of the lost evaluations (their kept actors get overwritten)."""
-    from workbench.training.selection import selection_fields
-
-    selection = out / "selection.csv"
-    if selection.is_file():
-        rows = read_rows(selection)  # SAC selections are all of the current format
-        rewrite_log(selection, selection_fields("transitions"), [r for r in rows if r["transitions"] <= transitions])
-    return rewrite_log(
-        out / "evaluations.csv", _EVAL_FIELDS, [r for r in evaluations if r["transitions"] <= transitions]
-    )
-
-
-def _plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> None:
+def _plot_curve(rows: Sequence[Mapping[str, float]], path: Path, title: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -270,6 +242,72 @@ def _start_from(model: Any, path: Path, config: SACConfig) -> None:
         raise DataFormatError(f"{path}: cannot start this run from it ({type(exc).__name__}: {exc})") from exc
 
 
+class _DoublePendulumSide:
+    """The double pendulum's side of the RL loop (`workbench.training.rl.SystemSide`): the v2 score and the hold
+    diagnostic of every evaluation, the kept actors, the best ones, the curve, the start from another run."""
+
+    fields = _EVAL_FIELDS
+
+    def __init__(self, config: SACConfig, out: Path, *, resume: bool, init_from: Path | None) -> None:
+        self.config, self.out, self.resume, self.init_from = config, out, resume, init_from
+        self.best_dir = out / "best"
+        self.best: float | None = None  # the best score and hold time so far (from the log at the 1st evaluation)
+        self.best_hold = -1.0
+        self.started, self.start_steps = time.monotonic(), 0
+
+    def start(self, model: Any, *, new: bool) -> None:
+        self.best_dir.mkdir(parents=True, exist_ok=True)
+        self.started, self.start_steps = time.monotonic(), int(model.num_timesteps)
+        if not new:
+            return
+        init_from, record = self.init_from, self.out / "init_from.txt"
+        if init_from is None and self.resume and record.is_file():  # stopped before its 1st checkpoint
+            init_from = Path(record.read_text().strip())
+        if init_from is not None:
+            _start_from(model, init_from, self.config)
+            record.write_text(f"{init_from}\n")
+
+    def evaluate(self, model: Any, transitions: int) -> dict[str, float]:
+        actor = export_actor(model, self.config, transitions=transitions)
+        kept = kept_path(self.out, transitions)
+        kept.parent.mkdir(exist_ok=True)
+        model.save(kept.with_suffix(".zip"))
+        actor.save(kept)
+        system = self.config.env.system
+        return {**evaluate_actor(actor, system), **hold_diagnostic(actor, system)}
+
+    def evaluated(self, row: Mapping[str, float], evaluations: Sequence[Mapping[str, float]]) -> None:
+        if self.best is None:  # the run's log before this evaluation (a resumed run's, after its checkpoint)
+            self.best = max((r["score"] for r in evaluations[:-1]), default=-1.0)
+            self.best_hold = max((r["hold_time"] for r in evaluations[:-1] if np.isfinite(r["hold_time"])),
+                                 default=-1.0)  # fmt: skip
+        n = int(row["transitions"])
+        rate = (n - self.start_steps) / max(time.monotonic() - self.started, 1e-9)
+        print(f"[{time.strftime('%H:%M:%S')}] {n} transitions ({rate:.0f}/s): v2 score {row['score']:.4f} "
+              f"(success {row['success']}, swing-up {row['swingup_time']:.3f} s), mean episode return "
+              f"{row['mean_episode_return']:.1f}, held from near the upright {row['hold_time']:.2f} s "
+              f"({row['hold_fraction']:.0%} the whole 4 s), best {max(self.best, row['score']):.4f}",
+              flush=True)  # fmt: skip
+        _plot_curve(evaluations, self.out / "learning_curve.png", f"SAC {self.config.env.system}")
+        kept = kept_path(self.out, n)
+        if row["score"] > self.best:
+            self.best = row["score"]
+            _copy_kept(kept, self.best_dir)
+        # the best stabiliser so far (the latest of equals), e.g. to start a run from
+        if row["hold_time"] >= self.best_hold:
+            self.best_hold = row["hold_time"]
+            (self.out / "best_hold").mkdir(exist_ok=True)
+            _copy_kept(kept, self.out / "best_hold")
+
+    def save(self, model: Any, transitions: int) -> None:
+        """Never called: a double-pendulum run keeps the actor of every evaluation instead of ``save_at`` marks."""
+
+    def finish(self, model: Any, evaluations: Sequence[Mapping[str, float]], *, trained: bool) -> None:
+        if not (self.best_dir / "actor.npz").exists():  # no evaluation reached yet: export the final policy
+            export_actor(model, self.config, transitions=int(model.num_timesteps)).save(self.best_dir / "actor.npz")
+            model.save(self.best_dir / "model.zip")
+
+
 def train_sac(
     config: SACConfig,
     out_dir: str | os.PathLike[str],
@@ -279,7 +317,8 @@ def train_sac(
     command: str | None = None,
     init_from: str | os.PathLike[str] | None = None,
 ) -> Path:
-    """Train (or continue training) SAC; returns the path of the best actor (``best/actor.npz``).
+    """Train (or continue training) SAC (`workbench.training.rl.train`); returns the path of the best actor
+    (``best/actor.npz``).
 
     Parameters
     ----------
@@ -297,112 +336,16 @@ def train_sac(
     DataFormatError
         ``init_from`` is missing, unreadable or of another network.
     """
-    import torch
-    from stable_baselines3.common.callbacks import BaseCallback
-
     out = Path(out_dir)
-    ckpt_dir, best_dir = out / "checkpoints", out / "best"
-    latest, replay = ckpt_dir / "latest.zip", ckpt_dir / "replay.pkl"
-    cfg_path, eval_path = out / "config.json", out / "evaluations.csv"
-    if cfg_path.exists():
-        stored = SACConfig.from_json(json.loads(cfg_path.read_text()))
+    if init_from is not None and (resume or (out / "config.json").exists()):
         if not resume:
             raise ConfigError(
                 f"{out} already holds a training run; pass --resume to continue it or choose another --out"
             )
-        if {**stored.to_json(), "timesteps": 0} != {**config.to_json(), "timesteps": 0}:
-            raise ConfigError(f"{cfg_path} differs from the requested configuration; resume with the same settings")
-    elif resume and out.exists() and any(out.iterdir()):
-        raise ConfigError(f"{out} has no config.json: nothing to resume")
-    if init_from is not None and (resume or cfg_path.exists()):
         raise ConfigError("--init-from starts a new run; a resumed run continues from its own checkpoint")
     if init_from is not None and not Path(init_from).is_file():
         raise DataFormatError(f"{init_from}: no such SAC checkpoint")
-    out.mkdir(parents=True, exist_ok=True)
-    ckpt_dir.mkdir(exist_ok=True)
-    best_dir.mkdir(exist_ok=True)
-    torch.set_num_threads(config.threads)
-
-    env = DoublePendulumVecEnv(config.env, config.n_envs, seed=config.seed)
-    if resume and latest.is_file():
-        model = load_sac(latest, env=env)
-        if replay.is_file():
-            model.load_replay_buffer(replay)
-        else:  # a checkpoint without its buffer (e.g. from git): refill before the next gradient step
-            model.learning_starts = model.num_timesteps + config.learning_starts
-    else:
-        model = new_model(config, env)
-        if init_from is None and resume and (out / "init_from.txt").is_file():  # stopped before its 1st checkpoint
-            init_from = (out / "init_from.txt").read_text().strip()
-        if init_from is not None:
-            _start_from(model, Path(init_from), config)
-            (out / "init_from.txt").write_text(f"{init_from}\n")
-    cfg_path.write_text(json.dumps(config.to_json(), indent=1))  # only once the model stands
-    if command and not (out / "command.txt").exists():  # the command that started the run, for its README
-        (out / "command.txt").write_text(command + "\n")
-    evaluations = upgrade_log(eval_path, _EVAL_FIELDS, {})
-    if any(r["transitions"] > model.num_timesteps for r in evaluations):  # evaluated after the checkpoint
-        evaluations = _forget_after(out, model.num_timesteps, evaluations)
-    best = max((r["score"] for r in evaluations), default=-1.0)
-    best_hold = max((r["hold_time"] for r in evaluations if np.isfinite(r["hold_time"])), default=-1.0)
-    started = time.monotonic()
-    start_steps = model.num_timesteps
-    wall_offset = evaluations[-1]["wall_time_s"] if evaluations else 0.0
-
-    class Checkpoints(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.next_eval = (model.num_timesteps // config.eval_every + 1) * config.eval_every
-            self.next_ckpt = (model.num_timesteps // config.checkpoint_every + 1) * config.checkpoint_every
-
-        def _on_step(self) -> bool:
-            nonlocal best, best_hold
-            n = self.num_timesteps
-            if n >= self.next_ckpt:
-                self.next_ckpt += config.checkpoint_every
-                self.model.save(ckpt_dir / ".latest.zip")
-                os.replace(ckpt_dir / ".latest.zip", latest)
-                model.save_replay_buffer(ckpt_dir / ".replay.pkl")
-                os.replace(ckpt_dir / ".replay.pkl", replay)
-            if n >= self.next_eval:
-                self.next_eval += config.eval_every
-                actor = export_actor(self.model, config, transitions=int(n))
-                kept = kept_path(out, int(n))
-                kept.parent.mkdir(exist_ok=True)
-                self.model.save(kept.with_suffix(".zip"))
-                actor.save(kept)
-                crit = evaluate_actor(actor, config.env.system)
-                returns = [e["r"] for e in self.model.ep_info_buffer] if self.model.ep_info_buffer else [np.nan]
-                row = {"transitions": n, "wall_time_s": wall_offset + time.monotonic() - started, **crit,
-                       "mean_episode_return": float(np.mean(returns)),
-                       **hold_diagnostic(actor, config.env.system)}  # fmt: skip
-                append_row(eval_path, _EVAL_FIELDS, row)
-                evaluations.append({k: float(row[k]) for k in _EVAL_FIELDS})
-                rate = (n - start_steps) / max(time.monotonic() - started, 1e-9)
-                print(f"[{time.strftime('%H:%M:%S')}] {n} transitions ({rate:.0f}/s): v2 score {crit['score']:.4f} "
-                      f"(success {crit['success']}, swing-up {crit['swingup_time']:.3f} s), mean episode return "
-                      f"{row['mean_episode_return']:.1f}, held from near the upright {row['hold_time']:.2f} s "
-                      f"({row['hold_fraction']:.0%} the whole 4 s), best {max(best, crit['score']):.4f}",
-                      flush=True)  # fmt: skip
-                _plot_curve(evaluations, out / "learning_curve.png", f"SAC {config.env.system}")
-                if crit["score"] > best:
-                    best = crit["score"]
-                    _copy_kept(kept, best_dir)
-                # the best stabiliser so far (the latest of equals), e.g. to start a run from
-                if row["hold_time"] >= best_hold:
-                    best_hold = row["hold_time"]
-                    (out / "best_hold").mkdir(exist_ok=True)
-                    _copy_kept(kept, out / "best_hold")
-            return True
-
-    remaining = config.timesteps - model.num_timesteps
-    if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=Checkpoints(), reset_num_timesteps=False,
-                    progress_bar=progress_bar)  # fmt: skip
-    model.save(latest)
-    model.save_replay_buffer(replay)
-    if not (best_dir / "actor.npz").exists():  # no evaluation reached yet: export the final policy
-        actor = export_actor(model, config, transitions=int(model.num_timesteps))
-        actor.save(best_dir / "actor.npz")
-        model.save(best_dir / "model.zip")
-    return best_dir / "actor.npz"
+    start = None if init_from is None else Path(init_from)
+    side = _DoublePendulumSide(config, out, resume=resume, init_from=start)
+    rl.train(_loop_config(config), side, out, resume=resume, progress_bar=progress_bar, command=command)
+    return out / "best" / "actor.npz"

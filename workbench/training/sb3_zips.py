@@ -34,7 +34,7 @@ from typing import Any
 from workbench.controllers.sac import MLPActor
 from workbench.errors import DataFormatError
 
-__all__ = ["RENAMED_MODULES", "actor_from_sb3", "custom_objects", "load_sac", "read_sac_zip"]
+__all__ = ["RENAMED_MODULES", "actor_from_sb3", "custom_objects", "load_sac", "load_sb3", "read_sac_zip"]
 
 #: Module paths that zips saved by earlier versions of the workbench name, and where those classes live now.
 RENAMED_MODULES = {"controllers.sb3_features": "workbench.training.features"}
@@ -66,25 +66,32 @@ def custom_objects(path: str | os.PathLike[str]) -> dict[str, Any]:
     return objects
 
 
-def load_sac(path: str | os.PathLike[str], *, env: Any = None) -> Any:
-    """``stable_baselines3.SAC.load(path, env, device="cpu")`` with `custom_objects`.
+def load_sb3(path: str | os.PathLike[str], algorithm: str = "sac", *, env: Any = None) -> Any:
+    """``stable_baselines3.SAC.load(path, env, device="cpu")`` (or ``TD3.load``) with `custom_objects`.
 
     Raises
     ------
     DataFormatError
-        ``path`` is missing or not a loadable SB3 SAC zip (the message names the file).
+        ``path`` is missing or not a loadable SB3 zip of ``algorithm`` (the message names the file).
     """
-    from stable_baselines3 import SAC
+    from stable_baselines3 import SAC, TD3
 
     path = Path(path)
+    name = algorithm.upper()
     if not path.is_file():
-        raise DataFormatError(f"{path}: no such SAC zip")
+        raise DataFormatError(f"{path}: no such {name} zip")
     try:
-        return SAC.load(path, env=env, device="cpu", custom_objects=custom_objects(path))
+        algorithm_class: Any = {"sac": SAC, "td3": TD3}[algorithm]
+        return algorithm_class.load(path, env=env, device="cpu", custom_objects=custom_objects(path))
     except Exception as exc:  # SB3 raises many types on a bad zip; all mean "not loadable"
         raise DataFormatError(
-            f"{path}: not a loadable stable-baselines3 SAC model ({type(exc).__name__}: {exc})"
+            f"{path}: not a loadable stable-baselines3 {name} model ({type(exc).__name__}: {exc})"
         ) from exc
+
+
+def load_sac(path: str | os.PathLike[str], *, env: Any = None) -> Any:
+    """`load_sb3` of a SAC zip."""
+    return load_sb3(path, "sac", env=env)
 
 
 def read_sac_zip(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
