@@ -110,14 +110,7 @@ def _loop_config(config: RLConfig) -> rl.LoopConfig:
     def make_env(n_envs: int, seed: int) -> CartPoleVecEnv:
         return CartPoleVecEnv(config.env, n_envs, seed=seed)
 
-    return rl.LoopConfig(
-        algorithm=config.algorithm, system=get_system("cartpole"), make_env=make_env, settings=config,
-        timesteps=config.timesteps, n_envs=config.n_envs, seed=config.seed, learning_rate=config.learning_rate,
-        batch_size=config.batch_size, buffer_size=config.buffer_size, learning_starts=config.learning_starts,
-        gamma=config.gamma, tau=config.tau, net_arch=config.net_arch, gradient_steps=config.gradient_steps,
-        action_noise=config.action_noise, eval_every=config.eval_every, checkpoint_every=config.checkpoint_every,
-        save_at=config.save_at, threads=config.threads,
-    )  # fmt: skip
+    return rl.LoopConfig.of(config, system=get_system("cartpole"), make_env=make_env)
 
 
 def new_rl_model(config: RLConfig, env: Any) -> Any:

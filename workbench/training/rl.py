@@ -25,7 +25,7 @@ import json
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Literal, Protocol
 
@@ -151,6 +151,16 @@ class LoopConfig:
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
         object.__setattr__(self, "save_at", tuple(sorted(int(n) for n in self.save_at)))
         check_settings(self)
+
+    @classmethod
+    def of(cls, settings: RunSettings, *, system: System, make_env: Callable[[int, int], Any]) -> LoopConfig:
+        """The loop's view of a system's run ``settings``: its attributes of this class's names (the SB3 settings
+        and cadences; the defaults for those it lacks, e.g. ``algorithm`` "sac")."""
+        own = {"system", "make_env", "settings"}
+        shared = {
+            f.name: getattr(settings, f.name) for f in fields(cls) if f.name not in own and hasattr(settings, f.name)
+        }
+        return cls(system=system, make_env=make_env, settings=settings, **shared)
 
 
 def _algorithm_class(name: str) -> Any:

@@ -110,14 +110,7 @@ def _loop_config(config: SACConfig) -> rl.LoopConfig:
     def make_env(n_envs: int, seed: int) -> DoublePendulumVecEnv:
         return DoublePendulumVecEnv(config.env, n_envs, seed=seed)
 
-    return rl.LoopConfig(
-        algorithm="sac", system=get_system(config.env.system), make_env=make_env, settings=config,
-        timesteps=config.timesteps, n_envs=config.n_envs, seed=config.seed, learning_rate=config.learning_rate,
-        batch_size=config.batch_size, buffer_size=config.buffer_size, learning_starts=config.learning_starts,
-        gamma=config.gamma, tau=config.tau, net_arch=config.net_arch, features=config.features,
-        target_entropy=config.target_entropy, gradient_steps=config.gradient_steps, eval_every=config.eval_every,
-        checkpoint_every=config.checkpoint_every, threads=config.threads,
-    )  # fmt: skip
+    return rl.LoopConfig.of(config, system=get_system(config.env.system), make_env=make_env)
 
 
 def new_model(config: SACConfig, env: Any, *, fused_adam: bool = True) -> Any:
