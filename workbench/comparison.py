@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 from workbench import registry
 from workbench.distributed import RayBackend, ray_session
 from workbench.errors import ConfigError
-from workbench.models.systems import System, get_system
+from workbench.models.systems import System
 from workbench.models.tables import atomic_write
 from workbench.registry import slug
 from workbench.site import write_site
@@ -167,12 +167,12 @@ def _entries(suite: Suite, named: dict[str, ControllerSource], job: CompareJob, 
 
 
 def compare(
-    system: str | System,
+    system: System,
     specs: Sequence[ControllerSource],
     *,
     out: str | os.PathLike[str] = "reports",
     seeds: Sequence[int] = (0,),
-    plant_torque: float | None = None,
+    bound: float | None = None,
     robustness: bool = True,
     force: bool = False,
     progress: Progress | None = None,
@@ -185,16 +185,16 @@ def compare(
 
     Parameters
     ----------
-    system : str or System
+    system : System
         The system (its suite: `workbench.suites.base.suite_of`).
     specs : sequence of str, controller objects or factories
         Specs are cached (see the module docstring); an object or a factory has no key to find it by next
         time, so it is computed on every call and its record is not cached.
     seeds : sequence of int
         Seeds of the robustness protocol; each is cached on its own, so adding seeds computes only the new ones.
-    plant_torque : float, optional
+    bound : float, optional
         The control bound of every entry (the double pendulum's plant torque [Nm], the cart-pole's force bound
-        [N]); None: each entry's own (`workbench.registry.plant_torque`) or the system's.
+        [N]); None: each entry's own (`workbench.registry.bound_of`) or the system's.
     robustness : bool
         Run the suite's robustness protocols under ``seeds``; False: the performance protocol only.
     progress : callable, optional
@@ -211,7 +211,7 @@ def compare(
         One of the system's suites by its short name (``"v3"``: the ICRA 2025 protocol of the acrobot and the
         pendubot); its board goes to ``out/<system>-<suite>/``. None: the system's own suite, ``out/<system>/``.
     """
-    target = get_system(system)
+    target = system
     chosen = suite_of(target, suite)
     if not specs:
         raise ConfigError("compare needs at least one controller")
@@ -219,7 +219,7 @@ def compare(
     if robustness and not seeds:
         raise ConfigError("compare with robustness needs at least one seed")
     base = board_folder(Path(out), target, chosen)
-    job = CompareJob(target, seeds, plant_torque, robustness, base, Path(out), force, progress, animations,
+    job = CompareJob(target, seeds, bound, robustness, base, Path(out), force, progress, animations,
                      published)  # fmt: skip
     chosen.check_compare(job, ray)
     named = named_sources(specs)

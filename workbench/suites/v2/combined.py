@@ -22,7 +22,7 @@ import numpy as np
 
 from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.systems import COMBINED, actuated_joint, check_system, get_system
+from workbench.models.systems import COMBINED, DOUBLE_PENDULUM, System
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.results import ResultView, run_counts
 from workbench.scores import final_state_success
@@ -163,9 +163,9 @@ class _Conditions:
     perturbation: PerturbationProfile
 
 
-def _draw(system: str, seed: int, i: int, config: CombinedConfig, plant_torque: float) -> _Conditions:
+def _draw(system: System, seed: int, i: int, config: CombinedConfig, bound: float) -> _Conditions:
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(CONDITIONS_KEY, i)))
-    nominal = v2_parameters(system, plant_torque)
+    nominal = v2_parameters(system.name, bound)
     drawn = {}
     for name in MODEL_TESTS:  # drawn in the grid's order, applied in _APPLY_ORDER
         values = model_parameter_values(name, nominal)
@@ -190,17 +190,17 @@ def _draw(system: str, seed: int, i: int, config: CombinedConfig, plant_torque: 
     )
 
 
-def combined_runs(system: str, *, seed: int = 0, config: CombinedConfig | None = None, plant_torque: float = 6.0
+def combined_runs(system: System, *, seed: int = 0, config: CombinedConfig | None = None, bound: float = 6.0
                   ) -> list[tuple[_Conditions, Scenario]]:  # fmt: skip
     """The drawn conditions of every run and its scenario (robustness plant: actuation selection matrix)."""
-    get_system(system).require_protocol(COMBINED)
-    system = check_system(system)
+    system.require_protocol(COMBINED)
+    system.require_model(DOUBLE_PENDULUM)
     config = config if config is not None else CombinedConfig()
     dt = SimulationConfig().dt
-    active = actuated_joint(system)
+    (active,) = system.actuated
     out = []
     for i in range(config.runs):
-        c = _draw(system, seed, i, config, plant_torque)
+        c = _draw(system, seed, i, config, bound)
         torque_noise = [0.0, 0.0]
         torque_noise[active] = c.torque_noise
         dist = Disturbances(
@@ -217,11 +217,11 @@ def combined_runs(system: str, *, seed: int = 0, config: CombinedConfig | None =
 
 def run_combined(
     controller: Any,
-    system: str,
+    system: System,
     *,
     seed: int = 0,
     config: CombinedConfig | None = None,
-    plant_torque: float = 6.0,
+    bound: float = 6.0,
     progress: Callable[[int, int], None] | None = None,
     backend: str = "auto",
 ) -> CombinedResult:
@@ -231,22 +231,23 @@ def run_combined(
     ----------
     controller : object
         Batch or scalar controller (see `workbench.simulator.simulate`).
-    system : {"acrobot", "pendubot"}
+    system : System
+        The acrobot or the pendubot.
     seed : int
         Seed of the conditions, the perturbation profiles and the noise.
     config : CombinedConfig, optional
         Default: 200 runs, a quarter of the grid's model ranges, velocity noise 0-0.1 rad/s, torque noise
         0-0.2 Nm, delay 0-3 steps (0-6 ms), responsiveness 0.9-1.1, one v2 perturbation profile per run.
-    plant_torque : float
+    bound : float
         Plant torque limit on the actuated joint [Nm].
     progress : callable, optional
         ``progress(steps_done, n_steps)``.
     backend : {"auto", "c", "casadi"}
         The plant step's evaluation (see `workbench.simulator.simulate`).
     """
-    system = check_system(system)
+    system.require_model(DOUBLE_PENDULUM)
     config = config if config is not None else CombinedConfig()
-    drawn = combined_runs(system, seed=seed, config=config, plant_torque=plant_torque)
+    drawn = combined_runs(system, seed=seed, config=config, bound=bound)
     rollouts = simulate(controller, [s for _, s in drawn], config=SimulationConfig(), seed=seed, progress=progress,
                         backend=backend, seed_keys=[NOISE_KEY_OFFSET + i for i in range(len(drawn))])  # type: ignore[arg-type]  # fmt: skip
     ok = final_state_success(rollouts.x_final) & np.array([f is None for f in rollouts.failures])
@@ -264,5 +265,5 @@ def run_combined(
         )
         for i, (c, _) in enumerate(drawn)
     )
-    return CombinedResult(system=system, seed=seed, config=config, runs=runs,
+    return CombinedResult(system=system.name, seed=seed, config=config, runs=runs,
                           perturbations=tuple(c.perturbation for c, _ in drawn))  # fmt: skip

@@ -15,7 +15,7 @@ import numpy as np
 
 from workbench.models.double_pendulum.parameters import DoublePendulumParameters, v2_parameters
 from workbench.models.errors import ConfigError
-from workbench.models.systems import AI_OLYMPICS_V2, get_system
+from workbench.models.systems import AI_OLYMPICS_V2, System
 from workbench.perturbations import PerturbationProfile, random_profile
 from workbench.results import ResultView, run_counts
 from workbench.scores import RobustnessScores, final_state_success, free_cost
@@ -106,11 +106,11 @@ class GridRun:
 
 
 def grid_scenarios(
-    system: str, *, perturbations: Sequence[PerturbationProfile], plant_torque: float = 6.0
+    system: System, *, perturbations: Sequence[PerturbationProfile], bound: float = 6.0
 ) -> list[GridRun]:
     """The 722 runs of the grid, in the protocol's order (model, noises, responsiveness, delay, perturbations)."""
-    nominal = v2_parameters(system, plant_torque)
-    (active,) = get_system(system).actuated
+    nominal = v2_parameters(system.name, bound)
+    (active,) = system.actuated
     runs: list[GridRun] = []
 
     def add(test: str, parameter: str, value: float, rep: int, plant: DoublePendulumParameters, **dist: Any) -> None:
@@ -235,11 +235,11 @@ def sub_scores(runs: Sequence[RunResult]) -> RobustnessScores:
 
 def run_robustness(
     controller: Any,
-    system: str,
+    system: System,
     *,
     seed: int = 0,
     perturbations: Sequence[PerturbationProfile] | None = None,
-    plant_torque: float = 6.0,
+    bound: float = 6.0,
     tests: Sequence[str] = TESTS,
     progress: Callable[[str, int, int], None] | None = None,
     backend: str = "auto",
@@ -250,24 +250,24 @@ def run_robustness(
     ----------
     controller : object
         Batch or scalar controller (see `workbench.simulator.simulate`).
-    system : {"acrobot", "pendubot"}
+    system : System
+        The acrobot or the pendubot.
     seed : int
         Seed of the noise and, unless ``perturbations`` is given, of the perturbation profiles. The rollout
         of grid run ``i`` (in protocol order) draws from ``SeedSequence(seed, spawn_key=(i, stream))``.
     perturbations : sequence of 50 PerturbationProfile, optional
         Replay given profiles (e.g. the published ones) instead of drawing them.
-    plant_torque : float
+    bound : float
         Plant torque limit on the actuated joint [Nm] (6; the published EvolSAC runs used 3, spec 1.5).
     tests : sequence of str
         Subset of `TESTS` to run (all by default; sub-scores of skipped tests are NaN).
     progress : callable, optional
         ``progress(test, steps_done, n_steps)`` during each test's batch.
     """
-    system = get_system(system).name
-    get_system(system).require_protocol(AI_OLYMPICS_V2)
+    system.require_protocol(AI_OLYMPICS_V2)
     check_tests(tests)
     profiles = list(perturbations) if perturbations is not None else perturbation_profiles(seed)
-    runs = grid_scenarios(system, perturbations=profiles, plant_torque=plant_torque)
+    runs = grid_scenarios(system, perturbations=profiles, bound=bound)
     results: list[RunResult] = []
     for test in TESTS:
         if test not in tests:
@@ -275,7 +275,7 @@ def run_robustness(
         positions = [i for i, r in enumerate(runs) if r.test == test]
         report = (lambda done, total, _t=test: progress(_t, done, total)) if progress else None
         results += evaluate_runs(controller, runs, positions, seed=seed, progress=report, backend=backend)
-    return assemble(system, seed, results, profiles)
+    return assemble(system.name, seed, results, profiles)
 
 
 def check_tests(tests: Sequence[str]) -> None:
