@@ -8,11 +8,14 @@ sample).
 
 Layout of an entry under ``out/<system>/`` (written by `workbench.comparison.compare`)::
 
-    <controller>/trajectory.csv.gz         the official-mode run (30 000 rows, the official CSV format, gzip)
-    <controller>/timeseries.png
+    <controller>/trajectory-50hz.csv.gz    the official-mode run thinned for its plot: every 10th step (50 Hz,
+                                           3 000 rows), rounded to 1e-4, the official columns (gzip, about 45 KB)
+    <controller>/timeseries.png            its plot (64 colours, about 25 KB)
     <controller>/seeded.json.gz            every seeded run: criteria, schedule and reset windows
     cache/<controller>.json                the official-mode part and its key
     cache/<controller>/v3-seeded.json      the seeded part (the compare's seeds) and its key
+
+The full run is not kept (`workbench.suites.v3.artefacts` says why and how to recompute it).
 
 The board (`v3_board`): rank (by the official-mode score), controller, source (``published`` or ``workbench``),
 official-mode uptime [s], score and #swingups, and the seeded mean score with its 95 % Student t interval over
@@ -35,6 +38,7 @@ from workbench.models.tables import atomic_write
 from workbench.record_cache import Built
 from workbench.registry import slug
 from workbench.suites.base import CompareJob, Part, Record, Remote, Suite, seed_text
+from workbench.suites.v3.artefacts import TRAJECTORY_FILE
 from workbench.suites.v3.protocol import OFFICIAL_SEEDS, PROTOCOL_VERSION, SEEDED_PROTOCOL
 
 if TYPE_CHECKING:
@@ -47,7 +51,12 @@ if TYPE_CHECKING:
 
 __all__ = ["SUITE", "V3Suite", "v3_board"]
 
-_OFFICIAL_CODE = ("workbench.suites.v3.protocol", "workbench.trajectory", "workbench.plotting")
+_OFFICIAL_CODE = (
+    "workbench.suites.v3.protocol",
+    "workbench.suites.v3.artefacts",
+    "workbench.trajectory",
+    "workbench.plotting",
+)
 _SEEDED_CODE = ("workbench.suites.v3.protocol",)
 Report = Callable[[str, int, int], None] | None
 
@@ -57,14 +66,13 @@ COLUMNS = ("Rank", "Controller", "Source", "Uptime official [s]", "Score officia
 
 
 def _official_part(built: Built, spec: str, system: System, folder: Path, report: Report) -> dict[str, Any]:
-    from workbench.plotting import plot_trajectory
+    from workbench.suites.v3.artefacts import write_compact_plot, write_thinned_csv
     from workbench.suites.v3.protocol import run_official
-    from workbench.trajectory import write_trajectory_csv
 
     run = run_official(built.get(), system, progress=(lambda d, t: report("v3 official", d, t)) if report else None)
-    write_trajectory_csv(run.trajectory, folder / "trajectory.csv.gz")
+    write_thinned_csv(run.trajectory, folder / TRAJECTORY_FILE)
     title = f"{spec} on the {system.name} ({PROTOCOL_VERSION})"
-    plot_trajectory(run.trajectory, folder / "timeseries.png", title=title)
+    write_compact_plot(run.trajectory, folder / "timeseries.png", title)
     part: dict[str, Any] = {"official": run.as_dict()}
     if run.trajectory.failure is not None:
         part["official_failure"] = run.trajectory.failure
