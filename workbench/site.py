@@ -15,7 +15,7 @@ import html
 import http.server
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -196,19 +196,27 @@ def _table(system: str, frame: pd.DataFrame, pages: set[str], columns: Sequence[
         return "more" if c not in main else ""
 
     head = "".join(f'<th class="{"name " if c in _TEXT_COLUMNS else ""}{css(c)}">{_esc(c)}</th>' for c in columns)
+    return _table_shell(system, frame, head, lambda c, row: _cell(c, row, system, pages, css(c)), columns,
+                        "performance criteria, provenance", "leaderboard")  # fmt: skip
+
+
+def _table_shell(folder: str, frame: pd.DataFrame, head: str, cell: Callable[[str, pd.Series], str],
+                 columns: Sequence[str], more: str, table_class: str) -> str:  # fmt: skip
+    """A board's table with its filters and file links: ``head`` the header cells, ``cell(column, row)`` a cell;
+    ``more`` says what "all columns" adds."""
     rows = []
     for _, row in frame.iterrows():
         failed = ' class="failed"' if not str(row["Status"]).startswith("ok") else ""
-        cells = "".join(_cell(c, row, system, pages, css(c)) for c in columns)
+        cells = "".join(cell(c, row) for c in columns)
         rows.append(f'<tr data-source="{_esc(row["Source"])}"{failed}>{cells}</tr>')
     return (
-        f'<div class="filters" id="filter-{system}"><label>filter <input type="search" placeholder="name, status">'
+        f'<div class="filters" id="filter-{folder}"><label>filter <input type="search" placeholder="name, status">'
         '</label><label><input type="checkbox" class="published" checked> published rows</label>'
-        '<label><input type="checkbox" class="more"> all columns (performance criteria, provenance)</label>'
-        f'<span><a href="{system}/leaderboard.md">leaderboard.md</a> · <a href="{system}/leaderboard.csv">'
+        f'<label><input type="checkbox" class="more"> all columns ({more})</label>'
+        f'<span><a href="{folder}/leaderboard.md">leaderboard.md</a> · <a href="{folder}/leaderboard.csv">'
         "leaderboard.csv</a></span></div>"
-        f'<table class="leaderboard" id="table-{system}" data-filter="filter-{system}"><thead><tr>{head}</tr></thead>'
-        f"<tbody>{''.join(rows)}</tbody></table>"
+        f'<table class="{table_class}" id="table-{folder}" data-filter="filter-{folder}"><thead><tr>{head}</tr>'
+        f"</thead><tbody>{''.join(rows)}</tbody></table>"
     )
 
 
@@ -474,20 +482,8 @@ def _v3_table(folder: str, frame: pd.DataFrame, pages: set[str]) -> str:
         + f">{_esc(c)}</th>"
         for c in _V3_COLUMNS
     )
-    rows = []
-    for _, row in frame.iterrows():
-        failed = ' class="failed"' if not str(row["Status"]).startswith("ok") else ""
-        cells = "".join(_v3_cell(c, row, folder, pages, css(c)) for c in _V3_COLUMNS)
-        rows.append(f'<tr data-source="{_esc(row["Source"])}"{failed}>{cells}</tr>')
-    return (
-        f'<div class="filters" id="filter-{folder}"><label>filter <input type="search" placeholder="name, status">'
-        '</label><label><input type="checkbox" class="published" checked> published rows</label>'
-        '<label><input type="checkbox" class="more"> all columns (status)</label>'
-        f'<span><a href="{folder}/leaderboard.md">leaderboard.md</a> · <a href="{folder}/leaderboard.csv">'
-        "leaderboard.csv</a></span></div>"
-        f'<table class="leaderboard v3" id="table-{folder}" data-filter="filter-{folder}"><thead><tr>{head}</tr>'
-        f"</thead><tbody>{''.join(rows)}</tbody></table>"
-    )
+    return _table_shell(folder, frame, head, lambda c, row: _v3_cell(c, row, folder, pages, css(c)), list(_V3_COLUMNS),
+                        "status", "leaderboard v3")  # fmt: skip
 
 
 def _v3_section(folder: str, frame: pd.DataFrame, out: Path) -> str:
@@ -627,9 +623,10 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
             f'<img src="{system}/final_scores.png" alt="final scores of the {_esc(system)} with intervals">'
         )
     body = (
-        '<h1>AI Olympics v2 leaderboards (workbench)</h1><p class="note">Ranked by the final score (mean of the '
-        "RealAI performance score and the overall robustness); ± the 95 % interval over the seeds; grey rows: the "
-        'official leaderboard\'s published figures. <a href="#reading">How to read the boards</a></p>'
+        '<h1>workbench leaderboards</h1><p class="note">The AI Olympics v2 boards are ranked by the final score (mean '
+        "of the RealAI performance score and the overall robustness); ± the 95 % interval over the seeds; grey rows: "
+        "the official leaderboard's published figures. The cart-pole and v3 boards say below how they rank. "
+        '<a href="#reading">How to read the boards</a></p>'
         + "".join(sections)
         + '<h2 id="reading">How to read the boards</h2><p class="note">Final score = mean of the RealAI '
         "performance score and the overall robustness score. Robustness figures: mean over the seeds ± the "
@@ -643,7 +640,7 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
         "to sort, type to filter; “all columns” shows the performance criteria and the provenance.</p>"
     )
     index = out / "index.html"
-    atomic_write(index, _page("AI Olympics v2 leaderboards", body, depth=0))
+    atomic_write(index, _page("workbench leaderboards", body, depth=0))
     return index
 
 
