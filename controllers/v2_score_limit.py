@@ -496,7 +496,7 @@ def scan_score_limit(config: V2LimitConfig, j_start: int, x_guess: np.ndarray, u
 
 def limit_data_dir() -> Path:
     """The folder of the shipped limit runs (``controllers/data/score_limit``)."""
-    with resources.as_file(resources.files("controllers").joinpath("data").joinpath("score_limit")) as path:
+    with resources.as_file(resources.files("workbench.controllers").joinpath("data").joinpath("score_limit")) as path:
         return Path(path)
 
 

@@ -8,6 +8,7 @@ started in the user's folder.
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import textwrap
@@ -92,3 +93,20 @@ def test_the_workbench_imports_no_top_level_models_or_controllers(tmp_path: Path
     done = _run([sys.executable, "-c", code], tmp_path)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+def test_package_data_is_found_by_the_package_names_only(tmp_path: Path) -> None:
+    """Every shipped data folder resolves from a folder outside the checkout (where the top-level ``models`` and
+    ``controllers`` folders are not importable), and no module looks one up under a top-level name."""
+    root = Path(__file__).resolve().parents[1]
+    bare = re.compile(r"""resources\.files\(\s*["'](models|controllers)["']""")
+    offenders = [str(p.relative_to(root)) for folder in ("models", "controllers", "workbench")
+                 for p in (root / folder).rglob("*.py") if bare.search(p.read_text())]  # fmt: skip
+    assert offenders == []
+    code = (
+        "from workbench.controllers.v2_score_limit import limit_data_dir, read_shipped_limit;"
+        "print(limit_data_dir().is_dir(), read_shipped_limit('acrobot')[1]['score'] > 0.7)"
+    )
+    done = _run([sys.executable, "-c", code], tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["True", "True"]
