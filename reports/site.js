@@ -43,10 +43,13 @@ document.addEventListener("DOMContentLoaded", () => {
     const panel = document.getElementById(table.dataset.filter);
     if (panel) {
       const input = panel.querySelector("input[type=search]");
-      const box = panel.querySelector("input[type=checkbox]");
+      const box = panel.querySelector("input.published");
+      const more = panel.querySelector("input.more");
       const update = () => filterTable(table, input.value, box.checked);
       input.addEventListener("input", update);
       box.addEventListener("change", update);
+      // the columns beyond the ranking and the robustness tests (performance criteria, provenance)
+      more.addEventListener("change", () => table.classList.toggle("show-more", more.checked));
     }
   }
 });

@@ -22,9 +22,11 @@ ALLOWED_LARGE = ("controllers/data/policies/",)
 #: 21 (config, logs and curves of the runs behind shipped policies, the latest checkpoint of each run in
 #: progress, their start policies); 15 MB leaves room for three more runs in progress at the 2 MB checkpoint
 #: limit with their logs, while one unpruned SNES run of the old kind (11.3 MB checkpoint) or the 179 MB of
-#: the unpruned runs/ fail it. reports/ (generated GIFs, plots and tables) holds 13.4 MB; 25 MB is about twice
-#: that, room for the reports of a third system, and fails if a few large animations are committed by mistake.
-BUDGETS = {"runs": 15_000_000, "reports": 25_000_000}
+#: the unpruned runs/ fail it. reports/ (generated GIFs, plots and tables) holds 26.0 MB with three v2-type boards
+#: of 14 entries or fewer, the cart-pole's and two v3 boards (7.9 MB full-rate performance trajectories, 6.2 MB GIFs,
+#: 6.3 MB plots, 4.7 MB grid runs); 27 MB leaves room for one more entry per board, and fails if a few large
+#: animations or full-rate 60 s runs are committed by mistake. The next saving: thinner GIFs (a third of it).
+BUDGETS = {"runs": 15_000_000, "reports": 27_000_000}
 
 
 def _tracked_sizes() -> dict[str, int]:
