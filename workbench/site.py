@@ -497,7 +497,7 @@ def _v3_section(folder: str, frame: pd.DataFrame, out: Path) -> str:
     seeds = sorted({s for r in records for s in r.seeds})
     shown = f"seeds {_esc(seed_text(seeds))}" if seeds else "no seeded runs"
     figures = "".join(
-        f'<figure><img src="{folder}/{page}/timeseries.png" alt="{_esc(page)}: the official-mode run" loading="lazy">'
+        f'<figure><img src="{folder}/{page}/timeseries.png" alt="{_esc(page)}: the official-mode run">'
         f"<figcaption>{_esc(page)}: the official-mode run (60 s, 50 Hz samples)</figcaption></figure>"
         for page in sorted(pages)
         if (out / folder / page / "timeseries.png").is_file()
