@@ -55,8 +55,12 @@ compare: $(STAMP)
 	$(MAKE) -j2 compare-acrobot compare-pendubot compare-cartpole compare-acrobot-v3 compare-pendubot-v3
 	$(VENV)/bin/python -m workbench.site reports
 
-compare-acrobot compare-pendubot compare-cartpole: $(STAMP)
-	$(VENV)/bin/workbench compare --system $(@:compare-%=%) --out reports
+# the v2 boards: the official grid under seeds 0-4 and our resampled grid under the held-out seeds 100-104
+compare-acrobot compare-pendubot: $(STAMP)
+	$(VENV)/bin/workbench compare --system $(@:compare-%=%) --resampled-seeds 100-104 --out reports
+
+compare-cartpole: $(STAMP)
+	$(VENV)/bin/workbench compare --system cartpole --out reports
 
 # the v3 protocol (ICRA 2025) of the double pendulum: the official-mode run and our seeded variant over the
 # held-out seeds 100-104 (reports/<system>-v3/; about 80 KB a board)

@@ -196,7 +196,9 @@ def robustness(
         ``progress(test, steps_done, n_steps)``; True: a progress bar per test (tqdm, in a notebook too).
     protocol : str
         ``"v2"``: the system's robustness grid; ``"combined"``: our combined-disturbance test of the acrobot and
-        the pendubot (200 runs, not official; `workbench.suites.v2.combined`).
+        the pendubot (200 runs, not official; `workbench.suites.v2.combined`); ``"v2-resampled"``: our resampled
+        grid of the acrobot and the pendubot (not official: the v2 grid with every test's points drawn from
+        ``seed``; `workbench.suites.v2.resampled`).
 
     Returns
     -------
@@ -230,6 +232,7 @@ def compare(
     published: bool = True,
     ray: RayBackend | None = None,
     suite: str | None = None,
+    resampled_seeds: Sequence[int] = (),
 ) -> CompareResult:
     """Rank ``controllers`` on the system's protocols and write the leaderboard under ``out/<system>/`` (default
     ``./workbench-runs/<system>/``; the committed boards in ``reports/`` are `make compare`'s): both v2
@@ -245,6 +248,10 @@ def compare(
 
     ``suite``: another of the system's suites by name (``"v3"``: the ICRA 2025 protocol, its board under
     ``out/<system>-v3/``).
+
+    ``resampled_seeds``: held-out seeds of our resampled grid (the acrobot and the pendubot; ours, not official:
+    `workbench.suites.v2.resampled`); each is a whole grid, none by default. The board then has its robustness and
+    final score with bootstrap intervals after the official columns.
 
     ``names``: the row name of each controller (None: its default, `workbench.registry.label`: a spec itself,
     a plug-in file's ``file.py:attr``, an object's class and a digest of its settings).
@@ -263,9 +270,10 @@ def compare(
 
     sources = named_controllers(controllers, names)
     seeds = [check_seed(s, "seeds") for s in seeds]
+    resampled = [check_seed(s, "resampled_seeds") for s in resampled_seeds]
     return compare_system(get_system(system), sources, out=out, seeds=seeds, bound=bound, robustness=robustness,
                           force=force, progress=_progress(progress), animations=animations, published=published,
-                          ray=ray, suite=suite)  # fmt: skip
+                          ray=ray, suite=suite, resampled_seeds=resampled)  # fmt: skip
 
 
 def named_controllers(

@@ -180,6 +180,7 @@ def compare(
     published: bool = True,
     ray: RayBackend | None = None,
     suite: str | None = None,
+    resampled_seeds: Sequence[int] = (),
 ) -> CompareResult:
     """Run (or reuse) every entry of ``specs`` on the system's suite and write its leaderboard.
 
@@ -210,6 +211,10 @@ def compare(
     suite : str, optional
         One of the system's suites by its short name (``"v3"``: the ICRA 2025 protocol of the acrobot and the
         pendubot); its board goes to ``out/<system>-<suite>/``. None: the system's own suite, ``out/<system>/``.
+    resampled_seeds : sequence of int
+        Held-out seeds of our resampled grid (`workbench.suites.v2.resampled`, the acrobot's and the pendubot's
+        suite only): each is a whole 722-run grid, cached on its own; the board's ``Resampled ...`` columns.
+        None by default (`make compare`: 100-104).
     """
     target = system
     chosen = suite_of(target, suite)
@@ -218,9 +223,13 @@ def compare(
     seeds = tuple(dict.fromkeys(int(s) for s in seeds))
     if robustness and not seeds:
         raise ConfigError("compare with robustness needs at least one seed")
+    resampled_seeds = tuple(dict.fromkeys(int(s) for s in resampled_seeds))
+    if resampled_seeds and "v2-resampled" not in chosen.robustness_protocols:
+        raise ConfigError(f"--resampled-seeds: the {target.name}'s {chosen.key} suite has no resampled grid "
+                          "(the acrobot's and the pendubot's v2 suite have)")  # fmt: skip
     base = board_folder(Path(out), target, chosen)
     job = CompareJob(target, seeds, bound, robustness, base, Path(out), force, progress, animations,
-                     published)  # fmt: skip
+                     published, resampled_seeds)  # fmt: skip
     chosen.check_compare(job, ray)
     named = named_sources(specs)
     committed = committed_reports()

@@ -2,10 +2,12 @@
 
 A worker builds the controller from its **spec** (`workbench.registry.make`, imported there), so registered
 names, plug-in files and policy files work without pickling a live controller. It rebuilds the grid from the
-seed, simulates its chunk of grid positions with `workbench.suites.v2.grid.evaluate_runs` (the same function
-the local path runs) and returns the runs' results. Each run draws its noise from its grid position, so the
-result is the same bit for bit whatever the chunk size and the number of workers, for every controller whose
-rows do not depend on the batch (all built-ins except the float32 networks, see `workbench.check`).
+seed (the official grid's, or with ``protocol="v2-resampled"`` our resampled grid's,
+`workbench.suites.v2.resampled`), simulates its chunk of grid positions with
+`workbench.suites.v2.grid.evaluate_runs` (the same function the local path runs) and returns the runs' results.
+Each run draws its noise from its grid position, so the result is the same bit for bit whatever the chunk size
+and the number of workers, for every controller whose rows do not depend on the batch (all built-ins except the
+float32 networks, see `workbench.check`).
 
 Faults: a worker process that dies is retried by Ray (``max_retries``); a controller that raises in a run
 fails that run, as locally; a spec that cannot be built raises the same typed error as locally.
@@ -27,8 +29,8 @@ from workbench.models.errors import ConfigError, WorkbenchError
 from workbench.models.systems import System
 
 __all__ = [
-    "ClusterError", "GridWorker", "PendingGrid", "RayBackend", "chunks", "code_fingerprint", "ray_session",
-    "run_robustness_ray", "submit_grid", "worker_pool",
+    "GRID", "RESAMPLED", "ClusterError", "GridWorker", "PendingGrid", "RayBackend", "chunks", "code_fingerprint",
+    "grid_runs", "ray_session", "run_robustness_ray", "submit_grid", "worker_pool",
 ]  # fmt: skip
 
 
@@ -132,6 +134,10 @@ def chunks(positions: Sequence[int], size: int) -> list[list[int]]:
     return [list(positions[i : i + size]) for i in range(0, len(positions), size)]
 
 
+#: The grids a worker rebuilds: the official v2 grid and our resampled one (`workbench.suites.v2.resampled`).
+GRID, RESAMPLED = "v2", "v2-resampled"
+
+
 @cache
 def _worker_controller(spec: str, system: System) -> Any:
     """The controller of ``spec`` in this worker process, built once (a batch controller's ``reset_batch``
@@ -141,20 +147,34 @@ def _worker_controller(spec: str, system: System) -> Any:
     return make(spec, system)
 
 
-def _run_chunk(spec: str, system: System, seed: int, bound: float, profiles: Any, positions: list[int]
-               ) -> tuple[str, list[Any]]:  # fmt: skip
+def _run_chunk(spec: str, system: System, seed: int, bound: float, profiles: Any, positions: list[int],
+               protocol: str = GRID) -> tuple[str, list[Any]]:  # fmt: skip
     """A task: the worker's platform and the results of the grid runs at ``positions`` (in a worker process)."""
-    return _chunk_results(_worker_controller(spec, system), system, seed, bound, profiles, positions)
+    return _chunk_results(_worker_controller(spec, system), system, seed, bound, profiles, positions, protocol)
+
+
+def grid_runs(protocol: str, system: System, seed: int, bound: float, profiles: Any) -> list[Any]:
+    """The runs of grid ``protocol`` (`GRID` or `RESAMPLED`) under ``seed`` with the perturbation ``profiles``:
+    what a worker rebuilds, the same list as the local path's."""
+    if protocol == RESAMPLED:
+        from workbench.suites.v2.resampled import resampled_runs
+
+        return resampled_runs(system, seed=seed, bound=bound, perturbations=profiles)
+    if protocol != GRID:
+        raise ConfigError(f"a grid on Ray is {GRID!r} or {RESAMPLED!r}, got {protocol!r}")
+    from workbench.suites.v2.grid import grid_scenarios
+
+    return grid_scenarios(system, perturbations=profiles, bound=bound)
 
 
 def _chunk_results(controller: Any, system: System, seed: int, bound: float, profiles: Any,
-                   positions: list[int]) -> tuple[str, list[Any]]:  # fmt: skip
+                   positions: list[int], protocol: str = GRID) -> tuple[str, list[Any]]:  # fmt: skip
     """This process's platform and ``controller``'s results of the grid runs at ``positions`` (a task's or a kept
-    worker's chunk: the grid rebuilt from its seed's profiles, then `workbench.suites.v2.grid.evaluate_runs`)."""
+    worker's chunk: the grid rebuilt from its seed (`grid_runs`), then `workbench.suites.v2.grid.evaluate_runs`)."""
     from workbench.provenance import platform_description
-    from workbench.suites.v2.grid import evaluate_runs, grid_scenarios
+    from workbench.suites.v2.grid import evaluate_runs
 
-    runs = grid_scenarios(system, perturbations=profiles, bound=bound)
+    runs = grid_runs(protocol, system, seed, bound, profiles)
     return platform_description(), evaluate_runs(controller, runs, positions, seed=seed)
 
 
@@ -170,13 +190,13 @@ class GridWorker:
         return os.getpid()
 
     def run_chunk(self, spec: str, system: System, seed: int, bound: float, profiles: Any, positions: list[int],
-                  stamp: str) -> tuple[str, list[Any]]:  # fmt: skip
+                  stamp: str, protocol: str = GRID) -> tuple[str, list[Any]]:  # fmt: skip
         from workbench.registry import make
 
         key = (spec, system, stamp)
         if self._controller is None or self._controller[0] != key:
             self._controller = (key, make(spec, system))
-        return _chunk_results(self._controller[1], system, seed, bound, profiles, positions)
+        return _chunk_results(self._controller[1], system, seed, bound, profiles, positions, protocol)
 
 
 #: Namespace and name prefix of the kept workers.
@@ -263,6 +283,7 @@ class PendingGrid:
     seed: int
     profiles: list[Any]
     platforms: tuple[str, ...] = ()
+    protocol: str = GRID
 
     def __call__(self) -> Any:
         import ray
@@ -275,7 +296,12 @@ class PendingGrid:
             cause = getattr(exc, "cause", None)
             raise (cause if isinstance(cause, Exception) else exc) from None
         self.platforms = tuple(sorted({platform for platform, _ in parts}))
-        return assemble(self.system.name, self.seed, [r for _, runs in parts for r in runs], self.profiles)
+        result = assemble(self.system.name, self.seed, [r for _, runs in parts for r in runs], self.profiles)
+        if self.protocol == RESAMPLED:
+            from workbench.suites.v2.resampled import ResampledResult
+
+            return ResampledResult.of(result)
+        return result
 
 
 @cache
@@ -286,32 +312,36 @@ def _remote() -> Any:
 
 
 def submit_grid(spec: str, system: System, *, seed: int, bound: float, backend: RayBackend,
-                tests: Sequence[str] | None = None, perturbations: Sequence[Any] | None = None
-                ) -> PendingGrid:  # fmt: skip
+                tests: Sequence[str] | None = None, perturbations: Sequence[Any] | None = None,
+                protocol: str = GRID) -> PendingGrid:  # fmt: skip
     """Send the grid of ``spec`` as tasks; returns the `PendingGrid` that waits for them (so that several grids
-    can run at once). Needs a session (`ray_session`)."""
+    can run at once). ``protocol``: the official grid (`GRID`) or our resampled one (`RESAMPLED`, its points
+    drawn from ``seed``; ``perturbations`` must then be None). Needs a session (`ray_session`)."""
     import ray
 
-    from workbench.suites.v2.grid import TESTS, check_tests, grid_scenarios, perturbation_profiles
+    from workbench.suites.v2.grid import TESTS, check_tests, perturbation_profiles
 
     tests = tuple(tests) if tests is not None else TESTS
     check_tests(tests)
+    if protocol == RESAMPLED and perturbations is not None:
+        raise ConfigError("the resampled grid draws its own perturbation profiles from the seed: give none")
     profiles = list(perturbations) if perturbations is not None else perturbation_profiles(seed)
-    runs = grid_scenarios(system, perturbations=profiles, bound=bound)
+    runs = grid_runs(protocol, system, seed, bound, profiles)
     positions = [i for i, r in enumerate(runs) if r.test in tests]
     shared = ray.put(profiles)
     if backend.keep_workers:
         pool = worker_pool(backend.max_retries)
         size = backend.chunk_size or max(1, -(-len(positions) // (2 * len(pool))))
         stamp, first = _spec_stamp(spec), next(_ROTATION)
-        futures = [pool[(first + i) % len(pool)].run_chunk.remote(spec, system, seed, bound, shared, c, stamp)
+        futures = [pool[(first + i) % len(pool)].run_chunk.remote(spec, system, seed, bound, shared, c, stamp,
+                                                                  protocol)
                    for i, c in enumerate(chunks(positions, size))]  # fmt: skip
-        return PendingGrid(futures, system, seed, profiles)
+        return PendingGrid(futures, system, seed, profiles, protocol=protocol)
     task = _remote().options(max_retries=backend.max_retries, retry_exceptions=False)
     workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
     size = backend.chunk_size or max(1, -(-len(positions) // (2 * workers)))
-    futures = [task.remote(spec, system, seed, bound, shared, c) for c in chunks(positions, size)]
-    return PendingGrid(futures, system, seed, profiles)
+    futures = [task.remote(spec, system, seed, bound, shared, c, protocol) for c in chunks(positions, size)]
+    return PendingGrid(futures, system, seed, profiles, protocol=protocol)
 
 
 #: Where the next grid's first chunk goes in the kept pool (grids in one call start on different workers).
@@ -320,9 +350,10 @@ _ROTATION = itertools.count()
 
 def run_robustness_ray(spec: str, system: System, *, seed: int = 0, bound: float = 6.0,
                        backend: RayBackend | None = None, tests: Sequence[str] | None = None,
-                       perturbations: Sequence[Any] | None = None) -> Any:  # fmt: skip
-    """`workbench.suites.v2.grid.run_robustness` of a controller spec, on Ray (see the module docstring)."""
+                       perturbations: Sequence[Any] | None = None, protocol: str = GRID) -> Any:  # fmt: skip
+    """`workbench.suites.v2.grid.run_robustness` of a controller spec, on Ray (see the module docstring);
+    ``protocol=RESAMPLED``: `workbench.suites.v2.resampled.run_resampled`'s grid."""
     backend = backend or RayBackend()
     with ray_session(backend):
         return submit_grid(spec, system, seed=seed, bound=bound, backend=backend, tests=tests,
-                           perturbations=perturbations)()  # fmt: skip
+                           perturbations=perturbations, protocol=protocol)()  # fmt: skip

@@ -31,6 +31,7 @@ __all__ = [
     "COMBINED_COLUMN",
     "INTERVAL_COLUMNS",
     "REFERENCE_SOURCE",
+    "RESAMPLED_COLUMNS",
     "SAME_ON_EVERY_SEED",
     "bound_column",
     "cartpole_leaderboard_frame",
@@ -38,6 +39,7 @@ __all__ = [
     "interval_digits",
     "leaderboard_frame",
     "rank_text",
+    "resampled_units",
     "same_on_every_seed",
     "seed_finals",
     "seed_scores",
@@ -83,9 +85,18 @@ COMBINED_COLUMN = "Combined [%]"
 #: The half-width of the 95 % confidence interval over seeds of a robustness column ``c`` is column ``c ±``.
 CI_SUFFIX = " ±"
 INTERVAL_COLUMNS = [*ROBUSTNESS_COLUMNS.values(), "Final Score"]
+#: Our resampled grid's robustness and final score over the held-out seeds (`workbench.suites.v2.resampled`; not
+#: official), after the official columns: each with the bounds of its stratified bootstrap interval
+#: (`workbench.bootstrap`, columns ``c low`` and ``c high``), ``≈`` and p of the paired bootstrap against the next
+#: row that has them, and the seeds; empty for a record computed without them.
+RESAMPLED_ROBUSTNESS, RESAMPLED_FINAL = "Resampled Robustness", "Resampled Final"
+RESAMPLED_MARK, RESAMPLED_P, RESAMPLED_SEEDS = "Resampled ≈ Next", "Resampled Next p", "Resampled Seeds"
+LOW, HIGH = " low", " high"
+RESAMPLED_COLUMNS = [c for name in (RESAMPLED_ROBUSTNESS, RESAMPLED_FINAL) for c in (name, name + LOW, name + HIGH)]
+RESAMPLED_COLUMNS += [RESAMPLED_MARK, RESAMPLED_P, RESAMPLED_SEEDS]
 COLUMNS = ["Rank", "Controller", "Source", *PERFORMANCE_COLUMNS.values(),
            *[c for name in ROBUSTNESS_COLUMNS.values() for c in (name, name + CI_SUFFIX)],
-           "Final Score", "Final Score" + CI_SUFFIX, "≈ Next", "Next p", COMBINED_COLUMN,
+           "Final Score", "Final Score" + CI_SUFFIX, "≈ Next", "Next p", COMBINED_COLUMN, *RESAMPLED_COLUMNS,
            *PROVENANCE_COLUMNS]  # fmt: skip
 
 
@@ -115,6 +126,54 @@ def _robustness_cells(record: BoardRecord) -> dict[str, float]:
     return cells
 
 
+def resampled_units(record: BoardRecord, seeds: Sequence[int] | None = None) -> dict[str, Any] | None:
+    """Each test's units (0/1 arrays, `workbench.bootstrap.units_from_success`) of a record's resampled grid, pooled
+    over its held-out seeds (``seeds``: only those, in that order); None without them."""
+    from workbench.bootstrap import pooled_units, units_from_success
+
+    figure = record.figure("resampled")
+    success = figure.get("success") if record.ok else None
+    if not success:
+        return None
+    per_seed = {int(s): units_from_success(v) for s, v in success.items() if seeds is None or int(s) in seeds}
+    return pooled_units(per_seed) if per_seed else None
+
+
+def _resampled_cells(record: BoardRecord) -> dict[str, Any]:
+    """The resampled grid's robustness and final score with their bootstrap bounds (NaN without them)."""
+    from workbench.bootstrap import stratified_interval
+
+    cells: dict[str, Any] = dict.fromkeys(RESAMPLED_COLUMNS, math.nan)
+    cells[RESAMPLED_MARK], cells[RESAMPLED_SEEDS] = "", ""
+    units = resampled_units(record)
+    if units is None:
+        return cells
+    rob = stratified_interval(units)
+    perf = float(record.figure("performance").get("score", math.nan))
+    for name, (est, low, high) in ((RESAMPLED_ROBUSTNESS, (rob.estimate, rob.low, rob.high)),
+                                   (RESAMPLED_FINAL, (final_score(perf, rob.estimate), final_score(perf, rob.low),
+                                                      final_score(perf, rob.high)))):  # fmt: skip
+        cells[name], cells[name + LOW], cells[name + HIGH] = est, low, high
+    cells[RESAMPLED_SEEDS] = " ".join(str(s) for s in sorted(int(k) for k in record.figure("resampled")["success"]))
+    return cells
+
+
+def _resampled_pair(a: BoardRecord, b: BoardRecord) -> float:
+    """p of the paired bootstrap of two records' resampled finals on their shared held-out seeds (NaN without)."""
+    from workbench.bootstrap import paired_bootstrap
+
+    shared = sorted(set(a.figure("resampled").get("success", {})) & set(b.figure("resampled").get("success", {})),
+                    key=int)  # fmt: skip
+    if not shared:
+        return math.nan
+    seeds = [int(s) for s in shared]
+    units_a, units_b = resampled_units(a, seeds), resampled_units(b, seeds)
+    if units_a is None or units_b is None:
+        return math.nan
+    perf_a, perf_b = (float(r.figure("performance").get("score", math.nan)) for r in (a, b))
+    return paired_bootstrap(units_a, units_b, shift=0.5 * (perf_a - perf_b), scale=0.5).p_value
+
+
 def _row(record: BoardRecord) -> dict[str, Any]:
     perf = record.figure("performance")
     row: dict[str, Any] = {"Controller": record.controller, "Source": record.source}
@@ -130,6 +189,7 @@ def _row(record: BoardRecord) -> dict[str, Any]:
             math.nan, math.nan)  # fmt: skip
     combined = record.figure("combined").get("success_fraction") if record.ok else None
     row[COMBINED_COLUMN] = 100.0 * combined if combined is not None else math.nan
+    row |= _resampled_cells(record)
     seeds = "published" if record.source == "published" else "-"
     return row | _provenance_cells(record, BOUND_COLUMN, seeds)
 
@@ -174,6 +234,12 @@ def leaderboard_frame(records: Sequence[BoardRecord], published: Sequence[BoardR
         p_values.append(test.p_value if test is not None else math.nan)
         marks.append("≈" if test is not None and math.isfinite(test.p_value) and not test.significant else "")
     frame["Next p"], frame["≈ Next"] = p_values, marks
+    by_name = {r.controller: r for r in records if r.ok and r.figure("resampled").get("success")}
+    resampled = [c for c in frame["Controller"] if c in by_name]  # rows with the resampled grid, in board order
+    below_r = dict(itertools.pairwise(resampled))
+    p_r = [_resampled_pair(by_name[c], by_name[below_r[c]]) if c in below_r else math.nan for c in frame["Controller"]]
+    frame[RESAMPLED_P] = p_r
+    frame[RESAMPLED_MARK] = ["≈" if math.isfinite(p) and p >= 0.05 else "" for p in p_r]
     ranks = itertools.count(1)
     rank = pd.Series([next(ranks) if entry else None for entry in frame["_entry"]], index=frame.index, dtype="Int64")
     frame.insert(0, "Rank", rank)
@@ -209,8 +275,24 @@ def to_markdown(frame: pd.DataFrame) -> str:
         shown = shown.drop(columns=name + CI_SUFFIX)
     # missing: "-" (written here: pandas 3 turns a None put back into an object column into NaN again)
     shown = shown.map(lambda v: "-" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
+    shown = _resampled_markdown(frame, shown)
     note = _same_note(frame, INTERVAL_COLUMNS, "the model, responsiveness and delay tests")
     return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n" + note
+
+
+def _resampled_markdown(frame: pd.DataFrame, shown: pd.DataFrame) -> pd.DataFrame:
+    """The resampled columns as ``estimate [low, high]`` and p with its floor (`workbench.bootstrap.p_text`), or
+    none of them when no row has them."""
+    from workbench.bootstrap import p_text
+
+    shown = shown.drop(columns=[c for c in RESAMPLED_COLUMNS if c.endswith((LOW, HIGH))])
+    if not frame[RESAMPLED_FINAL].notna().any():
+        return shown.drop(columns=[c for c in RESAMPLED_COLUMNS if c in shown.columns])
+    for name in (RESAMPLED_ROBUSTNESS, RESAMPLED_FINAL):
+        bounds = zip(frame[name], frame[name + LOW], frame[name + HIGH], strict=True)
+        shown[name] = [f"{m:.3f} [{lo:.3f}, {hi:.3f}]" if math.isfinite(m) else "-" for m, lo, hi in bounds]
+    shown[RESAMPLED_P] = [p_text(p) if math.isfinite(p) else "-" for p in frame[RESAMPLED_P]]
+    return shown
 
 
 def interval_digits(column: str) -> int:

@@ -124,12 +124,15 @@ def robustness(
         str,
         typer.Option(
             help="v2: the system's robustness grid (the official 722 runs; the cart-pole's our own); combined: "
-            "our combined-disturbance test (200 runs, not official, workbench.suites.v2.combined)"
+            "our combined-disturbance test (200 runs, not official, workbench.suites.v2.combined); v2-resampled: "
+            "the v2 grid with every test's points drawn from the seed (ours, not official, "
+            "workbench.suites.v2.resampled)"
         ),
     ] = "v2",
 ) -> None:
     """Run the v2 robustness grid (722 runs): sub-scores and overall robustness score; or, with ``--protocol
-    combined``, our own combined-disturbance test: its success fraction."""
+    combined``, our own combined-disturbance test: its success fraction; with ``--protocol v2-resampled``, our
+    resampled grid (the v2 grid's points drawn from the seed)."""
     from workbench.perturbations import load_profiles
     from workbench.registry import make
     from workbench.statistics import parse_seeds
@@ -146,7 +149,7 @@ def robustness(
         ray = ray_backend(backend, address, chunk_size, keep_workers)
         bound = suite.bound(controller, target, bound)
         if ray is not None:  # the workers build it (a spec they cannot build raises its typed error here)
-            results = suite.robustness_on_ray(controller, target, seed_list, bound, profiles, ray)
+            results = suite.robustness_on_ray(controller, target, seed_list, bound, profiles, ray, protocol)
         else:
             results = _local_robustness(make(controller, target), target, seed_list, bound, profiles,
                                         protocol)  # fmt: skip
@@ -235,6 +238,13 @@ def compare_command(
     seeds: Annotated[
         str, typer.Option(help="robustness seeds: '0-4', '0,3,5' or '0-4,100-109' (each cached on its own)")
     ] = DEFAULT_SEEDS,
+    resampled_seeds: Annotated[
+        str,
+        typer.Option(
+            help="held-out seeds of our resampled grid (not official; acrobot and pendubot): '100-104' (make "
+            "compare's) or more; each is a whole 722-run grid; 'none': no resampled columns"
+        ),
+    ] = "none",
     only_performance: Annotated[bool, typer.Option("--only-performance", help="skip the robustness protocol")] = False,
     published: Annotated[bool, typer.Option(help="show the official leaderboard's published rows")] = True,
     backend: BackendOpt = "local",
@@ -265,6 +275,8 @@ def compare_command(
 
     with user_errors():
         seed_list = parse_seeds(seeds)
+        none = resampled_seeds.strip().lower() in ("", "none")
+        resampled = () if none else parse_seeds(resampled_seeds, "resampled seeds")
         ray = ray_backend(backend, address, chunk_size, keep_workers)
         plugins = list(controller or [])
         if name and len(name) != len(plugins):
@@ -289,7 +301,7 @@ def compare_command(
 
             result = api.compare(specs, target, out=out, names=row_names, seeds=seed_list,
                                  robustness=not only_performance, force=force, progress=report, published=published,
-                                 ray=ray, suite=suite)  # fmt: skip
+                                 ray=ray, suite=suite, resampled_seeds=resampled)  # fmt: skip
     from workbench.leaderboard import terminal_board
 
     stdout.print(terminal_board(result.to_frame(), title=f"{result.leaderboard_md.parent.name} leaderboard"))

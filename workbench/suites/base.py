@@ -46,8 +46,9 @@ __all__ = ["CompareJob", "Part", "Progress", "Record", "Remote", "Suite", "board
 Progress = Callable[[str, int, int], None]
 #: One row's record: what the leaderboard, ``records.json`` and the site read.
 Record = BoardRecord
-#: Ray's pending grids by (spec, seed); seed None: the spec's unseeded tests.
-Remote = Mapping[tuple[str, int | None], Callable[[], Any]]
+#: Ray's pending grids by (spec, seed); seed None: the spec's unseeded tests; (spec, seed, protocol): a grid of
+#: another of the suite's protocols (the resampled grid's held-out seeds).
+Remote = Mapping[tuple[Any, ...], Callable[[], Any]]
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,8 @@ class Part:
 @dataclass(frozen=True)
 class CompareJob:
     """What one compare call asks of every entry: the system, seeds, where the reports go, and how (``force``:
-    recompute every part; ``progress``: ``progress("<entry>: <stage>", done, total)``)."""
+    recompute every part; ``progress``: ``progress("<entry>: <stage>", done, total)``; ``resampled_seeds``: the
+    held-out seeds of the v2 suite's resampled grid, none by default)."""
 
     target: System
     seeds: tuple[int, ...]
@@ -91,6 +93,7 @@ class CompareJob:
     progress: Progress | None
     animations: bool
     published: bool = True
+    resampled_seeds: tuple[int, ...] = ()
 
     @property
     def system(self) -> str:
@@ -177,7 +180,7 @@ class Suite(ABC):
         return protocol
 
     def robustness_on_ray(self, spec: str, target: System, seeds: Sequence[int], bound: float, perturbations: Any,
-                          backend: RayBackend) -> dict[int, Any]:  # fmt: skip
+                          backend: RayBackend, protocol: str = "v2") -> dict[int, Any]:  # fmt: skip
         """Every seed's grid on Ray (where the suite has a Ray backend)."""
         raise ConfigError(f"the {target.name}'s robustness runs locally: drop --backend ray")
 

@@ -11,10 +11,17 @@ Layout of an entry under ``out/<system>/`` (written by `workbench.comparison.com
                                            responsiveness, delay): run once, merged into every seed's grid
     cache/<controller>/seed-K.json         each seed's robustness part (its seeded tests) and its key
     cache/<controller>/combined-seed-0.json the success fraction of our combined-disturbance test and its key
+    cache/<controller>/resampled-seed-K.json each held-out seed's resampled grid (`--resampled-seeds`): its
+                                           sub-scores and each run's success, and its key
 
 With robustness, each entry also goes through our own combined-disturbance test (`workbench.suites.v2.combined`,
 not official: 200 runs, seed `COMBINED_SEED`, one batch); its success fraction is the board's ``Combined [%]``
 column, beside the v2 figures and not part of the final score.
+
+With ``--resampled-seeds`` (`make compare`: `RESAMPLED_SEEDS`), each entry also goes through our resampled grid
+(`workbench.suites.v2.resampled`, not official: the v2 grid with every test's points drawn from the seed) under
+those held-out seeds; its robustness and final score, with stratified bootstrap intervals (`workbench.bootstrap`),
+are the board's ``Resampled ...`` columns, after the official ones.
 """
 
 from __future__ import annotations
@@ -55,18 +62,23 @@ if TYPE_CHECKING:
     from workbench.suites.v2.performance import PerformanceResult
     from workbench.trajectory import Trajectory
 
-__all__ = ["COMBINED_SEED", "REFERENCE", "SUITE", "V2Suite"]
+__all__ = ["COMBINED_SEED", "REFERENCE", "RESAMPLED_SEEDS", "SUITE", "V2Suite"]
 
 #: Name of the reference row: the limit of the RealAI performance score (an estimate from below, not an entry).
 REFERENCE = "performance limit"
 
 #: Seed of the combined-disturbance test on the leaderboard (one seed: a cheap figure beside the v2 ones).
 COMBINED_SEED = 0
+#: The held-out seeds of the resampled grid on the committed boards (`make compare`; never used for tuning).
+RESAMPLED_SEEDS = (100, 101, 102, 103, 104)
+#: ``--protocol`` name of the resampled grid (`workbench.suites.v2.resampled.CLI_NAME`).
+RESAMPLED = "v2-resampled"
 
 #: The modules that run each part: the roots of its import closure beside the controller's (`record_cache`).
 _PERFORMANCE_CODE = ("workbench.suites.v2.performance", "workbench.trajectory", "workbench.plotting")
 _GRID_CODE = ("workbench.suites.v2.grid",)
 _COMBINED_CODE = ("workbench.suites.v2.combined",)
+_RESAMPLED_CODE = ("workbench.suites.v2.resampled",)
 #: Protocol names in the keys of the unseeded tests' part and of one seed's part (its seeded tests).
 _UNSEEDED_PART = f"{PROTOCOL_VERSION}/unseeded-tests"
 _SEED_PART = f"{PROTOCOL_VERSION}/seeded-tests"
@@ -148,6 +160,37 @@ def _combined_part(built: Built, system: System, torque: float, report: Report) 
     return {"seed": COMBINED_SEED, "runs": len(result.runs), "success_fraction": result.success_fraction}
 
 
+def _resampled_part(built: Built, system: System, seed: int, torque: float, report: Report,
+                    remote: Callable[[], Any] | None) -> dict[str, Any]:  # fmt: skip
+    """One held-out seed's resampled grid (`workbench.suites.v2.resampled`), run here or collected from Ray: its
+    sub-scores and each run's success by test (``"0110..."`` in the protocol's order: what the board's bootstrap
+    resamples), and the platforms that ran it."""
+    from workbench.suites.v2.resampled import PROTOCOL, run_resampled
+
+    if remote is not None:
+        built.get()  # the controller's modules and files are this part's dependencies, as for a local grid
+        rob, platforms = remote(), list(getattr(remote, "platforms", ()))
+    else:
+        shown = (lambda test, d, t: report(f"resampled seed {seed}: {test}", d, t)) if report else None
+        rob, platforms = run_resampled(built.get(), system, seed=seed, bound=torque, progress=shown), []
+    success: dict[str, list[str]] = {}
+    for run in rob.runs:
+        success.setdefault(run.test, []).append("1" if run.success else "0")
+    return {"seed": seed, "protocol": PROTOCOL, "scores": rob.scores.as_dict(),
+            "success": {test: "".join(flags) for test, flags in success.items()},
+            "failures": sum(run.failure is not None for run in rob.runs), "platforms": platforms}  # fmt: skip
+
+
+def _resampled_cache(base: Path, spec: str, seed: int) -> Path:
+    return base / "cache" / slug(spec) / f"resampled-seed-{seed}.json"
+
+
+def _resampled_key(job: CompareJob, spec: str, torque: float, seed: int) -> str:
+    from workbench.suites.v2.resampled import PROTOCOL
+
+    return job.key(spec, torque, seed=seed, robustness=True, protocol=PROTOCOL)
+
+
 def _unseeded_cache(base: Path, spec: str) -> Path:
     return base / "cache" / slug(spec) / "unseeded-tests.json"
 
@@ -177,7 +220,7 @@ class V2Suite(Suite):
     name = PROTOCOL_VERSION
     key = "v2"
     bound_label = "bound [Nm]"
-    robustness_protocols = ("v2", "combined")
+    robustness_protocols = ("v2", "combined", RESAMPLED)
 
     # -- the API's verbs ---------------------------------------------------------------------------------------
 
@@ -218,6 +261,10 @@ class V2Suite(Suite):
 
             shown = (lambda done, total: progress("combined", done, total)) if progress else None
             return run_combined(controller, target, seed=seed, bound=bound, progress=shown)
+        if protocol == RESAMPLED:
+            from workbench.suites.v2.resampled import run_resampled
+
+            return run_resampled(controller, target, seed=seed, bound=bound, progress=progress)
         from workbench.suites.v2.grid import run_robustness
 
         return run_robustness(controller, target, seed=seed, bound=bound, perturbations=perturbations,
@@ -229,21 +276,29 @@ class V2Suite(Suite):
             raise ConfigError("--perturbations replays v2 grid profiles; the combined test draws its own")
         if protocol == "combined" and ray:
             raise ConfigError("the combined test runs locally (one batch of 200 runs); drop --backend")
+        if protocol == RESAMPLED and perturbations:
+            raise ConfigError("--perturbations replays v2 grid profiles; the resampled grid draws its points and "
+                              "profiles from the seed")  # fmt: skip
 
     def robustness_title(self, protocol: str) -> str:
         if protocol == "combined":
             from workbench.suites.v2.combined import PROTOCOL
 
             return f"{PROTOCOL} (ours, not official)"
+        if protocol == RESAMPLED:
+            from workbench.suites.v2.resampled import PROTOCOL as RESAMPLED_PROTOCOL
+
+            return f"{RESAMPLED_PROTOCOL} (ours, not official: the v2 grid's points drawn from the seed)"
         return f"robustness ({PROTOCOL_VERSION})"
 
     def robustness_on_ray(self, spec: str, target: System, seeds: Sequence[int], bound: float, perturbations: Any,
-                          backend: RayBackend) -> dict[int, Any]:  # fmt: skip
+                          backend: RayBackend, protocol: str = "v2") -> dict[int, Any]:  # fmt: skip
         from workbench.distributed import ray_session, submit_grid
 
+        grid = RESAMPLED if protocol == RESAMPLED else "v2"
         with ray_session(backend):
             pending = {s: submit_grid(spec, target, seed=s, bound=bound, backend=backend,
-                                      perturbations=perturbations) for s in seeds}  # fmt: skip
+                                      perturbations=perturbations, protocol=grid) for s in seeds}  # fmt: skip
             return {s: result() for s, result in pending.items()}
 
     # -- workbench compare ------------------------------------------------------------------------------------
@@ -256,7 +311,7 @@ class V2Suite(Suite):
 
         if not job.robustness:
             return {}
-        pending: dict[tuple[str, int | None], Callable[[], Any]] = {}
+        pending: dict[tuple[Any, ...], Callable[[], Any]] = {}
         for spec, source in named.items():
             if not isinstance(source, str):
                 continue
@@ -275,6 +330,11 @@ class V2Suite(Suite):
                 if job.force or stale:
                     pending[(spec, seed)] = submit_grid(spec, job.target, seed=seed, bound=torque,
                                                         backend=backend, tests=SEEDED_TESTS)  # fmt: skip
+            for seed in job.resampled_seeds:
+                key = _resampled_key(job, spec, torque, seed)
+                if job.force or load_cached(_resampled_cache(job.base, spec, seed), key) is None:
+                    pending[(spec, seed, RESAMPLED)] = submit_grid(spec, job.target, seed=seed, bound=torque,
+                                                                   backend=backend, protocol=RESAMPLED)  # fmt: skip
         return pending
 
     def entry(self, spec: str, source: ControllerSource, bound: float, job: CompareJob, remote: Remote
@@ -302,6 +362,11 @@ class V2Suite(Suite):
             fresh |= computed or computed_c
             platforms |= grid_platforms | {combined["provenance"]["platform"]}
             figures["combined"] = {k: combined[k] for k in ("seed", "runs", "success_fraction")}
+            if job.resampled_seeds:
+                resampled, resampled_platforms, computed_r = self._resampled(spec, built, bound, job, remote, cached)
+                fresh |= computed_r
+                platforms |= resampled_platforms
+                figures["resampled"] = resampled
         if per_seed and (fresh or not (folder / "robustness.png").is_file()):
             from workbench.plotting import plot_robustness
 
@@ -333,6 +398,29 @@ class V2Suite(Suite):
             per_seed[str(seed)] = rob["scores"]
             platforms.update(_platforms(rob))
         return per_seed, platforms, fresh
+
+    def _resampled(self, spec: str, built: Built, torque: float, job: CompareJob, remote: Remote, cached: bool
+                   ) -> tuple[dict[str, Any], set[str], bool]:  # fmt: skip
+        """The resampled grid under each held-out seed (`CompareJob.resampled_seeds`): the record's ``resampled``
+        figure (protocol, seeds, each seed's sub-scores and runs' successes), the platforms and whether any part
+        was computed."""
+        from workbench.suites.v2.resampled import PROTOCOL
+
+        figure: dict[str, Any] = {"protocol": PROTOCOL, "seeds": list(job.resampled_seeds), "scores": {},
+                                  "success": {}}  # fmt: skip
+        platforms: set[str] = set()
+        fresh = False
+        for seed in job.resampled_seeds:
+            work = partial(_resampled_part, built, job.target, seed, torque, job.reporter(spec),
+                           remote.get((spec, seed, RESAMPLED)))  # fmt: skip
+            part, computed = job.reuse(Part(_resampled_cache(job.base, spec, seed),
+                                            _resampled_key(job, spec, torque, seed), _RESAMPLED_CODE, work),
+                                       built, cached)  # fmt: skip
+            fresh |= computed
+            figure["scores"][str(seed)] = part["scores"]
+            figure["success"][str(seed)] = part["success"]
+            platforms.update(_platforms(part))
+        return figure, platforms, fresh
 
     def _combined(self, spec: str, built: Built, torque: float, job: CompareJob, cached: bool
                   ) -> tuple[dict[str, Any], bool]:  # fmt: skip
@@ -377,6 +465,8 @@ class V2Suite(Suite):
         from workbench.leaderboard import REFERENCE_SOURCE, to_markdown
 
         header = _markdown_header(job.system, job.seeds if job.robustness else ())
+        if job.robustness and job.resampled_seeds:
+            header += _resampled_note(job.resampled_seeds)
         if (frame["Source"] == REFERENCE_SOURCE).any():
             from workbench.suites.v2.score_limit import limit_reference_row
 
@@ -385,7 +475,7 @@ class V2Suite(Suite):
 
     def summary_columns(self) -> tuple[str, ...]:
         return ("Rank", "Controller", "RealAI Score", "Overall Robustness Score", "Final Score", "Combined [%]",
-                "Status")  # fmt: skip
+                "Resampled Final", "Status")  # fmt: skip
 
 
 def _markdown_header(system: str, seeds: Sequence[int]) -> str:
@@ -400,6 +490,26 @@ def _markdown_header(system: str, seeds: Sequence[int]) -> str:
         f"{COMBINED_SEED}) that end balanced, every model parameter in the central quarter of its grid range at "
         "once with small noises, delay, responsiveness and one perturbation profile (`workbench robustness "
         "--protocol combined`). Generated by `workbench compare`; do not edit.\n\n"
+    )
+
+
+def _resampled_note(seeds: Sequence[int]) -> str:
+    """The paragraph on the resampled columns: what the protocol is, its seeds, its intervals, its limits."""
+    from workbench.bootstrap import N_RESAMPLES, P_FLOOR
+    from workbench.suites.v2.resampled import PROTOCOL
+
+    return (
+        f"`Resampled Robustness` and `Resampled Final` are ours, not official ({PROTOCOL}, `workbench robustness "
+        "--protocol v2-resampled`): the v2 grid's tests, ranges, repetitions and success rule with every test's "
+        f"points drawn from the seed, over the held-out seeds {seed_text(seeds)} (never used to tune an entry), "
+        "so that no part of the robustness score is the same under every seed; the final score is the same "
+        "RealAI score's mean with it. Their intervals are stratified bootstrap intervals (95 %, percentile, "
+        f"{N_RESAMPLES} resamples): the runs (the noise tests' levels) of each test resampled within the test, "
+        "pooled over the seeds; a sub-score of 0 or 1 on every seed has no width there. `Resampled ≈` marks a row "
+        "whose resampled final is not significantly different from the next row's with one (paired bootstrap on "
+        f"the shared runs, 5 %; `Resampled p`, shown as `< {P_FLOOR:.0e}` below what {N_RESAMPLES} resamples "
+        "resolve). `tvlqr-robust-adaptive` identifies delays of 0-40 ms only (the official grid's range): a "
+        "longer delay is taken for a shorter one.\n\n"
     )
 
 
