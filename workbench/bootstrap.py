@@ -40,11 +40,11 @@ __all__ = [
     "P_FLOOR",
     "BootstrapInterval",
     "PairedBootstrap",
+    "grid_units",
     "p_text",
     "paired_bootstrap",
     "pooled_units",
     "stratified_interval",
-    "test_units",
     "units_from_success",
     "units_from_text",
     "units_text",
@@ -100,7 +100,7 @@ class PairedBootstrap:
     significant: bool
 
 
-def test_units(runs: Sequence[Any]) -> dict[str, np.ndarray]:
+def grid_units(runs: Sequence[Any]) -> dict[str, np.ndarray]:
     """The units of each test of a grid's runs (`workbench.suites.v2.grid.RunResult` or dicts of its fields, in the
     protocol's order), as 0/1 arrays: a run's success, or for the noise tests a level's (its repetitions' mean
     success > 0.5, the sub-score's rule). ``mean(units[test])`` is the sub-score."""
@@ -181,7 +181,7 @@ def stratified_interval(samples: Mapping[str, np.ndarray], *, shift: float = 0.0
     Parameters
     ----------
     samples : mapping of str to ndarray, shape (n_test,)
-        Each test's units (0/1; `test_units`, `pooled_units`): one stratum per test.
+        Each test's units (0/1; `grid_units`, `pooled_units`): one stratum per test.
     shift, scale : float
         The statistic's affine map: ``shift=0, scale=1`` the overall robustness score; the final score
         ``(performance + robustness) / 2`` is ``shift=performance / 2, scale=0.5`` (the performance run is one
@@ -222,7 +222,7 @@ def p_text(p: float, floor: float = P_FLOOR) -> str:
 def units_from_success(success: Mapping[str, str], repetitions: int = 10) -> dict[str, np.ndarray]:
     """The units of each test from its runs' successes (``"0110..."`` in the protocol's order, a board record's
     ``resampled`` figure): a run's success, or for the noise tests a level's, its ``repetitions`` consecutive runs'
-    mean success > 0.5 (`test_units` of the same runs)."""
+    mean success > 0.5 (`grid_units` of the same runs)."""
     units = units_from_text(success)
     for test in LEVEL_TESTS:
         if test in units:
