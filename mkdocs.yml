@@ -30,6 +30,7 @@ nav:
   - Results:
       - The v2 boards: results/v2-boards.md
       - Robust entries: results/robust-entries.md
+      - Held-out figures, the resampled grid: results/resampled.md
       - Cart-pole and EvolSAC: results/cartpole.md
       - Cart-pole plant calibration: cartpole-calibration.md
       - Cart-pole RL diagnosis: cartpole-rl-diagnosis.md
@@ -49,6 +50,7 @@ nav:
       - Scores (workbench.scores): reference/scores.md
       - Comparison (workbench.comparison): reference/comparison.md
       - Leaderboard (workbench.leaderboard): reference/leaderboard.md
+      - Bootstrap intervals (workbench.bootstrap): reference/bootstrap.md
       - Ray backend (workbench.distributed): reference/distributed.md
       - HTML site (workbench.site): reference/site.md
       - Protocol suites (workbench.suites): reference/suites.md

@@ -119,6 +119,22 @@ def test_ray_gives_the_local_results_bit_for_bit_whatever_the_chunks(cluster, pl
         assert remote == local, size
 
 
+def test_the_resampled_grid_on_ray_is_the_local_one_bit_for_bit(cluster):
+    """Our resampled grid (its points drawn from the seed) on Ray: the workers rebuild the same runs from the seed,
+    so the result is the local one whatever the chunks."""
+    from workbench.distributed import RESAMPLED
+    from workbench.suites.v2.resampled import run_resampled
+
+    address, _ = cluster
+    system = get_system("pendubot")
+    local = run_resampled(make("tvlqr", system), system, seed=101, tests=TESTS)
+    for size in (7, None):
+        remote = run_robustness_ray("tvlqr", system, seed=101, backend=RayBackend(address=address, chunk_size=size),
+                                    tests=TESTS, protocol=RESAMPLED)  # fmt: skip
+        assert remote.dumps() == local.dumps(), size
+        assert remote.to_json()["protocol"] == local.to_json()["protocol"] != "ai-olympics-v2"
+
+
 def test_a_killed_worker_is_retried_and_nothing_is_lost(cluster, plugins):
     address, pid_file = cluster
     spec = f"{plugins}:Sleepy"

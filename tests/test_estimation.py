@@ -144,6 +144,24 @@ def test_delay_identifying_predictor_finds_the_delay_and_the_current_state(syste
     np.testing.assert_allclose(seen[settled:], rollout.x[0, settled:], rtol=0, atol=1e-8)
 
 
+@pytest.mark.parametrize("system", ["acrobot", "pendubot"])
+def test_the_adaptive_entry_cannot_name_a_delay_beyond_its_40_ms(system: str) -> None:
+    """The limit of ``tvlqr-robust-adaptive``: its hypotheses are 0-20 steps (the official grid's 0-40 ms). It
+    names 40 ms, but a 60 ms delay (30 steps) is taken for one of at most 20 steps, 20 ms or more short (measured:
+    7 steps on the acrobot, 20 on the pendubot); the board's note and the docs state the limit."""
+    from workbench.registry import make
+
+    ctrl = make("tvlqr-robust-adaptive", system)
+    params = v2_parameters(system)
+    found = {}
+    for delay in (0.04, 0.06):
+        scenario = Scenario(plant=params, actuation="selection", disturbances=Disturbances(delay=delay))
+        simulate(ctrl, scenario, config=SimulationConfig(t_final=0.4))  # the delay is identified in the first 0.3 s
+        found[delay] = int(ctrl.estimator.delay[0])
+    assert found[0.04] == 20
+    assert found[0.06] <= 20 < 30
+
+
 def test_delay_identifying_predictor_with_a_lead_is_the_fixed_predictor_at_no_delay() -> None:
     """With no delay it identifies 0 at once, and a lead of 2 steps makes it the fixed 2-step predictor."""
     system = "acrobot"
