@@ -286,3 +286,74 @@ def test_a_board_without_the_resampled_grid_shows_none_of_its_columns():
     frame = leaderboard_frame([record])
     assert math.isnan(frame[RESAMPLED_FINAL][0])
     assert "Resampled" not in to_markdown(frame)
+
+
+# -- the compare ----------------------------------------------------------------------------------------------------
+
+
+def _fake_results(runs, seed: int, tests) -> list:
+    """Deterministic run results (no simulation): a run succeeds when its position and the seed say so."""
+    return [_result(r, (i * 7 + seed) % 5 != 0) for i, r in enumerate(runs) if r.test in tests]
+
+
+def test_compare_caches_the_resampled_seeds_one_by_one_and_fills_their_columns(tmp_path, monkeypatch):
+    """The compare's wiring without the grids' cost: the official grid, the combined test and the resampled grid
+    are replaced by deterministic runs; each held-out seed is its own cached part, a further seed computes only
+    itself, and the board's resampled columns follow the official ones."""
+    from types import SimpleNamespace
+
+    from workbench.comparison import compare
+    from workbench.suites.v2 import combined, grid, resampled
+    from workbench.suites.v2.grid import assemble
+
+    calls: list[tuple[str, int]] = []
+
+    def official(controller, system, *, seed, bound, tests=TESTS, progress=None, **_):
+        profiles = perturbation_profiles(seed)
+        runs = grid_scenarios(system, perturbations=profiles, bound=bound)
+        calls.append(("v2", seed))
+        return assemble(system.name, seed, _fake_results(runs, seed, tests), profiles)
+
+    def drawn(controller, system, *, seed, bound, tests=TESTS, progress=None, **_):
+        calls.append(("resampled", seed))
+        runs = resampled_runs(system, seed=seed, bound=bound)
+        return resampled.ResampledResult.of(assemble(system.name, seed, _fake_results(runs, seed + 1, tests),
+                                                     perturbation_profiles(seed)))  # fmt: skip
+
+    def mixed(controller, system, *, seed, bound, progress=None, **_):
+        return SimpleNamespace(runs=(None,) * 200, success_fraction=0.5)
+
+    monkeypatch.setattr(grid, "run_robustness", official)
+    monkeypatch.setattr(resampled, "run_resampled", drawn)
+    monkeypatch.setattr(combined, "run_combined", mixed)
+    first = compare(ACROBOT, ["lqr"], out=tmp_path, seeds=(0,), resampled_seeds=(100, 101), animations=False,
+                    published=False)  # fmt: skip
+    assert sorted(c for c in calls if c[0] == "resampled") == [("resampled", 100), ("resampled", 101)]
+    (record,) = [r for r in first.records if r.controller == "lqr"]
+    figure = record.figure("resampled")
+    assert figure["protocol"] == PROTOCOL and sorted(figure["scores"]) == ["100", "101"]
+    assert [len(figure["success"]["100"][t]) for t in TESTS] == [210, 210, 210, 21, 21, 50]
+    assert (tmp_path / "acrobot" / "cache" / "lqr" / "resampled-seed-101.json").is_file()
+    row = first.to_frame().set_index("Controller").loc["lqr"]
+    units = pooled_units({s: units_from_success(figure["success"][str(s)]) for s in (100, 101)})
+    assert row[RESAMPLED_ROBUSTNESS] == pytest.approx(np.mean([units[t].mean() for t in TESTS]))
+    assert "Resampled Final" in first.leaderboard_md.read_text()
+    calls.clear()
+    compare(ACROBOT, ["lqr"], out=tmp_path, seeds=(0,), resampled_seeds=(100, 101, 102), animations=False,
+            published=False)  # fmt: skip
+    assert calls == [("resampled", 102)]  # the official parts and seeds 100-101 are reused
+
+
+def test_make_compare_runs_the_held_out_seeds_of_the_suite():
+    """The committed v2 boards carry the resampled grid over `RESAMPLED_SEEDS` (100-104); the cart-pole's do not."""
+    from pathlib import Path
+
+    from workbench.statistics import parse_seeds
+    from workbench.suites.v2.suite import RESAMPLED_SEEDS
+
+    makefile = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
+    v2_rule = makefile.split("compare-acrobot compare-pendubot: $(STAMP)")[1].split("\n\n")[0]
+    given = v2_rule.split("--resampled-seeds ")[1].split()[0]
+    assert parse_seeds(given) == RESAMPLED_SEEDS
+    cartpole_rule = makefile.split("compare-cartpole: $(STAMP)")[1].split("\n\n")[0]
+    assert "--resampled-seeds" not in cartpole_rule

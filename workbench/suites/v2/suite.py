@@ -505,11 +505,11 @@ def _resampled_note(seeds: Sequence[int]) -> str:
         "so that no part of the robustness score is the same under every seed; the final score is the same "
         "RealAI score's mean with it. Their intervals are stratified bootstrap intervals (95 %, percentile, "
         f"{N_RESAMPLES} resamples): the runs (the noise tests' levels) of each test resampled within the test, "
-        "pooled over the seeds; a sub-score of 0 or 1 on every seed has no width there. `Resampled ≈` marks a row "
-        "whose resampled final is not significantly different from the next row's with one (paired bootstrap on "
-        f"the shared runs, 5 %; `Resampled p`, shown as `< {P_FLOOR:.0e}` below what {N_RESAMPLES} resamples "
-        "resolve). `tvlqr-robust-adaptive` identifies delays of 0-40 ms only (the official grid's range): a "
-        "longer delay is taken for a shorter one.\n\n"
+        "pooled over the seeds; a sub-score of 0 or 1 on every seed has no width there. `Resampled ≈ Next` marks "
+        "a row whose resampled final is not significantly different from the next row's with one (paired "
+        f"bootstrap on the shared runs, 5 %; `Resampled Next p`, shown as `< {P_FLOOR:.0e}` below what "
+        f"{N_RESAMPLES} resamples resolve). `tvlqr-robust-adaptive` identifies delays of 0-40 ms only (the "
+        "official grid's range): a longer delay is taken for a shorter one.\n\n"
     )
 
 
