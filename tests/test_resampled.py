@@ -194,7 +194,7 @@ def test_the_bootstrap_interval_of_a_0_1_sample_is_the_binomial_one(n, k, tolera
 
 
 def test_a_sub_score_of_one_has_no_bootstrap_width():
-    """The documented limit: every resample of 21 successes is 21 successes (Wilson: >= 0.85)."""
+    """The documented limit: every resample of 21 successes is 21 successes (Wilson: >= 0.845)."""
     interval = stratified_interval({"delay": np.ones(21)})
     assert interval.low == interval.high == 1.0
 

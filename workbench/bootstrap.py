@@ -15,7 +15,7 @@ percentile method). A test that draws nothing from the seed (the official grid's
 tests) is counted once, not once per seed (`pooled_units`). So a deterministic sub-score gets the interval its
 21 points (210 for the model test) allow, close to the binomial interval of a success fraction (tested against
 Wilson's). At a fraction of 0 or 1 every resample is the same and the interval has no width: a bootstrap cannot
-see failures that its sample does not hold (a fraction of 21/21 is, by Wilson's interval, >= 0.85 at 95 %).
+see failures that its sample does not hold (a fraction of 21/21 is, by Wilson's interval, >= 0.845 at 95 %).
 
 Two entries on the same runs (the same seeds, hence the same points and noise) are compared by a paired
 bootstrap: the per-unit differences of their successes, resampled within each test; its p-value is the percentile
