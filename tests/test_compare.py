@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -309,6 +310,17 @@ def test_paired_difference_on_controllers_that_differ_and_on_a_copy(tmp_path, pl
     first, second = (copy, "tvlqr") if frame.loc[copy, "Rank"] < frame.loc["tvlqr", "Rank"] else ("tvlqr", copy)
     assert frame.loc[first, "≈ Next"] == "≈" and frame.loc[first, "Next p"] == 1.0  # identical on every seed
     assert frame.loc[second, "≈ Next"] == "" and frame.loc[second, "Next p"] < 0.01  # against Zero
+
+
+def test_an_objects_code_starts_at_the_projects_loaded_files_not_the_environments():
+    """An object is never cached, so its part lists every project file that is loaded; the environment's modules
+    (thousands, when the virtual environment sits in the project) are not parsed."""
+    import workbench as wb
+    from workbench.record_cache import NOT_DEPENDENCIES, ROOT, Built
+
+    roots = Built(wb.make("tvlqr", "pendubot"), get_system("pendubot")).roots()
+    assert any(Path(p).name == "tvlqr.py" for p in roots)
+    assert all(Path(p).relative_to(ROOT).parts[0] not in NOT_DEPENDENCIES for p in roots)
 
 
 def test_a_compare_elsewhere_starts_from_the_committed_board_s_parts_and_never_writes_it(tmp_path):

@@ -124,8 +124,9 @@ def test_the_defaults_are_a_folder_of_the_users_and_make_compare_writes_reports(
     import inspect
 
     assert inspect.signature(wb.compare).parameters["out"].default == "workbench-runs"
-    recipe = (ROOT / "Makefile").read_text().split("compare-acrobot compare-pendubot compare-cartpole:")[1]
-    assert "--out reports" in recipe.splitlines()[1]
+    makefile = (ROOT / "Makefile").read_text()
+    for target in ("compare-acrobot compare-pendubot:", "compare-cartpole:", "compare-acrobot-v3 compare-pendubot-v3:"):
+        assert "--out reports" in makefile.split(target)[1].splitlines()[1], target  # the board targets write reports/
     assert "workbench-runs/" in (ROOT / ".gitignore").read_text().splitlines()
 
 

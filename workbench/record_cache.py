@@ -320,7 +320,13 @@ class Built:
         if isinstance(self.source, str):
             return list(registry.source_modules(self.source, self.system))
         files = (Path(f).resolve() for m in list(sys.modules.values()) if (f := getattr(m, "__file__", None)))
-        return [f for f in files if f.is_relative_to(ROOT)]
+        return [f for f in files if _in_project(f)]
+
+
+def _in_project(path: Path) -> bool:
+    """Whether a resolved file is the project's own (not under `NOT_DEPENDENCIES`: an environment inside the
+    project holds thousands of loaded modules that are never dependencies, and reading each costs a parse)."""
+    return path.is_relative_to(ROOT) and path.relative_to(ROOT).parts[0] not in NOT_DEPENDENCIES
 
 
 def computed_part(work: Callable[[], dict[str, Any]], built: Built, outputs: Path,
