@@ -25,7 +25,7 @@ SLOW: dict[str, tuple[str, ...] | None] = {
     "test_site.py": None,
     "test_docs.py": None,
     "test_newcomer_path.py": None,
-    "test_api.py": ("test_api_tour_runs",),
+    "test_api.py": ("test_api_tour_runs", "test_objects_and_factories_go_through_every_verb"),
     "test_training.py": (
         "test_smoke_training_through_the_cli_writes_a_loadable_policy",
         "test_a_sac_run_is_selected_on_the_full_protocols_and_shipped_by_transitions",
@@ -48,13 +48,18 @@ SLOW: dict[str, tuple[str, ...] | None] = {
         "test_seeds_are_cached_one_by_one_and_ranked_with_intervals",
         "test_cache_hit_miss_failures_and_determinism",
         "test_resume_after_an_interruption",
+        "test_paired_difference_on_controllers_that_differ_and_on_a_copy",
     ),
     "test_cli.py": (
         "test_robustness_with_published_profiles",
         "test_trajopt_writes_a_reference_with_gains",
         "test_trajopt_failure_is_one_line",
     ),
+    "test_newcomer.py": ("test_a_users_compare_writes_to_its_own_folder_and_leaves_git_clean",),
+    "test_suites.py": ("test_compare_on_the_v3_suite_writes_its_own_board_beside_the_published_rows",),
+    "test_v3.py": ("test_suite_verbs_and_compare_entry",),
     "test_cartpole_protocol.py": (
+        "test_compare_cartpole",
         "test_score_limit_is_a_run_of_the_protocol_and_beats_the_time_optimal_swingups_score",
         "test_a_tvlqr_swings_up_and_stays_above_the_time_optimal_score",
     ),
