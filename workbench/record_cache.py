@@ -241,10 +241,10 @@ def dependencies(files: Iterable[str | Path], outputs: Path, root: Path = ROOT) 
     deps = {}
     for name in files:
         path = Path(name).resolve()
-        if not path.is_file() or not path.is_relative_to(root) or path.is_relative_to(out) or path.suffix == ".pyc":
+        if not path.is_file() or not _in_project(path, root) or path.is_relative_to(out) or path.suffix == ".pyc":
             continue
         rel = path.relative_to(root)
-        if rel.parts[0] in NOT_DEPENDENCIES or rel.as_posix() in NOT_RESULT_MODULES:
+        if rel.as_posix() in NOT_RESULT_MODULES:
             continue
         deps[rel.as_posix()] = hashlib.sha256(path.read_bytes()).hexdigest()
     return dict(sorted(deps.items()))
@@ -323,10 +323,10 @@ class Built:
         return [f for f in files if _in_project(f)]
 
 
-def _in_project(path: Path) -> bool:
+def _in_project(path: Path, root: Path = ROOT) -> bool:
     """Whether a resolved file is the project's own (not under `NOT_DEPENDENCIES`: an environment inside the
     project holds thousands of loaded modules that are never dependencies, and reading each costs a parse)."""
-    return path.is_relative_to(ROOT) and path.relative_to(ROOT).parts[0] not in NOT_DEPENDENCIES
+    return path.is_relative_to(root) and path.relative_to(root).parts[0] not in NOT_DEPENDENCIES
 
 
 def computed_part(work: Callable[[], dict[str, Any]], built: Built, outputs: Path,
