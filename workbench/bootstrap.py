@@ -17,10 +17,17 @@ tests) is counted once, not once per seed (`pooled_units`). So a deterministic s
 Wilson's). At a fraction of 0 or 1 every resample is the same and the interval has no width: a bootstrap cannot
 see failures that its sample does not hold (a fraction of 21/21 is, by Wilson's interval, >= 0.845 at 95 %).
 
+A stratum's units are sorted before they are resampled: a resample of 0/1 units then depends on their counts
+alone, bit for bit, so the units rebuilt from a sub-score (`units_from_counts`: k successes out of the test's n
+units) give the interval its runs give. That is how the official grid's records, which keep each seed's sub-scores
+but not always their runs' successes, get their intervals.
+
 Two entries on the same runs (the same seeds, hence the same points and noise) are compared by a paired
 bootstrap: the per-unit differences of their successes, resampled within each test; its p-value is the percentile
 bootstrap's (twice the share of resampled differences on the far side of zero), shown with a floor (`p_text`):
-with `N_RESAMPLES` resamples nothing below ``1 / N_RESAMPLES`` can be told apart.
+with `N_RESAMPLES` resamples nothing below ``1 / N_RESAMPLES`` can be told apart. Without the runs' successes of
+both entries, `unpaired_bootstrap` resamples each entry's units on its own: conservative, since it leaves in the
+part of the spread that the two entries' shared runs have in common.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from __future__ import annotations
 import math
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -39,15 +47,17 @@ __all__ = [
     "N_RESAMPLES",
     "P_FLOOR",
     "BootstrapInterval",
-    "PairedBootstrap",
+    "BootstrapTest",
     "grid_units",
     "p_text",
     "paired_bootstrap",
     "pooled_units",
     "stratified_interval",
+    "units_from_counts",
     "units_from_success",
     "units_from_text",
     "units_text",
+    "unpaired_bootstrap",
 ]
 
 #: Confidence level of every interval and test (the boards' 95 %).
@@ -81,23 +91,27 @@ class BootstrapInterval:
 
 
 @dataclass(frozen=True)
-class PairedBootstrap:
-    """A paired bootstrap of two entries on their shared runs.
+class BootstrapTest:
+    """A bootstrap test of two entries' difference (`paired_bootstrap`, `unpaired_bootstrap`).
 
     Attributes
     ----------
     difference : BootstrapInterval
         ``a - b`` of the statistic, with its interval.
     p_value : float
-        Two-sided percentile-bootstrap p-value of "no difference" (1.0 when every resampled difference is zero,
-        e.g. an entry against its copy; 0.0 when none is on the far side of zero: shown as ``< P_FLOOR``).
+        Two-sided percentile-bootstrap p-value of "no difference" (1.0 for an entry against its copy: every
+        resampled difference is zero, or, unpaired, they lie symmetrically about zero; 0.0 when none is on the far
+        side of zero: shown as ``< P_FLOOR``).
     significant : bool
         ``p_value < 1 - CONFIDENCE``.
+    paired : bool
+        Whether the units were paired (the same runs of both entries) or resampled independently.
     """
 
     difference: BootstrapInterval
     p_value: float
     significant: bool
+    paired: bool
 
 
 def grid_units(runs: Sequence[Any]) -> dict[str, np.ndarray]:
@@ -156,21 +170,35 @@ def _statistic(shift: float, scale: float) -> Any:
 
 def _bootstrap(samples: Mapping[str, np.ndarray], shift: float, scale: float, confidence: float, n_resamples: int,
                seed: int) -> tuple[float, float, float, np.ndarray]:  # fmt: skip
-    """Estimate, percentile bounds and the bootstrap distribution of ``shift + scale * mean_t mean(samples[t])``."""
-    from scipy import stats
-
-    data = tuple(np.asarray(samples[t], dtype=float) for t in samples)
+    """Estimate, percentile bounds and the bootstrap distribution (read-only) of ``shift + scale * mean_t
+    mean(samples[t])``; each stratum sorted first, so that the result is a function of its counts."""
+    data = tuple(np.sort(np.asarray(samples[t], dtype=float)) for t in samples)
     if not data or any(x.size == 0 for x in data):
         raise ConfigError(f"a stratified bootstrap needs units in every test, got {[x.size for x in data]}")
+    return _sorted_bootstrap(tuple(x.tobytes() for x in data), shift, scale, confidence, n_resamples, seed)
+
+
+@lru_cache(maxsize=256)
+def _sorted_bootstrap(data: tuple[bytes, ...], shift: float, scale: float, confidence: float, n_resamples: int,
+                      seed: int) -> tuple[float, float, float, np.ndarray]:  # fmt: skip
+    """`_bootstrap` of sorted strata given by their bytes (a board resamples the same units for a row's interval
+    and for its tests against both neighbours: computed once)."""
+    from scipy import stats
+
+    samples = tuple(np.frombuffer(x, dtype=float) for x in data)
     statistic = _statistic(shift, scale)
-    estimate = float(statistic(*data))
-    if all(np.ptp(x) == 0 for x in data):  # every resample is the sample itself (scipy would warn)
-        return estimate, estimate, estimate, np.full(n_resamples, estimate)
-    result = stats.bootstrap(data, statistic, n_resamples=n_resamples, confidence_level=confidence,
+    estimate = float(statistic(*samples))
+    if all(np.ptp(x) == 0 for x in samples):  # every resample is the sample itself (scipy would warn)
+        dist = np.full(n_resamples, estimate)
+        dist.setflags(write=False)
+        return estimate, estimate, estimate, dist
+    result = stats.bootstrap(samples, statistic, n_resamples=n_resamples, confidence_level=confidence,
                              method="percentile", vectorized=True, paired=False,
                              rng=np.random.default_rng(seed))  # fmt: skip
     ci = result.confidence_interval
-    return estimate, float(ci.low), float(ci.high), np.asarray(result.bootstrap_distribution)
+    dist = np.array(result.bootstrap_distribution, dtype=float)
+    dist.setflags(write=False)
+    return estimate, float(ci.low), float(ci.high), dist
 
 
 def stratified_interval(samples: Mapping[str, np.ndarray], *, shift: float = 0.0, scale: float = 1.0,
@@ -193,7 +221,7 @@ def stratified_interval(samples: Mapping[str, np.ndarray], *, shift: float = 0.0
 
 def paired_bootstrap(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray], *, shift: float = 0.0,
                      scale: float = 1.0, confidence: float = CONFIDENCE, n_resamples: int = N_RESAMPLES,
-                     seed: int = BOOTSTRAP_SEED) -> PairedBootstrap:  # fmt: skip
+                     seed: int = BOOTSTRAP_SEED) -> BootstrapTest:  # fmt: skip
     """Paired stratified bootstrap of ``a - b`` on shared runs: ``a[test][i]`` and ``b[test][i]`` are the same
     unit (same seed, same point, same noise) of two entries; ``shift``: the part of the difference that has no
     sample (the final score's ``(perf_a - perf_b) / 2``), ``scale`` as in `stratified_interval`."""
@@ -203,13 +231,46 @@ def paired_bootstrap(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray], *
                           f"and {sizes[1]}")  # fmt: skip
     diff = {t: np.asarray(a[t], dtype=float) - np.asarray(b[t], dtype=float) for t in a}
     estimate, low, high, dist = _bootstrap(diff, shift, scale, confidence, n_resamples, seed)
+    p = _p_value(dist)
+    interval = BootstrapInterval(estimate, low, high, {t: int(np.size(diff[t])) for t in diff})
+    return BootstrapTest(interval, p, bool(p < 1.0 - confidence), paired=True)
+
+
+def unpaired_bootstrap(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray], *, shift: float = 0.0,
+                       scale: float = 1.0, confidence: float = CONFIDENCE, n_resamples: int = N_RESAMPLES,
+                       seed: int = BOOTSTRAP_SEED) -> BootstrapTest:  # fmt: skip
+    """Unpaired stratified bootstrap of ``a - b``: each entry's units resampled within each test, independently of
+    the other entry's (for entries whose runs' successes are not known, only their counts: conservative against
+    `paired_bootstrap` on shared runs). ``shift`` and ``scale`` as in `paired_bootstrap`.
+
+    Every pair of resamples is also used the other way round (antithetic draws): ``a`` under the resampling seed
+    ``seed`` against ``b`` under ``seed + 1``, and ``a`` under ``seed + 1`` against ``b`` under ``seed``, each with
+    ``n_resamples`` resamples (`scipy.stats.bootstrap`). The two are equally likely draws of the same bootstrap, and
+    for two entries with the same counts the resampled differences lie symmetrically about zero: p = 1.
+    """
+    if set(a) != set(b):
+        raise ConfigError(f"an unpaired bootstrap compares the same tests of both entries: got {sorted(a)} and "
+                          f"{sorted(b)}")  # fmt: skip
+    tests = list(a)
+    est_a, _, _, a0 = _bootstrap({t: a[t] for t in tests}, 0.0, 1.0, confidence, n_resamples, seed)
+    _, _, _, a1 = _bootstrap({t: a[t] for t in tests}, 0.0, 1.0, confidence, n_resamples, seed + 1)
+    est_b, _, _, b0 = _bootstrap({t: b[t] for t in tests}, 0.0, 1.0, confidence, n_resamples, seed)
+    _, _, _, b1 = _bootstrap({t: b[t] for t in tests}, 0.0, 1.0, confidence, n_resamples, seed + 1)
+    dist = shift + scale * np.concatenate([a0 - b1, a1 - b0])
+    low, high = (float(q) for q in np.quantile(dist, [(1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0]))
+    p = _p_value(dist)
+    units = {t: int(np.size(a[t])) + int(np.size(b[t])) for t in tests}
+    interval = BootstrapInterval(shift + scale * (est_a - est_b), low, high, units)
+    return BootstrapTest(interval, p, bool(p < 1.0 - confidence), paired=False)
+
+
+def _p_value(dist: np.ndarray) -> float:
+    """Twice the share of resampled differences on the far side of zero (rounding noise counts as zero); 1.0 when
+    every one is zero."""
     tolerance = 1e-12 * max(1.0, float(np.abs(dist).max(initial=0.0)))
     if np.all(np.abs(dist) <= tolerance):
-        p = 1.0
-    else:
-        p = min(1.0, 2.0 * min(float(np.mean(dist <= tolerance)), float(np.mean(dist >= -tolerance))))
-    interval = BootstrapInterval(estimate, low, high, {t: int(np.size(diff[t])) for t in diff})
-    return PairedBootstrap(interval, p, bool(p < 1.0 - confidence))
+        return 1.0
+    return min(1.0, 2.0 * min(float(np.mean(dist <= tolerance)), float(np.mean(dist >= -tolerance))))
 
 
 def p_text(p: float, floor: float = P_FLOOR) -> str:
@@ -230,4 +291,34 @@ def units_from_success(success: Mapping[str, str], repetitions: int = 10) -> dic
             if flags.size % repetitions:
                 raise ConfigError(f"{test}: {flags.size} runs are not levels of {repetitions} repetitions")
             units[test] = (flags.reshape(-1, repetitions).mean(axis=1) > 0.5).astype(float)
+    return units
+
+
+def units_from_counts(scores: Mapping[str, float], sizes: Mapping[str, int]) -> dict[str, np.ndarray]:
+    """The units of each test of ``sizes`` rebuilt from its sub-score, a success fraction ``k / n`` of its ``n``
+    units: ``n - k`` failures, then ``k`` successes (a stratum is sorted before it is resampled, so these give the
+    interval of any units with the same counts, bit for bit).
+
+    Parameters
+    ----------
+    scores : mapping of str to float
+        Each test's sub-score as a fraction (a record's ``robustness_seeds`` entry of one seed).
+    sizes : mapping of str to int
+        Each test's number of units (the official grid: 210 model runs, 21 levels of each noise test, 21
+        responsiveness factors, 21 delays, 50 perturbation profiles), in the protocol's order.
+
+    Raises
+    ------
+    ConfigError
+        A test of ``sizes`` has no sub-score, or its sub-score is not a fraction of its units.
+    """
+    units = {}
+    for test, n in sizes.items():
+        if test not in scores:
+            raise ConfigError(f"no sub-score of the test {test!r} (the sub-scores have {sorted(scores)})")
+        score = float(scores[test])
+        k = round(score * n) if math.isfinite(score) else -1
+        if not 0 <= k <= n or abs(k / n - score) > 1e-9:
+            raise ConfigError(f"{test}: a sub-score of {score!r} is not a success fraction of its {n} units (k / {n})")
+        units[test] = np.r_[np.zeros(n - k), np.ones(k)]
     return units
