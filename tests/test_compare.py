@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -39,25 +40,29 @@ class Interrupt:
 """
 
 
-def record(name, score, overall, status="ok", seeds=(0,)):
-    """A computed record in its JSON form (`BoardRecord.to_json`); ``overall`` is one value (every seed) or one per
-    seed."""
-    overall = overall if isinstance(overall, (list, tuple)) else [overall] * len(seeds)
-    rob = {
-        "model": 0.5,
-        "measurement_noise": 0.25,
-        "torque_noise": 1.0,
-        "responsiveness": 1.0,
-        "delay": 0.5,
-        "perturbation": 0.75,
-    }
+#: Sub-scores that are success fractions of the official grid's units (210 model runs, 21 points of each of the next
+#: four tests); the perturbation test's (of 50 profiles) is each record's own.
+SUB_SCORES = {"model": 105 / 210, "measurement_noise": 5 / 21, "torque_noise": 1.0, "responsiveness": 1.0,
+              "delay": 10 / 21}  # fmt: skip
+
+
+def scores(perturbation, **others):
+    """One seed's sub-scores and their mean, the overall robustness."""
+    rob = SUB_SCORES | others | {"perturbation": perturbation}
+    return rob | {"overall": sum(rob.values()) / len(rob)}
+
+
+def record(name, score, perturbation, status="ok", seeds=(0,)):
+    """A computed record in its JSON form (`BoardRecord.to_json`); ``perturbation`` (k / 50) is one value (every
+    seed) or one per seed."""
+    values = perturbation if isinstance(perturbation, (list, tuple)) else [perturbation] * len(seeds)
     return {"controller": name, "system": "pendubot", "status": status, "protocol": "ai-olympics-v2",
             "bound": 6.0, "key": "k" * 64,
             "provenance": {"versions": {"numpy": "x"}, "git_commit": "abc", "platform": "cpu"},
             "performance": {"success": 1, "swingup_time": 1.0, "energy": 8.0, "torque_cost": 2.0,
                             "torque_smoothness": 0.01, "velocity_cost": 60.0, "score": score},
             "seeds": list(seeds),
-            "robustness_seeds": {str(s): rob | {"overall": o} for s, o in zip(seeds, overall, strict=True)},
+            "robustness_seeds": {str(s): scores(v) for s, v in zip(seeds, values, strict=True)},
             }  # fmt: skip
 
 
@@ -83,46 +88,48 @@ def test_a_record_round_trips_through_its_json_form_and_checks_its_source():
 
 def test_table_columns_sorting_and_formatting():
     combined = {"seed": 0, "runs": 200, "success_fraction": 0.055}
-    frame = board([record("b", 0.6, 0.5), record("a", 0.5, 0.9) | {"combined": combined},
+    frame = board([record("b", 0.6, 0.0), record("a", 0.5, 1.0) | {"combined": combined},
                    {**record("c", 0.9, 0.9), "status": "failed", "error": "boom"}])  # fmt: skip
     assert list(frame.columns) == COLUMNS
-    assert list(frame["Controller"]) == ["a", "b", "c"]  # final 0.70 > 0.55 > failed
-    assert frame["Final Score"][0] == pytest.approx(0.7)
+    final_a = (0.5 + scores(1.0)["overall"]) / 2  # 0.684 > b's (0.6 + 0.702) / 2 = 0.651
+    assert list(frame["Controller"]) == ["a", "b", "c"]  # final 0.684 > 0.651 > failed
+    assert frame["Final Score"][0] == pytest.approx(final_a)
+    assert frame["Final Score low"][0] < final_a < frame["Final Score high"][0]
     assert math.isnan(frame["Final Score"][2]) and frame["Status"][2] == "failed: boom"
+    assert math.isnan(frame["Final Score low"][2]) and frame["Next Test"][1] == ""  # b: the last computed row
     assert frame["Model [%]"][0] == pytest.approx(50.0)
     assert frame["Combined [%]"][0] == pytest.approx(5.5) and math.isnan(frame["Combined [%]"][1])  # b: none
     md = to_markdown(frame)
     header = [c.strip() for c in md.splitlines()[0].strip("|").split("|")]
     assert header[:2] == ["Rank", "Controller"] and "Final Score" in header and "Git Commit" not in header
-    assert "| 0.700 " in md and "failed: boom" in md and "| 5.5 " in md
+    assert "Next p" in header and "Next Test" not in header  # one kind of test: named in the note
+    assert f"| {final_a:.3f} [" in md and "failed: boom" in md and "| 5.5 " in md
     assert "nan" not in md.lower()  # a missing figure (b's combined test, c's scores) shows as "-"
+    assert "unpaired bootstrap from the sub-scores' counts" in md
 
 
-def test_a_figure_the_same_on_every_seed_has_no_interval_on_the_board_the_terminal_and_the_site():
-    """The model, responsiveness and delay tests draw nothing from the seed: the same value under every seed is
-    shown alone (marked and explained in leaderboard.md), a figure that moves with the seed keeps its interval."""
+def test_a_figure_without_width_is_marked_and_a_deterministic_one_has_its_interval():
+    """A test whose every unit succeeded (or none did) has a bootstrap interval of no width: shown alone, marked
+    and explained in leaderboard.md; a test the same on every seed but neither 0 nor 1 (the model test's 50 %)
+    has the interval its 210 runs allow, not ``± 0.0``; the terminal shows the interval below the figure."""
     from rich.console import Console
 
-    from workbench.leaderboard import SAME_MARK, terminal_board
-    from workbench.site import format_interval
+    from workbench.leaderboard import NO_WIDTH_MARK, terminal_board
 
     ours = record("a", 0.5, [0.6, 0.8, 0.7], seeds=(0, 1, 2))
-    ours["robustness_seeds"]["1"] = ours["robustness_seeds"]["1"] | {"measurement_noise": 0.35}
+    ours["robustness_seeds"]["1"] = scores(0.8, measurement_noise=7 / 21)
     frame = board([ours])
     row = frame.iloc[0]
-    assert row["Model [%]"] == pytest.approx(50.0) and row["Model [%] ±"] == 0.0  # the CSV keeps the zero width
+    assert row["Model [%]"] == pytest.approx(50.0) and row["Model [%] low"] < 45 and row["Model [%] high"] > 55
+    assert row["Torque Noise [%] low"] == row["Torque Noise [%] high"] == 100.0  # the CSV keeps the zero width
     md = to_markdown(frame)
-    assert "± 0.0 " not in md and "± 0.000 " not in md
-    assert f"| 50.0{SAME_MARK} " in md and f"| 100.0{SAME_MARK} " in md  # model, responsiveness / torque noise
-    assert f"{SAME_MARK} the same on every seed" in md
-    assert "| 28.3 ± " in md and "| 0.700 ± " in md  # velocity noise and overall move with the seed
-    assert format_interval("Model [%]", row["Model [%]"], row["Model [%] ±"])[0] == "50.0"  # the site's rule
-    one_seed = to_markdown(board([record("b", 0.5, 0.7)]))
-    assert SAME_MARK not in one_seed  # one seed: no interval at all, nothing to explain
+    assert "± " not in md and "[100.0, 100.0]" not in md
+    assert f"| 100.0{NO_WIDTH_MARK} " in md and f"{NO_WIDTH_MARK} Every unit of the test succeeded" in md
+    assert "| 50.0 [" in md and "| 27.0 [" in md  # model, velocity noise: (5 + 7 + 5) / 63
     console = Console(width=200, record=True)
     console.print(terminal_board(board([record("c", 0.5, 0.7, seeds=(0, 1))])))
     text = console.export_text()
-    assert "0.700" in text and "±0.000" not in text
+    assert re.search(r"0\.576\s.*\n.*0\.5\d\d–0\.[56]\d\d", text) and "±" not in text  # final, its interval below
 
 
 @pytest.fixture()
@@ -285,7 +292,8 @@ def test_seeds_are_cached_one_by_one_and_ranked_with_intervals(tmp_path):
     ours = frame[frame["Controller"] == "tvlqr"].iloc[0]
     per_seed = [more.records[0].robustness_seeds[s]["overall"] for s in ("0", "1", "2")]
     assert ours["Overall Robustness Score"] == pytest.approx(np.mean(per_seed), abs=1e-12)
-    assert ours["Overall Robustness Score ±"] > 0 and ours["Seeds"] == "0 1 2"  # the seeds do move it
+    low, high = ours["Overall Robustness Score low"], ours["Overall Robustness Score high"]
+    assert low < ours["Overall Robustness Score"] < high and ours["Seeds"] == "0 1 2"
     assert ours["Platform"] and "numpy" in ours["Platform"]
     assert ours["Combined [%]"] == pytest.approx(100 * more.records[0].figures["combined"]["success_fraction"])
     published = frame[frame["Source"] == "published"]
@@ -298,8 +306,9 @@ def test_seeds_are_cached_one_by_one_and_ranked_with_intervals(tmp_path):
 
 
 def test_paired_difference_on_controllers_that_differ_and_on_a_copy(tmp_path, plugins):
-    """Neighbours on the board are tested on their shared seeds: a controller against a copy of itself is
-    not significantly different (the differences are all zero), one that never swings up is."""
+    """Neighbours on the board are tested by a paired bootstrap on the runs of their shared seeds (a fresh compare
+    keeps every run's success): a controller against a copy of itself is not significantly different (the
+    differences are all zero), one that never swings up is."""
     import workbench as wb
 
     board = compare(get_system("pendubot"), ["tvlqr", wb.make("tvlqr", "pendubot"), f"{plugins}:Zero"], out=tmp_path,
@@ -307,7 +316,8 @@ def test_paired_difference_on_controllers_that_differ_and_on_a_copy(tmp_path, pl
     frame = board.to_frame().query("Source != 'reference'").set_index("Controller")
     copy = [c for c in frame.index if c not in ("tvlqr", f"{plugins}:Zero")][0]
     first, second = (copy, "tvlqr") if frame.loc[copy, "Rank"] < frame.loc["tvlqr", "Rank"] else ("tvlqr", copy)
-    assert frame.loc[first, "≈ Next"] == "≈" and frame.loc[first, "Next p"] == 1.0  # identical on every seed
+    assert frame.loc[first, "≈ Next"] == "≈" and frame.loc[first, "Next p"] == 1.0  # identical on every run
+    assert frame.loc[first, "Next Test"] == frame.loc[second, "Next Test"] == "paired"
     assert frame.loc[second, "≈ Next"] == "" and frame.loc[second, "Next p"] < 0.01  # against Zero
 
 

@@ -5,6 +5,7 @@ close to the binomial one, and an entry against its copy is ``≈`` with p = 1."
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
@@ -245,8 +246,9 @@ def test_an_entry_against_its_copy_is_not_different_and_a_clear_gap_is():
 
 
 def _record(name: str, perf: float, success: dict[str, dict[str, str]]) -> BoardRecord:
-    scores = {"model": 0.9, "measurement_noise": 0.9, "torque_noise": 0.9, "responsiveness": 0.9, "delay": 0.9,
-              "perturbation": 0.9, "overall": 0.9}  # fmt: skip
+    scores = {"model": 189 / 210, "measurement_noise": 19 / 21, "torque_noise": 19 / 21, "responsiveness": 19 / 21,
+              "delay": 19 / 21, "perturbation": 45 / 50}  # fmt: skip
+    scores["overall"] = sum(scores.values()) / 6
     resampled = {"protocol": PROTOCOL, "seeds": [100, 101], "success": success}
     return BoardRecord(controller=name, system="acrobot", protocol="ai-olympics-v2", bound=6.0, seeds=(0, 1),
                        robustness_seeds={"0": scores, "1": scores},
@@ -342,6 +344,56 @@ def test_compare_caches_the_resampled_seeds_one_by_one_and_fills_their_columns(t
     compare(ACROBOT, ["lqr"], out=tmp_path, seeds=(0,), resampled_seeds=(100, 101, 102), animations=False,
             published=False)  # fmt: skip
     assert calls == [("resampled", 102)]  # the official parts and seeds 100-101 are reused
+
+
+def test_the_official_parts_keep_their_runs_successes_and_old_parts_still_load(tmp_path, monkeypatch):
+    """A fresh seed part keeps its seeded tests' successes, the record carries them with the unseeded tests' (for the
+    paired test); a part stored before it kept them is read with those of the seed's per-run results written beside
+    it, and without those the record has none and the board rebuilds the units from the counts."""
+    from workbench.comparison import compare
+    from workbench.leaderboard import SUCCESS_FIGURE
+    from workbench.suites.v2 import combined, grid
+    from workbench.suites.v2.grid import assemble
+
+    def official(controller, system, *, seed, bound, tests=TESTS, progress=None, **_):
+        profiles = perturbation_profiles(seed)
+        runs = grid_scenarios(system, perturbations=profiles, bound=bound)
+        return assemble(system.name, seed, _fake_results(runs, seed, tests), profiles)
+
+    def mixed(controller, system, *, seed, bound, progress=None, **_):
+        from types import SimpleNamespace
+
+        return SimpleNamespace(runs=(None,) * 200, success_fraction=0.5)
+
+    monkeypatch.setattr(grid, "run_robustness", official)
+    monkeypatch.setattr(combined, "run_combined", mixed)
+
+    def run():
+        result = compare(ACROBOT, ["lqr"], out=tmp_path, seeds=(0, 1), animations=False, published=False)
+        return next(r for r in result.records if r.controller == "lqr"), result
+
+    record, result = run()
+    figure = record.figure(SUCCESS_FIGURE)
+    assert [len(figure["unseeded"][t]) for t in ("model", "responsiveness", "delay")] == [210, 21, 21]
+    assert sorted(figure["seeds"]) == ["0", "1"] and [len(figure["seeds"]["1"][t]) for t in
+                                                      ("measurement_noise", "torque_noise", "perturbation")] == [
+        210, 210, 50]  # fmt: skip
+    for seed in ("0", "1"):
+        units = units_from_success(figure["unseeded"] | figure["seeds"][seed])
+        assert {t: float(units[t].mean()) for t in TESTS} == {t: record.robustness_seeds[seed][t] for t in TESTS}
+    cache = tmp_path / "acrobot" / "cache" / "lqr"
+    for seed in (0, 1):  # parts as stored before they kept their successes (the same keys)
+        path = cache / f"seed-{seed}.json"
+        part = json.loads(path.read_text())
+        assert set(part["success"]) == {"measurement_noise", "torque_noise", "perturbation"}
+        path.write_text(json.dumps({k: v for k, v in part.items() if k != "success"}))
+    again, result = run()
+    assert result.reused == ("lqr",) and again.figure(SUCCESS_FIGURE) == figure  # from the per-run results
+    (tmp_path / "acrobot" / "lqr" / "robustness" / "seed-1.json.gz").unlink()
+    old, result = run()
+    assert result.reused == ("lqr",) and SUCCESS_FIGURE not in old.figures
+    row = result.to_frame().set_index("Controller").loc["lqr"]
+    assert row["Final Score low"] < row["Final Score"] < row["Final Score high"]  # from the counts
 
 
 def test_make_compare_runs_the_held_out_seeds_of_the_suite():

@@ -241,7 +241,9 @@ def compare(
     do not apply).
 
     Specs are cached (an unchanged spec or seed is not recomputed); objects and factories are computed every
-    time. ``seeds``: the robustness grid's seeds (the leaderboard shows means and 95 % intervals over them);
+    time. ``seeds``: the robustness grid's seeds (a v2 board shows the means over them, each with the 95 % interval
+    of the grid's sample, a stratified bootstrap of its runs, `workbench.bootstrap`; the cart-pole's board, Student
+    intervals over them);
     ``published``: add the official leaderboard's rows; ``ray``: a `workbench.distributed.RayBackend` to run the
     grids on; ``progress``: ``progress(task, done, total)`` or True for bars (tqdm). See
     `workbench.comparison.compare` for the rest.

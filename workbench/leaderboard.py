@@ -2,6 +2,14 @@
 
 Pure functions of the board's records (`workbench.records.BoardRecord`); the markdown is rendered from the same
 DataFrame as the CSV.
+
+The v2 board's robustness figures and final score are the official ones (means over the seeds), each with the
+stratified bootstrap interval of the grid's own sample (`workbench.bootstrap`): the units of each test (its runs,
+or the noise tests' levels) resampled within the test, the seed-independent tests counted once. A record that
+carries its runs' successes (``robustness_success``) gives its units; one that does not gives its sub-scores, and
+the units are rebuilt from their counts (`workbench.bootstrap.units_from_counts`: the same interval, since a
+stratum's resample depends on its counts only). Neighbouring rows are compared by a paired bootstrap on the shared
+runs when both carry their successes, else by an unpaired one (``Next Test``).
 """
 
 from __future__ import annotations
@@ -13,13 +21,16 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
+from workbench.models.errors import ConfigError
 from workbench.models.systems import CARTPOLE, DOUBLE_PENDULUM, PlantModel
 from workbench.scores import final_score
-from workbench.statistics import mean_interval, paired_test
+from workbench.statistics import mean_interval
 
 if TYPE_CHECKING:
+    import numpy as np
     from rich.table import Table
 
+    from workbench.bootstrap import BootstrapTest
     from workbench.records import BoardRecord
 
 __all__ = [
@@ -29,15 +40,24 @@ __all__ = [
     "CI_SUFFIX",
     "COLUMNS",
     "COMBINED_COLUMN",
+    "HIGH",
     "INTERVAL_COLUMNS",
+    "LOW",
+    "NEXT_TEST",
+    "NO_WIDTH_MARK",
     "REFERENCE_SOURCE",
     "RESAMPLED_COLUMNS",
     "SAME_ON_EVERY_SEED",
+    "SUCCESS_FIGURE",
     "bound_column",
+    "bounds_text",
     "cartpole_leaderboard_frame",
     "cartpole_markdown",
     "interval_digits",
     "leaderboard_frame",
+    "official_sizes",
+    "official_test",
+    "official_units",
     "rank_text",
     "resampled_units",
     "same_on_every_seed",
@@ -82,22 +102,30 @@ PROVENANCE_COLUMNS = ["Status", "Protocol", "Seeds", BOUND_COLUMN, "Config Hash"
 #: Our combined-disturbance test's successful runs [%] (`workbench.suites.v2.combined`, one seed; not official,
 #: not part of the final score); empty for a record computed without it and for the published rows.
 COMBINED_COLUMN = "Combined [%]"
-#: The half-width of the 95 % confidence interval over seeds of a robustness column ``c`` is column ``c ±``.
+#: The half-width of the 95 % confidence interval over seeds of a cart-pole robustness column ``c`` is column
+#: ``c ±`` (Student t).
 CI_SUFFIX = " ±"
+#: The bounds of the 95 % interval of a v2 column ``c`` (the official robustness columns and final score, the
+#: resampled ones: stratified bootstrap, `workbench.bootstrap`) are columns ``c low`` and ``c high``.
+LOW, HIGH = " low", " high"
+#: The v2 board's official columns with an interval.
 INTERVAL_COLUMNS = [*ROBUSTNESS_COLUMNS.values(), "Final Score"]
+#: Which bootstrap gave ``Next p``: `PAIRED` on the shared runs, or `UNPAIRED` from the sub-scores' counts.
+NEXT_TEST, PAIRED, UNPAIRED = "Next Test", "paired", "unpaired"
+#: A record's figure with its official grid's runs' successes: ``{"unseeded": {test: "0110..."}, "seeds": {seed:
+#: {test: "0110..."}}}`` (the seed-independent tests' runs once, each seed's seeded tests; the protocol's order).
+SUCCESS_FIGURE = "robustness_success"
 #: Our resampled grid's robustness and final score over the held-out seeds (`workbench.suites.v2.resampled`; not
 #: official), after the official columns: each with the bounds of its stratified bootstrap interval
 #: (`workbench.bootstrap`, columns ``c low`` and ``c high``), ``≈`` and p of the paired bootstrap against the next
 #: row that has them, and the seeds; empty for a record computed without them.
 RESAMPLED_ROBUSTNESS, RESAMPLED_FINAL = "Resampled Robustness", "Resampled Final"
 RESAMPLED_MARK, RESAMPLED_P, RESAMPLED_SEEDS = "Resampled ≈ Next", "Resampled Next p", "Resampled Seeds"
-LOW, HIGH = " low", " high"
 RESAMPLED_COLUMNS = [c for name in (RESAMPLED_ROBUSTNESS, RESAMPLED_FINAL) for c in (name, name + LOW, name + HIGH)]
 RESAMPLED_COLUMNS += [RESAMPLED_MARK, RESAMPLED_P, RESAMPLED_SEEDS]
 COLUMNS = ["Rank", "Controller", "Source", *PERFORMANCE_COLUMNS.values(),
-           *[c for name in ROBUSTNESS_COLUMNS.values() for c in (name, name + CI_SUFFIX)],
-           "Final Score", "Final Score" + CI_SUFFIX, "≈ Next", "Next p", COMBINED_COLUMN, *RESAMPLED_COLUMNS,
-           *PROVENANCE_COLUMNS]  # fmt: skip
+           *[c for name in INTERVAL_COLUMNS for c in (name, name + LOW, name + HIGH)], "≈ Next", "Next p",
+           NEXT_TEST, COMBINED_COLUMN, *RESAMPLED_COLUMNS, *PROVENANCE_COLUMNS]  # fmt: skip
 
 
 def seed_scores(record: BoardRecord) -> dict[int, Mapping[str, float]]:
@@ -111,19 +139,117 @@ def seed_finals(record: BoardRecord) -> dict[int, float]:
     return {seed: final_score(score, rob["overall"]) for seed, rob in seed_scores(record).items()}
 
 
-def _robustness_cells(record: BoardRecord) -> dict[str, float]:
-    """Mean and half-width of each robustness column over the seeds (a published row: its value, no width)."""
-    cells: dict[str, float] = {}
+def official_sizes() -> dict[str, int]:
+    """The number of units of each test of the official v2 grid (spec 3.2), in the protocol's order: 210 model runs
+    (10 parameters, 21 values each), 21 levels of each noise test, 21 responsiveness factors, 21 delays and 50
+    perturbation profiles."""
+    from workbench.suites.v2.grid import MODEL_TESTS, N_PERTURBATIONS, N_VALUES, TESTS
+
+    sizes = dict.fromkeys(TESTS, N_VALUES)
+    sizes["model"], sizes["perturbation"] = len(MODEL_TESTS) * N_VALUES, N_PERTURBATIONS
+    return sizes
+
+
+def official_units(record: BoardRecord, seeds: Sequence[int] | None = None
+                   ) -> tuple[dict[str, np.ndarray], bool] | None:  # fmt: skip
+    """Each test's units (0/1 arrays) of a record's official grid, pooled over its seeds (``seeds``: only those), the
+    seed-independent tests (model, responsiveness, delay) counted once (`workbench.bootstrap.pooled_units`); and
+    whether they are its runs' (its `SUCCESS_FIGURE`) or rebuilt from its sub-scores' counts
+    (`workbench.bootstrap.units_from_counts`). None for a row without robustness seeds (failed, published, a
+    reference, a compare without robustness).
+
+    Rebuilt from the counts, a seed-independent test is counted once when its sub-score is the same on every seed
+    (as the official grid's is: its runs are computed once and merged into every seed's grid).
+    """
+    from workbench.bootstrap import pooled_units, units_from_counts
+    from workbench.suites.v2.grid import UNSEEDED_TESTS
+
+    per_seed = {s: v for s, v in seed_scores(record).items() if seeds is None or s in seeds}
+    if not record.ok or not per_seed:
+        return None
+    runs = _success_units(record, sorted(per_seed))
+    if runs is not None:
+        return pooled_units(runs, shared=UNSEEDED_TESTS), True
+    counted = {seed: units_from_counts(scores, official_sizes()) for seed, scores in per_seed.items()}
+    for seed, units in counted.items():
+        mean = sum(float(u.mean()) for u in units.values()) / len(units)
+        if abs(mean - float(per_seed[seed].get("overall", mean))) > 1e-9:
+            raise ConfigError(f"{record.controller}, seed {seed}: the overall robustness {per_seed[seed]['overall']!r} "
+                              f"is not the mean of the sub-scores ({mean!r})")  # fmt: skip
+    shared = [t for t in UNSEEDED_TESTS if len({float(scores[t]) for scores in per_seed.values()}) == 1]
+    return pooled_units(counted, shared=shared), False
+
+
+def _success_units(record: BoardRecord, seeds: Sequence[int]) -> dict[int, dict[str, np.ndarray]] | None:
+    """Each seed's units from the record's runs' successes (`SUCCESS_FIGURE`), in the protocol's order; None unless
+    it has those of every seed of ``seeds``."""
+    from workbench.bootstrap import units_from_success
+
+    figure = record.figure(SUCCESS_FIGURE)
+    unseeded, seeded = figure.get("unseeded"), figure.get("seeds") or {}
+    if not unseeded or any(str(s) not in seeded for s in seeds):
+        return None
+    shared = units_from_success(unseeded)
+    units = {s: shared | units_from_success(seeded[str(s)]) for s in seeds}
+    return {s: {t: units[s][t] for t in official_sizes()} for s in seeds}
+
+
+def _official_cells(record: BoardRecord) -> dict[str, float]:
+    """Each robustness column and the final score: the mean over the seeds (a published row: its value) and the
+    bounds of its stratified bootstrap interval (`_official_bounds`; NaN for a published row and a row without
+    robustness)."""
+    cells: dict[str, float] = {c: math.nan for name in INTERVAL_COLUMNS for c in (name + LOW, name + HIGH)}
     published = record.figures.get("robustness_published")
     per_seed = seed_scores(record)
+    perf = record.figure("performance").get("score", math.nan)
     for key, name in ROBUSTNESS_COLUMNS.items():
         scale = 1.0 if key == "overall" else 100.0
-        if published is not None:
-            cells[name], cells[name + CI_SUFFIX] = scale * published[key], math.nan
-        else:
-            interval = mean_interval([scale * rob[key] for rob in per_seed.values()])
-            cells[name], cells[name + CI_SUFFIX] = interval.mean, interval.half_width
-    return cells
+        cells[name] = scale * published[key] if published is not None else \
+            mean_interval([scale * rob[key] for rob in per_seed.values()]).mean  # fmt: skip
+    if published:
+        cells["Final Score"] = final_score(perf, published["overall"])
+        return cells
+    cells["Final Score"] = mean_interval(list(seed_finals(record).values())).mean if record.ok else math.nan
+    pooled = official_units(record)
+    return cells | (_official_bounds(pooled[0], perf) if pooled is not None else {})
+
+
+def _official_bounds(units: Mapping[str, np.ndarray], performance: float) -> dict[str, float]:
+    """The bounds of each official column's interval: a sub-score's from its test's units alone [%], the overall
+    robustness's from every test's (stratified), the final score's the overall's mapped by `final_score` (the
+    performance run has nothing to resample)."""
+    from workbench.bootstrap import stratified_interval
+
+    bounds = {}
+    for key, name in ROBUSTNESS_COLUMNS.items():
+        interval = stratified_interval(units if key == "overall" else {key: units[key]})
+        scale = 1.0 if key == "overall" else 100.0
+        bounds[name + LOW], bounds[name + HIGH] = scale * interval.low, scale * interval.high
+    low, high = bounds["Overall Robustness Score" + LOW], bounds["Overall Robustness Score" + HIGH]
+    bounds["Final Score" + LOW], bounds["Final Score" + HIGH] = (
+        final_score(performance, low),
+        final_score(performance, high),
+    )
+    return bounds
+
+
+def official_test(a: BoardRecord, b: BoardRecord) -> BootstrapTest | None:
+    """The bootstrap test of two records' final scores: paired on the runs of the seeds both have when both carry
+    their runs' successes (`workbench.bootstrap.paired_bootstrap`), else unpaired, each over its own seeds
+    (`workbench.bootstrap.unpaired_bootstrap`: from the sub-scores' counts, conservative); None when one of them has
+    no robustness."""
+    from workbench.bootstrap import paired_bootstrap, unpaired_bootstrap
+
+    perf_a, perf_b = (float(r.figure("performance").get("score", math.nan)) for r in (a, b))
+    shift = 0.5 * (perf_a - perf_b)
+    shared = sorted(set(seed_scores(a)) & set(seed_scores(b)))
+    on_a, on_b = (official_units(a, shared), official_units(b, shared)) if shared else (None, None)
+    if on_a is not None and on_b is not None and on_a[1] and on_b[1]:  # both from their runs' successes
+        return paired_bootstrap(on_a[0], on_b[0], shift=shift, scale=0.5)
+    own_a, own_b = official_units(a), official_units(b)
+    if own_a is None or own_b is None:
+        return None
+    return unpaired_bootstrap(own_a[0], own_b[0], shift=shift, scale=0.5)
 
 
 def resampled_units(record: BoardRecord, seeds: Sequence[int] | None = None) -> dict[str, Any] | None:
@@ -179,14 +305,7 @@ def _row(record: BoardRecord) -> dict[str, Any]:
     row: dict[str, Any] = {"Controller": record.controller, "Source": record.source}
     for key, name in PERFORMANCE_COLUMNS.items():
         row[name] = perf.get(key, math.nan)
-    row |= _robustness_cells(record)
-    published = record.figure("robustness_published")
-    if published:
-        row["Final Score"], row["Final Score" + CI_SUFFIX] = final_score(perf["score"], published["overall"]), math.nan
-    else:
-        interval = mean_interval(list(seed_finals(record).values()))
-        row["Final Score"], row["Final Score" + CI_SUFFIX] = (interval.mean, interval.half_width) if record.ok else (
-            math.nan, math.nan)  # fmt: skip
+    row |= _official_cells(record)
     combined = record.figure("combined").get("success_fraction") if record.ok else None
     row[COMBINED_COLUMN] = 100.0 * combined if combined is not None else math.nan
     row |= _resampled_cells(record)
@@ -216,8 +335,8 @@ def leaderboard_frame(records: Sequence[BoardRecord], published: Sequence[BoardR
     ``published`` rows (`workbench.suites.v2.published.published_records`) ranked among them; a reference row
     (``source="reference"``: the limit of the performance score) first and not ranked (its ``Rank`` empty).
     ``≈ Next`` marks a computed row whose final score is not significantly different from the next computed row's
-    (paired t test over the seeds both have, `workbench.statistics.paired_test`; ``Next p`` its p-value, empty
-    without two shared seeds)."""
+    at 5 % (`official_test`: a paired bootstrap on the shared runs, or an unpaired one from the counts, named in
+    ``Next Test``; ``Next p`` its p-value, 0 when no resample is on the far side of zero, empty without a test)."""
     frame = pd.DataFrame([_row(r) for r in [*records, *published]])
     if frame.empty:
         return pd.DataFrame(columns=COLUMNS)
@@ -225,15 +344,13 @@ def leaderboard_frame(records: Sequence[BoardRecord], published: Sequence[BoardR
     frame = frame.sort_values(["_entry", "Final Score", "RealAI Score", "Controller"],
                               ascending=[True, False, False, True], na_position="last",
                               kind="mergesort").reset_index(drop=True)  # fmt: skip
-    finals = {r.controller: seed_finals(r) for r in records if r.ok}
-    ranked = [c for c in frame["Controller"] if finals.get(c)]  # computed rows with seeds, best first
+    computed = {r.controller: r for r in records if r.ok and seed_scores(r)}
+    ranked = [c for c in frame["Controller"] if c in computed]  # computed rows with seeds, best first
     below = dict(itertools.pairwise(ranked))
-    p_values, marks = [], []
-    for this in frame["Controller"]:
-        test = paired_test(finals[this], finals[below[this]]) if this in below else None
-        p_values.append(test.p_value if test is not None else math.nan)
-        marks.append("≈" if test is not None and math.isfinite(test.p_value) and not test.significant else "")
-    frame["Next p"], frame["≈ Next"] = p_values, marks
+    tests = [official_test(computed[c], computed[below[c]]) if c in below else None for c in frame["Controller"]]
+    frame["Next p"] = [t.p_value if t is not None else math.nan for t in tests]
+    frame["≈ Next"] = ["≈" if t is not None and not t.significant else "" for t in tests]
+    frame[NEXT_TEST] = [(PAIRED if t.paired else UNPAIRED) if t is not None else "" for t in tests]
     by_name = {r.controller: r for r in records if r.ok and r.figure("resampled").get("success")}
     resampled = [c for c in frame["Controller"] if c in by_name]  # rows with the resampled grid, in board order
     below_r = dict(itertools.pairwise(resampled))
@@ -255,9 +372,13 @@ def rank_text(rank: Any) -> str:
 
 def to_markdown(frame: pd.DataFrame) -> str:
     """Markdown table with the official rounding: times, energy and costs 2 decimals, smoothness 3, scores 3,
-    robustness percentages (and the combined test's) 1 decimal, each robustness figure as ``mean ± half-width``
-    of its 95 % interval; provenance columns other than status, seeds and the bound are left to the CSV."""
-    shown = frame.drop(columns=["Protocol", "Config Hash", "Versions", "Platform", "Git Commit", "Next p"])
+    robustness percentages (and the combined test's) 1 decimal, each robustness figure and the final score as
+    ``value [low, high]`` of its 95 % interval (`bounds_text`), p with its floor (`workbench.bootstrap.p_text`);
+    provenance columns other than status, seeds and the bound are left to the CSV, and so is ``Next Test`` when
+    every test was of one kind (the note below the table says which)."""
+    from workbench.bootstrap import p_text
+
+    shown = frame.drop(columns=["Protocol", "Config Hash", "Versions", "Platform", "Git Commit"])
     rounding = {
         "Swingup Time [s]": 2,
         "Energy [J]": 2,
@@ -270,14 +391,22 @@ def to_markdown(frame: pd.DataFrame) -> str:
     shown = shown.round(rounding).astype(object)
     shown["Rank"] = [rank_text(r) for r in frame["Rank"]]
     for name in INTERVAL_COLUMNS:
-        pairs = zip(frame[name], frame[name + CI_SUFFIX], strict=True)
-        shown[name] = [with_interval(m, h, interval_digits(name), SAME_MARK) for m, h in pairs]
-        shown = shown.drop(columns=name + CI_SUFFIX)
+        bounds = zip(frame[name], frame[name + LOW], frame[name + HIGH], strict=True)
+        shown[name] = [bounds_text(m, lo, hi, interval_digits(name), NO_WIDTH_MARK) for m, lo, hi in bounds]
+        shown = shown.drop(columns=[name + LOW, name + HIGH])
+    shown["Next p"] = [p_text(p) if _finite(p) else "-" for p in frame["Next p"]]
+    kinds = {k for k in frame[NEXT_TEST] if k}
+    if len(kinds) < 2:
+        shown = shown.drop(columns=NEXT_TEST)
     # missing: "-" (written here: pandas 3 turns a None put back into an object column into NaN again)
     shown = shown.map(lambda v: "-" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
     shown = _resampled_markdown(frame, shown)
-    note = _same_note(frame, INTERVAL_COLUMNS, "the model, responsiveness and delay tests")
-    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n" + note
+    notes = _no_width_note(frame) + _next_note(kinds)
+    return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n" + notes
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _resampled_markdown(frame: pd.DataFrame, shown: pd.DataFrame) -> pd.DataFrame:
@@ -290,9 +419,57 @@ def _resampled_markdown(frame: pd.DataFrame, shown: pd.DataFrame) -> pd.DataFram
         return shown.drop(columns=[c for c in RESAMPLED_COLUMNS if c in shown.columns])
     for name in (RESAMPLED_ROBUSTNESS, RESAMPLED_FINAL):
         bounds = zip(frame[name], frame[name + LOW], frame[name + HIGH], strict=True)
-        shown[name] = [f"{m:.3f} [{lo:.3f}, {hi:.3f}]" if math.isfinite(m) else "-" for m, lo, hi in bounds]
-    shown[RESAMPLED_P] = [p_text(p) if math.isfinite(p) else "-" for p in frame[RESAMPLED_P]]
+        shown[name] = [bounds_text(m, lo, hi, 3, NO_WIDTH_MARK) or "-" for m, lo, hi in bounds]
+    shown[RESAMPLED_P] = [p_text(p) if _finite(p) else "-" for p in frame[RESAMPLED_P]]
     return shown
+
+
+#: The mark of a v2 figure whose bootstrap interval has no width, explained below the table (`NO_WIDTH`).
+NO_WIDTH_MARK = "†"
+#: What such a figure means.
+NO_WIDTH = ("every unit of the test succeeded, or none did: every resample is the sample itself, so its bootstrap "
+            "interval has no width (a bootstrap cannot see failures its sample does not hold; by Wilson's "
+            "interval, 21 successes out of 21 say at least 84.5 % at 95 %)")  # fmt: skip
+
+
+def no_width(value: Any, low: Any, high: Any) -> bool:
+    """Whether an interval ``[low, high]`` of ``value`` has no width (up to rounding); False without bounds."""
+    return all(_finite(v) for v in (value, low, high)) and high - low <= 1e-9 * max(1.0, abs(value))
+
+
+def bounds_text(value: Any, low: Any, high: Any, digits: int, mark: str = "") -> str | None:
+    """``"value [low, high]"`` at ``digits`` decimals; ``"value"`` without finite bounds (a published row), and
+    ``"value" + mark`` when the interval has no width (`no_width`); None without a value."""
+    if not _finite(value):
+        return None
+    if no_width(value, low, high):
+        return f"{value:.{digits}f}{mark}"
+    if not (_finite(low) and _finite(high)):
+        return f"{value:.{digits}f}"
+    return f"{value:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def _no_width_note(frame: pd.DataFrame) -> str:
+    """The footnote of the figures marked `NO_WIDTH_MARK` (none when no figure is)."""
+    names = [*INTERVAL_COLUMNS, *((RESAMPLED_ROBUSTNESS, RESAMPLED_FINAL) if RESAMPLED_FINAL in frame else ())]
+    marked = any(no_width(m, lo, hi) for c in names
+                 for m, lo, hi in zip(frame[c], frame[c + LOW], frame[c + HIGH], strict=True))  # fmt: skip
+    return f"\n{NO_WIDTH_MARK} {NO_WIDTH[0].upper()}{NO_WIDTH[1:]}.\n" if marked else ""
+
+
+def _next_note(kinds: set[str]) -> str:
+    """Which bootstrap gave ``≈ Next`` and ``Next p`` (none without a test)."""
+    from workbench.bootstrap import N_RESAMPLES, P_FLOOR
+
+    if not kinds:
+        return ""
+    paired = "a paired bootstrap on the shared runs (both rows carry their runs' successes)"
+    unpaired = ("an unpaired bootstrap from the sub-scores' counts (a row without its runs' successes; "
+                "conservative: it leaves in what the shared runs have in common)")  # fmt: skip
+    which = paired if kinds == {PAIRED} else unpaired if kinds == {UNPAIRED} else \
+        f"{paired} where `Next Test` says `paired`, else {unpaired}"  # fmt: skip
+    return (f"\n`≈ Next` and `Next p` compare a row's final score with the next computed row's by {which}, at 5 %; "
+            f"a p below what {N_RESAMPLES} resamples resolve is shown as `< {P_FLOOR:.0e}`.\n")  # fmt: skip
 
 
 def interval_digits(column: str) -> int:
@@ -404,14 +581,15 @@ def cartpole_markdown(frame: pd.DataFrame) -> str:
 
 
 # -- the board on a terminal: the key columns of either board, fitted to its width --------------------------------
-#: (header, column, its ± column or None, decimals) of the v2 board's key columns.
-_V2_KEY = (("Final", "Final Score", "Final Score" + CI_SUFFIX, 3), ("Perf.", "RealAI Score", None, 3),
-           ("Robust.", "Overall Robustness Score", "Overall Robustness Score" + CI_SUFFIX, 3),
-           ("Comb.", COMBINED_COLUMN, None, 1))  # fmt: skip
+#: The interval of a key column given by its ``low`` and ``high`` columns (the v2 board's bootstrap intervals).
+_BOUNDS = "bounds"
+#: (header, column, its interval: its ± column, `_BOUNDS` or None, decimals) of the v2 board's key columns.
+_V2_KEY = (("Final", "Final Score", _BOUNDS, 3), ("Perf.", "RealAI Score", None, 3),
+           ("Robust.", "Overall Robustness Score", _BOUNDS, 3), ("Comb.", COMBINED_COLUMN, None, 1))  # fmt: skip
 _V2_CAPTION = (
-    "Final: mean of Perf. (RealAI score) and Robust. (overall robustness), ± its 95 % interval over the "
-    "seeds (no ±: the same on every seed); Comb.: our combined-disturbance test [% of runs]; ≈: not "
-    "significantly better than the next; n/a: a reference row, not ranked"
+    "Final: mean of Perf. (RealAI score) and Robust. (overall robustness), the mean over the seeds and below it "
+    "its 95 % interval low–high (stratified bootstrap over the grid's runs and seeds); Comb.: our combined-disturbance "
+    "test [% of runs]; ≈: not significantly better than the next; n/a: a reference row, not ranked"
 )
 _CARTPOLE_KEY = (("Swing-up [s]", "Swing-up Time [s]", None, 2),
                  ("Robust.", "Overall Robustness", "Overall Robustness" + CI_SUFFIX, 3),
@@ -442,7 +620,7 @@ def terminal_board(frame: pd.DataFrame, title: str | None = None) -> Table:
                     else (_V3_KEY, _V3_CAPTION) if "Score official" in frame.columns
                     else (_CARTPOLE_KEY, _CARTPOLE_CAPTION))  # fmt: skip
     if RESAMPLED_FINAL in frame.columns and frame[RESAMPLED_FINAL].notna().any():
-        key = (*key, ("Resampled", RESAMPLED_FINAL, None, 3))
+        key = (*key, ("Resampled", RESAMPLED_FINAL, _BOUNDS, 3))
         caption += "; Resampled: the final score on our resampled grid (held-out seeds, not official)"
     table = Table(title=title, title_justify="left", header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False,
                   caption=caption, caption_justify="left")  # fmt: skip
@@ -459,10 +637,11 @@ def terminal_board(frame: pd.DataFrame, title: str | None = None) -> Table:
         table.add_column("Status", overflow="fold", ratio=1)
     for i, row in enumerate(frame.to_dict("records")):
         cells = [rank_text(row["Rank"]), escape(str(row["Controller"])), escape(str(row["Source"]))]
-        for _, column, half, digits in key:
-            mean = row.get(column)
-            width = row.get(half) if half is not None else None
-            cells.append(_cell(mean, width, digits))
+        for _, column, interval, digits in key:
+            if interval == _BOUNDS:
+                cells.append(_bounds_cell(row.get(column), row.get(column + LOW), row.get(column + HIGH), digits))
+            else:
+                cells.append(_cell(row.get(column), row.get(interval) if interval else None, digits))
         if "≈ Next" in frame.columns:
             mark = row.get("≈ Next")
             cells.append(mark if isinstance(mark, str) else "")
@@ -482,3 +661,13 @@ def _cell(mean: Any, half: Any, digits: int) -> str:
         return "none" if mean > 0 else "-inf"
     text = with_interval(float(mean), float(half) if isinstance(half, int | float) else math.nan, digits) or "-"
     return text.replace(" ± ", "±")
+
+
+def _bounds_cell(value: Any, low: Any, high: Any, digits: int) -> str:
+    """The value over its interval ``low–high`` on a second line, as narrow as the value with a ``±`` was (the value
+    alone without bounds or width)."""
+    if not _finite(value):
+        return "-"
+    if no_width(value, low, high) or not (_finite(low) and _finite(high)):
+        return f"{value:.{digits}f}"
+    return f"{value:.{digits}f}\n{low:.{digits}f}–{high:.{digits}f}"

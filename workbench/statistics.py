@@ -4,6 +4,10 @@ Pure functions (scipy.stats for the Student t distribution). The robustness grid
 profiles depend on the seed; the performance protocol has none. A leaderboard that runs every controller
 under the same seeds can compare two controllers seed by seed: the paired differences remove the part of
 the seed-to-seed spread that both share (a hard perturbation profile is hard for everyone).
+
+The cart-pole's and the v3 boards use these intervals over seeds. The v2 boards do not: a test that draws nothing
+from the seed would get ``± 0.0`` and two entries whose difference is the same on every seed p = 0; their intervals
+and tests count the grid's own sample instead (`workbench.bootstrap`).
 """
 
 from __future__ import annotations

@@ -9,7 +9,8 @@ Layout of an entry under ``out/<system>/`` (written by `workbench.comparison.com
     cache/<controller>.json                the performance part and the key it was computed for
     cache/<controller>/unseeded-tests.json the runs of the grid's tests that draw nothing from the seed (model,
                                            responsiveness, delay): run once, merged into every seed's grid
-    cache/<controller>/seed-K.json         each seed's robustness part (its seeded tests) and its key
+    cache/<controller>/seed-K.json         each seed's robustness part (its sub-scores and its seeded tests' runs'
+                                           successes) and its key
     cache/<controller>/combined-seed-0.json the success fraction of our combined-disturbance test and its key
     cache/<controller>/resampled-seed-K.json each held-out seed's resampled grid (`--resampled-seeds`): its
                                            sub-scores and each run's success, and its key
@@ -148,7 +149,39 @@ def _seed_part(built: Built, system: System, seed: int, torque: float, folder: P
     seeded, platforms = _grid(built, system, seed, torque, SEEDED_TESTS, f"robustness seed {seed}", report, remote)
     rob = merge(seeded, unseeded)
     atomic_write(robustness_runs_path(folder, seed), gzip.compress(json.dumps(rob.to_json()).encode(), mtime=0))
-    return {"seed": seed, "scores": rob.scores.as_dict(), "platforms": platforms}
+    return {"seed": seed, "scores": rob.scores.as_dict(), "success": _success(seeded.runs), "platforms": platforms}
+
+
+def _success(runs: Sequence[Any]) -> dict[str, str]:
+    """Each test's runs' successes as ``"0110..."`` in the protocol's order (what the board's bootstrap resamples)."""
+    success: dict[str, list[str]] = {}
+    for run in runs:
+        success.setdefault(run.test, []).append("1" if run.success else "0")
+    return {test: "".join(flags) for test, flags in success.items()}
+
+
+def _seed_success(part: Mapping[str, Any], folder: Path, unseeded: Sequence[Any]) -> dict[str, str] | None:
+    """A seed part's seeded tests' successes: its own, or (a part stored before it kept them) those of the seed's
+    per-run results that its computation wrote beside it (``robustness/seed-K.json.gz``) when they give the part's
+    sub-scores and hold the same unseeded runs; None without either."""
+    from workbench.suites.v2.grid import SEEDED_TESTS, run_from_json, sub_scores
+
+    if "success" in part:
+        return dict(part["success"])
+    path = robustness_runs_path(folder, int(part["seed"]))
+    if not path.is_file():
+        return None
+    runs = [run_from_json(r) for r in json.loads(gzip.decompress(path.read_bytes()))["runs"]]
+    same = [_point(r) for r in runs if r.test not in SEEDED_TESTS] == [_point(r) for r in unseeded]
+    scores = sub_scores(runs).as_dict()
+    if not same or any(scores.get(k) != v for k, v in part["scores"].items()):
+        return None
+    return _success([r for r in runs if r.test in SEEDED_TESTS])
+
+
+def _point(run: Any) -> tuple[Any, ...]:
+    """What a run tested and whether it succeeded (not its free cost: NaN is not equal to itself)."""
+    return run.test, run.parameter, run.value, run.repetition, run.success
 
 
 def _combined_part(built: Built, system: System, torque: float, report: Report) -> dict[str, Any]:
@@ -357,7 +390,11 @@ class V2Suite(Suite):
         platforms = {part["provenance"]["platform"]}
         figures = dict(record.figures)
         if job.robustness:
-            per_seed, grid_platforms, computed = self._robustness(spec, built, bound, job, remote, cached)
+            per_seed, success, grid_platforms, computed = self._robustness(spec, built, bound, job, remote, cached)
+            if success is not None:
+                from workbench.leaderboard import SUCCESS_FIGURE
+
+                figures[SUCCESS_FIGURE] = success
             combined, computed_c = self._combined(spec, built, bound, job, cached)
             fresh |= computed or computed_c
             platforms |= grid_platforms | {combined["provenance"]["platform"]}
@@ -376,9 +413,10 @@ class V2Suite(Suite):
                        platforms=tuple(sorted(platforms))), fresh  # fmt: skip
 
     def _robustness(self, spec: str, built: Built, torque: float, job: CompareJob, remote: Remote, cached: bool
-                    ) -> tuple[dict[str, dict[str, float]], set[str], bool]:  # fmt: skip
-        """Each seed's robustness sub-scores (the unseeded tests run once for all), the platforms that ran them
-        and whether any part was computed."""
+                    ) -> tuple[dict[str, dict[str, float]], dict[str, Any] | None, set[str], bool]:  # fmt: skip
+        """Each seed's robustness sub-scores (the unseeded tests run once for all), the runs' successes (the
+        record's `SUCCESS_FIGURE`; None unless every seed's are known), the platforms that ran them and whether
+        any part was computed."""
         from workbench.suites.v2.grid import run_from_json
 
         report = job.reporter(spec)
@@ -388,6 +426,7 @@ class V2Suite(Suite):
         platforms = set(_platforms(unseeded))
         runs = [run_from_json(r) for r in _rows(unseeded["runs"])]
         per_seed: dict[str, dict[str, float]] = {}
+        seeded: dict[str, dict[str, str] | None] = {}
         for seed in job.seeds:
             work = partial(_seed_part, built, job.target, seed, torque, job.base / slug(spec), runs, report,
                            remote.get((spec, seed)))  # fmt: skip
@@ -396,8 +435,11 @@ class V2Suite(Suite):
                                       built, cached)  # fmt: skip
             fresh |= computed
             per_seed[str(seed)] = rob["scores"]
+            seeded[str(seed)] = _seed_success(rob, job.base / slug(spec), runs)
             platforms.update(_platforms(rob))
-        return per_seed, platforms, fresh
+        known = all(v is not None for v in seeded.values())
+        success = {"unseeded": _success(runs), "seeds": seeded} if known and runs else None
+        return per_seed, success, platforms, fresh
 
     def _resampled(self, spec: str, built: Built, torque: float, job: CompareJob, remote: Remote, cached: bool
                    ) -> tuple[dict[str, Any], set[str], bool]:  # fmt: skip
@@ -474,17 +516,22 @@ class V2Suite(Suite):
         return header + to_markdown(frame)
 
     def summary_columns(self) -> tuple[str, ...]:
-        return ("Rank", "Controller", "RealAI Score", "Overall Robustness Score", "Final Score", "Combined [%]",
-                "Resampled Final", "Status")  # fmt: skip
+        return ("Rank", "Controller", "RealAI Score", "Overall Robustness Score", "Final Score", "Final Score low",
+                "Final Score high", "Combined [%]", "Resampled Final", "Status")  # fmt: skip
 
 
 def _markdown_header(system: str, seeds: Sequence[int]) -> str:
+    from workbench.bootstrap import N_RESAMPLES
+
     shown = f"robustness over {len(seeds)} seed(s) ({seed_text(seeds)})" if seeds else "no robustness run"
     return (
         f"# {system} leaderboard ({PROTOCOL_VERSION}, {shown})\n\nFinal score = mean of the RealAI performance "
-        "score and the overall robustness score; robustness figures are means over the seeds with their 95 % "
-        "confidence interval (Student t), ranked by the mean. `≈` marks a row whose final score is not "
-        "significantly different from the next computed row's (paired t test on the shared seeds, 5 %). Rows marked "
+        "score and the overall robustness score; robustness figures are means over the seeds (the official "
+        "figures), ranked by the mean, each with the 95 % interval of the grid's sample, `[low, high]`: a "
+        f"stratified bootstrap ({N_RESAMPLES} resamples, percentile) of each test's units (its runs, the noise "
+        "tests' levels) within the test, pooled over the seeds, the model, responsiveness and delay tests (the same "
+        "runs under every seed) counted once. `≈` marks a row whose final score is not significantly different "
+        "from the next computed row's (5 %; the test is named below the table). Rows marked "
         "`published` are the official leaderboard's (not recomputed). `Combined [%]` is our own "
         f"combined-disturbance test (not official, not in the final score): the share of its 200 runs (seed "
         f"{COMBINED_SEED}) that end balanced, every model parameter in the central quarter of its grid range at "
