@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -340,6 +341,11 @@ def test_compare_caches_the_resampled_seeds_one_by_one_and_fills_their_columns(t
     units = pooled_units({s: units_from_success(figure["success"][str(s)]) for s in (100, 101)})
     assert row[RESAMPLED_ROBUSTNESS] == pytest.approx(np.mean([units[t].mean() for t in TESTS]))
     assert "Resampled Final" in first.leaderboard_md.read_text()
+    site = (tmp_path / "index.html").read_text()
+    head = re.findall(r"<th[^>]*>([^<]*)</th>", site)
+    assert head.index("Resampled Final") > head.index("Combined [%]") and "Resampled ≈ Next" in head
+    page = (tmp_path / "acrobot" / "lqr" / "index.html").read_text()
+    assert "Resampled grid (ours, not official" in page and "<th>Resampled Final</th>" in page
     calls.clear()
     compare(ACROBOT, ["lqr"], out=tmp_path, seeds=(0,), resampled_seeds=(100, 101, 102), animations=False,
             published=False)  # fmt: skip

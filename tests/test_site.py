@@ -11,8 +11,9 @@ from pathlib import Path
 import pytest
 
 from workbench.comparison import compare
+from workbench.leaderboard import NO_WIDTH
 from workbench.models.systems import get_system
-from workbench.site import CHROMIUM, browse, format_interval, format_value, write_site
+from workbench.site import CHROMIUM, browse, format_bounds, format_interval, format_value, write_site
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
 
@@ -64,7 +65,10 @@ def test_controller_pages_use_the_index_headings_rounding_and_units(site):
 
 def test_the_index_marks_intervals_tests_and_success_one_way(site):
     text = (site / "index.html").read_text()
-    assert "± 0.0<" not in text and "± 0.000<" not in text  # a test without noise shows its value alone
+    assert "± " not in text.split('id="reading"')[0]  # the v2 board: bootstrap bounds, no Student half-widths
+    bounds = re.findall(r'<span class="bounds">\[([\d.]+), ([\d.]+)\]</span>', text)
+    assert bounds and all(float(lo) < float(hi) for lo, hi in bounds)  # a figure without width shows none
+    assert re.search(r"p (= [\d.]+|&lt; 1e-04); paired bootstrap on the shared runs", text)  # a fresh compare
     cells = re.findall(r'<td class="next[^"]*"[^>]*>([^<]*)</td>', text)
     assert cells and set(cells) <= {"≈", "≠", "n/a"} and "n/a" in cells  # the published rows have no test
     success = re.findall(r"<td class=\"more\" data-value=\"[^\"]*\">(yes|no|[^<]*)</td>", text)
@@ -97,6 +101,10 @@ def test_values_are_formatted_like_the_boards():
     assert format_interval("Model [%]", 57.142857142857, 7.1e-15)[0] == "57.1"  # equal seeds up to rounding
     assert format_interval("Final Score", 0.7261, 0.0061)[0] == "0.726 ± 0.006"
     assert format_interval("Final Score", 0.703, float("nan")) == ("0.703", "")  # a published row
+    text, title = format_bounds("Final Score", 0.82018, 0.8131, 0.8272)
+    assert text == "0.820" and "95 % interval [0.813, 0.827]" in title
+    assert format_bounds("Model [%]", 100.0, 100.0, 100.0) == ("100.0", NO_WIDTH)  # every unit succeeded
+    assert format_bounds("Final Score", 0.703, float("nan"), float("nan")) == ("0.703", "")  # a published row
 
 
 @pytest.fixture(scope="module")

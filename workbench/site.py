@@ -30,12 +30,23 @@ from workbench.leaderboard import (
     CARTPOLE_SWINGUP_COLUMNS,
     CI_SUFFIX,
     COMBINED_COLUMN,
+    HIGH,
     INTERVAL_COLUMNS,
+    LOW,
+    NEXT_TEST,
+    NO_WIDTH,
+    PAIRED,
     PERFORMANCE_COLUMNS,
     REFERENCE_SOURCE,
+    RESAMPLED_FINAL,
+    RESAMPLED_MARK,
+    RESAMPLED_P,
+    RESAMPLED_ROBUSTNESS,
+    RESAMPLED_SEEDS,
     ROBUSTNESS_COLUMNS,
     SAME_ON_EVERY_SEED,
     interval_digits,
+    no_width,
     rank_text,
     same_on_every_seed,
     seed_finals,
@@ -44,7 +55,7 @@ from workbench.leaderboard import (
 from workbench.models.tables import atomic_write
 from workbench.records import BoardRecord
 
-__all__ = ["browse", "format_interval", "format_value", "write_site"]
+__all__ = ["browse", "format_bounds", "format_interval", "format_value", "write_site"]
 
 #: The v2 board's columns on the site: the ranking and the robustness test at first sight (`_MAIN_COLUMNS`), the
 #: performance criteria and the provenance behind the "all columns" switch, so that the table fits a 1,400 px window.
@@ -60,16 +71,24 @@ _MAIN_COLUMNS = [
 ]
 _TABLE_COLUMNS = [*_MAIN_COLUMNS, "Source", *[c for c in PERFORMANCE_COLUMNS.values() if c != "RealAI Score"],
                   "Seeds", BOUND_COLUMN, "Status"]  # fmt: skip
+#: Our resampled grid's columns (not official), after the official ones on a board that has them: its final score
+#: and test at first sight, its robustness and seeds behind "all columns".
+_RESAMPLED_MAIN = [RESAMPLED_FINAL, RESAMPLED_MARK]
+_RESAMPLED_MORE = [RESAMPLED_ROBUSTNESS, RESAMPLED_SEEDS]
+#: The ``≈`` columns: the p-value beside each.
+_NEXT_P = {"≈ Next": "Next p", RESAMPLED_MARK: RESAMPLED_P}
 #: Decimals of each number the site shows (the boards' markdown rounding, `workbench.leaderboard.to_markdown`).
 _DIGITS = {"Swingup Time [s]": 2, "Energy [J]": 2, "Torque Cost [N²m²]": 2, "Torque Smoothness [Nm]": 3,
            "Velocity Cost [m²/s²]": 2, "RealAI Score": 3, COMBINED_COLUMN: 1, BOUND_COLUMN: 1,
            "Swing-up Time [s]": 2, "Final Tip Distance [m]": 3, "Max Cart Excursion [m]": 2, CARTPOLE_BOUND_COLUMN: 1,
-           **{c: interval_digits(c) for c in INTERVAL_COLUMNS},
+           **{c: interval_digits(c) for c in INTERVAL_COLUMNS}, RESAMPLED_FINAL: 3, RESAMPLED_ROBUSTNESS: 3,
            **{c: 3 if c == "Overall Robustness" else 1 for c in CARTPOLE_ROBUSTNESS_COLUMNS.values()}}  # fmt: skip
 _SUCCESS_COLUMNS = ("Swingup Success", "Swing-up Success")
-_TEXT_COLUMNS = ("Controller", "Source", "Status", "Seeds")
+_TEXT_COLUMNS = ("Controller", "Source", "Status", "Seeds", RESAMPLED_SEEDS)
 #: Columns drawn with their interval as a whisker (a bar from 0 to the mean on a 0-1 scale).
-_WHISKER_COLUMNS = ("Final Score", "Overall Robustness Score", "Overall Robustness")
+_WHISKER_COLUMNS = ("Final Score", "Overall Robustness Score", "Overall Robustness", RESAMPLED_FINAL)
+#: The title of a v2 figure with its bootstrap interval (``{}``: the interval).
+_BOUNDS_TITLE = "the mean over the seeds; its 95 % interval {} (a stratified bootstrap of the grid's runs and seeds)"
 _FIGURES = {
     "v2": (
         ("timeseries.png", "performance run (10 s)"),
@@ -124,34 +143,66 @@ def format_interval(column: str, mean: Any, half: Any) -> tuple[str, str]:
     return f"{text} ± {format_value(column, half)}", "mean ± half-width of the 95 % interval over the seeds"
 
 
-def _whisker(mean: float, half: float) -> str:
-    """An inline SVG bar of the mean on a 0-1 scale (120 px) with its 95 % interval as a dark whisker and caps
-    taller than the bar, drawn at least 3 px wide so that a narrow interval stays visible."""
+def format_bounds(column: str, value: Any, low: Any, high: Any) -> tuple[str, str]:
+    """``(text, title)`` of a v2 figure with its bootstrap interval: ``text`` the value (the interval is drawn
+    apart, `_bounds_line`), ``title`` what the interval is, or why there is none (no width: every unit of the test
+    succeeded or none did; no bounds: a published row)."""
+    if not _finite(value):
+        return "-", ""
+    text = format_value(column, value)
+    if no_width(value, low, high):
+        return text, NO_WIDTH
+    if not (_finite(low) and _finite(high)):
+        return text, ""
+    return text, _BOUNDS_TITLE.format(f"[{format_value(column, low)}, {format_value(column, high)}]")
+
+
+def _bounds_line(column: str, value: Any, low: Any, high: Any) -> str:
+    """The interval ``[low, high]`` on its own line below the value (none without a width)."""
+    if not all(_finite(v) for v in (value, low, high)) or no_width(value, low, high):
+        return ""
+    return f'<span class="bounds">[{format_value(column, low)}, {format_value(column, high)}]</span>'
+
+
+def _whisker(mean: float, low: float, high: float) -> str:
+    """An inline SVG bar of the mean on a 0-1 scale (120 px) with its 95 % interval ``[low, high]`` as a dark
+    whisker and caps taller than the bar, drawn at least 3 px wide so that a narrow interval stays visible."""
     if not _finite(mean):
         return ""
     width = 120
     x = max(0.0, min(1.0, mean)) * width
     bar = f'<rect x="0" y="3" width="{x:.1f}" height="6" fill="#9dbbdb"/>'
-    if _finite(half) and half > 0:
-        lo, hi = max(0.0, mean - half) * width, min(1.0, mean + half) * width
+    if _finite(low) and _finite(high) and high > low:
+        lo, hi = max(0.0, low) * width, min(1.0, high) * width
         if hi - lo < 3:
             lo, hi = x - 1.5, x + 1.5
         bar += f'<line x1="{lo:.1f}" x2="{hi:.1f}" y1="6" y2="6" stroke="#111" stroke-width="2"/>'
         bar += "".join(f'<line x1="{v:.1f}" x2="{v:.1f}" y1="0" y2="12" stroke="#111" stroke-width="1.5"/>'
                        for v in (lo, hi))  # fmt: skip
-    label = f"{mean:.3f}" + (f" ± {half:.3f}" if _finite(half) else "")
+    label = f"{mean:.3f}" + (f" [{low:.3f}, {high:.3f}]" if _finite(low) and _finite(high) else "")
     return f'<svg class="whisker" width="{width + 2}" height="12" role="img" aria-label="{label}">{bar}</svg>'
 
 
-def _next_cell(row: pd.Series) -> str:
-    """``≈ Next``: ≈ not significantly different from the next computed row, ≠ different (both with the paired
-    test's p-value), n/a where no test applies (a published or reference row, the last computed row, one seed)."""
-    p = row.get("Next p", math.nan)
+def _next_cell(row: pd.Series, column: str = "≈ Next") -> str:
+    """``≈ Next`` (or ``Resampled ≈ Next``): ≈ not significantly different from the next computed row, ≠
+    different (both with the bootstrap's p-value, `workbench.bootstrap.p_text`, and which bootstrap it was), n/a
+    where no test applies (a published or reference row, the last computed row)."""
+    from workbench.bootstrap import p_text
+
+    p = row.get(_NEXT_P[column], math.nan)
     if not _finite(p):
-        return '<td class="next na" data-value="" title="no test: a published row, the last row or one seed">n/a</td>'
-    same = str(row.get("≈ Next", "")) == "≈"
+        return '<td class="next na" data-value="" title="no test: a published row or the last row">n/a</td>'
+    same = str(row.get(column, "")) == "≈"
     symbol, words = ("≈", "not significantly different from") if same else ("≠", "significantly different from")
-    return f'<td class="next" data-value="{symbol}" title="{words} the next computed row (p = {p:.2g})">{symbol}</td>'
+    kind = str(row.get(NEXT_TEST, "")) if column == "≈ Next" else PAIRED
+    how = {"paired": "paired bootstrap on the shared runs", "unpaired": "unpaired bootstrap from the counts"}
+    test = f"; {how[kind]}" if kind in how else ""
+    title = f"{words} the next computed row (p {_p_words(p_text(p))}{test})"
+    return f'<td class="next" data-value="{symbol}" title="{_esc(title)}">{symbol}</td>'
+
+
+def _p_words(text: str) -> str:
+    return text if text.startswith("<") else f"= {text}"
 
 
 def _cell(column: str, row: pd.Series, system: str, pages: set[str], css: str) -> str:
@@ -164,22 +215,38 @@ def _cell(column: str, row: pd.Series, system: str, pages: set[str], css: str) -
         status = str(row.get("Status", "ok"))
         title = f' title="{_esc(status)}"' if status != "ok" else ""
         return f'<td class="name {css}" data-value="{name}"{title}>{link}</td>'
-    if column == "≈ Next":
-        return _next_cell(row)
+    if column in _NEXT_P:
+        return _next_cell(row, column)
     if column == "Rank":
         text = rank_text(value)
         if text == "n/a":
             return f'<td class="na {css}" data-value="" title="not ranked: a reference row">n/a</td>'
         return f'<td{attr} data-value="{text}">{text}</td>'
+    if column + LOW in row.index:
+        low, high = row.get(column + LOW, math.nan), row.get(column + HIGH, math.nan)
+        text, title = format_bounds(column, value, low, high)
+        whisker = _whisker(value, low, high) if column in _WHISKER_COLUMNS else ""
+        tip = f' title="{_esc(title)}"' if title else ""
+        line = _bounds_line(column, value, low, high)
+        return f'<td{attr} data-value="{_esc(value)}"{tip}>{text}{line}{whisker}</td>'
     if column + CI_SUFFIX in row.index:
         half = row.get(column + CI_SUFFIX, math.nan)
         text, title = format_interval(column, value, half)
-        whisker = _whisker(value, half) if column in _WHISKER_COLUMNS else ""
+        whisker = _whisker(value, value - half, value + half) if column in _WHISKER_COLUMNS else ""
         tip = f' title="{_esc(title)}"' if title else ""
         return f'<td{attr} data-value="{_esc(value)}"{tip}>{text}{whisker}</td>'
     if column in _TEXT_COLUMNS:
         return f'<td class="name {css}">{_esc(format_value(column, value))}</td>'
     return f'<td{attr} data-value="{_esc(value)}">{_esc(format_value(column, value))}</td>'
+
+
+def _v2_columns(frame: pd.DataFrame) -> tuple[list[str], list[str]]:
+    """A v2 board's columns on the site and those at first sight: the official ones, then our resampled grid's
+    (when the board has them), then the rest behind "all columns"."""
+    if RESAMPLED_FINAL not in frame.columns or not frame[RESAMPLED_FINAL].notna().any():
+        return list(_TABLE_COLUMNS), list(_MAIN_COLUMNS)
+    main = [*_MAIN_COLUMNS, *_RESAMPLED_MAIN]
+    return [*main, *_RESAMPLED_MORE, *_TABLE_COLUMNS[len(_MAIN_COLUMNS) :]], main
 
 
 def _slug(name: str) -> str:
@@ -268,9 +335,14 @@ def _bar_chart(frame: pd.DataFrame, path: Path, system: str) -> None:
     ok = frame[frame["Final Score"].notna()].iloc[::-1]
     fig, ax = plt.subplots(figsize=(8, 0.35 * len(ok) + 1.2))
     colours = ["#b0b0b0" if s == "published" else "#4a7fb5" for s in ok["Source"]]
-    half = ok["Final Score" + CI_SUFFIX].fillna(0.0)
-    ax.barh(list(ok["Controller"]), ok["Final Score"], xerr=half, color=colours, capsize=3)
-    ax.set_xlabel("final score (mean over seeds, 95 % interval; grey: published)")
+    if "Final Score" + LOW in ok.columns:  # the bootstrap interval: its bounds need not be symmetric
+        below = (ok["Final Score"] - ok["Final Score" + LOW]).fillna(0.0).clip(lower=0.0)
+        above = (ok["Final Score" + HIGH] - ok["Final Score"]).fillna(0.0).clip(lower=0.0)
+        errors: Any = [below.to_numpy(), above.to_numpy()]
+    else:  # a board written before it (the half-width of a Student interval)
+        errors = ok["Final Score" + CI_SUFFIX].fillna(0.0).to_numpy()
+    ax.barh(list(ok["Controller"]), ok["Final Score"], xerr=errors, color=colours, capsize=3)
+    ax.set_xlabel("final score (mean over seeds, 95 % interval of the grid's sample; grey: published)")
     ax.set_xlim(0, 1)
     ax.set_title(f"{system}: final scores")
     ax.grid(axis="x", alpha=0.3)
@@ -280,46 +352,92 @@ def _bar_chart(frame: pd.DataFrame, path: Path, system: str) -> None:
 
 
 def _one_row_table(columns: Sequence[str], row: pd.Series | dict[str, Any]) -> str:
-    """A table of one row with the index's headings and its formatting (intervals included)."""
+    """A table of one row with the index's headings and its formatting (intervals and tests included)."""
     head = "".join(f"<th>{_esc(c)}</th>" for c in columns)
-    cells = []
-    for c in columns:
-        value = row.get(c, math.nan)
-        if c + CI_SUFFIX in row:
-            text, title = format_interval(c, value, row.get(c + CI_SUFFIX, math.nan))
-            cells.append(f'<td title="{_esc(title)}">{_esc(text)}</td>' if title else f"<td>{_esc(text)}</td>")
-        else:
-            cells.append(f"<td>{_esc(format_value(c, value))}</td>")
-    return f'<table class="leaderboard"><thead><tr>{head}</tr></thead><tbody><tr>{"".join(cells)}</tr></tbody></table>'
+    cells = "".join(_page_cell(c, row) for c in columns)
+    return f'<table class="leaderboard"><thead><tr>{head}</tr></thead><tbody><tr>{cells}</tr></tbody></table>'
+
+
+def _page_cell(column: str, row: pd.Series | dict[str, Any]) -> str:
+    """A board's figure on a controller page: the value with its interval (bootstrap bounds below it, or ``±``
+    the cart-pole's half-width), a test's mark with its p-value, or the value alone."""
+    value = row.get(column, math.nan)
+    if column in _NEXT_P:
+        return _next_cell(pd.Series(row) if isinstance(row, dict) else row, column)
+    if column + LOW in row:
+        low, high = row.get(column + LOW, math.nan), row.get(column + HIGH, math.nan)
+        text, title = format_bounds(column, value, low, high)
+        tip = f' title="{_esc(title)}"' if title else ""
+        return f"<td{tip}>{_esc(text)}{_bounds_line(column, value, low, high)}</td>"
+    if column + CI_SUFFIX in row:
+        text, title = format_interval(column, value, row.get(column + CI_SUFFIX, math.nan))
+        return f'<td title="{_esc(title)}">{_esc(text)}</td>' if title else f"<td>{_esc(text)}</td>"
+    return f"<td>{_esc(format_value(column, value))}</td>"
 
 
 def _seed_table(record: BoardRecord, columns: dict[str, str], frame_row: pd.Series | None, v2: bool) -> str:
     """Each seed's robustness under the index's headings (percentages; the overall score and, on the v2 boards,
-    the seed's final score as fractions), and the board's mean ± interval below them."""
+    the seed's final score as fractions), and the board's figures with their intervals below them."""
     seeds = seed_scores(record)
     if not seeds:
         return "<p>no robustness run</p>"
-    finals = seed_finals(record) if v2 else {}
     shown = [*columns.values(), *(["Final Score"] if v2 else [])]
+    table = _per_seed_table(seeds, columns, seed_finals(record) if v2 else {})
+    bounds = frame_row is not None and shown[-1] + LOW in frame_row.index  # a v2 board with bootstrap intervals
+    if bounds:
+        note = ("The board's row: the mean over the seeds and its 95 % interval, a stratified bootstrap of each "
+                "test's runs (the noise tests' levels) pooled over the seeds, the model, responsiveness and delay "
+                "tests (the same runs under every seed) counted once; a figure without one: every unit of the "
+                "test succeeded, or none did.")  # fmt: skip
+    else:
+        unseeded = "the model, responsiveness and delay tests" if v2 else "the factors other than the noises"
+        note = f"A figure without ± in the mean row is the same on every seed ({unseeded} draw nothing from the seed)."
+    if frame_row is not None and (bounds or len(seeds) > 1):
+        label = "board [95 %]" if bounds else "mean ± 95 %"
+        table += f'<tr class="mean"><td>{label}</td>{"".join(_page_cell(c, frame_row) for c in shown)}</tr>'
     head = "".join(f"<th>{_esc(c)}</th>" for c in shown)
+    return (f'<table class="leaderboard"><thead><tr><th>seed</th>{head}</tr></thead><tbody>{table}</tbody>'
+            f'</table><p class="note">{note}</p>')  # fmt: skip
+
+
+def _per_seed_table(seeds: dict[int, Any], columns: dict[str, str], finals: dict[int, float]) -> str:
+    """The rows of each seed's robustness (and, given ``finals``, its final score)."""
     rows = []
     for seed in sorted(seeds):
         cells = [format_value(name, seeds[seed][key] * (1.0 if key == "overall" else 100.0))
                  for key, name in columns.items()]  # fmt: skip
-        if v2:
+        if finals:
             cells.append(format_value("Final Score", finals[seed]))
         rows.append(f"<tr><td>{seed}</td>" + "".join(f"<td>{_esc(c)}</td>" for c in cells) + "</tr>")
-    if frame_row is not None and len(seeds) > 1:
-        cells = []
-        for name in shown:
-            text, title = format_interval(name, frame_row.get(name), frame_row.get(name + CI_SUFFIX, math.nan))
-            cells.append(f'<td title="{_esc(title)}">{_esc(text)}</td>')
-        rows.append(f'<tr class="mean"><td>mean ± 95 %</td>{"".join(cells)}</tr>')
-    unseeded = "the model, responsiveness and delay tests" if v2 else "the factors other than the noises"
-    note = (f'<p class="note">A figure without ± in the mean row is the same on every seed ({unseeded} draw '
-            "nothing from the seed).</p>")  # fmt: skip
-    return (f'<table class="leaderboard"><thead><tr><th>seed</th>{head}</tr></thead><tbody>{"".join(rows)}</tbody>'
-            f"</table>{note}")  # fmt: skip
+    return "".join(rows)
+
+
+def _resampled_section(record: BoardRecord, frame_row: pd.Series | None) -> str:
+    """Our resampled grid's figures on a v2 controller page (none without them): each held-out seed's sub-scores,
+    and the board's resampled robustness and final score with their intervals and test."""
+    from workbench.scores import final_score
+
+    figure = record.figure("resampled")
+    scores = {int(k): v for k, v in (figure.get("scores") or {}).items()}
+    if not scores:
+        return ""
+    perf = record.figure("performance").get("score", math.nan)
+    finals = {seed: final_score(perf, v["overall"]) for seed, v in scores.items()}
+    shown = [*ROBUSTNESS_COLUMNS.values(), "Final Score"]
+    head = "".join(f"<th>{_esc(c)}</th>" for c in shown)
+    table = _per_seed_table(scores, ROBUSTNESS_COLUMNS, finals)
+    summary = ""
+    if frame_row is not None and _finite(frame_row.get(RESAMPLED_FINAL)):
+        summary = _one_row_table([RESAMPLED_FINAL, RESAMPLED_MARK, RESAMPLED_ROBUSTNESS], frame_row)
+    return (
+        f"<h2>Resampled grid (ours, not official: {_esc(figure.get('protocol', ''))}), per held-out seed</h2>"
+        f"{summary}"
+        f'<table class="leaderboard"><thead><tr><th>seed</th>{head}</tr></thead><tbody>{table}</tbody></table>'
+        '<p class="note">'
+        "The v2 grid's tests, ranges, repetitions and success rule with every test's points drawn from the seed "
+        "(<code>workbench robustness --protocol v2-resampled</code>): no part of its robustness is the same under "
+        "every seed. Its intervals: a stratified bootstrap of every run of every held-out seed.</p>"
+    )
 
 
 def _controller_page(system: str, record: BoardRecord, folder: Path, frame_row: pd.Series | None) -> str:
@@ -350,6 +468,7 @@ def _controller_page(system: str, record: BoardRecord, folder: Path, frame_row: 
                 "runs end balanced (our combined-disturbance test, not official, not in the final score; "
                 f"<code>workbench robustness --protocol combined</code>, seed {_esc(combined['seed'])}).</p>"
             )
+        robustness += _resampled_section(record, frame_row)
         bound = ("bound [Nm]", record.bound)
     else:
         summary = ""
@@ -451,7 +570,7 @@ def _v3_cell(column: str, row: pd.Series, folder: str, pages: set[str], css: str
         half = row.get("Score v3-seeded CI", math.nan)
         text, title = _v3_seeded_text(value, half)
         tip = f' title="{_esc(title)}"' if title else ""
-        return f'<td{attr} data-value="{_esc(value)}"{tip}>{text}{_whisker(value, half)}</td>'
+        return f'<td{attr} data-value="{_esc(value)}"{tip}>{text}{_whisker(value, value - half, value + half)}</td>'
     if column in _V3_DIGITS:
         return f'<td{attr} data-value="{_esc(value)}">{_number(value, _V3_DIGITS[column])}</td>'
     if column in ("Rank", "#swingups official"):
@@ -611,33 +730,41 @@ def write_site(out: str | Path, systems: Sequence[str] | None = None) -> Path:
             frame[COMBINED_COLUMN] = math.nan
         if "Next p" not in frame.columns:
             frame["Next p"] = math.nan
-        if not {*_TABLE_COLUMNS, "Final Score" + CI_SUFFIX} <= set(frame.columns):  # written by an older version
+        interval = {"Final Score" + LOW, "Final Score" + CI_SUFFIX} & set(frame.columns)  # ± : before the bootstrap
+        if not set(_TABLE_COLUMNS) <= set(frame.columns) or not interval:  # written by an older version
             sections.append(f"<h2>{_esc(system)}</h2><p>The leaderboard of this system was written by an older "
                             "version of the workbench: run <code>workbench compare</code> again.</p>")  # fmt: skip
             continue
         pages = _pages(out, system, frame)
         _bar_chart(frame, out / system / "final_scores.png", system)
+        columns, main = _v2_columns(frame)
         sections.append(
             f'<h2 id="{system}">{_esc(system)}</h2>'
-            f"{_table(system, frame, pages, _TABLE_COLUMNS, _MAIN_COLUMNS)}{_reference_notes(out / system)}"
+            f"{_table(system, frame, pages, columns, main)}{_reference_notes(out / system)}"
             f'<img src="{system}/final_scores.png" alt="final scores of the {_esc(system)} with intervals">'
         )
     body = (
         '<h1>workbench leaderboards</h1><p class="note">The AI Olympics v2 boards are ranked by the final score (mean '
-        "of the RealAI performance score and the overall robustness); ± the 95 % interval over the seeds; grey rows: "
+        "of the RealAI performance score and the overall robustness), with its 95 % interval below it; grey rows: "
         "the official leaderboard's published figures. The cart-pole and v3 boards say below how they rank. "
         '<a href="#reading">How to read the boards</a></p>'
         + "".join(sections)
         + '<h2 id="reading">How to read the boards</h2><p class="note">Final score = mean of the RealAI '
-        "performance score and the overall robustness score. Robustness figures: mean over the seeds ± the "
-        "half-width of the 95 % interval (Student t), ranked by the mean; a figure without ± is the same on every "
-        "seed (the model, responsiveness and delay tests draw nothing from the seed) or has no interval (one seed, "
-        "a published row). The bars show the mean on a 0-1 scale and its interval as a whisker (at least 3 px wide "
-        "so that a narrow one stays visible). ≈ Next: ≈ not significantly different from the next computed row "
-        "(paired t test over the seeds, 5 %; hover for the p-value), ≠ different, n/a no test. Grey rows are the "
-        "official leaderboard's published figures (not recomputed). Combined [%]: our own combined-disturbance "
-        "test (not official, not in the final score; 200 runs, every disturbance at once). Click a column header "
-        "to sort, type to filter; “all columns” shows the performance criteria and the provenance.</p>"
+        "performance score and the overall robustness score. Robustness figures: the mean over the seeds (the "
+        "official figure), ranked by the mean, with its 95 % interval [low, high] below it: a stratified bootstrap "
+        "of the grid's own sample, each test's runs (the noise tests' levels) resampled within the test and pooled "
+        "over the seeds, the model, responsiveness and delay tests (the same runs under every seed) counted once. A "
+        "figure without an interval: every unit of its test succeeded, or none did (no resample can differ), or a "
+        "published row. The bars show the mean on a 0-1 scale and its interval as a whisker (at least 3 px wide so "
+        "that a narrow one stays visible). ≈ Next: ≈ not significantly different from the next computed row (5 %: "
+        "a paired bootstrap on the shared runs when both rows carry their runs' successes, else an unpaired one "
+        "from the sub-scores' counts; hover for the p-value and the test), ≠ different, n/a no test. Grey rows are "
+        "the official leaderboard's published figures (not recomputed). Combined [%]: our own combined-disturbance "
+        "test (not official, not in the final score; 200 runs, every disturbance at once). Resampled Final and "
+        "Resampled ≈ Next (with Resampled Robustness and its seeds behind “all columns”), on a board that has them: "
+        "our resampled grid (not official), the v2 grid with every test's points drawn from held-out seeds, with "
+        "the same bootstrap. Click a column header to sort, type to filter; “all columns” shows the performance "
+        "criteria and the provenance.</p>"
     )
     index = out / "index.html"
     atomic_write(index, _page("workbench leaderboards", body, depth=0))
