@@ -86,7 +86,7 @@ _DIGITS = {"Swingup Time [s]": 2, "Energy [J]": 2, "Torque Cost [N²m²]": 2, "T
 _SUCCESS_COLUMNS = ("Swingup Success", "Swing-up Success")
 _TEXT_COLUMNS = ("Controller", "Source", "Status", "Seeds", RESAMPLED_SEEDS)
 #: Columns drawn with their interval as a whisker (a bar from 0 to the mean on a 0-1 scale).
-_WHISKER_COLUMNS = ("Final Score", "Overall Robustness Score", "Overall Robustness", RESAMPLED_FINAL)
+_WHISKER_COLUMNS = ("Final Score", "Overall Robustness Score", "Overall Robustness")
 #: The title of a v2 figure with its bootstrap interval (``{}``: the interval).
 _BOUNDS_TITLE = "the mean over the seeds; its 95 % interval {} (a stratified bootstrap of the grid's runs and seeds)"
 _FIGURES = {
@@ -165,11 +165,11 @@ def _bounds_line(column: str, value: Any, low: Any, high: Any) -> str:
 
 
 def _whisker(mean: float, low: float, high: float) -> str:
-    """An inline SVG bar of the mean on a 0-1 scale (120 px) with its 95 % interval ``[low, high]`` as a dark
+    """An inline SVG bar of the mean on a 0-1 scale (100 px) with its 95 % interval ``[low, high]`` as a dark
     whisker and caps taller than the bar, drawn at least 3 px wide so that a narrow interval stays visible."""
     if not _finite(mean):
         return ""
-    width = 120
+    width = 100
     x = max(0.0, min(1.0, mean)) * width
     bar = f'<rect x="0" y="3" width="{x:.1f}" height="6" fill="#9dbbdb"/>'
     if _finite(low) and _finite(high) and high > low:
