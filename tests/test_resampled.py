@@ -5,6 +5,7 @@ close to the binomial one, and an entry against its copy is ``≈`` with p = 1."
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import re
@@ -12,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from rich.console import Console
 from scipy import stats
 
 from workbench.bootstrap import (
@@ -32,6 +34,7 @@ from workbench.leaderboard import (
     RESAMPLED_P,
     RESAMPLED_ROBUSTNESS,
     leaderboard_frame,
+    terminal_board,
     to_markdown,
 )
 from workbench.models.systems import get_system
@@ -282,6 +285,11 @@ def test_the_board_shows_the_resampled_columns_after_the_official_ones():
     assert rows[second][RESAMPLED_P] < P_FLOOR and rows[second][RESAMPLED_MARK] == ""  # against c: far apart
     text = to_markdown(frame)
     assert "Resampled Final" in text and "< 1e-04" in text and f"{rows['a'][RESAMPLED_FINAL]:.3f} [" in text
+    console = Console(width=80, record=True, file=io.StringIO())
+    console.print(terminal_board(frame))  # the official intervals below their figures, the resampled final beside
+    shown = console.export_text()
+    assert max(len(line) for line in shown.splitlines()) <= 80 and "Resampled" in shown and "a-copy" in shown
+    assert f"{rows['a']['Final Score low']:.3f}–{rows['a']['Final Score high']:.3f}" in shown
 
 
 def test_a_board_without_the_resampled_grid_shows_none_of_its_columns():

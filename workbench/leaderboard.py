@@ -620,7 +620,7 @@ def terminal_board(frame: pd.DataFrame, title: str | None = None) -> Table:
                     else (_V3_KEY, _V3_CAPTION) if "Score official" in frame.columns
                     else (_CARTPOLE_KEY, _CARTPOLE_CAPTION))  # fmt: skip
     if RESAMPLED_FINAL in frame.columns and frame[RESAMPLED_FINAL].notna().any():
-        key = (*key, ("Resampled", RESAMPLED_FINAL, _BOUNDS, 3))
+        key = (*key, ("Resampled", RESAMPLED_FINAL, None, 3))  # its interval left to the CSV: 80 columns
         caption += "; Resampled: the final score on our resampled grid (held-out seeds, not official)"
     table = Table(title=title, title_justify="left", header_style="bold", box=box.SIMPLE_HEAD, pad_edge=False,
                   caption=caption, caption_justify="left")  # fmt: skip
