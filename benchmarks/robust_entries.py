@@ -16,7 +16,11 @@ entry. The grid time printed is then that of the seeded tests (and, on the first
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,11 +28,29 @@ import workbench as wb
 from workbench.registry import bound_of
 from workbench.statistics import parse_seeds
 from workbench.suites.v2.combined import run_combined
-from workbench.suites.v2.grid import TESTS, assemble, run_robustness
+from workbench.suites.v2.grid import TESTS, RunResult, assemble, run_from_json, run_robustness
 
 TUNING_SEEDS = frozenset(range(5))
 #: The grid's tests whose runs draw nothing from the seed.
 UNSEEDED = ("model", "responsiveness", "delay")
+
+
+def cached(folder: Path | None, name: str) -> Any:
+    """The JSON ``folder/name`` if there is one (None without a cache folder or file)."""
+    path = folder / name if folder is not None else None
+    return json.loads(path.read_text()) if path is not None and path.is_file() else None
+
+
+def store(folder: Path | None, name: str, data: Any) -> None:
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_text(json.dumps(data, indent=1) + "\n")
+
+
+def unseeded_runs(folder: Path | None) -> list[RunResult]:
+    """The cached runs of the unseeded tests (none if not cached)."""
+    data = cached(folder, "unseeded-runs.json")
+    return [run_from_json(r) for r in data] if data else []
 
 
 def main() -> None:
@@ -37,19 +59,32 @@ def main() -> None:
     parser.add_argument("--entries", default="tvlqr-robust,tvlqr-robust-gains,evolsac-robust-kf")
     parser.add_argument("--seeds", default="0-4,100-109")
     parser.add_argument("--reuse-unseeded", action="store_true", help="run model, responsiveness, delay once")
-    parser.add_argument("--combined-seeds", default=None, help="seeds of the combined test (default: every seed)")
+    parser.add_argument(
+        "--combined-seeds",
+        default=None,
+        help="seeds of the combined test (default: every seed; 'none': no combined test)",
+    )
+    parser.add_argument("--cache", type=Path, default=None, help="folder of per-seed results to resume from")
     args = parser.parse_args()
     seeds = parse_seeds(args.seeds)
-    combined_seeds = set(parse_seeds(args.combined_seeds) if args.combined_seeds else seeds)
+    combined_seeds = set(seeds if args.combined_seeds is None else
+                         () if args.combined_seeds == "none" else parse_seeds(args.combined_seeds))  # fmt: skip
     for name in args.entries.split(","):
+        folder = args.cache / args.system / name if args.cache is not None else None
         torque = bound_of(name)
         ctrl = wb.make(name, args.system)
         start = time.perf_counter()
         perf = wb.score(ctrl, args.system, bound=torque).score
         print(f"{name} on the {args.system}: performance {perf:.4f} ({time.perf_counter() - start:.1f} s)", flush=True)
         rows = {}
-        unseeded: list = []
+        unseeded: list = unseeded_runs(folder) if args.reuse_unseeded else []
         for seed in seeds:
+            hit = cached(folder, f"seed-{seed}.json")
+            if hit is not None and (seed not in combined_seeds or np.isfinite(hit["combined"])):
+                rows[seed] = hit
+                cells = " ".join(f"{k} {v:.3f}" for k, v in hit.items() if k != "grid_seconds")
+                print(f"  seed {seed:3d}: {cells} (cached)", flush=True)
+                continue
             start = time.perf_counter()
             if args.reuse_unseeded and unseeded:
                 seeded = [t for t in TESTS if t not in UNSEEDED]
@@ -58,6 +93,8 @@ def main() -> None:
             else:
                 result = run_robustness(ctrl, args.system, seed=seed, bound=torque)
                 unseeded = [r for r in result.runs if r.test in UNSEEDED]
+                if args.reuse_unseeded:
+                    store(folder, "unseeded-runs.json", [asdict(r) for r in unseeded])
             scores = result.scores.as_dict()
             grid_seconds = time.perf_counter() - start
             combined = (run_combined(ctrl, args.system, seed=seed, bound=torque).success_fraction
@@ -65,10 +102,12 @@ def main() -> None:
             rows[seed] = {**scores, "final": (perf + scores["overall"]) / 2, "combined": combined}
             cells = " ".join(f"{k} {v:.3f}" for k, v in rows[seed].items())
             print(f"  seed {seed:3d}: {cells} (grid {grid_seconds:.1f} s)", flush=True)
+            store(folder, f"seed-{seed}.json", {**rows[seed], "grid_seconds": round(grid_seconds, 1)})
         for label, group in (("tuning seeds 0-4", TUNING_SEEDS), ("held-out seeds", None)):
             chosen = [s for s in seeds if (s in TUNING_SEEDS) == (group is not None)]
             if chosen:
-                mean = {k: float(np.nanmean([rows[s][k] for s in chosen])) for k in rows[chosen[0]]}
+                keys = [k for k in rows[chosen[0]] if k != "grid_seconds"]
+                mean = {k: float(np.nanmean([rows[s][k] for s in chosen])) for k in keys}
                 cells = " ".join(f"{k} {v:.3f}" for k, v in mean.items())
                 print(f"  mean, {label} ({len(chosen)}): {cells}", flush=True)
 
