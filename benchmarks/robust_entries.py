@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 import workbench as wb
+from workbench.models.systems import get_system
 from workbench.registry import bound_of
 from workbench.statistics import parse_seeds
 from workbench.suites.v2.combined import run_combined
@@ -69,6 +70,7 @@ def main() -> None:
     seeds = parse_seeds(args.seeds)
     combined_seeds = set(seeds if args.combined_seeds is None else
                          () if args.combined_seeds == "none" else parse_seeds(args.combined_seeds))  # fmt: skip
+    system = get_system(args.system)  # the suites take a System (the API's verbs also take its name)
     for name in args.entries.split(","):
         folder = args.cache / args.system / name if args.cache is not None else None
         torque = bound_of(name)
@@ -88,16 +90,16 @@ def main() -> None:
             start = time.perf_counter()
             if args.reuse_unseeded and unseeded:
                 seeded = [t for t in TESTS if t not in UNSEEDED]
-                result = run_robustness(ctrl, args.system, seed=seed, bound=torque, tests=seeded)
+                result = run_robustness(ctrl, system, seed=seed, bound=torque, tests=seeded)
                 result = assemble(args.system, seed, [*unseeded, *result.runs], result.perturbations)
             else:
-                result = run_robustness(ctrl, args.system, seed=seed, bound=torque)
+                result = run_robustness(ctrl, system, seed=seed, bound=torque)
                 unseeded = [r for r in result.runs if r.test in UNSEEDED]
                 if args.reuse_unseeded:
                     store(folder, "unseeded-runs.json", [asdict(r) for r in unseeded])
             scores = result.scores.as_dict()
             grid_seconds = time.perf_counter() - start
-            combined = (run_combined(ctrl, args.system, seed=seed, bound=torque).success_fraction
+            combined = (run_combined(ctrl, system, seed=seed, bound=torque).success_fraction
                         if seed in combined_seeds else float("nan"))  # fmt: skip
             rows[seed] = {**scores, "final": (perf + scores["overall"]) / 2, "combined": combined}
             cells = " ".join(f"{k} {v:.3f}" for k, v in rows[seed].items())

@@ -112,6 +112,16 @@ register(
     ),
 )
 register(
+    "tvlqr-robust-limit-margin",
+    "workbench.controllers.robust_limit_margin:tvlqr_robust_limit_margin",
+    description="tvlqr-robust-limit along a later near-limit swing-up, with model-robust tracking gains",
+    data_files=tuple(
+        f"controllers/data/score_limit_margin/{s}_v2_limit.{ext}"
+        for s in ("acrobot", "pendubot")
+        for ext in ("csv.gz", "json")
+    ),
+)
+register(
     "evolsac-robust-kf",
     "workbench.controllers.robust:evolsac_robust_kf",
     description="evolsac-robust behind a model Kalman filter and a delay predictor, 3 Nm",
