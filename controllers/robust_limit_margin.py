@@ -39,6 +39,7 @@ import numpy as np
 
 from workbench.controllers.baselines import ModelSpread, TVLQRConfig, tvlqr_reference
 from workbench.controllers.combined import GoalBox
+from workbench.controllers.estimation import KalmanConfig
 from workbench.controllers.robust import TUNED_ROBUST_GAINS, FrontConfig, robust_front
 from workbench.controllers.robust_catch import CatchConfig, DeadlineSwitchingController, robust_catch
 from workbench.controllers.robust_limit import LIMIT_FRONT, LIMIT_SWITCH_EPS
@@ -95,8 +96,14 @@ MARGIN_TRACKING: dict[str, TVLQRConfig] = {
     "acrobot": replace(TUNED_ROBUST_GAINS["acrobot"], spread=ModelSpread(nominal_weight=0.2)),
     "pendubot": TUNED_ROBUST_GAINS["pendubot"],
 }
-#: The front per system: ``tvlqr-robust-limit``'s (`LIMIT_FRONT`).
-MARGIN_FRONT: dict[str, FrontConfig] = dict(LIMIT_FRONT)
+#: The front per system: ``tvlqr-robust-limit``'s (`LIMIT_FRONT`), with the acrobot's Kalman filter assuming a
+#: velocity measurement noise of 1.0 rad/s instead of 0.2 (it then leans more on the model and the exact angles).
+#: Chosen on the tuning seeds 0-4 of the velocity-noise test (mean 0.886 -> 1.000; 0.5 rad/s did the same) and on
+#: the in-sample model test and performance run (model 0.643 -> 0.652, 0.5 rad/s: 0.643; performance unchanged).
+MARGIN_FRONT: dict[str, FrontConfig] = {
+    "acrobot": replace(LIMIT_FRONT["acrobot"], kalman=KalmanConfig(velocity_noise=1.0)),
+    "pendubot": LIMIT_FRONT["pendubot"],
+}
 #: The box where the catch takes over before the reference ends, per system: ``tvlqr-robust-limit``'s
 #: (`LIMIT_SWITCH_EPS`; ``tvlqr-robust-adaptive``'s box (0.1, 0.1, 0.5, 0.5) costs the acrobot 0.074 of its
 #: performance, 0.639 against 0.713, measured).
