@@ -109,7 +109,8 @@ def main() -> None:
             chosen = [s for s in seeds if (s in TUNING_SEEDS) == (group is not None)]
             if chosen:
                 keys = [k for k in rows[chosen[0]] if k != "grid_seconds"]
-                mean = {k: float(np.nanmean([rows[s][k] for s in chosen])) for k in keys}
+                values = {k: [rows[s][k] for s in chosen] for k in keys}  # combined: NaN on seeds without it
+                mean = {k: float(np.nanmean(v)) if not np.all(np.isnan(v)) else float("nan") for k, v in values.items()}
                 cells = " ".join(f"{k} {v:.3f}" for k, v in mean.items())
                 print(f"  mean, {label} ({len(chosen)}): {cells}", flush=True)
 
