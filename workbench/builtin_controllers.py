@@ -31,6 +31,14 @@ def register(
     BUILTINS.append(((name, entry_point), options))
 
 
+def _limit_runs(folder: str) -> tuple[str, ...]:
+    """The shipped near-limit runs under ``controllers/data/<folder>/``: per double pendulum, the run and its
+    sidecar."""
+    return tuple(
+        f"controllers/data/{folder}/{s}_v2_limit.{ext}" for s in ("acrobot", "pendubot") for ext in ("csv.gz", "json")
+    )
+
+
 register(
     "lqr",
     "workbench.controllers.factories:lqr",
@@ -105,21 +113,14 @@ register(
     "tvlqr-robust-limit",
     "workbench.controllers.robust_limit:tvlqr_robust_limit",
     description="tvlqr-robust-adaptive tracking the near-limit swing-up of the v2 score",
-    data_files=tuple(
-        f"controllers/data/score_limit/{s}_v2_limit.{ext}"
-        for s in ("acrobot", "pendubot")
-        for ext in ("csv.gz", "json")
-    ),
+    data_files=_limit_runs("score_limit"),
 )
 register(
     "tvlqr-robust-limit-margin",
     "workbench.controllers.robust_limit_margin:tvlqr_robust_limit_margin",
-    description="tvlqr-robust-limit along a later near-limit swing-up, with model-robust tracking gains",
-    data_files=tuple(
-        f"controllers/data/score_limit_margin/{s}_v2_limit.{ext}"
-        for s in ("acrobot", "pendubot")
-        for ext in ("csv.gz", "json")
-    ),
+    description="tvlqr-robust-limit along a later near-limit swing-up, with model-robust tracking gains and (acrobot) "
+    "a Kalman filter made for velocity noise",
+    data_files=_limit_runs("score_limit_margin"),
 )
 register(
     "evolsac-robust-kf",
