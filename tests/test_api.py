@@ -57,6 +57,7 @@ def test_objects_and_factories_go_through_every_verb(tmp_path):
         [Hold(), Hold(), "lqr"], "pendubot", out=tmp_path, robustness=False, animations=False, published=False
     )
     entries = first.to_frame().query("Source != 'reference'")  # beside the score's limit
+    assert "NA" not in first._repr_html_()  # the reference row's missing rank shows as "-" in a notebook
     assert list(entries["Controller"].sort_values()) == ["Hold", "Hold-2", "lqr"]
     again = wb.compare([Hold(), "lqr"], "pendubot", out=tmp_path, robustness=False, animations=False)
     assert again.reused == ("lqr",) and again.computed == ("Hold",)  # an object has no cache key

@@ -96,8 +96,9 @@ class CompareResult:
 
     def _repr_html_(self) -> str:
         frame = self.to_frame()
-        columns = self.suite.summary_columns()
-        return str(frame[[c for c in columns if c in frame.columns]].to_html(index=False))
+        columns = [c for c in self.suite.summary_columns() if c in frame.columns]
+        shown = frame[columns].astype(object).where(frame[columns].notna(), "-")  # a reference row has no rank
+        return str(shown.to_html(index=False))
 
 
 def named_sources(specs: Sequence[ControllerSource]) -> dict[str, ControllerSource]:
