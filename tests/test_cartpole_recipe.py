@@ -57,9 +57,10 @@ def test_paper_experiment_on_the_calibrated_plant_through_the_cli(tmp_path):
     cli("train", "cartpole-paper", "--out", str(out), "--seeds", "0", "--algorithms", "sac", "--popsize", "4",
         "--snes-episode", "1", "--final-episode", "2", "--n-envs", "4", "--learning-starts", "200",
         "--eval-every", "300", "--generations", "2", "--plant", CALIBRATED, "--reset-random", "0.5",
-        "--report", str(tmp_path / "rep"))  # fmt: skip
+        "--gamma", "0.995", "--report", str(tmp_path / "rep"))  # fmt: skip
     assert json.loads((out / "sac-s0" / "snes" / "config.json").read_text())["plant"] == CALIBRATED
-    assert json.loads((out / "sac-s0" / "rl" / "config.json").read_text())["env"]["reset_random"] == 0.5
+    rl = json.loads((out / "sac-s0" / "rl" / "config.json").read_text())
+    assert rl["env"]["reset_random"] == 0.5 and rl["gamma"] == 0.995
     assert json.loads((out / "bound.json").read_text())["score"] == pytest.approx(1.10, abs=1e-9)
     assert (tmp_path / "rep" / "table.json").is_file()
 

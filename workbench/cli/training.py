@@ -187,6 +187,7 @@ def train_cartpole_paper_command(
         str | None, typer.Option(help="cart-pole parameter set of every stage (default: the nominal plant)")
     ] = None,
     reset_random: Annotated[float, typer.Option(help="fraction of RL episodes starting at a random state")] = 0.0,
+    gamma: Annotated[float, typer.Option(help="RL discount per 0.01 s step")] = 0.99,
     report: Annotated[Path | None, typer.Option(help="write table.md, table.json, figure.png here afterwards")] = None,
     ship: Annotated[
         Path | None, typer.Option(help="afterwards copy the best SNES actors and their episode-1000 actors here")
@@ -201,7 +202,8 @@ def train_cartpole_paper_command(
         from workbench.training.cartpole_rl import RLConfig
 
         rl = RLConfig(n_envs=n_envs, gradient_steps=gradient_steps, learning_starts=learning_starts,
-                      eval_every=eval_every, env=CartPoleEnvConfig(plant=plant, reset_random=reset_random))  # fmt: skip
+                      eval_every=eval_every, gamma=gamma,
+                      env=CartPoleEnvConfig(plant=plant, reset_random=reset_random))  # fmt: skip
         config = PaperConfig(seeds=parse_seeds(seeds), algorithms=tuple(a for a in algorithms.split(",") if a),
                              rl=rl, snes_episode=snes_episode, final_episode=final_episode, generations=generations,
                              popsize=popsize, sigma=sigma, objective=objective)  # fmt: skip
