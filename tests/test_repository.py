@@ -27,8 +27,8 @@ ALLOWED_LARGE = ("controllers/data/policies/",)
 #: 6.3 MB plots, 4.7 MB grid runs); 27 MB leaves room for one more entry per board, and fails if a few large
 #: animations or full-rate 60 s runs are committed by mistake. Raised to 29.5 MB for two things that grew it: the
 #: resampled grid's held-out seeds and the bootstrap intervals (every v2 entry's five resampled parts, 0.3 MB, and
-#: records.json twice as large, 0.2 MB) and one more entry on each v2 board (0.93 MB each: full-rate run, GIF,
-#: plots, cached parts); 27.3 MB before that entry. The next saving: thinner GIFs (a third of the 6.2 MB).
+#: records.json twice as large, 0.2 MB; 27.3 MB then) and one more entry on each v2 board (0.8 MB each: full-rate
+#: run, GIF, plots, cached parts; 28.9 MB with them). The next saving: thinner GIFs (a third of the 6.2 MB).
 BUDGETS = {"runs": 15_000_000, "reports": 29_500_000}
 
 
