@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from workbench.check import check_controller
+from workbench.controllers.robust_limit import limit_reference
 from workbench.controllers.robust_limit_margin import margin_reference, read_margin_run, tvlqr_robust_limit_margin
 from workbench.controllers.v2_score_limit import V2LimitConfig, first_up_sample, read_shipped_limit, upright_target
 from workbench.models.systems import get_system
@@ -46,9 +47,15 @@ def test_margined_run_is_within_3_percent_of_the_limit_and_above_the_published_b
     assert meta["score"] > BEST_PUBLISHED[system]
 
 
-def test_margin_reference_ends_at_rest_at_the_upright(margined):
-    system, recorded, _ = margined
-    ref = margin_reference(system)
+NEAR_LIMIT_REFERENCES = [(read_shipped_limit, limit_reference), (read_margin_run, margin_reference)]
+
+
+@pytest.mark.parametrize("system", ["acrobot", "pendubot"])
+@pytest.mark.parametrize(("read", "reference"), NEAR_LIMIT_REFERENCES, ids=["limit", "margin"])
+def test_each_near_limit_reference_ends_at_rest_at_the_upright(system, read, reference):
+    """``tvlqr-robust-limit``'s and this entry's references: the shipped run cut where it comes to rest."""
+    recorded, _ = read(system)
+    ref = reference(system)
     assert ref.t.size < recorded.t.size
     np.testing.assert_allclose(ref.x[-1] - upright_target(ref.x[-1]), 0.0, atol=1e-6)
     assert np.abs(recorded.u[ref.t.size :]).max() <= 1e-8

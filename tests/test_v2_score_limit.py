@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from workbench.controllers.robust_limit import limit_reference, tvlqr_robust_limit
+from workbench.controllers.robust_limit import tvlqr_robust_limit
 from workbench.controllers.v2_score_limit import (
     V2_NORMS,
     ScoreProblem,
@@ -139,14 +139,6 @@ def test_shipped_limit_is_above_every_known_performance(shipped):
 
 
 # -- the entry tracking the limit run ------------------------------------------------------------------------
-def test_limit_reference_ends_at_rest_at_the_upright(shipped):
-    system, recorded, _ = shipped
-    ref = limit_reference(system)
-    assert ref.t.size < recorded.t.size
-    np.testing.assert_allclose(ref.x[-1] - upright_target(ref.x[-1]), 0.0, atol=1e-6)
-    assert np.abs(recorded.u[ref.t.size :]).max() <= 1e-8
-
-
 def test_tvlqr_robust_limit_performs_within_3_percent_of_the_limit(shipped):
     system, _, meta = shipped
     result = run_performance(tvlqr_robust_limit(get_system(system)), get_system(system))
