@@ -206,11 +206,7 @@ def _resampled_part(built: Built, system: System, seed: int, torque: float, repo
     else:
         shown = (lambda test, d, t: report(f"resampled seed {seed}: {test}", d, t)) if report else None
         rob, platforms = run_resampled(built.get(), system, seed=seed, bound=torque, progress=shown), []
-    success: dict[str, list[str]] = {}
-    for run in rob.runs:
-        success.setdefault(run.test, []).append("1" if run.success else "0")
-    return {"seed": seed, "protocol": PROTOCOL, "scores": rob.scores.as_dict(),
-            "success": {test: "".join(flags) for test, flags in success.items()},
+    return {"seed": seed, "protocol": PROTOCOL, "scores": rob.scores.as_dict(), "success": _success(rob.runs),
             "failures": sum(run.failure is not None for run in rob.runs), "platforms": platforms}  # fmt: skip
 
 
