@@ -53,6 +53,7 @@ __all__ = [
     "bounds_text",
     "cartpole_leaderboard_frame",
     "cartpole_markdown",
+    "finite_number",
     "interval_digits",
     "leaderboard_frame",
     "official_sizes",
@@ -394,7 +395,7 @@ def to_markdown(frame: pd.DataFrame) -> str:
         bounds = zip(frame[name], frame[name + LOW], frame[name + HIGH], strict=True)
         shown[name] = [bounds_text(m, lo, hi, interval_digits(name), NO_WIDTH_MARK) for m, lo, hi in bounds]
         shown = shown.drop(columns=[name + LOW, name + HIGH])
-    shown["Next p"] = [p_text(p) if _finite(p) else "-" for p in frame["Next p"]]
+    shown["Next p"] = [p_text(p) if finite_number(p) else "-" for p in frame["Next p"]]
     kinds = {k for k in frame[NEXT_TEST] if k}
     if len(kinds) < 2:
         shown = shown.drop(columns=NEXT_TEST)
@@ -405,7 +406,8 @@ def to_markdown(frame: pd.DataFrame) -> str:
     return shown.to_markdown(index=False, missingval="-", disable_numparse=True) + "\n" + notes
 
 
-def _finite(value: Any) -> bool:
+def finite_number(value: Any) -> bool:
+    """Whether ``value`` is a finite int or float (not a bool, NaN, None or text): a cell that has a figure."""
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
@@ -420,7 +422,7 @@ def _resampled_markdown(frame: pd.DataFrame, shown: pd.DataFrame) -> pd.DataFram
     for name in (RESAMPLED_ROBUSTNESS, RESAMPLED_FINAL):
         bounds = zip(frame[name], frame[name + LOW], frame[name + HIGH], strict=True)
         shown[name] = [bounds_text(m, lo, hi, 3, NO_WIDTH_MARK) or "-" for m, lo, hi in bounds]
-    shown[RESAMPLED_P] = [p_text(p) if _finite(p) else "-" for p in frame[RESAMPLED_P]]
+    shown[RESAMPLED_P] = [p_text(p) if finite_number(p) else "-" for p in frame[RESAMPLED_P]]
     return shown
 
 
@@ -434,17 +436,17 @@ NO_WIDTH = ("every unit of the test succeeded, or none did: every resample is th
 
 def no_width(value: Any, low: Any, high: Any) -> bool:
     """Whether an interval ``[low, high]`` of ``value`` has no width (up to rounding); False without bounds."""
-    return all(_finite(v) for v in (value, low, high)) and high - low <= 1e-9 * max(1.0, abs(value))
+    return all(finite_number(v) for v in (value, low, high)) and high - low <= 1e-9 * max(1.0, abs(value))
 
 
 def bounds_text(value: Any, low: Any, high: Any, digits: int, mark: str = "") -> str | None:
     """``"value [low, high]"`` at ``digits`` decimals; ``"value"`` without finite bounds (a published row), and
     ``"value" + mark`` when the interval has no width (`no_width`); None without a value."""
-    if not _finite(value):
+    if not finite_number(value):
         return None
     if no_width(value, low, high):
         return f"{value:.{digits}f}{mark}"
-    if not (_finite(low) and _finite(high)):
+    if not (finite_number(low) and finite_number(high)):
         return f"{value:.{digits}f}"
     return f"{value:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
@@ -666,8 +668,8 @@ def _cell(mean: Any, half: Any, digits: int) -> str:
 def _bounds_cell(value: Any, low: Any, high: Any, digits: int) -> str:
     """The value over its interval ``low–high`` on a second line, as narrow as the value with a ``±`` was (the value
     alone without bounds or width)."""
-    if not _finite(value):
+    if not finite_number(value):
         return "-"
-    if no_width(value, low, high) or not (_finite(low) and _finite(high)):
+    if no_width(value, low, high) or not (finite_number(low) and finite_number(high)):
         return f"{value:.{digits}f}"
     return f"{value:.{digits}f}\n{low:.{digits}f}–{high:.{digits}f}"

@@ -45,6 +45,7 @@ from workbench.leaderboard import (
     RESAMPLED_SEEDS,
     ROBUSTNESS_COLUMNS,
     SAME_ON_EVERY_SEED,
+    finite_number,
     interval_digits,
     no_width,
     rank_text,
@@ -107,12 +108,8 @@ def _esc(value: Any) -> str:
     return html.escape(str(value), quote=True)
 
 
-def _finite(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-
-
 def _number(value: Any, digits: int) -> str:
-    return f"{value:.{digits}f}" if _finite(value) else "-"
+    return f"{value:.{digits}f}" if finite_number(value) else "-"
 
 
 def format_value(column: str, value: Any) -> str:
@@ -133,10 +130,10 @@ def format_interval(column: str, mean: Any, half: Any) -> tuple[str, str]:
     """``(text, title)`` of a mean over seeds: ``"mean ± half"``, or the mean alone with a note in ``title``
     when every seed gave the same value (a test without noise) or there is no interval (one seed, a published
     row)."""
-    if not _finite(mean):
+    if not finite_number(mean):
         return "-", ""
     text = format_value(column, mean)
-    if not _finite(half):
+    if not finite_number(half):
         return text, ""
     if same_on_every_seed(mean, half):
         return text, SAME_ON_EVERY_SEED
@@ -147,19 +144,19 @@ def format_bounds(column: str, value: Any, low: Any, high: Any) -> tuple[str, st
     """``(text, title)`` of a v2 figure with its bootstrap interval: ``text`` the value (the interval is drawn
     apart, `_bounds_line`), ``title`` what the interval is, or why there is none (no width: every unit of the test
     succeeded or none did; no bounds: a published row)."""
-    if not _finite(value):
+    if not finite_number(value):
         return "-", ""
     text = format_value(column, value)
     if no_width(value, low, high):
         return text, NO_WIDTH
-    if not (_finite(low) and _finite(high)):
+    if not (finite_number(low) and finite_number(high)):
         return text, ""
     return text, _BOUNDS_TITLE.format(f"[{format_value(column, low)}, {format_value(column, high)}]")
 
 
 def _bounds_line(column: str, value: Any, low: Any, high: Any) -> str:
     """The interval ``[low, high]`` on its own line below the value (none without a width)."""
-    if not all(_finite(v) for v in (value, low, high)) or no_width(value, low, high):
+    if not all(finite_number(v) for v in (value, low, high)) or no_width(value, low, high):
         return ""
     return f'<span class="bounds">[{format_value(column, low)}, {format_value(column, high)}]</span>'
 
@@ -167,19 +164,19 @@ def _bounds_line(column: str, value: Any, low: Any, high: Any) -> str:
 def _whisker(mean: float, low: float, high: float) -> str:
     """An inline SVG bar of the mean on a 0-1 scale (100 px) with its 95 % interval ``[low, high]`` as a dark
     whisker and caps taller than the bar, drawn at least 3 px wide so that a narrow interval stays visible."""
-    if not _finite(mean):
+    if not finite_number(mean):
         return ""
     width = 100
     x = max(0.0, min(1.0, mean)) * width
     bar = f'<rect x="0" y="3" width="{x:.1f}" height="6" fill="#9dbbdb"/>'
-    if _finite(low) and _finite(high) and high > low:
+    if finite_number(low) and finite_number(high) and high > low:
         lo, hi = max(0.0, low) * width, min(1.0, high) * width
         if hi - lo < 3:
             lo, hi = x - 1.5, x + 1.5
         bar += f'<line x1="{lo:.1f}" x2="{hi:.1f}" y1="6" y2="6" stroke="#111" stroke-width="2"/>'
         bar += "".join(f'<line x1="{v:.1f}" x2="{v:.1f}" y1="0" y2="12" stroke="#111" stroke-width="1.5"/>'
                        for v in (lo, hi))  # fmt: skip
-    label = f"{mean:.3f}" + (f" [{low:.3f}, {high:.3f}]" if _finite(low) and _finite(high) else "")
+    label = f"{mean:.3f}" + (f" [{low:.3f}, {high:.3f}]" if finite_number(low) and finite_number(high) else "")
     return f'<svg class="whisker" width="{width + 2}" height="12" role="img" aria-label="{label}">{bar}</svg>'
 
 
@@ -190,7 +187,7 @@ def _next_cell(row: pd.Series, column: str = "≈ Next") -> str:
     from workbench.bootstrap import p_text
 
     p = row.get(_NEXT_P[column], math.nan)
-    if not _finite(p):
+    if not finite_number(p):
         return '<td class="next na" data-value="" title="no test: a published row or the last row">n/a</td>'
     same = str(row.get(column, "")) == "≈"
     symbol, words = ("≈", "not significantly different from") if same else ("≠", "significantly different from")
@@ -427,7 +424,7 @@ def _resampled_section(record: BoardRecord, frame_row: pd.Series | None) -> str:
     head = "".join(f"<th>{_esc(c)}</th>" for c in shown)
     table = _per_seed_table(scores, ROBUSTNESS_COLUMNS, finals)
     summary = ""
-    if frame_row is not None and _finite(frame_row.get(RESAMPLED_FINAL)):
+    if frame_row is not None and finite_number(frame_row.get(RESAMPLED_FINAL)):
         summary = _one_row_table([RESAMPLED_FINAL, RESAMPLED_MARK, RESAMPLED_ROBUSTNESS], frame_row)
     return (
         f"<h2>Resampled grid (ours, not official: {_esc(figure.get('protocol', ''))}), per held-out seed</h2>"
@@ -574,16 +571,16 @@ def _v3_cell(column: str, row: pd.Series, folder: str, pages: set[str], css: str
     if column in _V3_DIGITS:
         return f'<td{attr} data-value="{_esc(value)}">{_number(value, _V3_DIGITS[column])}</td>'
     if column in ("Rank", "#swingups official"):
-        return f'<td{attr} data-value="{_esc(value)}">{int(value) if _finite(value) else "-"}</td>'
+        return f'<td{attr} data-value="{_esc(value)}">{int(value) if finite_number(value) else "-"}</td>'
     return f'<td class="name {css}">{_esc(format_value(column, value))}</td>'
 
 
 def _v3_seeded_text(mean: Any, half: Any) -> tuple[str, str]:
     """``(text, title)`` of the seeded mean: ``"mean ± half"`` at the board's 3 decimals, or the mean alone
     (one seed)."""
-    if not _finite(mean):
+    if not finite_number(mean):
         return "-", ""
-    if _finite(half) and half > 0:
+    if finite_number(half) and half > 0:
         return f"{mean:.3f} ± {half:.3f}", "mean ± half-width of the 95 % interval (Student t) over the seeds"
     return f"{mean:.3f}", "one seed: no interval"
 
@@ -678,7 +675,7 @@ def _v3_page(folder: str, record: BoardRecord, entry: Path, row: pd.Series | Non
         f"<td>{_esc(run.get('swingups', '-'))}</td></tr>"
         for seed, run in _v3_seed_rows(record, entry)
     )
-    if row is not None and _finite(row.get("Score v3-seeded (ours)")):
+    if row is not None and finite_number(row.get("Score v3-seeded (ours)")):
         text, title = _v3_seeded_text(row["Score v3-seeded (ours)"], row.get("Score v3-seeded CI", math.nan))
         seed_rows += (
             f'<tr class="mean"><td>mean ± 95 %</td><td title="{_esc(title)}">{_esc(text)}</td><td></td><td></td></tr>'
