@@ -12,7 +12,7 @@ import pytest
 from workbench.controllers.cartpole_policy import CartPolePolicy
 from workbench.controllers.evolsac import ActorLayout
 from workbench.controllers.sac import MLPActor, load_actor
-from workbench.models.errors import ConfigError
+from workbench.models.errors import ConfigError, DataFormatError
 from workbench.training.cartpole_fitness import CartPoleFitness, evaluate_cartpole_actor, protocol_runs
 from workbench.training.evolsac import EvolSACConfig
 
@@ -57,12 +57,35 @@ def test_paper_experiment_on_the_calibrated_plant_through_the_cli(tmp_path):
     cli("train", "cartpole-paper", "--out", str(out), "--seeds", "0", "--algorithms", "sac", "--popsize", "4",
         "--snes-episode", "1", "--final-episode", "2", "--n-envs", "4", "--learning-starts", "200",
         "--eval-every", "300", "--generations", "2", "--plant", CALIBRATED, "--reset-random", "0.5",
-        "--gamma", "0.995", "--report", str(tmp_path / "rep"))  # fmt: skip
+        "--gamma", "0.995", "--rl-policy", "best", "--report", str(tmp_path / "rep"))  # fmt: skip
     assert json.loads((out / "sac-s0" / "snes" / "config.json").read_text())["plant"] == CALIBRATED
     rl = json.loads((out / "sac-s0" / "rl" / "config.json").read_text())
     assert rl["env"]["reset_random"] == 0.5 and rl["gamma"] == 0.995
     assert json.loads((out / "bound.json").read_text())["score"] == pytest.approx(1.10, abs=1e-9)
-    assert (tmp_path / "rep" / "table.json").is_file()
+    table = json.loads((tmp_path / "rep" / "table.json").read_text())
+    assert table["rl_policy"] == "best" and "SAC, last policy" in [r["method"] for r in table["rows"]]
+    kept = sorted(p.name for p in (out / "sac-s0" / "rl" / "evaluated").iterdir())
+    assert kept == ["t0000000300.npz", "t0000000600.npz"]  # every evaluation's actor, to episode 2
+
+
+def test_best_evaluated_takes_the_shortest_swing_up_up_to_the_mark_and_the_latest_of_equals(tmp_path):
+    from workbench.training.cartpole_rl import best_evaluated, evaluated_path
+    from workbench.training.runlog import append_row
+
+    fields = ["transitions", "episodes", "wall_time_s", "swingup_time", "mean_episode_return"]
+    for n, t in ((300, 3.0), (600, 1.8), (900, 2.2), (1200, 1.8), (1500, 1.2)):
+        append_row(tmp_path / "evaluations.csv", fields, {"transitions": n, "episodes": n / 300, "wall_time_s": 0,
+                                                          "swingup_time": t, "mean_episode_return": -1})  # fmt: skip
+        swinging_actor(n).save(evaluated_path(tmp_path, n))
+    path, row = best_evaluated(tmp_path, 1200)
+    assert path == evaluated_path(tmp_path, 1200) and row["swingup_time"] == 1.8
+    assert best_evaluated(tmp_path, 300)[0] == evaluated_path(tmp_path, 300)  # none swung up: the mark's own
+    assert best_evaluated(tmp_path, 1500)[1]["transitions"] == 1500
+    evaluated_path(tmp_path, 1500).unlink()
+    with pytest.raises(DataFormatError, match="not kept"):
+        best_evaluated(tmp_path, 1500)
+    with pytest.raises(DataFormatError, match="no evaluation"):
+        best_evaluated(tmp_path, 100)
 
 
 def test_fitness_runs_on_its_plant():

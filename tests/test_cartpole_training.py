@@ -222,7 +222,20 @@ def test_table_builder_on_a_hand_made_result_set():
     assert table["snes_reduction"]["TD3"]["percent"] == pytest.approx(0.0)
     assert table["snes_reduction"]["SAC"]["paper"] == pytest.approx(100 * (1 - 1.135 / 2.085))
     md = table_markdown(table)
-    assert "| SAC+SNES | 2 | 1.500 ± 0.000 | 1.135 | 1.03 |" in md and "40.0 %" in md
+    assert "| SAC+SNES | 2 | 2 | 1.500 ± 0.000 | 1.135 | 1.03 |" in md and "40.0 %" in md
+    assert "| SAC | 2 | 1 | 2.500 ± 0.500 |" in md  # seed 1's 3.0 s is the horizon: no swing-up
+    assert "last policy" not in md
+
+
+def test_table_with_the_best_evaluated_policy_shows_the_last_policy_too():
+    agent = {"algorithm": "sac", "seed": 0, "rl": 1.6, "snes": 1.1, "continued": 1.5, "rl_last": 3.0,
+             "continued_last": 2.0, "horizon": 3.0, "curve": ([], []), "snes_curve": ([], [])}  # fmt: skip
+    table = build_table({"sac-s0": agent}, Bound(t_star=1.2, score=1.1), rl_policy="best")
+    rows = {r["method"]: r for r in table["rows"]}
+    assert rows["SAC"]["swung_up"] == 1 and rows["SAC, last policy"]["swung_up"] == 0
+    assert rows["SAC, last policy"]["paper"] is None and rows["SAC continued, last policy"]["mean"] == 2.0
+    md = table_markdown(table)
+    assert "| SAC, last policy | 1 | 0 | 3.000 ± 0.000 | - |" in md and "best evaluated policy" in md
 
 
 def test_the_cli_parses_episodes_and_seeds_with_the_seed_parser():

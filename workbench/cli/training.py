@@ -188,6 +188,9 @@ def train_cartpole_paper_command(
     ] = None,
     reset_random: Annotated[float, typer.Option(help="fraction of RL episodes starting at a random state")] = 0.0,
     gamma: Annotated[float, typer.Option(help="RL discount per 0.01 s step")] = 0.99,
+    rl_policy: Annotated[
+        str, typer.Option(help="RL policy at an episode: last (trained to it) | best (best evaluated up to it)")
+    ] = "last",
     report: Annotated[Path | None, typer.Option(help="write table.md, table.json, figure.png here afterwards")] = None,
     ship: Annotated[
         Path | None, typer.Option(help="afterwards copy the best SNES actors and their episode-1000 actors here")
@@ -206,7 +209,7 @@ def train_cartpole_paper_command(
                       env=CartPoleEnvConfig(plant=plant, reset_random=reset_random))  # fmt: skip
         config = PaperConfig(seeds=parse_seeds(seeds), algorithms=tuple(a for a in algorithms.split(",") if a),
                              rl=rl, snes_episode=snes_episode, final_episode=final_episode, generations=generations,
-                             popsize=popsize, sigma=sigma, objective=objective)  # fmt: skip
+                             popsize=popsize, sigma=sigma, objective=objective, rl_policy=rl_policy)  # fmt: skip
         run_experiment(config, out, workers=workers, resume=resume, stages=[s for s in stages.split(",") if s])
         if report is not None:
             print(write_paper_report(out, report)["snes_reduction"])

@@ -39,7 +39,7 @@ import numpy as np
 from workbench.controllers.sac import load_actor
 from workbench.errors import ConfigError, DataFormatError
 from workbench.models.systems import CARTPOLE_SWINGUP
-from workbench.training.cartpole_rl import EPISODE_STEPS, RLConfig, policy_path, train_rl
+from workbench.training.cartpole_rl import EPISODE_STEPS, RLConfig, best_evaluated, policy_path, train_rl
 from workbench.training.runlog import read_rows, save_figure
 
 __all__ = [
@@ -80,6 +80,10 @@ class PaperConfig:
     objective : {"performance", "tiebreak"}
         SNES fitness: minus the swing-up time (the paper's), or that with ties broken by the mean tip distance
         (`workbench.training.cartpole_fitness.CartPoleFitness`).
+    rl_policy : {"last", "best"}
+        The RL policy at an episode mark, which SNES starts from and the RL rows report: the policy trained to
+        the mark, or the best evaluated up to it (`workbench.training.cartpole_rl.best_evaluated`, SB3's
+        ``EvalCallback`` rule; the table then shows the last policy's row too).
     """
 
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
@@ -92,6 +96,7 @@ class PaperConfig:
     sigma: float = 0.02
     parameters: str = "hidden"
     objective: str = "performance"
+    rl_policy: str = "last"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
@@ -102,6 +107,8 @@ class PaperConfig:
             replace(self.rl, algorithm=algorithm)  # type: ignore[arg-type]  # validates the name
         if not 0 < self.snes_episode < self.final_episode:
             raise ConfigError(f"need 0 < snes_episode < final_episode, got {self.snes_episode}, {self.final_episode}")
+        if self.rl_policy not in ("last", "best"):
+            raise ConfigError(f"rl_policy must be 'last' or 'best', got {self.rl_policy!r}")
         if self.objective not in ("performance", "tiebreak"):
             raise ConfigError(f"objective must be 'performance' or 'tiebreak', got {self.objective!r}")
         if self.generations < 1 or self.popsize < 2 or not self.sigma > 0:
@@ -112,6 +119,18 @@ class PaperConfig:
         """The RL run of one agent up to ``episodes`` (the same run for both RL stages, apart from timesteps)."""
         marks = (self.snes_episode * EPISODE_STEPS, self.final_episode * EPISODE_STEPS)
         return replace(self.rl, algorithm=algorithm, seed=seed, timesteps=episodes * EPISODE_STEPS, save_at=marks)  # type: ignore[arg-type]
+
+    def rl_policy_path(self, rl_dir: Path, episode: int, *, which: str | None = None) -> Path:
+        """The RL run's policy at ``episode`` by ``which`` (default `rl_policy`): ``last`` or ``best``.
+
+        Raises
+        ------
+        DataFormatError
+            ``best`` of a run whose evaluations did not keep their actors.
+        """
+        if (which or self.rl_policy) == "last":
+            return policy_path(rl_dir, episode * EPISODE_STEPS)
+        return best_evaluated(rl_dir, episode * EPISODE_STEPS)[0]
 
     def snes_config(self, seed: int) -> Any:
         from workbench.training.evolsac import EvolSACConfig
@@ -127,7 +146,7 @@ class PaperConfig:
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> PaperConfig:
-        rl = RLConfig.from_json(data["rl"])
+        rl = RLConfig.from_json(data["rl"])  # an experiment stored before rl_policy existed used the last policy
         return cls(**{**data, "rl": rl, "seeds": tuple(data["seeds"]), "algorithms": tuple(data["algorithms"])})
 
 
@@ -178,7 +197,7 @@ def _run_stage(stage: str, algorithm: str, seed: int, config: PaperConfig, out: 
     else:
         from workbench.training.evolsac import finetune_evolsac
 
-        start = policy_path(rl_dir, config.snes_episode * EPISODE_STEPS)
+        start = config.rl_policy_path(rl_dir, config.snes_episode)
         if not start.is_file():
             raise DataFormatError(f"{start}: the episode-{config.snes_episode} policy SNES starts from is missing")
         finetune_evolsac(config.snes_config(seed), start, snes_dir, resume=(snes_dir / "config.json").is_file(),
@@ -267,13 +286,22 @@ def _policy_time(path: Path, plant: str | None = None) -> float:
     return evaluate_cartpole_actor(load_actor(path), plant) if path.is_file() else float("nan")
 
 
+def _chosen_time(config: PaperConfig, rl_dir: Path, episode: int) -> float:
+    """Swing-up time [s] of the policy ``config.rl_policy`` picks at ``episode`` (NaN before the run reaches it)."""
+    if not policy_path(rl_dir, episode * EPISODE_STEPS).is_file():
+        return float("nan")
+    return _policy_time(config.rl_policy_path(rl_dir, episode), config.rl.env.plant)
+
+
 def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[str, dict[str, Any]]:
     """What the experiment's runs hold, by agent ``<algorithm>-s<seed>``.
 
-    Each entry: ``algorithm``, ``seed``; ``rl`` (swing-up time [s] of the episode-``snes_episode`` policy),
-    ``snes`` (of the best SNES centre), ``continued`` (of the episode-``final_episode`` policy), NaN when not
-    there yet; ``curve`` (episodes, swing-up times of the RL evaluations) and ``snes_curve`` (generations,
-    swing-up time of the best actor so far, centre or candidate: the one `finetune_evolsac` keeps).
+    Each entry: ``algorithm``, ``seed``; ``rl`` (swing-up time [s] of the episode-``snes_episode`` policy chosen
+    by ``config.rl_policy``), ``snes`` (of the best SNES centre), ``continued`` (of the episode-``final_episode``
+    policy, likewise), ``rl_last`` and ``continued_last`` (of the policies trained to those episodes), NaN when
+    not there yet; ``horizon`` [s] (the episode's length: a swing-up time equal to it is no swing-up); ``curve``
+    (episodes, swing-up times of the RL evaluations) and ``snes_curve`` (generations, swing-up time of the best
+    actor so far, centre or candidate: the one `finetune_evolsac` keeps).
     """
     results: dict[str, dict[str, Any]] = {}
     plant = config.rl.env.plant
@@ -284,9 +312,12 @@ def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[st
             gens = read_rows(agent / "snes" / "generations.csv")
             results[agent.name] = {
                 "algorithm": algorithm, "seed": seed, "episodes": (config.snes_episode, config.final_episode),
-                "rl": _policy_time(policy_path(agent / "rl", config.snes_episode * EPISODE_STEPS), plant),
+                "rl": _chosen_time(config, agent / "rl", config.snes_episode),
                 "snes": _policy_time(agent / "snes" / "best" / "actor.npz", plant) if gens else float("nan"),
-                "continued": _policy_time(policy_path(agent / "rl", config.final_episode * EPISODE_STEPS), plant),
+                "continued": _chosen_time(config, agent / "rl", config.final_episode),
+                "rl_last": _policy_time(policy_path(agent / "rl", config.snes_episode * EPISODE_STEPS), plant),
+                "continued_last": _policy_time(policy_path(agent / "rl", config.final_episode * EPISODE_STEPS), plant),
+                "horizon": config.rl.env.episode_time,
                 "curve": ([r["episodes"] for r in rows], [r["swingup_time"] for r in rows]),
                 "snes_curve": ([r["generation"] for r in gens],
                                list(np.minimum.accumulate([-max(r["centre_fitness"], r["best"]) for r in gens]))),
@@ -294,37 +325,46 @@ def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[st
     return results
 
 
-def _stats(values: Sequence[float]) -> dict[str, Any]:
+def _stats(values: Sequence[float], horizon: float) -> dict[str, Any]:
+    """Mean, population std and the count of swing-ups (times below ``horizon`` [s]) of the finite ``values``."""
     v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
     if v.size == 0:
-        return {"n": 0, "mean": None, "std": None, "values": []}
-    return {"n": int(v.size), "mean": float(v.mean()), "std": float(v.std()), "values": [float(x) for x in v]}
+        return {"n": 0, "mean": None, "std": None, "values": [], "swung_up": 0}
+    return {"n": int(v.size), "mean": float(v.mean()), "std": float(v.std()), "values": [float(x) for x in v],
+            "swung_up": int(np.sum(v < horizon - 1e-9))}  # fmt: skip
 
 
-def build_table(results: dict[str, dict[str, Any]], bound: Bound) -> dict[str, Any]:
+def build_table(results: dict[str, dict[str, Any]], bound: Bound, *, rl_policy: str = "last") -> dict[str, Any]:
     """The paper's table from `collect_results`: mean ± std (population std over the seeds) per row.
 
-    Rows ``SAC``, ``TD3`` (episode-1000 policies), ``SAC+SNES``, ``TD3+SNES``, ``SAC continued``, ``TD3
-    continued`` with the paper's figure, the ratio of the mean to the bound's score, and per algorithm the SNES
-    reduction in % (of the mean swing-up time, over the seeds that have both) and its paper figure.
+    Rows ``SAC``, ``TD3`` (episode-1000 policies, chosen by ``rl_policy``), ``SAC+SNES``, ``TD3+SNES``, ``SAC
+    continued``, ``TD3 continued`` with the paper's figure, the count of seeds that swing up, the ratio of the
+    mean to the bound's score, and per algorithm the SNES reduction in % (of the mean swing-up time, over the
+    seeds that have both) and its paper figure. With ``rl_policy="best"``, rows ``SAC, last policy`` and ``SAC
+    continued, last policy`` (likewise TD3) show the policies trained to the marks (no paper figure).
     """
     rows = []
     reductions = {}
+    keys = [("", "rl"), ("+SNES", "snes"), (" continued", "continued")]
+    if rl_policy == "best":
+        keys += [(", last policy", "rl_last"), (" continued, last policy", "continued_last")]
     for algorithm in ("sac", "td3"):
         agents = [r for r in results.values() if r["algorithm"] == algorithm]
         if not agents:
             continue
         name = algorithm.upper()
-        for label, key in ((name, "rl"), (f"{name}+SNES", "snes"), (f"{name} continued", "continued")):
-            stats = _stats([a[key] for a in agents])
+        for suffix, key in keys:
+            label = name + suffix
+            stats = _stats([a[key] for a in agents], min(a.get("horizon", 3.0) for a in agents))
             ratio = None if stats["mean"] is None else stats["mean"] / bound.score
-            rows.append({"method": label, **stats, "paper": PAPER_FIGURES[label], "over_bound": ratio})
+            rows.append({"method": label, **stats, "paper": PAPER_FIGURES.get(label), "over_bound": ratio})
         pairs = [(a["rl"], a["snes"]) for a in agents if np.isfinite(a["rl"]) and np.isfinite(a["snes"])]
         if pairs:
             before, after = np.mean([p[0] for p in pairs]), np.mean([p[1] for p in pairs])
             paper = 100 * (1 - PAPER_FIGURES[f"{name}+SNES"] / PAPER_FIGURES[name])
             reductions[name] = {"percent": float(100 * (1 - after / before)), "seeds": len(pairs), "paper": paper}
-    return {"rows": rows, "snes_reduction": reductions, "bound": asdict(bound), "paper_asymptote": PAPER_ASYMPTOTE}
+    return {"rows": rows, "snes_reduction": reductions, "bound": asdict(bound), "paper_asymptote": PAPER_ASYMPTOTE,
+            "rl_policy": rl_policy}  # fmt: skip
 
 
 def _fmt(value: float | None, digits: int = 3) -> str:
@@ -334,14 +374,20 @@ def _fmt(value: float | None, digits: int = 3) -> str:
 def table_markdown(table: dict[str, Any]) -> str:
     """The table of `build_table` as markdown (a missing figure shows ``-``)."""
     bound = table["bound"]
-    lines = ["| method | seeds | swing-up time [s], mean ± std | paper [s] | mean / bound score |",
-             "|---|---|---|---|---|"]  # fmt: skip
+    lines = ["| method | seeds | swung up | swing-up time [s], mean ± std | paper [s] | mean / bound score |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
     for row in table["rows"]:
         cell = "-" if row["mean"] is None else f"{row['mean']:.3f} ± {row['std']:.3f}"
-        lines.append(f"| {row['method']} | {row['n']} | {cell} | {row['paper']:.3f} | {_fmt(row['over_bound'], 2)} |")
-    lines.append(f"| limit of the score (time-optimal; T* = {bound['t_star']:.3f} s to the upright) | - | "
+        lines.append(f"| {row['method']} | {row['n']} | {row.get('swung_up', '-')} | {cell} | {_fmt(row['paper'])} | "
+                     f"{_fmt(row['over_bound'], 2)} |")  # fmt: skip
+    lines.append(f"| limit of the score (time-optimal; T* = {bound['t_star']:.3f} s to the upright) | - | - | "
                  f"{bound['score']:.3f} | asymptote {table['paper_asymptote']:.2f} | 1.00 |")  # fmt: skip
     lines.append("")
+    if table.get("rl_policy") == "best":
+        lines.append("RL rows: the best evaluated policy up to the episode (the shortest swing-up time of the "
+                     "evaluations every 25 episodes, each the protocol's deterministic run; SNES starts from it); "
+                     "the rows marked `last policy` show the policies trained to the episodes.")  # fmt: skip
+        lines.append("")
     for name, red in table["snes_reduction"].items():
         lines.append(f"SNES reduction of the mean swing-up time, {name}: {red['percent']:.1f} % over {red['seeds']} "
                      f"seeds (paper {red['paper']:.1f} %)")  # fmt: skip
@@ -407,9 +453,9 @@ def write_report(out: str | os.PathLike[str], report_dir: str | os.PathLike[str]
             bound_path.write_text(json.dumps(asdict(time_optimal_bound(config.rl.env.plant))))
         bound = Bound(**json.loads(bound_path.read_text()))
     results = collect_results(out, config)
-    table = build_table(results, bound)
-    table["agents"] = {k: {key: _finite_or_none(v[key]) for key in ("algorithm", "seed", "rl", "snes", "continued")}
-                       for k, v in results.items()}  # fmt: skip
+    table = build_table(results, bound, rl_policy=config.rl_policy)
+    fields = ("algorithm", "seed", "rl", "snes", "continued", "rl_last", "continued_last")
+    table["agents"] = {k: {key: _finite_or_none(v[key]) for key in fields} for k, v in results.items()}
     table["experiment"] = config.to_json()
     table["protocol"] = CARTPOLE_SWINGUP
     table["provenance"] = _provenance()
@@ -446,8 +492,7 @@ def ship_policies(out: str | os.PathLike[str], dest: str | os.PathLike[str]) -> 
             continue
         time_snes, seed, name = min(agents)
         agent = agent_dir(out, algorithm, seed)
-        sources = {f"{algorithm}.npz": (policy_path(agent / "rl", config.snes_episode * EPISODE_STEPS),
-                                        results[name]["rl"]),
+        sources = {f"{algorithm}.npz": (config.rl_policy_path(agent / "rl", config.snes_episode), results[name]["rl"]),
                    f"{algorithm}-snes.npz": (agent / "snes" / "best" / "actor.npz", time_snes)}  # fmt: skip
         for file, (source, swingup) in sources.items():
             actor = load_actor(source)

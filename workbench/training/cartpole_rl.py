@@ -14,7 +14,13 @@ Layout of an output directory::
     checkpoints/replay.pkl   its replay buffer
     evaluations.csv          transitions, episodes, wall time, swing-up time [s] and mean episode return
     policies/eNNNNN.npz      the exported actor at episode NNNNN (each of ``save_at``), with its SB3 zip
+    evaluated/tNNNNNNNNNN.npz  the actor of every evaluation, by transitions (for `best_evaluated`)
     learning_curve.png
+
+`best_evaluated` picks, among the evaluations up to a mark, the actor with the shortest swing-up time (the
+latest of equals, so the mark's own policy when none swung up): SB3's ``EvalCallback`` keeps its best model the
+same way. The evaluation is the protocol's own deterministic run from hanging, so the pick's figure is a best of
+the evaluations, not a new measurement; a report says which policy it shows.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from typing import Any, Literal
 
 from workbench.controllers.cartpole_policy import N_OBSERVATIONS
 from workbench.controllers.sac import MLPActor
+from workbench.errors import DataFormatError
 from workbench.models.systems import get_system
 from workbench.training import rl
 from workbench.training.cartpole_env import CartPoleEnvConfig, CartPoleVecEnv
@@ -36,7 +43,8 @@ from workbench.training.rl import ALGORITHMS
 from workbench.training.runlog import save_figure
 from workbench.training.sb3_zips import actor_from_sb3, load_sb3
 
-__all__ = ["ALGORITHMS", "EPISODE_STEPS", "RLConfig", "export_rl_actor", "load_rl", "policy_path", "train_rl"]
+__all__ = ["ALGORITHMS", "EPISODE_STEPS", "RLConfig", "best_evaluated", "evaluated_path", "export_rl_actor", "load_rl",
+           "policy_path", "train_rl"]  # fmt: skip
 
 #: Transitions per episode (3 s at 0.01 s).
 EPISODE_STEPS = 300
@@ -135,6 +143,34 @@ def policy_path(out: str | os.PathLike[str], transitions: int) -> Path:
     return Path(out) / "policies" / f"e{transitions // EPISODE_STEPS:05d}.npz"
 
 
+def evaluated_path(out: str | os.PathLike[str], transitions: int) -> Path:
+    """Where a run keeps the actor of its evaluation after ``transitions`` (``evaluated/tNNNNNNNNNN.npz``)."""
+    return Path(out) / "evaluated" / f"t{transitions:010d}.npz"
+
+
+def best_evaluated(out: str | os.PathLike[str], up_to: int) -> tuple[Path, dict[str, float]]:
+    """The kept actor of the run in ``out`` with the shortest swing-up time among its evaluations after at most
+    ``up_to`` transitions (the latest of equal times), and its ``evaluations.csv`` row.
+
+    Raises
+    ------
+    DataFormatError
+        No evaluation up to ``up_to``, or the chosen evaluation's actor was not kept (a run made before the
+        actors were kept).
+    """
+    from workbench.training.runlog import read_rows
+
+    rows = [r for r in read_rows(Path(out) / "evaluations.csv") if r["transitions"] <= up_to]
+    if not rows:
+        raise DataFormatError(f"{out}: no evaluation up to {up_to} transitions")
+    row = min(reversed(rows), key=lambda r: r["swingup_time"])  # min keeps the first of equals: the latest
+    path = evaluated_path(out, int(row["transitions"]))
+    if not path.is_file():
+        raise DataFormatError(f"{path}: the actor of the best evaluation was not kept (a run made before "
+                              "evaluations kept their actors)")  # fmt: skip
+    return path, row
+
+
 _EVAL_FIELDS = ["transitions", "episodes", "wall_time_s", "swingup_time", "mean_episode_return"]
 
 
@@ -174,6 +210,7 @@ class _CartPoleSide:
 
     def evaluate(self, model: Any, transitions: int) -> dict[str, float]:
         actor = export_rl_actor(model, self.config, transitions=transitions, episodes=transitions // EPISODE_STEPS)
+        actor.save(evaluated_path(self.out, transitions))
         return {"episodes": transitions / EPISODE_STEPS,
                 "swingup_time": evaluate_cartpole_actor(actor, self.config.env.plant)}  # fmt: skip
 
