@@ -2,7 +2,11 @@
 success rate by each model parameter's drawn deviation (lower / upper half of its range).
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/combined_factors.py --system acrobot \
-        --entry tvlqr-robust-adaptive --seed 0
+        --entry tvlqr-robust-adaptive --seed 0 [--split b1,cf1]
+
+``--split NAMES`` adds two runs of the same draws: the model errors of ``NAMES`` alone (every other model parameter
+at its nominal value), and every model error but those (``NAMES`` nominal): what a controller that mastered
+``NAMES`` could reach at most, and what ``NAMES`` alone cost.
 
 Parts: ``model`` (fraction 0: the nominal model), ``noise`` (no velocity or torque noise), ``delay`` (no delay),
 ``responsiveness`` (exactly 1). The perturbation profile cannot be switched off (one per run, as in the test).
@@ -19,8 +23,13 @@ import time
 import numpy as np
 
 import workbench as wb
+from workbench.models.double_pendulum.parameters import v2_parameters
+from workbench.models.systems import get_system
 from workbench.registry import bound_of
-from workbench.suites.v2.combined import CombinedConfig, run_combined
+from workbench.scores import final_state_success
+from workbench.simulator import SimulationConfig, simulate
+from workbench.suites.v2.combined import _APPLY_ORDER, NOISE_KEY_OFFSET, CombinedConfig, combined_runs, run_combined
+from workbench.suites.v2.grid import MODEL_TESTS, vary_parameter
 
 #: Each part of the test and the settings that switch it off.
 PARTS = {
@@ -31,11 +40,31 @@ PARTS = {
 }
 
 
+def success_with_drawn(ctrl: object, system_name: str, seed: int, drawn: set[str], bound: float) -> float:
+    """Success fraction of the combined test's runs (``seed``) with only the model errors of ``drawn`` applied (the
+    other model parameters nominal; noise, delay, responsiveness and perturbation as drawn)."""
+    system = get_system(system_name)
+    nominal = v2_parameters(system.name, bound)
+    runs = combined_runs(system, seed=seed, bound=bound)
+    scenarios = []
+    for conditions, scenario in runs:
+        plant = nominal
+        for name in (n for n in _APPLY_ORDER if n in drawn):
+            plant = vary_parameter(plant, name, conditions.parameters[name])
+        scenarios.append(dataclasses.replace(scenario, plant=plant))
+    out = simulate(ctrl, scenarios, config=SimulationConfig(), seed=seed,
+                   seed_keys=[NOISE_KEY_OFFSET + i for i in range(len(runs))])  # fmt: skip
+    ok = final_state_success(out.x_final) & np.array([f is None for f in out.failures])
+    return float(ok.mean())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--system", default="acrobot")
     parser.add_argument("--entry", default="tvlqr-robust-adaptive")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--split", default="", help="model parameters to split on, e.g. b1,cf1")
+    parser.add_argument("--no-parts", action="store_true", help="skip the runs with one part switched off")
     args = parser.parse_args()
     torque = bound_of(args.entry)
     ctrl = wb.make(args.entry, args.system)
@@ -44,7 +73,15 @@ def main() -> None:
     full = run_combined(ctrl, args.system, seed=args.seed, config=base, bound=torque)
     print(f"{args.entry} on the {args.system}, seed {args.seed}: full test {full.success_fraction:.3f} "
           f"({time.perf_counter() - start:.0f} s)", flush=True)  # fmt: skip
-    for part, off in PARTS.items():
+    split = {n for n in args.split.split(",") if n}
+    if split - set(MODEL_TESTS):
+        parser.error(f"--split: unknown model parameters {sorted(split - set(MODEL_TESTS))}")
+    if split:
+        alone = success_with_drawn(ctrl, args.system, args.seed, split, torque)
+        rest = success_with_drawn(ctrl, args.system, args.seed, set(MODEL_TESTS) - split, torque)
+        names = ",".join(sorted(split))
+        print(f"  model errors of {names} alone: {alone:.3f}; every model error but those: {rest:.3f}", flush=True)
+    for part, off in PARTS.items() if not args.no_parts else ():
         result = run_combined(ctrl, args.system, seed=args.seed, config=dataclasses.replace(base, **off),
                               bound=torque)  # fmt: skip
         print(f"  without {part:15s}: {result.success_fraction:.3f}", flush=True)
