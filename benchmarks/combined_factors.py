@@ -19,12 +19,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from typing import Any
 
 import numpy as np
 
 import workbench as wb
 from workbench.models.double_pendulum.parameters import v2_parameters
-from workbench.models.systems import get_system
+from workbench.models.systems import System, get_system
 from workbench.registry import bound_of
 from workbench.scores import final_state_success
 from workbench.simulator import SimulationConfig, simulate
@@ -32,7 +33,7 @@ from workbench.suites.v2.combined import _APPLY_ORDER, NOISE_KEY_OFFSET, Combine
 from workbench.suites.v2.grid import MODEL_TESTS, vary_parameter
 
 #: Each part of the test and the settings that switch it off.
-PARTS = {
+PARTS: dict[str, dict[str, Any]] = {
     "model": {"fraction": 0.0},
     "noise": {"velocity_noise": (0.0, 0.0), "torque_noise": (0.0, 0.0)},
     "delay": {"delay_steps": (0, 0)},
@@ -40,10 +41,9 @@ PARTS = {
 }
 
 
-def success_with_drawn(ctrl: object, system_name: str, seed: int, drawn: set[str], bound: float) -> float:
+def success_with_drawn(ctrl: object, system: System, seed: int, drawn: set[str], bound: float) -> float:
     """Success fraction of the combined test's runs (``seed``) with only the model errors of ``drawn`` applied (the
     other model parameters nominal; noise, delay, responsiveness and perturbation as drawn)."""
-    system = get_system(system_name)
     nominal = v2_parameters(system.name, bound)
     runs = combined_runs(system, seed=seed, bound=bound)
     scenarios = []
@@ -67,22 +67,24 @@ def main() -> None:
     parser.add_argument("--no-parts", action="store_true", help="skip the runs with one part switched off")
     args = parser.parse_args()
     torque = bound_of(args.entry)
-    ctrl = wb.make(args.entry, args.system)
+    system = get_system(args.system)
+    ctrl = wb.make(args.entry, system)
     base = CombinedConfig()
     start = time.perf_counter()
-    full = run_combined(ctrl, args.system, seed=args.seed, config=base, bound=torque)
+    full = run_combined(ctrl, system, seed=args.seed, config=base, bound=torque)
     print(f"{args.entry} on the {args.system}, seed {args.seed}: full test {full.success_fraction:.3f} "
           f"({time.perf_counter() - start:.0f} s)", flush=True)  # fmt: skip
     split = {n for n in args.split.split(",") if n}
     if split - set(MODEL_TESTS):
         parser.error(f"--split: unknown model parameters {sorted(split - set(MODEL_TESTS))}")
     if split:
-        alone = success_with_drawn(ctrl, args.system, args.seed, split, torque)
-        rest = success_with_drawn(ctrl, args.system, args.seed, set(MODEL_TESTS) - split, torque)
-        names = ",".join(sorted(split))
-        print(f"  model errors of {names} alone: {alone:.3f}; every model error but those: {rest:.3f}", flush=True)
-    for part, off in PARTS.items() if not args.no_parts else ():
-        result = run_combined(ctrl, args.system, seed=args.seed, config=dataclasses.replace(base, **off),
+        alone = success_with_drawn(ctrl, system, args.seed, split, torque)
+        rest = success_with_drawn(ctrl, system, args.seed, set(MODEL_TESTS) - split, torque)
+        label = ",".join(sorted(split))
+        print(f"  model errors of {label} alone: {alone:.3f}; every model error but those: {rest:.3f}", flush=True)
+    parts: dict[str, dict[str, Any]] = {} if args.no_parts else PARTS
+    for part, off in parts.items():
+        result = run_combined(ctrl, system, seed=args.seed, config=dataclasses.replace(base, **off),
                               bound=torque)  # fmt: skip
         print(f"  without {part:15s}: {result.success_fraction:.3f}", flush=True)
     print(

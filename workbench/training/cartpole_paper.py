@@ -395,20 +395,28 @@ def table_markdown(table: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _band(ax: Any, curves: list[tuple[list[float], list[float]]], label: str, color: str) -> None:
+def _band(ax: Any, curves: list[tuple[list[float], list[float]]], label: str, color: str, *, best: bool = False
+          ) -> None:  # fmt: skip
+    """Mean ± std over the seeds' curves; ``best``: of the best value so far (dashed, no band)."""
     curves = [c for c in curves if c[0]]
     if not curves:
         return
     n = min(len(c[0]) for c in curves)
     x = np.asarray(curves[0][0][:n])
     y = np.asarray([c[1][:n] for c in curves])
+    if best:
+        ax.plot(x, np.minimum.accumulate(y, axis=1).mean(axis=0), "--", color=color,
+                label=f"{label}, best evaluated so far")  # fmt: skip
+        return
     mean, std = y.mean(axis=0), y.std(axis=0)
     ax.plot(x, mean, color=color, label=f"{label} ({len(curves)} seeds)")
     ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.2)
 
 
-def plot_paper_figure(results: dict[str, dict[str, Any]], bound: Bound, path: Path) -> None:
-    """Swing-up time against RL episodes and against SNES generations (mean ± std over seeds), with the bound."""
+def plot_paper_figure(results: dict[str, dict[str, Any]], bound: Bound, path: Path, *, rl_policy: str = "last"
+                      ) -> None:  # fmt: skip
+    """Swing-up time against RL episodes and against SNES generations (mean ± std over seeds), with the bound;
+    with ``rl_policy="best"`` also the mean of the best evaluated policy so far."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -418,6 +426,8 @@ def plot_paper_figure(results: dict[str, dict[str, Any]], bound: Bound, path: Pa
     for algorithm, color in (("sac", "tab:blue"), ("td3", "tab:orange")):
         agents = [r for r in results.values() if r["algorithm"] == algorithm]
         _band(ax_rl, [a["curve"] for a in agents], algorithm.upper(), color)
+        if rl_policy == "best":
+            _band(ax_rl, [a["curve"] for a in agents], algorithm.upper(), color, best=True)
         _band(ax_es, [a["snes_curve"] for a in agents], f"{algorithm.upper()}+SNES", color)
         name = algorithm.upper()
         if agents:
@@ -462,7 +472,7 @@ def write_report(out: str | os.PathLike[str], report_dir: str | os.PathLike[str]
     report.mkdir(parents=True, exist_ok=True)
     (report / "table.json").write_text(json.dumps(table, indent=1, allow_nan=False))
     (report / "table.md").write_text(table_markdown(table) + "\n")
-    plot_paper_figure(results, bound, report / "figure.png")
+    plot_paper_figure(results, bound, report / "figure.png", rl_policy=config.rl_policy)
     return table
 
 
