@@ -41,9 +41,9 @@ PARTS: dict[str, dict[str, Any]] = {
 }
 
 
-def success_with_drawn(ctrl: object, system: System, seed: int, drawn: set[str], bound: float) -> float:
-    """Success fraction of the combined test's runs (``seed``) with only the model errors of ``drawn`` applied (the
-    other model parameters nominal; noise, delay, responsiveness and perturbation as drawn)."""
+def success_with_drawn(ctrl: object, system: System, seed: int, drawn: set[str], bound: float) -> np.ndarray:
+    """Success (R,) bool of each of the combined test's runs (``seed``) with only the model errors of ``drawn``
+    applied (the other model parameters nominal; noise, delay, responsiveness and perturbation as drawn)."""
     nominal = v2_parameters(system.name, bound)
     runs = combined_runs(system, seed=seed, bound=bound)
     scenarios = []
@@ -54,8 +54,7 @@ def success_with_drawn(ctrl: object, system: System, seed: int, drawn: set[str],
         scenarios.append(dataclasses.replace(scenario, plant=plant))
     out = simulate(ctrl, scenarios, config=SimulationConfig(), seed=seed,
                    seed_keys=[NOISE_KEY_OFFSET + i for i in range(len(runs))])  # fmt: skip
-    ok = final_state_success(out.x_final) & np.array([f is None for f in out.failures])
-    return float(ok.mean())
+    return final_state_success(out.x_final) & np.array([f is None for f in out.failures])
 
 
 def main() -> None:
@@ -78,8 +77,8 @@ def main() -> None:
     if split - set(MODEL_TESTS):
         parser.error(f"--split: unknown model parameters {sorted(split - set(MODEL_TESTS))}")
     if split:
-        alone = success_with_drawn(ctrl, system, args.seed, split, torque)
-        rest = success_with_drawn(ctrl, system, args.seed, set(MODEL_TESTS) - split, torque)
+        alone = success_with_drawn(ctrl, system, args.seed, split, torque).mean()
+        rest = success_with_drawn(ctrl, system, args.seed, set(MODEL_TESTS) - split, torque).mean()
         label = ",".join(sorted(split))
         print(f"  model errors of {label} alone: {alone:.3f}; every model error but those: {rest:.3f}", flush=True)
     parts: dict[str, dict[str, Any]] = {} if args.no_parts else PARTS
