@@ -41,11 +41,13 @@ PARTS: dict[str, dict[str, Any]] = {
 }
 
 
-def success_with_drawn(ctrl: object, system: System, seed: int, drawn: set[str], bound: float) -> np.ndarray:
-    """Success (R,) bool of each of the combined test's runs (``seed``) with only the model errors of ``drawn``
-    applied (the other model parameters nominal; noise, delay, responsiveness and perturbation as drawn)."""
+def success_with_drawn(ctrl: object, system: System, seed: int, drawn: set[str], bound: float,
+                       config: CombinedConfig | None = None) -> np.ndarray:  # fmt: skip
+    """Success (R,) bool of each of the combined test's runs (``seed``, ``config``) with only the model errors of
+    ``drawn`` applied (the other model parameters nominal; noise, delay, responsiveness and perturbation as
+    drawn)."""
     nominal = v2_parameters(system.name, bound)
-    runs = combined_runs(system, seed=seed, bound=bound)
+    runs = combined_runs(system, seed=seed, bound=bound, config=config)
     scenarios = []
     for conditions, scenario in runs:
         plant = nominal
