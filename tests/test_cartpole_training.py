@@ -227,6 +227,18 @@ def test_table_builder_on_a_hand_made_result_set():
     assert "last policy" not in md
 
 
+def test_the_paper_config_names_its_rl_policy():
+    from workbench.training.cartpole_paper import PaperConfig
+
+    assert PaperConfig().rl_policy == "last"
+    with pytest.raises(ConfigError, match="rl_policy"):
+        PaperConfig(rl_policy="median")
+    stored = PaperConfig(rl_policy="best").to_json()
+    assert PaperConfig.from_json(stored).rl_policy == "best"
+    del stored["rl_policy"]  # an experiment stored before the option: its last policies
+    assert PaperConfig.from_json(stored).rl_policy == "last"
+
+
 def test_table_with_the_best_evaluated_policy_shows_the_last_policy_too():
     agent = {"algorithm": "sac", "seed": 0, "rl": 1.6, "snes": 1.1, "continued": 1.5, "rl_last": 3.0,
              "continued_last": 2.0, "horizon": 3.0, "curve": ([], []), "snes_curve": ([], [])}  # fmt: skip
