@@ -239,6 +239,21 @@ def test_the_paper_config_names_its_rl_policy():
     assert PaperConfig.from_json(stored).rl_policy == "last"
 
 
+def test_a_resumed_experiment_keeps_every_invocations_agents(tmp_path):
+    """Two partial invocations (one algorithm, other seeds each): experiment.json names the union, so the report
+    sees every agent."""
+    from dataclasses import replace
+
+    from workbench.training.cartpole_paper import PaperConfig, run_experiment
+
+    base = PaperConfig(seeds=(0, 1), algorithms=("td3",))
+    run_experiment(base, tmp_path, resume=True, stages=(), log=None)
+    run_experiment(replace(base, seeds=(4,), algorithms=("sac",), generations=7), tmp_path, resume=True, stages=(),
+                   log=None)  # fmt: skip
+    stored = PaperConfig.from_json(json.loads((tmp_path / "experiment.json").read_text()))
+    assert stored.seeds == (0, 1, 4) and stored.algorithms == ("sac", "td3") and stored.generations == 7
+
+
 def test_table_with_the_best_evaluated_policy_shows_the_last_policy_too():
     agent = {"algorithm": "sac", "seed": 0, "rl": 1.6, "snes": 1.1, "continued": 1.5, "rl_last": 3.0,
              "continued_last": 2.0, "horizon": 3.0, "curve": ([], []), "snes_curve": ([], [])}  # fmt: skip

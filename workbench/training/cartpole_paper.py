@@ -210,18 +210,25 @@ def _log(line: str) -> None:
 
 
 def _open_experiment(config: PaperConfig, out: Path, resume: bool) -> None:
+    """Check ``out`` against ``config`` and store it; a resumed experiment keeps the union of the seeds and
+    algorithms of every invocation (a partial invocation, e.g. one algorithm's stages, must not hide the other
+    agents from the report) and the latest ``generations``."""
     path = out / "experiment.json"
+    stored_config = config
     if path.is_file():
         if not resume:
             raise ConfigError(
                 f"{out} already holds an experiment; pass --resume to continue it or choose another --out"
             )
-        stored = PaperConfig.from_json(json.loads(path.read_text())).to_json()
+        previous = PaperConfig.from_json(json.loads(path.read_text()))
+        stored = previous.to_json()
         ignored = {"seeds": 0, "algorithms": 0, "generations": 0}
         if {**stored, **ignored} != {**config.to_json(), **ignored}:
             raise ConfigError(f"{path} differs from the requested settings (beyond seeds, algorithms, generations)")
+        algorithms = tuple(a for a in ("sac", "td3") if a in previous.algorithms + config.algorithms)
+        stored_config = replace(config, seeds=tuple(sorted({*previous.seeds, *config.seeds})), algorithms=algorithms)
     out.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(config.to_json(), indent=1))
+    path.write_text(json.dumps(stored_config.to_json(), indent=1))
 
 
 def run_experiment(
