@@ -256,7 +256,7 @@ def test_a_resumed_experiment_keeps_every_invocations_agents(tmp_path):
 
 def test_table_with_the_best_evaluated_policy_shows_the_last_policy_too():
     agent = {"algorithm": "sac", "seed": 0, "rl": 1.6, "snes": 1.1, "continued": 1.5, "rl_last": 3.0,
-             "continued_last": 2.0, "horizon": 3.0, "curve": ([], []), "snes_curve": ([], [])}  # fmt: skip
+             "continued_last": 2.0, "curve": ([], []), "snes_curve": ([], [])}  # fmt: skip
     table = build_table({"sac-s0": agent}, Bound(t_star=1.2, score=1.1), rl_policy="best")
     rows = {r["method"]: r for r in table["rows"]}
     assert rows["SAC"]["swung_up"] == 1 and rows["SAC, last policy"]["swung_up"] == 0

@@ -39,7 +39,8 @@ import numpy as np
 from workbench.controllers.sac import load_actor
 from workbench.errors import ConfigError, DataFormatError
 from workbench.models.systems import CARTPOLE_SWINGUP
-from workbench.training.cartpole_rl import EPISODE_STEPS, RLConfig, best_evaluated, policy_path, train_rl
+from workbench.training.cartpole_env import CartPoleEnvConfig
+from workbench.training.cartpole_rl import ALGORITHMS, EPISODE_STEPS, RLConfig, best_evaluated, policy_path, train_rl
 from workbench.training.runlog import read_rows, save_figure
 
 __all__ = [
@@ -120,15 +121,15 @@ class PaperConfig:
         marks = (self.snes_episode * EPISODE_STEPS, self.final_episode * EPISODE_STEPS)
         return replace(self.rl, algorithm=algorithm, seed=seed, timesteps=episodes * EPISODE_STEPS, save_at=marks)  # type: ignore[arg-type]
 
-    def rl_policy_path(self, rl_dir: Path, episode: int, *, which: str | None = None) -> Path:
-        """The RL run's policy at ``episode`` by ``which`` (default `rl_policy`): ``last`` or ``best``.
+    def rl_policy_path(self, rl_dir: Path, episode: int) -> Path:
+        """The RL run's policy at ``episode`` chosen by `rl_policy` (``last`` or ``best``).
 
         Raises
         ------
         DataFormatError
             ``best`` of a run whose evaluations did not keep their actors.
         """
-        if (which or self.rl_policy) == "last":
+        if self.rl_policy == "last":
             return policy_path(rl_dir, episode * EPISODE_STEPS)
         return best_evaluated(rl_dir, episode * EPISODE_STEPS)[0]
 
@@ -225,7 +226,7 @@ def _open_experiment(config: PaperConfig, out: Path, resume: bool) -> None:
         ignored = {"seeds": 0, "algorithms": 0, "generations": 0}
         if {**stored, **ignored} != {**config.to_json(), **ignored}:
             raise ConfigError(f"{path} differs from the requested settings (beyond seeds, algorithms, generations)")
-        algorithms = tuple(a for a in ("sac", "td3") if a in previous.algorithms + config.algorithms)
+        algorithms = tuple(a for a in ALGORITHMS if a in previous.algorithms + config.algorithms)
         stored_config = replace(config, seeds=tuple(sorted({*previous.seeds, *config.seeds})), algorithms=algorithms)
     out.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(stored_config.to_json(), indent=1))
@@ -293,11 +294,13 @@ def _policy_time(path: Path, plant: str | None = None) -> float:
     return evaluate_cartpole_actor(load_actor(path), plant) if path.is_file() else float("nan")
 
 
-def _chosen_time(config: PaperConfig, rl_dir: Path, episode: int) -> float:
-    """Swing-up time [s] of the policy ``config.rl_policy`` picks at ``episode`` (NaN before the run reaches it)."""
-    if not policy_path(rl_dir, episode * EPISODE_STEPS).is_file():
-        return float("nan")
-    return _policy_time(config.rl_policy_path(rl_dir, episode), config.rl.env.plant)
+def _rl_times(config: PaperConfig, rl_dir: Path, episode: int) -> tuple[float, float]:
+    """Swing-up times [s] of the RL run's policy at ``episode``: the one ``config.rl_policy`` picks, and the one
+    trained to it (one rollout when they are the same file; NaN before the run reaches the episode)."""
+    last = _policy_time(policy_path(rl_dir, episode * EPISODE_STEPS), config.rl.env.plant)
+    if config.rl_policy == "last" or not np.isfinite(last):
+        return last, last
+    return _policy_time(config.rl_policy_path(rl_dir, episode), config.rl.env.plant), last
 
 
 def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[str, dict[str, Any]]:
@@ -306,9 +309,8 @@ def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[st
     Each entry: ``algorithm``, ``seed``; ``rl`` (swing-up time [s] of the episode-``snes_episode`` policy chosen
     by ``config.rl_policy``), ``snes`` (of the best SNES centre), ``continued`` (of the episode-``final_episode``
     policy, likewise), ``rl_last`` and ``continued_last`` (of the policies trained to those episodes), NaN when
-    not there yet; ``horizon`` [s] (the episode's length: a swing-up time equal to it is no swing-up); ``curve``
-    (episodes, swing-up times of the RL evaluations) and ``snes_curve`` (generations, swing-up time of the best
-    actor so far, centre or candidate: the one `finetune_evolsac` keeps).
+    not there yet; ``curve`` (episodes, swing-up times of the RL evaluations) and ``snes_curve`` (generations,
+    swing-up time of the best actor so far, centre or candidate: the one `finetune_evolsac` keeps).
     """
     results: dict[str, dict[str, Any]] = {}
     plant = config.rl.env.plant
@@ -317,14 +319,12 @@ def collect_results(out: str | os.PathLike[str], config: PaperConfig) -> dict[st
             agent = agent_dir(out, algorithm, seed)
             rows = read_rows(agent / "rl" / "evaluations.csv")
             gens = read_rows(agent / "snes" / "generations.csv")
+            rl, rl_last = _rl_times(config, agent / "rl", config.snes_episode)
+            continued, continued_last = _rl_times(config, agent / "rl", config.final_episode)
             results[agent.name] = {
                 "algorithm": algorithm, "seed": seed, "episodes": (config.snes_episode, config.final_episode),
-                "rl": _chosen_time(config, agent / "rl", config.snes_episode),
-                "snes": _policy_time(agent / "snes" / "best" / "actor.npz", plant) if gens else float("nan"),
-                "continued": _chosen_time(config, agent / "rl", config.final_episode),
-                "rl_last": _policy_time(policy_path(agent / "rl", config.snes_episode * EPISODE_STEPS), plant),
-                "continued_last": _policy_time(policy_path(agent / "rl", config.final_episode * EPISODE_STEPS), plant),
-                "horizon": config.rl.env.episode_time,
+                "rl": rl, "snes": _policy_time(agent / "snes" / "best" / "actor.npz", plant) if gens else float("nan"),
+                "continued": continued, "rl_last": rl_last, "continued_last": continued_last,
                 "curve": ([r["episodes"] for r in rows], [r["swingup_time"] for r in rows]),
                 "snes_curve": ([r["generation"] for r in gens],
                                list(np.minimum.accumulate([-max(r["centre_fitness"], r["best"]) for r in gens]))),
@@ -341,28 +341,30 @@ def _stats(values: Sequence[float], horizon: float) -> dict[str, Any]:
             "swung_up": int(np.sum(v < horizon - 1e-9))}  # fmt: skip
 
 
-def build_table(results: dict[str, dict[str, Any]], bound: Bound, *, rl_policy: str = "last") -> dict[str, Any]:
+def build_table(results: dict[str, dict[str, Any]], bound: Bound, *, rl_policy: str = "last",
+                horizon: float = CartPoleEnvConfig.episode_time) -> dict[str, Any]:  # fmt: skip
     """The paper's table from `collect_results`: mean ± std (population std over the seeds) per row.
 
     Rows ``SAC``, ``TD3`` (episode-1000 policies, chosen by ``rl_policy``), ``SAC+SNES``, ``TD3+SNES``, ``SAC
     continued``, ``TD3 continued`` with the paper's figure, the count of seeds that swing up, the ratio of the
     mean to the bound's score, and per algorithm the SNES reduction in % (of the mean swing-up time, over the
     seeds that have both) and its paper figure. With ``rl_policy="best"``, rows ``SAC, last policy`` and ``SAC
-    continued, last policy`` (likewise TD3) show the policies trained to the marks (no paper figure).
+    continued, last policy`` (likewise TD3) show the policies trained to the marks (no paper figure). A swing-up
+    time of ``horizon`` [s] (the episode's length) is no swing-up.
     """
     rows = []
     reductions = {}
     keys = [("", "rl"), ("+SNES", "snes"), (" continued", "continued")]
     if rl_policy == "best":
         keys += [(", last policy", "rl_last"), (" continued, last policy", "continued_last")]
-    for algorithm in ("sac", "td3"):
+    for algorithm in ALGORITHMS:
         agents = [r for r in results.values() if r["algorithm"] == algorithm]
         if not agents:
             continue
         name = algorithm.upper()
         for suffix, key in keys:
             label = name + suffix
-            stats = _stats([a[key] for a in agents], min(a.get("horizon", 3.0) for a in agents))
+            stats = _stats([a[key] for a in agents], horizon)
             ratio = None if stats["mean"] is None else stats["mean"] / bound.score
             rows.append({"method": label, **stats, "paper": PAPER_FIGURES.get(label), "over_bound": ratio})
         pairs = [(a["rl"], a["snes"]) for a in agents if np.isfinite(a["rl"]) and np.isfinite(a["snes"])]
@@ -470,7 +472,7 @@ def write_report(out: str | os.PathLike[str], report_dir: str | os.PathLike[str]
             bound_path.write_text(json.dumps(asdict(time_optimal_bound(config.rl.env.plant))))
         bound = Bound(**json.loads(bound_path.read_text()))
     results = collect_results(out, config)
-    table = build_table(results, bound, rl_policy=config.rl_policy)
+    table = build_table(results, bound, rl_policy=config.rl_policy, horizon=config.rl.env.episode_time)
     fields = ("algorithm", "seed", "rl", "snes", "continued", "rl_last", "continued_last")
     table["agents"] = {k: {key: _finite_or_none(v[key]) for key in fields} for k, v in results.items()}
     table["experiment"] = config.to_json()

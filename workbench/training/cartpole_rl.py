@@ -40,7 +40,7 @@ from workbench.training import rl
 from workbench.training.cartpole_env import CartPoleEnvConfig, CartPoleVecEnv
 from workbench.training.cartpole_fitness import evaluate_cartpole_actor
 from workbench.training.rl import ALGORITHMS
-from workbench.training.runlog import save_figure
+from workbench.training.runlog import read_rows, save_figure
 from workbench.training.sb3_zips import actor_from_sb3, load_sb3
 
 __all__ = ["ALGORITHMS", "EPISODE_STEPS", "RLConfig", "best_evaluated", "evaluated_path", "export_rl_actor", "load_rl",
@@ -158,8 +158,6 @@ def best_evaluated(out: str | os.PathLike[str], up_to: int) -> tuple[Path, dict[
         No evaluation up to ``up_to``, or the chosen evaluation's actor was not kept (a run made before the
         actors were kept).
     """
-    from workbench.training.runlog import read_rows
-
     rows = [r for r in read_rows(Path(out) / "evaluations.csv") if r["transitions"] <= up_to]
     if not rows:
         raise DataFormatError(f"{out}: no evaluation up to {up_to} transitions")
